@@ -1,0 +1,88 @@
+// Lights and their shadow maps, shared by direct lighting and radiance injection.
+// Uniforms are set by vbct/passes/shadow.py (ShadowPass.bind_lights).
+#define MAX_POINT_LIGHTS 4
+#define PROFILE_ISOTROPIC 0
+#define PROFILE_COSINE 1
+#define PROFILE_SPOT 2
+
+uniform int u_has_sun;
+uniform vec3 u_sun_dir;            // unit, towards the sun
+uniform vec3 u_sun_irradiance;     // intensity * colour
+uniform mat4 u_sun_matrix;         // world -> shadow texture coordinates [0,1]^3
+uniform float u_sun_texel_world;   // world size of one shadow texel (normal-offset bias)
+uniform sampler2DShadow u_sun_shadow;
+
+uniform int u_point_count;
+uniform vec4 u_point_position[MAX_POINT_LIGHTS];   // xyz, w = profile
+uniform vec4 u_point_intensity[MAX_POINT_LIGHTS];  // rgb radiant intensity on the axis
+uniform vec4 u_point_axis[MAX_POINT_LIGHTS];       // xyz unit axis, w = cos(outer angle)
+uniform vec4 u_point_params[MAX_POINT_LIGHTS];     // x cos(inner angle), y shadow-map resolution (per face)
+uniform mat4 u_point_face_matrix[MAX_POINT_LIGHTS * 6];  // world -> clip of each cube face (+X -X +Y -Y +Z -Z)
+uniform sampler2DShadow u_point_shadow[MAX_POINT_LIGHTS];  // 3x2 atlas of the 6 faces
+
+uniform float u_shadow_normal_offset;  // normal-offset bias in shadow texels
+
+float pcf(sampler2DShadow map, vec3 coord, vec2 texel, vec2 lo, vec2 hi) {
+    float sum = 0.0;
+    for (int y = -1; y <= 1; ++y)
+        for (int x = -1; x <= 1; ++x)
+            sum += texture(map, vec3(clamp(coord.xy + vec2(x, y) * texel, lo, hi), coord.z));
+    return sum / 9.0;
+}
+
+float sun_visibility(vec3 P, vec3 N, float offset_texels) {
+    vec3 p = P + N * (u_sun_texel_world * offset_texels);
+    vec4 s = u_sun_matrix * vec4(p, 1.0);
+    if (any(lessThan(s.xyz, vec3(0.0))) || any(greaterThan(s.xyz, vec3(1.0)))) return 1.0;  // outside: unshadowed
+    vec2 texel = 1.0 / vec2(textureSize(u_sun_shadow, 0));
+    return pcf(u_sun_shadow, s.xyz, texel, vec2(0.0), vec2(1.0));
+}
+
+int cube_face(vec3 d) {
+    vec3 a = abs(d);
+    if (a.x >= a.y && a.x >= a.z) return d.x >= 0.0 ? 0 : 1;
+    if (a.y >= a.z) return d.y >= 0.0 ? 2 : 3;
+    return d.z >= 0.0 ? 4 : 5;
+}
+
+float point_visibility(int i, vec3 P, vec3 N, float offset_texels) {
+    vec3 to_p = P - u_point_position[i].xyz;
+    float res = u_point_params[i].y;
+    float texel_world = 2.0 * length(to_p) / res;  // a 90-degree face: 2 r tan(45) / res
+    vec3 p = P + N * (texel_world * offset_texels);
+    int face = cube_face(p - u_point_position[i].xyz);
+    vec4 clip = u_point_face_matrix[i * 6 + face] * vec4(p, 1.0);
+    vec3 ndc = clip.xyz / clip.w;
+    vec2 half_texel = vec2(0.5 / res);
+    vec2 lo = half_texel, hi = vec2(1.0) - half_texel;
+    vec2 uv = clamp(ndc.xy * 0.5 + 0.5, lo, hi);
+    vec2 tile = vec2(float(face % 3), float(face / 3));
+    vec2 scale = vec2(1.0 / 3.0, 0.5);
+    vec3 coord = vec3((tile + uv) * scale, ndc.z * 0.5 + 0.5);
+    vec2 texel = scale / res;
+    return pcf(u_point_shadow[i], coord, texel, (tile + lo) * scale, (tile + hi) * scale);
+}
+
+int light_count() { return u_has_sun + u_point_count; }
+
+// Light i seen from P: unit direction L towards it and the irradiance E it delivers on a surface facing it
+// (shadowed); the caller applies max(dot(N, L), 0).
+void light_incident(int i, vec3 P, vec3 N, float offset_texels, out vec3 L, out vec3 E) {
+    if (i < u_has_sun) {
+        L = u_sun_dir;
+        E = u_sun_irradiance * (dot(N, L) > 0.0 ? sun_visibility(P, N, offset_texels) : 0.0);
+        return;
+    }
+    int k = i - u_has_sun;
+    vec3 d = u_point_position[k].xyz - P;
+    float r2 = max(dot(d, d), 1e-12);
+    L = d * inversesqrt(r2);
+    int profile = int(u_point_position[k].w);
+    float cos_theta = dot(u_point_axis[k].xyz, -L);
+    float shape = 1.0;
+    if (profile == PROFILE_COSINE) shape = max(cos_theta, 0.0);
+    else if (profile == PROFILE_SPOT) shape = smoothstep(u_point_axis[k].w, u_point_params[k].x, cos_theta);
+    E = vec3(0.0);
+    if (shape > 0.0 && dot(N, L) > 0.0)
+        E = u_point_intensity[k].rgb * (shape / r2) * point_visibility(k, P, N, offset_texels);
+}

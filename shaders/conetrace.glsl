@@ -1,0 +1,53 @@
+// The one cone tracer. A structure plugs in through "structure.glsl" (an alias the host resolves), which
+// defines TraceState, initTraceState and sampleVoxels(state, worldPos, diameter) -> premultiplied
+// (radiance * u_radiance_scale, opacity).
+//
+// March: front-to-back emission-absorption, the step tied to the cone diameter (step = max(u_step_factor *
+// diameter, u_min_step), so an aperture of 0 still terminates), opacity corrected for the step length,
+// stops at u_max_distance, outside the structure's bounds, or when opacity reaches 0.99.
+// AO accumulates the same samples' opacity with the distance falloff 1 / (1 + lambda * t).
+uniform float u_min_step;          // world units (half the finest voxel)
+uniform float u_max_distance;      // world units
+uniform float u_ao_lambda;         // 1 / world units
+uniform vec3 u_trace_min;          // bounds of the structure (world)
+uniform vec3 u_trace_max;
+uniform float u_radiance_unscale;  // 1 / the structure's radiance scale
+
+struct ConeResult {
+    vec3 radiance;     // incoming radiance along the cone (unscaled)
+    float opacity;     // accumulated opacity
+    float occlusion;   // AO-weighted opacity
+};
+
+ConeResult traceCone(vec3 origin, vec3 dir, float tan_half, float start, float step_factor, float max_dist) {
+    TraceState state;
+    initTraceState(state, origin, dir);
+    vec3 color = vec3(0.0);
+    float alpha = 0.0, occlusion = 0.0;
+    float t = start;
+    for (int i = 0; i < 512 && t < max_dist && alpha < 0.99; ++i) {
+        vec3 p = origin + dir * t;
+        if (any(lessThan(p, u_trace_min)) || any(greaterThan(p, u_trace_max))) break;
+        float diameter = max(2.0 * tan_half * t, 2.0 * u_min_step);
+        float step_len = max(step_factor * diameter, u_min_step);
+        vec4 s = sampleVoxels(state, p, diameter);
+        // The sample stands for a slab `diameter` thick; the step may cover more or less of it.
+        float a = 1.0 - pow(max(1.0 - s.a, 0.0), step_len / diameter);
+        vec3 c = s.a > 0.0 ? s.rgb * (a / s.a) : vec3(0.0);
+        color += (1.0 - alpha) * c;
+        occlusion += (1.0 - alpha) * a / (1.0 + u_ao_lambda * t);
+        alpha += (1.0 - alpha) * a;
+        t += step_len;
+    }
+    return ConeResult(color * u_radiance_unscale, alpha, occlusion);
+}
+
+// An orthonormal basis around n (Duff et al. 2017).
+mat3 basisAround(vec3 n) {
+    float sgn = n.z >= 0.0 ? 1.0 : -1.0;
+    float a = -1.0 / (sgn + n.z);
+    float b = n.x * n.y * a;
+    vec3 t = vec3(1.0 + sgn * n.x * n.x * a, sgn * b, -sgn * n.x);
+    vec3 bt = vec3(b, sgn + n.y * n.y * a, -n.y);
+    return mat3(t, bt, n);
+}

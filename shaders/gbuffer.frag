@@ -1,0 +1,39 @@
+// G-buffer: albedo+specular, shading normal+roughness, world position, emission, geometric normal.
+#define FRAGMENT_DERIVATIVES
+#include "common/material.glsl"
+in vec3 v_world;
+in vec3 v_normal;
+in vec2 v_uv;
+flat in int v_material;
+
+uniform vec3 u_eye;
+
+layout(location = 0) out vec4 g_albedo;    // rgb albedo, a specular weight
+layout(location = 1) out vec4 g_normal;    // xyz shading normal (world, facing the viewer), w roughness
+layout(location = 2) out vec4 g_position;  // xyz world position, w = 1 where geometry was drawn
+layout(location = 3) out vec4 g_emission;  // rgb emitted radiance
+layout(location = 4) out vec4 g_geometric; // xyz geometric normal facing the viewer
+
+void main() {
+    vec4 albedo = material_albedo(v_material, v_uv, -1.0);
+    if (material_is_hole(v_material, albedo.a)) discard;
+
+    vec3 V = normalize(u_eye - v_world);
+    vec3 Ng = cross(dFdx(v_world), dFdy(v_world));
+    float ng_len = length(Ng);
+    Ng = ng_len > 1e-20 ? Ng / ng_len : V;
+    if (dot(Ng, V) < 0.0) Ng = -Ng;  // thin two-sided surfaces: shade the side facing the viewer
+
+    // Interpolated vertex normal; zero/NaN (degenerate data) falls back to the geometric one.
+    vec3 N = v_normal;
+    float n_len = length(N);
+    N = (n_len > 1e-6 && !isnan(n_len)) ? N / n_len : Ng;
+    if (dot(N, Ng) < 0.0) N = -N;
+    N = material_shading_normal(v_material, N, v_world, v_uv);
+
+    g_albedo = vec4(albedo.rgb, material_specular(v_material, v_uv, -1.0));
+    g_normal = vec4(N, material_roughness(v_material));
+    g_position = vec4(v_world, 1.0);
+    g_emission = vec4(material_emission(v_material), 0.0);
+    g_geometric = vec4(Ng, 0.0);
+}

@@ -1,0 +1,121 @@
+// Shared voxelizer, fragment stage: one invocation per covered voxel column; emits voxel fragments to
+// exactly one of three outputs (selected by a define, one code path):
+//   VOXELIZE_ACCUMULATE  exact integer sums into the accumulator images (dense grid, clipmap level)
+//   VOXELIZE_COUNT       only count fragments (the SVO sizes its fragment list from the count)
+//   VOXELIZE_APPEND      append packed fragments to a list (SVO)
+// Payload: albedo (cut-out texels skipped), normal, emission, coverage weight, two-sidedness.
+#define FRAGMENT_DERIVATIVES
+#include "common/material.glsl"
+#include "common/voxel_lattice.glsl"
+#ifdef VOXELIZE_ACCUMULATE
+#define ACC_WRITE
+#include "common/voxel_accumulators.glsl"
+#endif
+
+centroid in vec3 g_lattice;
+in vec3 g_normal;
+in vec2 g_uv;
+flat in int g_material;
+flat in int g_axis;
+flat in vec4 g_aabb;
+flat in vec4 g_plane;
+flat in vec2 g_depth_range;
+
+uniform vec3 u_clip_min;
+uniform vec3 u_clip_max;
+uniform vec3 u_emission_scale;  // emission is stored as 8 bits relative to this per channel
+uniform int u_subtract;         // 1: remove this geometry's earlier contribution (modular, hence exact)
+
+uint amount(uint v) { return u_subtract != 0 ? 0u - v : v; }
+
+// counters[0]: voxel fragments emitted, [1]: fragment-shader invocations, [2]: list overflow flag
+layout(std430, binding = 1) coherent buffer Counters { uint counters[]; };
+#ifdef VOXELIZE_APPEND
+uniform uint u_capacity;
+layout(std430, binding = 2) writeonly buffer FragmentList { uvec4 fragments[]; };
+#endif
+
+ivec3 from_projection(ivec3 q, int axis) {
+    return axis == 0 ? q.zxy : (axis == 1 ? q.yzx : q);
+}
+
+void emit(ivec3 voxel, uvec3 albedo, uvec3 normal, uvec3 emission, uint weight, uint two_sided) {
+    if (any(lessThan(voxel, ivec3(0))) || any(greaterThanEqual(voxel, u_lattice_dims))) return;
+    // Guard the clip box's boundary voxels against rounding (the clip itself happened before raster).
+    if (any(lessThan(vec3(voxel) + 1.0, u_clip_min + 1e-4)) || any(greaterThan(vec3(voxel), u_clip_max - 1e-4)))
+        return;
+    atomicAdd(counters[0], 1u);
+#if defined(VOXELIZE_ACCUMULATE)
+    ivec3 t = storage_texel(voxel);
+    imageAtomicAdd(u_acc[ACC_ALBEDO_R], t, amount(albedo.r * weight));
+    imageAtomicAdd(u_acc[ACC_ALBEDO_G], t, amount(albedo.g * weight));
+    imageAtomicAdd(u_acc[ACC_ALBEDO_B], t, amount(albedo.b * weight));
+    imageAtomicAdd(u_acc[ACC_NORMAL_X], t, amount(normal.x * weight));
+    imageAtomicAdd(u_acc[ACC_NORMAL_Y], t, amount(normal.y * weight));
+    imageAtomicAdd(u_acc[ACC_NORMAL_Z], t, amount(normal.z * weight));
+    imageAtomicAdd(u_acc[ACC_WEIGHT], t, amount(weight));
+    imageAtomicAdd(u_acc[ACC_TWO_SIDED], t, amount(two_sided * weight));
+#if ACC_CHANNELS > 8
+    imageAtomicAdd(u_acc[ACC_EMISSION_R], t, amount(emission.r * weight));
+    imageAtomicAdd(u_acc[ACC_EMISSION_G], t, amount(emission.g * weight));
+    imageAtomicAdd(u_acc[ACC_EMISSION_B], t, amount(emission.b * weight));
+#endif
+#elif defined(VOXELIZE_APPEND)
+    uint index = atomicAdd(counters[3], 1u);
+    if (index >= u_capacity) { atomicOr(counters[2], 1u); return; }
+    uint packed_position = (uint(voxel.x) << 20) | (uint(voxel.y) << 10) | uint(voxel.z);
+    fragments[index] = uvec4(packed_position,
+                             albedo.r | (albedo.g << 8) | (albedo.b << 16) | ((weight | (two_sided << 3)) << 24),
+                             normal.x | (normal.y << 8) | (normal.z << 16),
+                             emission.r | (emission.g << 8) | (emission.b << 16));
+#endif
+}
+
+void main() {
+    atomicAdd(counters[1], 1u);
+    vec4 albedo = material_albedo(g_material, g_uv, -1.0);
+    if (material_is_hole(g_material, albedo.a)) discard;
+    vec2 px = gl_FragCoord.xy;
+#ifdef COVERAGE_CONSERVATIVE
+    if (px.x < g_aabb.x || px.y < g_aabb.y || px.x > g_aabb.z || px.y > g_aabb.w) discard;
+    uint weight = 1u;
+#elif defined(COVERAGE_MSAA)
+    uint weight = uint(bitCount(gl_SampleMaskIn[0]));
+#else
+    uint weight = 1u;  // binary: MSAA only generates fragments, each counts once (the thesis)
+#endif
+
+    vec3 n = g_normal;
+    float len = length(n);
+    if (!(len > 1e-6)) {
+        n = cross(dFdx(g_lattice), dFdy(g_lattice));
+        len = length(n);
+        n = len > 1e-20 ? n : vec3(0.0, 1.0, 0.0);
+        len = length(n);
+    }
+    n /= len;
+    uvec3 qa = uvec3(round(clamp(albedo.rgb, 0.0, 1.0) * 255.0));
+    uvec3 qn = uvec3(round((n * 0.5 + 0.5) * 255.0));
+    uvec3 qe = uvec3(round(clamp(material_injected_emission(g_material) / u_emission_scale, 0.0, 1.0) * 255.0));
+    uint two_sided = material_flag(g_material, FLAG_TWO_SIDED) ? 1u : 0u;
+
+    ivec2 pix = ivec2(floor(px));
+    vec3 proj = g_axis == 0 ? g_lattice.yzx : (g_axis == 1 ? g_lattice.zxy : g_lattice);
+#ifdef COVERAGE_CONSERVATIVE
+    // Every voxel of this column that the triangle's plane crosses within the pixel square.
+    float z0, z1;
+    if (abs(g_plane.z) > 1e-12) {
+        float zc = (g_plane.w - g_plane.x * (float(pix.x) + 0.5) - g_plane.y * (float(pix.y) + 0.5)) / g_plane.z;
+        float dz = 0.5 * (abs(g_plane.x) + abs(g_plane.y)) / abs(g_plane.z);
+        z0 = max(zc - dz, g_depth_range.x);
+        z1 = min(zc + dz, g_depth_range.y);
+    } else {
+        z0 = g_depth_range.x; z1 = g_depth_range.y;
+    }
+    int k0 = int(floor(z0)), k1 = int(floor(z1));
+    for (int k = k0; k <= min(k1, k0 + 3); ++k)
+        emit(from_projection(ivec3(pix, k), g_axis), qa, qn, qe, weight, two_sided);
+#else
+    emit(from_projection(ivec3(pix, int(floor(proj.z))), g_axis), qa, qn, qe, weight, two_sided);
+#endif
+}

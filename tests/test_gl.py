@@ -1,0 +1,48 @@
+"""OpenGL context, capabilities and `vbct info` on the machine's real driver (llvmpipe in CI)."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+import pytest
+
+from vbct.gl import Capabilities, PassClock, _gl_get_integer, create_headless_context
+
+GL_CONTEXT_PROFILE_MASK = 0x9126
+GL_CONTEXT_CORE_PROFILE_BIT = 0x1
+
+
+@pytest.fixture(scope="module")
+def ctx():
+    c = create_headless_context()
+    yield c
+    c.release()
+
+
+def test_context_is_45_core(ctx) -> None:
+    assert ctx.version_code >= 450, ctx.info["GL_VERSION"]
+    # moderngl's standalone context is current on this thread, so the raw query sees it.
+    assert _gl_get_integer(GL_CONTEXT_PROFILE_MASK) & GL_CONTEXT_CORE_PROFILE_BIT
+
+
+def test_capabilities_complete(ctx) -> None:
+    caps = Capabilities.query(ctx)
+    assert caps.missing() == [], caps.missing()
+    caps.require()
+    d = caps.as_dict()
+    assert d["renderer"] == caps.renderer and d["glsl_version"] in (450, 460)
+    assert PassClock(ctx, caps).name == ("finish+perf_counter" if caps.is_llvmpipe else "gl_timer")
+
+
+def test_info_json() -> None:
+    out = subprocess.run([sys.executable, "-m", "vbct.cli", "info", "--json"], capture_output=True, text=True,
+                         timeout=60)
+    assert out.returncode == 0, out.stderr
+    info = json.loads(out.stdout)
+    assert info["renderer"] and info["version"]
+    assert info["clock"] in ("finish+perf_counter", "gl_timer")
+    assert info["missing"] == []
+    assert "none" in info["structures"]
+    assert "cornell" in info["scenes"] and "atrium" in info["scenes"]

@@ -1,0 +1,414 @@
+"""The ``vbct`` command: ``info``, ``render``, ``reference``.
+
+Errors the user can cause (unknown scene, bad option value, missing file, a NaN in the image, a missing
+GL feature) print one line ``vbct: error: ...`` to stderr and exit with status 2, never a traceback.
+Output files are written atomically (a temporary file in the same folder, then ``os.replace``), so an
+interrupted or failed run leaves no half-written image behind.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import importlib.util
+import json
+import os
+import sys
+import tempfile
+import time
+from collections.abc import Callable, Sequence
+from pathlib import Path
+from typing import IO, Any, NoReturn
+
+import numpy as np
+
+from vbct.errors import VbctError
+
+DEFAULT_SIZE = (960, 540)
+STRUCTURE_CHOICES = ("none", "dense", "clipmap", "svo")
+VIEW_CHOICES = ("composite", "direct", "diffuse", "specular", "ao", "albedo", "voxels")
+TERM_CHOICES = ("direct", "diffuse", "specular", "ao")
+MIB = 1024 * 1024
+
+
+# --------------------------------------------------------------------------------------------- helpers
+class _Parser(argparse.ArgumentParser):
+    """argparse that reports a usage error as one ``vbct: error:`` line (exit 2) instead of usage + error."""
+
+    def error(self, message: str) -> NoReturn:
+        where = self.prog.removeprefix("vbct").strip()
+        hint = f" (see: vbct {where} --help)" if where else " (see: vbct --help)"
+        sys.stderr.write(f"vbct: error: {message}{hint}\n")
+        raise SystemExit(2)
+
+
+def _size(text: str) -> tuple[int, int]:
+    parts = text.lower().split("x")
+    if len(parts) != 2 or not all(p.strip().isdigit() for p in parts):
+        raise argparse.ArgumentTypeError(f"bad size '{text}': use WIDTHxHEIGHT, e.g. 960x540")
+    w, h = int(parts[0]), int(parts[1])
+    if not (8 <= w <= 8192 and 8 <= h <= 8192):
+        raise argparse.ArgumentTypeError(f"size {w}x{h} out of range: each side must be 8..8192")
+    return w, h
+
+
+def _positive_int(text: str) -> int:
+    try:
+        v = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"'{text}' is not a whole number") from None
+    if v < 1:
+        raise argparse.ArgumentTypeError(f"{v} must be >= 1")
+    return v
+
+
+def _non_negative_int(text: str) -> int:
+    try:
+        v = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"'{text}' is not a whole number") from None
+    if v < 0:
+        raise argparse.ArgumentTypeError(f"{v} must be >= 0")
+    return v
+
+
+def _finite_float(text: str) -> float:
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"'{text}' is not a number") from None
+    if not np.isfinite(v):
+        raise argparse.ArgumentTypeError(f"'{text}' is not a finite number")
+    return v
+
+
+def _positive_float(text: str) -> float:
+    v = _finite_float(text)
+    if v <= 0:
+        raise argparse.ArgumentTypeError(f"{v} must be > 0")
+    return v
+
+
+def _terms(text: str) -> tuple[str, ...]:
+    terms = tuple(t.strip() for t in text.split(",") if t.strip())
+    unknown = [t for t in terms if t not in TERM_CHOICES]
+    if unknown or not terms:
+        raise argparse.ArgumentTypeError(f"bad terms '{text}': a comma list of {', '.join(TERM_CHOICES)}")
+    return terms
+
+
+def _bounces(text: str) -> int | str:
+    if text == "many":
+        return "many"
+    try:
+        return _non_negative_int(text)
+    except argparse.ArgumentTypeError:
+        raise argparse.ArgumentTypeError(f"bad bounces '{text}': use 0, 1, 2, ... or 'many'") from None
+
+
+def _progress(message: str) -> None:
+    print(message, file=sys.stderr, flush=True)
+
+
+def _write_atomic(path: Path, write: Callable[[IO[bytes]], None]) -> None:
+    """Write through ``write(file)`` into a temporary file beside ``path``, then rename it into place."""
+    path = Path(path)
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    except OSError as e:
+        raise VbctError(f"{path}: cannot create the output file ({e.strerror or e})") from None
+    try:
+        with os.fdopen(fd, "wb") as f:
+            write(f)
+        umask = os.umask(0)  # mkstemp makes 0600 files; give the result the usual permissions
+        os.umask(umask)
+        os.chmod(tmp, 0o666 & ~umask)
+        os.replace(tmp, path)
+    except OSError as e:
+        raise VbctError(f"{path}: cannot write the output file ({e.strerror or e})") from None
+    finally:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+
+
+def save_png(path: Path, hdr: np.ndarray, exposure: float) -> None:
+    """Tone-mapped 8-bit image (vbct.metrics.to_srgb8); the format follows the extension (.png by default)."""
+    from PIL import Image
+
+    from vbct.metrics import to_srgb8
+
+    fmt = Image.registered_extensions().get(Path(path).suffix.lower())
+    if fmt is None:
+        raise VbctError(f"{path}: unknown image extension; use .png")
+    img = Image.fromarray(to_srgb8(hdr, exposure), "RGB")
+    _write_atomic(path, lambda f: img.save(f, format=fmt))
+
+
+def save_npy(path: Path, image: np.ndarray) -> None:
+    data = np.ascontiguousarray(image, dtype=np.float32)
+    _write_atomic(path, lambda f: np.save(f, data))
+
+
+def _jsonable(value: Any) -> Any:
+    if isinstance(value, dict):
+        return {str(k): _jsonable(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [_jsonable(v) for v in value]
+    if isinstance(value, np.generic):
+        return value.item()
+    if isinstance(value, np.ndarray):
+        return value.tolist()
+    if isinstance(value, Path):
+        return str(value)
+    return value
+
+
+def save_json(path: str, data: dict[str, Any]) -> None:
+    text = json.dumps(_jsonable(data), indent=2) + "\n"
+    if path == "-":
+        sys.stdout.write(text)
+        return
+    _write_atomic(Path(path), lambda f: f.write(text.encode()))
+
+
+# ------------------------------------------------------------------------------------------------ info
+def cmd_info(args: argparse.Namespace) -> int:
+    from vbct.gl import Capabilities, PassClock, create_headless_context
+    from vbct.paths import asset_root, shader_dir
+    from vbct.scenes import scene_names
+    from vbct.structures import available_structures
+
+    ctx = create_headless_context()
+    try:
+        caps = Capabilities.query(ctx)
+        clock = PassClock(ctx, caps).name
+    finally:
+        ctx.release()
+    root = asset_root()
+    info = {
+        "renderer": caps.renderer, "vendor": caps.vendor, "version": caps.version,
+        "glsl_version": caps.glsl_version, "clock": clock, "capabilities": caps.as_dict(),
+        "missing": caps.missing(), "structures": ["none", *available_structures()],
+        "scenes": scene_names(), "asset_root": str(root) if root else None, "shader_dir": str(shader_dir()),
+    }
+    if args.json:
+        print(json.dumps(info, indent=2))
+        return 0
+    rows = [("renderer", caps.renderer), ("vendor", caps.vendor), ("version", caps.version),
+            ("GLSL", str(caps.glsl_version)), ("clock", clock),
+            ("structures", ", ".join(info["structures"])), ("scenes", ", ".join(info["scenes"])),
+            ("asset root", info["asset_root"] or "not found (--assets DIR or VBCT_ASSETS)"),
+            ("missing", "; ".join(info["missing"]) or "nothing")]
+    for k, v in rows:
+        print(f"{k:<12} {v}")
+    print("capabilities:")
+    for k, v in caps.as_dict().items():
+        if k not in ("renderer", "vendor", "version"):
+            print(f"  {k:<30} {v}")
+    return 0
+
+
+# ---------------------------------------------------------------------------------------------- render
+def default_structure() -> str:
+    """'dense' once it is built, else 'none' (direct light only)."""
+    from vbct.structures import available_structures
+
+    return "dense" if "dense" in available_structures() else "none"
+
+
+def render_settings(args: argparse.Namespace) -> Any:
+    from vbct.renderer import RenderSettings
+
+    w, h = args.size
+    s = RenderSettings(width=w, height=h, structure=args.structure or default_structure())
+    changes = {"voxels": args.voxels, "levels": args.levels, "cones": args.cones, "aperture_deg": args.aperture,
+               "coverage": args.coverage, "terms": args.terms, "view": args.view, "view_level": args.view_level,
+               "clipmap_update": args.clipmap_update, "svo_traversal": args.svo_traversal,
+               "exposure": args.exposure, "shadow_size": args.shadow_size, "texture_size": args.texture_size}
+    s = dataclasses.replace(s, **{k: v for k, v in changes.items() if v is not None})
+    s.validate()
+    return s
+
+
+def _print_report(scene_name: str, settings: Any, result: Any, renderer: str, frames: int) -> None:
+    w, h = settings.width, settings.height
+    print(f"scene {scene_name}  {w}x{h}  structure {settings.structure}  on {renderer}")
+    label = f"pass (frame {frames} of {frames})" if frames > 1 else "pass"
+    width = max([len(label), 8, *(len(n) for n in result.passes)])
+    print(f"{label:<{width}} {'ms':>10}")
+    for name, ms in result.passes.items():
+        print(f"{name:<{width}} {ms:>10.2f}")
+    print(f"{'frame':<{width}} {result.frame_ms:>10.2f}")
+    print(f"clock: {result.clock}" + (f"; skipped (nothing to do): {', '.join(result.skipped)}"
+                                      if result.skipped else ""))
+    mem = result.memory_bytes
+    width = max([len("memory total"), *(len(g) for g in mem)])
+    print(f"{'memory':<{width}} {'MiB':>10}")
+    for group, nbytes in mem.items():
+        print(f"{group:<{width}} {nbytes / MIB:>10.2f}")
+    print(f"{'memory total':<{width}} {sum(mem.values()) / MIB:>10.2f}")
+
+
+def cmd_render(args: argparse.Namespace) -> int:
+    from vbct.renderer import Renderer
+    from vbct.scenes import load_scene
+
+    settings = render_settings(args)
+    t0 = time.perf_counter()
+    scene = load_scene(args.scene, args.assets)
+    if time.perf_counter() - t0 > 1.0:
+        _progress(f"scene {scene.name}: {scene.triangle_count:,} triangles loaded in "
+                  f"{time.perf_counter() - t0:.1f} s")
+    t1 = time.perf_counter()
+    with Renderer(scene, settings) as r:
+        if time.perf_counter() - t1 > 2.0:
+            _progress(f"renderer ready in {time.perf_counter() - t1:.1f} s")
+        result = None
+        t2 = time.perf_counter()
+        for i in range(args.frames):
+            result = r.render(time=args.time)
+            if args.frames > 1 and time.perf_counter() - t2 > 2.0:
+                _progress(f"frame {i + 1}/{args.frames}: {result.frame_ms:.1f} ms")
+        assert result is not None
+        caps = r.gpu.caps
+    report = {"scene": scene.name, "size": [settings.width, settings.height],
+              "gl": {"renderer": caps.renderer, "version": caps.version}, **result.report(),
+              "frames": args.frames, "time": args.time,
+              "settings": dataclasses.asdict(settings)}
+    outputs = []
+    if args.out:
+        save_png(Path(args.out), result.hdr, settings.exposure)
+        outputs.append(args.out)
+    if args.hdr:
+        save_npy(Path(args.hdr), result.hdr)
+        outputs.append(args.hdr)
+    if args.json:
+        save_json(args.json, report)
+        if args.json != "-":
+            outputs.append(args.json)
+    _print_report(scene.name, settings, result, caps.renderer, args.frames)
+    if outputs:
+        print("wrote " + ", ".join(outputs))
+    return 0
+
+
+# ------------------------------------------------------------------------------------------- reference
+def cmd_reference(args: argparse.Namespace) -> int:
+    if importlib.util.find_spec("mitsuba") is None:
+        raise VbctError("the path-traced reference needs Mitsuba 3, which is not installed: "
+                        "pip install 'vbct[reference]'")
+    from vbct.reference import render_reference_info, save_hdr
+    from vbct.scenes import load_scene
+
+    out = Path(args.out)
+    if out.suffix.lower() not in (".npy", ".exr"):
+        raise VbctError(f"--out {out}: use a .npy or .exr file name")
+    scene = load_scene(args.scene, args.assets)
+    w, h = args.size
+    t0 = time.perf_counter()
+    img, meta = render_reference_info(scene, w, h, args.spp, args.bounces, seed=args.seed, time=args.time,
+                                      cache_dir=Path(args.cache_dir) if args.cache_dir else None,
+                                      use_cache=not args.no_cache)
+    seconds = time.perf_counter() - t0
+    out.parent.mkdir(parents=True, exist_ok=True)
+    tmp = out.with_name(f".{out.stem}.tmp{os.getpid()}{out.suffix}")  # same suffix: save_hdr picks the format
+    try:
+        save_hdr(tmp, img)
+        os.replace(tmp, out)
+    except OSError as e:
+        raise VbctError(f"{out}: cannot write the output file ({e.strerror or e})") from None
+    finally:
+        if tmp.exists():
+            tmp.unlink()
+    outputs = [str(out)]
+    if args.png:
+        save_png(Path(args.png), img, args.exposure)
+        outputs.append(args.png)
+    src = "cache" if meta.get("cache_hit") else f"{meta.get('variant')}, {meta.get('integrator')}"
+    print(f"reference {scene.name} {w}x{h} spp {args.spp} bounces {args.bounces}: {seconds:.1f} s ({src})")
+    print("wrote " + ", ".join(outputs))
+    return 0
+
+
+# ---------------------------------------------------------------------------------------------- parser
+def build_parser() -> argparse.ArgumentParser:
+    from vbct.scene.builtin import DEFAULT_SCENE
+
+    p = _Parser(prog="vbct", description="Voxel-based cone tracing test-bed: dense grid, 3D clipmap and sparse "
+                                         "voxel octree compared.")
+    sub = p.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
+    sub.required = True
+
+    info = sub.add_parser("info", help="OpenGL renderer, capabilities, timing clock and available structures")
+    info.add_argument("--json", action="store_true", help="print JSON instead of text")
+    info.set_defaults(func=cmd_info)
+
+    scene_help = (f"built-in or shipped scene name (default {DEFAULT_SCENE}), a .toml scene file, "
+                  "or a mesh file (.obj/.gltf/.glb/.ply)")
+    r = sub.add_parser("render", help="render one image and print per-pass timings and GPU memory")
+    r.add_argument("--scene", default=DEFAULT_SCENE, help=scene_help)
+    r.add_argument("--assets", metavar="DIR", help="external asset root (default $VBCT_ASSETS, else ../shared/scenes)")
+    r.add_argument("--size", type=_size, default=DEFAULT_SIZE, metavar="WxH", help="image size (default 960x540)")
+    r.add_argument("--out", default="render.png", metavar="PNG", help="tone-mapped image (default render.png; "
+                   "'' to skip)")
+    r.add_argument("--hdr", metavar="NPY", help="also save the linear HDR image as float32 .npy")
+    r.add_argument("--json", metavar="PATH", help="write timings, memory, settings and stats as JSON ('-': stdout)")
+    r.add_argument("--time", type=_finite_float, default=0.0, metavar="T", help="scene time in seconds (animation)")
+    r.add_argument("--frames", type=_positive_int, default=1, metavar="N",
+                   help="render N frames and report the last (steady-state timings); default 1")
+    r.add_argument("--structure", choices=STRUCTURE_CHOICES, default=None,
+                   help="voxel structure for indirect light (default: dense when built, else none)")
+    r.add_argument("--voxels", type=_positive_int, metavar="N", help="lattice resolution N (default 128)")
+    r.add_argument("--levels", type=_positive_int, metavar="L", help="clipmap levels (default 6)")
+    r.add_argument("--cones", type=_positive_int, metavar="N", help="diffuse cones (default 6)")
+    r.add_argument("--aperture", type=_positive_float, metavar="DEG", help="diffuse cone full angle (default 60)")
+    r.add_argument("--coverage", choices=("binary", "msaa", "conservative"), help="voxel coverage (default msaa)")
+    r.add_argument("--terms", type=_terms, metavar="LIST", help="comma list of direct,diffuse,specular,ao "
+                   "(default all)")
+    r.add_argument("--view", choices=VIEW_CHOICES, help="what the image shows (default composite)")
+    r.add_argument("--view-level", type=_non_negative_int, metavar="K", help="mip level of the voxels view")
+    r.add_argument("--clipmap-update", choices=("full", "incremental"), help="clipmap update (default incremental)")
+    r.add_argument("--svo-traversal", choices=("cached", "topdown"), help="SVO lookup (default cached)")
+    r.add_argument("--exposure", type=_positive_float, metavar="E", help="exposure before tone mapping (default 1)")
+    r.add_argument("--shadow-size", type=_positive_int, metavar="N", help="sun shadow map size (default 2048)")
+    r.add_argument("--texture-size", type=_positive_int, metavar="N", help="texture array layer size (default 512)")
+    r.set_defaults(func=cmd_render)
+
+    ref = sub.add_parser("reference", help="path-traced reference image (Mitsuba 3; pip install 'vbct[reference]')")
+    ref.add_argument("--scene", default=DEFAULT_SCENE, help=scene_help)
+    ref.add_argument("--assets", metavar="DIR", help="external asset root")
+    ref.add_argument("--size", type=_size, default=DEFAULT_SIZE, metavar="WxH", help="image size (default 960x540)")
+    ref.add_argument("--spp", type=_positive_int, default=256, metavar="N", help="samples per pixel (default 256)")
+    ref.add_argument("--bounces", type=_bounces, default="many", help="0 (direct only), 1, 2, ... or many (default)")
+    ref.add_argument("--seed", type=_non_negative_int, default=0)
+    ref.add_argument("--time", type=_finite_float, default=0.0, metavar="T", help="scene time in seconds")
+    ref.add_argument("--out", required=True, metavar="FILE", help="linear HDR output (.npy or .exr)")
+    ref.add_argument("--png", metavar="PNG", help="also save a tone-mapped PNG")
+    ref.add_argument("--exposure", type=_positive_float, default=1.0, metavar="E", help="exposure of the PNG")
+    ref.add_argument("--cache-dir", metavar="DIR", help="reference cache (default $VBCT_CACHE/reference or "
+                     "~/.cache/vbct/reference)")
+    ref.add_argument("--no-cache", action="store_true", help="always render, do not read or write the cache")
+    ref.set_defaults(func=cmd_reference)
+    return p
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    try:
+        args = build_parser().parse_args(argv)
+        return int(args.func(args) or 0)
+    except SystemExit as e:  # argparse (usage errors: 2, --help: 0)
+        return e.code if isinstance(e.code, int) else (0 if e.code is None else 2)
+    except VbctError as e:
+        # One line: multi-line messages (GLSL compiler logs) are joined, banner lines of = or - dropped.
+        lines = [ln.strip() for ln in str(e).splitlines() if ln.strip() and set(ln.strip()) - set("=-")]
+        message = " | ".join(lines) or type(e).__name__
+        print(f"vbct: error: {message}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("vbct: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

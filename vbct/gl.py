@@ -1,0 +1,313 @@
+"""OpenGL context (headless EGL or a glfw window), capability checks, pass clock and GPU memory accounting."""
+
+from __future__ import annotations
+
+import ctypes
+import ctypes.util
+import os
+import time
+from collections.abc import Iterator
+from contextlib import contextmanager
+from dataclasses import dataclass, field
+from typing import Any
+
+import moderngl
+
+from vbct.errors import CapabilityError
+
+# What later passes need (checked once at start-up so a missing feature fails with its name, not deep
+# inside a pass).
+MIN_3D_TEXTURE_SIZE = 512
+MIN_IMAGE_UNITS = 8
+MIN_SSBO_BINDINGS = 8
+
+GL_MAX_IMAGE_UNITS = 0x8F38
+GL_MAX_SHADER_STORAGE_BUFFER_BINDINGS = 0x90DD
+GL_MAX_COMPUTE_WORK_GROUP_INVOCATIONS = 0x90EB
+GL_MAX_GEOMETRY_OUTPUT_VERTICES = 0x8DE0
+GL_TIME_ELAPSED = 0x88BF
+GL_QUERY_RESULT = 0x8866
+
+
+def enable_mesa_gl46() -> None:
+    """Mesa llvmpipe implements all of 4.6 but advertises 4.5; the override must be set before the context."""
+    os.environ.setdefault("MESA_GL_VERSION_OVERRIDE", "4.6")
+    os.environ.setdefault("MESA_GLSL_VERSION_OVERRIDE", "460")
+
+
+def create_headless_context() -> moderngl.Context:
+    enable_mesa_gl46()
+    errors = []
+    for version in (460, 450):
+        try:
+            return moderngl.create_standalone_context(backend="egl", require=version)
+        except Exception as exc:  # moderngl raises plain Exception when EGL or the version is missing
+            errors.append(f"{version // 100}.{version % 100 // 10}: {exc}")
+    raise CapabilityError(
+        "no headless OpenGL 4.5+ core context via EGL (" + "; ".join(errors) + "). "
+        "Install Mesa's EGL/DRI drivers (Debian: libegl1 libegl-mesa0 libgl1-mesa-dri) or a GPU driver.")
+
+
+def glsl_version(ctx: moderngl.Context) -> int:
+    return 460 if ctx.version_code >= 460 else 450
+
+
+@dataclass
+class Capabilities:
+    renderer: str
+    vendor: str
+    version: str
+    version_code: int
+    glsl_version: int
+    max_3d_texture_size: int
+    max_array_texture_layers: int
+    max_texture_size: int
+    max_image_units: int
+    max_ssbo_bindings: int
+    max_compute_invocations: int
+    max_geometry_output_vertices: int
+    atomic_float: bool
+    is_llvmpipe: bool
+
+    @classmethod
+    def query(cls, ctx: moderngl.Context) -> Capabilities:
+        info = ctx.info
+        ext = ctx.extensions
+
+        def get(name: int | str, default: int = 0) -> int:
+            try:
+                if isinstance(name, str):
+                    return int(info.get(name, default))
+                return int(_gl_get_integer(name))
+            except Exception:
+                return default
+
+        renderer = str(info.get("GL_RENDERER", "?"))
+        return cls(
+            renderer=renderer,
+            vendor=str(info.get("GL_VENDOR", "?")),
+            version=str(info.get("GL_VERSION", "?")),
+            version_code=ctx.version_code,
+            glsl_version=glsl_version(ctx),
+            max_3d_texture_size=get("GL_MAX_3D_TEXTURE_SIZE"),
+            max_array_texture_layers=get("GL_MAX_ARRAY_TEXTURE_LAYERS"),
+            max_texture_size=get("GL_MAX_TEXTURE_SIZE"),
+            max_image_units=get(GL_MAX_IMAGE_UNITS),
+            max_ssbo_bindings=get(GL_MAX_SHADER_STORAGE_BUFFER_BINDINGS),
+            max_compute_invocations=get(GL_MAX_COMPUTE_WORK_GROUP_INVOCATIONS),
+            max_geometry_output_vertices=get(GL_MAX_GEOMETRY_OUTPUT_VERTICES),
+            atomic_float="GL_NV_shader_atomic_float" in ext,
+            is_llvmpipe="llvmpipe" in renderer.lower() or "softpipe" in renderer.lower(),
+        )
+
+    def missing(self) -> list[str]:
+        """Names of the features later passes need that this context lacks."""
+        out = []
+        if self.version_code < 450:
+            out.append(f"OpenGL 4.5 core (have {self.version})")
+        if self.max_3d_texture_size < MIN_3D_TEXTURE_SIZE:
+            out.append(f"3D textures of {MIN_3D_TEXTURE_SIZE}^3 (max {self.max_3d_texture_size})")
+        if self.max_image_units < MIN_IMAGE_UNITS:
+            out.append(f"{MIN_IMAGE_UNITS} image units for image load/store and atomics (have {self.max_image_units})")
+        if self.max_ssbo_bindings < MIN_SSBO_BINDINGS:
+            out.append(f"{MIN_SSBO_BINDINGS} shader storage buffer bindings (have {self.max_ssbo_bindings})")
+        if self.max_compute_invocations < 256:
+            out.append(f"compute shaders with 256 invocations per group (have {self.max_compute_invocations})")
+        if self.max_geometry_output_vertices < 16:
+            out.append("geometry shaders")
+        return out
+
+    def require(self) -> None:
+        missing = self.missing()
+        if missing:
+            raise CapabilityError(f"OpenGL context '{self.renderer}' lacks: " + "; ".join(missing))
+
+    def as_dict(self) -> dict[str, Any]:
+        return dict(self.__dict__)
+
+
+# --- raw GL entry points moderngl does not expose (64-bit timer queries, integer queries) ---------------
+_libgl: ctypes.CDLL | None = None
+
+
+def raw_gl() -> ctypes.CDLL:
+    """libOpenGL (glvnd) for the few calls moderngl lacks; they act on the current context."""
+    global _libgl
+    if _libgl is None:
+        name = ctypes.util.find_library("OpenGL") or "libOpenGL.so.0"
+        _libgl = ctypes.CDLL(name)
+    return _libgl
+
+
+def _gl_get_integer(pname: int) -> int:
+    value = ctypes.c_int(0)
+    raw_gl().glGetIntegerv(ctypes.c_uint(pname), ctypes.byref(value))
+    return value.value
+
+
+class PassClock:
+    """Times passes. llvmpipe's timer queries are wrong (compute reports 1 ns, draws ~30x low), so there
+    the clock is glFinish + perf_counter; on real GPUs 64-bit GL_TIME_ELAPSED queries (moderngl's own query
+    is 32-bit and saturates at 4.29 s)."""
+
+    def __init__(self, ctx: moderngl.Context, caps: Capabilities, force: str | None = None) -> None:
+        self.ctx = ctx
+        self.name = force or ("finish+perf_counter" if caps.is_llvmpipe else "gl_timer")
+        self.times: dict[str, float] = {}
+        self._gl = raw_gl() if self.name == "gl_timer" else None
+
+    def reset(self) -> None:
+        self.times = {}
+
+    @contextmanager
+    def section(self, name: str) -> Iterator[None]:
+        if self._gl is None:
+            self.ctx.finish()
+            t0 = time.perf_counter()
+            yield
+            self.ctx.finish()
+            ms = (time.perf_counter() - t0) * 1000.0
+        else:
+            gl = self._gl
+            query = ctypes.c_uint(0)
+            gl.glGenQueries(1, ctypes.byref(query))
+            gl.glBeginQuery(GL_TIME_ELAPSED, query)
+            yield
+            gl.glEndQuery(GL_TIME_ELAPSED)
+            ns = ctypes.c_uint64(0)
+            gl.glGetQueryObjectui64v(query, GL_QUERY_RESULT, ctypes.byref(ns))
+            gl.glDeleteQueries(1, ctypes.byref(query))
+            ms = ns.value / 1e6
+        self.times[name] = self.times.get(name, 0.0) + ms
+
+
+_BYTES_PER_COMPONENT = {"f1": 1, "u1": 1, "i1": 1, "f2": 2, "u2": 2, "i2": 2, "f4": 4, "u4": 4, "i4": 4}
+
+
+@dataclass
+class GpuMemory:
+    """Every GPU allocation goes through here, so reported bytes are those of the real resources."""
+
+    ctx: moderngl.Context
+    entries: dict[str, tuple[str, int, Any]] = field(default_factory=dict)  # name -> (group, bytes, obj)
+
+    def _add(self, group: str, name: str, nbytes: int, obj: Any) -> Any:
+        self.release(name)
+        self.entries[name] = (group, int(nbytes), obj)
+        return obj
+
+    def release(self, name: str) -> None:
+        old = self.entries.pop(name, None)
+        if old is not None:
+            old[2].release()
+
+    def release_group(self, group: str) -> None:
+        for name in [n for n, e in self.entries.items() if e[0] == group]:
+            self.release(name)
+
+    def buffer(self, group: str, name: str, data: bytes | None = None, reserve: int = 0) -> moderngl.Buffer:
+        buf = self.ctx.buffer(data) if data is not None else self.ctx.buffer(reserve=max(int(reserve), 4))
+        return self._add(group, name, buf.size, buf)
+
+    def texture(self, group: str, name: str, size: tuple[int, int], components: int, dtype: str = "f1",
+                data: bytes | None = None, samples: int = 0, mipmaps: bool = False,
+                internal_format: int | None = None) -> moderngl.Texture:
+        kwargs: dict[str, Any] = {}
+        if internal_format is not None:
+            kwargs["internal_format"] = internal_format
+        tex = self.ctx.texture(size, components, data, samples=samples, dtype=dtype, **kwargs)
+        nbytes = size[0] * size[1] * components * _BYTES_PER_COMPONENT[dtype] * max(samples, 1)
+        return self._add(group, name, nbytes * (4 / 3 if mipmaps else 1), tex)
+
+    def depth_texture(self, group: str, name: str, size: tuple[int, int]) -> moderngl.Texture:
+        tex = self.ctx.depth_texture(size)
+        return self._add(group, name, size[0] * size[1] * 4, tex)
+
+    def texture_array(self, group: str, name: str, size: tuple[int, int, int], components: int,
+                      dtype: str = "f1", mipmaps: bool = False) -> moderngl.TextureArray:
+        tex = self.ctx.texture_array(size, components, dtype=dtype)
+        nbytes = size[0] * size[1] * size[2] * components * _BYTES_PER_COMPONENT[dtype]
+        return self._add(group, name, nbytes * (4 / 3 if mipmaps else 1), tex)
+
+    def texture_cube(self, group: str, name: str, size: tuple[int, int], components: int,
+                     dtype: str = "f4") -> moderngl.TextureCube:
+        tex = self.ctx.texture_cube(size, components, dtype=dtype)
+        return self._add(group, name, size[0] * size[1] * 6 * components * _BYTES_PER_COMPONENT[dtype], tex)
+
+    def texture3d(self, group: str, name: str, size: tuple[int, int, int], components: int, dtype: str = "f1",
+                  mipmap_levels: int = 1, internal_format: int | None = None) -> moderngl.Texture3D:
+        kwargs: dict[str, Any] = {}
+        if internal_format is not None:
+            kwargs["internal_format"] = internal_format
+        tex = self.ctx.texture3d(size, components, dtype=dtype, **kwargs)
+        texel = components * _BYTES_PER_COMPONENT[dtype]
+        nbytes = 0
+        for level in range(mipmap_levels):  # exact bytes of the mip chain that will be allocated
+            nbytes += texel * max(1, size[0] >> level) * max(1, size[1] >> level) * max(1, size[2] >> level)
+        if mipmap_levels > 1:
+            tex.build_mipmaps(0, mipmap_levels - 1)  # allocate the chain now so the accounting is true
+        return self._add(group, name, nbytes, tex)
+
+    def renderbuffer(self, group: str, name: str, size: tuple[int, int], components: int, samples: int = 0,
+                     dtype: str = "f1") -> moderngl.Renderbuffer:
+        rb = self.ctx.renderbuffer(size, components, samples=samples, dtype=dtype)
+        return self._add(group, name, size[0] * size[1] * components * _BYTES_PER_COMPONENT[dtype] * max(samples, 1),
+                         rb)
+
+    def by_group(self) -> dict[str, int]:
+        out: dict[str, int] = {}
+        for group, nbytes, _ in self.entries.values():
+            out[group] = out.get(group, 0) + nbytes
+        return dict(sorted(out.items()))
+
+    def by_name(self, group: str | None = None) -> dict[str, int]:
+        return {n: e[1] for n, e in self.entries.items() if group is None or e[0] == group}
+
+    def release_all(self) -> None:
+        for name in list(self.entries):
+            self.release(name)
+
+
+@dataclass
+class Gpu:
+    """The context and what every pass shares: capabilities, clock, memory accounting, shader library."""
+
+    ctx: moderngl.Context
+    caps: Capabilities
+    clock: PassClock
+    memory: GpuMemory
+    shaders: Any  # vbct.shaders.ShaderLibrary (typed loosely to avoid an import cycle)
+
+    @classmethod
+    def create(cls, ctx: moderngl.Context | None = None, clock: str | None = None) -> Gpu:
+        from vbct.shaders import ShaderLibrary
+
+        ctx = ctx or create_headless_context()
+        caps = Capabilities.query(ctx)
+        caps.require()
+        return cls(ctx, caps, PassClock(ctx, caps, clock), GpuMemory(ctx), ShaderLibrary(ctx))
+
+    def release(self) -> None:
+        self.memory.release_all()
+        self.shaders.release()
+
+
+_GL_FORMATS = {1: 0x1903, 2: 0x8227, 3: 0x1907, 4: 0x1908}  # RED, RG, RGB, RGBA
+_GL_INTEGER_FORMATS = {1: 0x8D94, 2: 0x8228, 3: 0x8D98, 4: 0x8D99}
+_GL_TYPES = {"f1": 0x1401, "f2": 0x140B, "f4": 0x1406, "u4": 0x1405, "i4": 0x1404}
+_NUMPY_TYPES = {"f1": "u1", "f2": "f2", "f4": "f4", "u4": "u4", "i4": "i4"}
+
+
+def read_texture_level(texture: Any, level: int, size: tuple[int, ...], components: int, dtype: str) -> Any:
+    """Read one mip level of a texture (moderngl reads only level 0 of 3D textures): glGetTextureImage."""
+    import numpy as np
+
+    count = int(np.prod(size)) * components
+    out = np.empty(count, dtype=_NUMPY_TYPES[dtype])
+    fmt = (_GL_INTEGER_FORMATS if dtype in ("u4", "i4") else _GL_FORMATS)[components]
+    gl = raw_gl()
+    gl.glPixelStorei(0x0D05, 1)  # GL_PACK_ALIGNMENT
+    gl.glGetTextureImage(ctypes.c_uint(texture.glo), ctypes.c_int(level), ctypes.c_uint(fmt),
+                         ctypes.c_uint(_GL_TYPES[dtype]), ctypes.c_int(out.nbytes),
+                         out.ctypes.data_as(ctypes.c_void_p))
+    return out

@@ -1,0 +1,231 @@
+"""The scene on the GPU: geometry uploaded once, materials in one SSBO, textures in three texture arrays.
+
+All static geometry is one vertex buffer drawn with a single call (the material index is a vertex
+attribute); each dynamic object is one more draw with its model matrix. Every pass that draws the scene
+(shadow maps, G-buffer, voxelization) uses ``draw`` and the shared vertex layout of shaders/common/scene.vert.
+"""
+
+from __future__ import annotations
+
+import struct
+from dataclasses import dataclass
+
+import moderngl
+import numpy as np
+
+from vbct.gl import Gpu
+from vbct.scene.model import MeshPart, Scene, Texture
+
+VERTEX_FORMAT = "3f 3f 2f 1i"
+VERTEX_ATTRIBUTES = ("in_position", "in_normal", "in_uv", "in_material")
+MATERIAL_STRUCT_BYTES = 64  # std430 layout of `Material` in shaders/common/material.glsl
+
+# Material flag bits (shaders/common/material.glsl has the same numbers).
+FLAG_TWO_SIDED = 1
+FLAG_NORMAL_GREEN_DOWN = 2
+FLAG_ALPHA_MASK = 4
+FLAG_INJECT_EMISSION = 8
+
+TEXTURE_UNIT_ALBEDO = 0
+TEXTURE_UNIT_NORMAL = 1
+TEXTURE_UNIT_SPECULAR = 2
+SSBO_MATERIALS = 0
+
+
+def set_uniforms(program: moderngl.Program | moderngl.ComputeShader, **values: object) -> None:
+    """Set the uniforms a program actually has (the compiler drops unused ones)."""
+    for name, value in values.items():
+        if name in program:
+            member = program[name]
+            if isinstance(value, np.ndarray):
+                data = np.ascontiguousarray(value, dtype="f4").tobytes()
+                # The compiler may shorten an array to the elements a shader really indexes.
+                size = member.array_length * member.dimension * 4  # type: ignore[union-attr]
+                member.write(data[:size])  # type: ignore[union-attr]
+            else:
+                member.value = value  # type: ignore[union-attr]
+
+
+def mat4_bytes(m: np.ndarray) -> bytes:
+    """Row-major numpy (column-vector convention) to GLSL's column-major mat4."""
+    return np.ascontiguousarray(np.asarray(m, dtype="f4").T).tobytes()
+
+
+def _interleave(parts: list[MeshPart]) -> tuple[bytes, bytes, int]:
+    vertex_chunks, index_chunks, base = [], [], 0
+    for part in parts:
+        n = part.positions.shape[0]
+        v = np.zeros(n, dtype=[("p", "f4", 3), ("n", "f4", 3), ("uv", "f4", 2), ("m", "i4")])
+        v["p"], v["n"], v["uv"], v["m"] = part.positions, part.normals, part.uvs, part.material
+        vertex_chunks.append(v.tobytes())
+        index_chunks.append((part.indices.astype(np.uint32) + base).tobytes())
+        base += n
+    count = sum(p.indices.size for p in parts)
+    return b"".join(vertex_chunks), b"".join(index_chunks), count
+
+
+@dataclass
+class MeshBuffers:
+    vbo: moderngl.Buffer
+    ibo: moderngl.Buffer
+    index_count: int
+    vaos: dict[int, moderngl.VertexArray]
+
+
+class TextureArrayPacker:
+    """Packs textures of any size into one array of equal layers (resampled), deduplicated by identity."""
+
+    def __init__(self, layer_size: int, channels: int) -> None:
+        self.layer_size = layer_size
+        self.channels = channels
+        self.layers: list[np.ndarray] = []
+        self._index: dict[tuple, int] = {}
+
+    def add(self, texture: Texture | None, alpha: Texture | None = None) -> int:
+        if texture is None and alpha is None:
+            return -1
+        key = (id(texture), id(alpha))
+        if key in self._index:
+            return self._index[key]
+        from vbct.scene.images import resize_rgba
+
+        size = self.layer_size
+        if texture is not None:
+            px = texture.load()
+        else:
+            px = np.full((size, size, 4), 255, np.uint8)
+        px = _to_channels(px, 4)
+        if alpha is not None:
+            mask = alpha.load()
+            mask = mask[..., 0] if mask.ndim == 3 else mask
+            mask_rgba = np.repeat(mask[..., None], 4, axis=2)
+            px = px.copy()
+            px[..., 3] = resize_rgba(mask_rgba, (px.shape[1], px.shape[0]))[..., 0]
+        layer = resize_rgba(px, (size, size)) if px.shape[:2] != (size, size) else px
+        # Texture rows are top-first; GL's t = 0 is the first row uploaded, and UV v = 0 is the bottom.
+        self.layers.append(np.ascontiguousarray(np.flipud(layer[..., : self.channels])))
+        self._index[key] = len(self.layers) - 1
+        return self._index[key]
+
+
+def _to_channels(px: np.ndarray, channels: int) -> np.ndarray:
+    if px.ndim == 2:
+        px = px[..., None]
+    c = px.shape[2]
+    if c == channels:
+        return px
+    if c == 1:
+        rgb = np.repeat(px, 3, axis=2)
+    elif c == 2:
+        rgb = np.repeat(px[..., :1], 3, axis=2)
+    else:
+        rgb = px[..., :3]
+    alpha = px[..., 3:4] if c == 4 else (px[..., 1:2] if c == 2 else np.full(px.shape[:2] + (1,), 255, np.uint8))
+    return np.concatenate([rgb, alpha], axis=2)[..., :channels]
+
+
+class GpuScene:
+    """Owns the scene's GPU resources (memory group 'scene')."""
+
+    def __init__(self, gpu: Gpu, scene: Scene, texture_size: int = 512) -> None:
+        self.gpu = gpu
+        self.scene = scene
+        mem = gpu.memory
+        self._vaos: dict[tuple[int, int], moderngl.VertexArray] = {}
+
+        data, indices, count = _interleave(scene.parts)
+        self.static = MeshBuffers(mem.buffer("scene", "static_vertices", data),
+                                  mem.buffer("scene", "static_indices", indices), count, {})
+        self.dynamic: list[MeshBuffers] = []
+        for i, obj in enumerate(scene.dynamic_objects):
+            d, ix, c = _interleave(obj.parts)
+            self.dynamic.append(MeshBuffers(mem.buffer("scene", f"dynamic{i}_vertices", d),
+                                            mem.buffer("scene", f"dynamic{i}_indices", ix), c, {}))
+        self._upload_materials(texture_size)
+
+    # --- materials and textures ---------------------------------------------------------------------
+    def _upload_materials(self, texture_size: int) -> None:
+        scene = self.scene
+        largest = 4
+        for m in scene.materials:
+            for t in (m.base_color_texture, m.alpha_texture, m.normal_texture, m.specular_texture):
+                if t is not None:
+                    largest = max(largest, *t.load().shape[:2])
+        size = min(texture_size, 1 << (largest - 1).bit_length())
+        albedo, normal, spec = TextureArrayPacker(size, 4), TextureArrayPacker(size, 4), TextureArrayPacker(size, 1)
+        records = []
+        for m in scene.materials:
+            flags = (FLAG_TWO_SIDED * m.two_sided) | (FLAG_NORMAL_GREEN_DOWN * m.normal_green_down)
+            if m.has_alpha_mask:
+                flags |= FLAG_ALPHA_MASK
+            if any(c > 0 for c in m.emission) and not scene.emission_is_light_proxy:
+                flags |= FLAG_INJECT_EMISSION
+            layers = (albedo.add(m.base_color_texture, m.alpha_texture), normal.add(m.normal_texture),
+                      spec.add(m.specular_texture), flags)
+            records.append(struct.pack("4f4f4f4i", *m.base_color, m.alpha_cutoff, *m.emission, m.specular,
+                                       m.roughness, 0.0, 0.0, 0.0, *layers))
+        mem = self.gpu.memory
+        self.materials = mem.buffer("scene", "materials", b"".join(records) or bytes(MATERIAL_STRUCT_BYTES))
+        self.texture_size = size
+        # moderngl cannot make an sRGB texture array: base colour stays sRGB-encoded RGBA8 and the shader
+        # decodes after filtering (shaders/common/material.glsl), a small filtering difference only.
+        self.albedo_array = self._array("albedo_textures", albedo)
+        self.normal_array = self._array("normal_textures", normal)
+        self.specular_array = self._array("specular_textures", spec)
+
+    def _array(self, name: str, packer: TextureArrayPacker) -> moderngl.TextureArray:
+        layers = packer.layers or [np.full((1, 1, packer.channels), 255, np.uint8)]
+        h, w = layers[0].shape[:2]
+        tex = self.gpu.memory.texture_array("scene", name, (w, h, len(layers)), packer.channels, mipmaps=True)
+        tex.write(np.stack(layers).tobytes())
+        tex.build_mipmaps()
+        tex.filter = (moderngl.LINEAR_MIPMAP_LINEAR, moderngl.LINEAR)
+        tex.anisotropy = 8.0
+        return tex
+
+    def bind_materials(self) -> None:
+        self.materials.bind_to_storage_buffer(SSBO_MATERIALS)
+        self.albedo_array.use(TEXTURE_UNIT_ALBEDO)
+        self.normal_array.use(TEXTURE_UNIT_NORMAL)
+        self.specular_array.use(TEXTURE_UNIT_SPECULAR)
+
+    def material_uniforms(self) -> dict[str, int]:
+        return {"u_albedo_tex": TEXTURE_UNIT_ALBEDO, "u_normal_tex": TEXTURE_UNIT_NORMAL,
+                "u_specular_tex": TEXTURE_UNIT_SPECULAR}
+
+    # --- drawing ------------------------------------------------------------------------------------
+    def _vao(self, program: moderngl.Program, buffers: MeshBuffers) -> moderngl.VertexArray:
+        key = id(program)
+        if key not in buffers.vaos:
+            names = [a for a in VERTEX_ATTRIBUTES if a in program]
+            # Attributes a program does not read become padding (every attribute is 4-byte components).
+            fmt = " ".join(f if a in names else f"{int(f[:-1]) * 4}x"
+                           for f, a in zip(VERTEX_FORMAT.split(), VERTEX_ATTRIBUTES, strict=True))
+            buffers.vaos[key] = self.gpu.ctx.vertex_array(program, [(buffers.vbo, fmt, *names)], buffers.ibo)
+        return buffers.vaos[key]
+
+    def model_matrices(self, time: float) -> list[np.ndarray]:
+        return [obj.animation.matrix(time) for obj in self.scene.dynamic_objects]
+
+    def draw(self, program: moderngl.Program, time: float = 0.0, static: bool = True, dynamic: bool = True,
+             mode: int = moderngl.TRIANGLES, only_dynamic: int | None = None) -> None:
+        """Draw the static geometry and/or the dynamic objects at ``time`` with ``program``."""
+        if static and only_dynamic is None and self.static.index_count:
+            if "u_model" in program:
+                program["u_model"].write(mat4_bytes(np.eye(4)))  # type: ignore[union-attr]
+            self._vao(program, self.static).render(mode, vertices=self.static.index_count)
+        if dynamic or only_dynamic is not None:
+            for i, (buffers, m) in enumerate(zip(self.dynamic, self.model_matrices(time), strict=True)):
+                if only_dynamic is not None and i != only_dynamic:
+                    continue
+                if "u_model" in program:
+                    program["u_model"].write(mat4_bytes(m))  # type: ignore[union-attr]
+                self._vao(program, buffers).render(mode, vertices=buffers.index_count)
+
+    def release(self) -> None:
+        for b in [self.static, *self.dynamic]:
+            for vao in b.vaos.values():
+                vao.release()
+            b.vaos.clear()
+        self.gpu.memory.release_group("scene")
+

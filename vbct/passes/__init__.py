@@ -1,0 +1,1 @@
+"""Render passes: each one job, each declaring the named resources it reads and writes."""

@@ -1,0 +1,65 @@
+"""Deferred G-buffer: albedo+specular (RGBA8), shading normal+roughness, world position, emission,
+geometric normal (float targets), depth. Reads the scene; writes ``gbuffer``."""
+
+from __future__ import annotations
+
+import moderngl
+
+from vbct.gl import Gpu
+from vbct.gpu_scene import GpuScene, mat4_bytes, set_uniforms
+from vbct.passes.base import Frame, RenderPass
+
+# name -> (components, dtype); location order matches shaders/gbuffer.frag
+GBUFFER_TARGETS = {
+    "g_albedo": (4, "f1"),
+    "g_normal": (4, "f2"),
+    "g_position": (4, "f4"),
+    "g_emission": (4, "f2"),
+    "g_geometric": (4, "f2"),
+}
+
+
+class GBuffer:
+    def __init__(self, gpu: Gpu, size: tuple[int, int]) -> None:
+        mem = gpu.memory
+        self.size = size
+        self.textures = {name: mem.texture("gbuffer", name, size, c, dtype) for name, (c, dtype) in
+                         GBUFFER_TARGETS.items()}
+        for tex in self.textures.values():
+            tex.filter = (moderngl.NEAREST, moderngl.NEAREST)
+        self.depth = mem.depth_texture("gbuffer", "g_depth", size)
+        self.fbo = gpu.ctx.framebuffer(list(self.textures.values()), self.depth)
+
+    def bind(self, program: moderngl.Program | moderngl.ComputeShader, first_unit: int = 0) -> int:
+        """Bind every target that ``program`` samples; returns the next free texture unit."""
+        unit = first_unit
+        for name, tex in self.textures.items():
+            if name in program:
+                tex.use(unit)
+                program[name].value = unit  # type: ignore[union-attr]
+                unit += 1
+        return unit
+
+
+class GBufferPass(RenderPass):
+    name = "gbuffer"
+    writes = ("gbuffer",)
+
+    def __init__(self, gpu: Gpu, scene: GpuScene, size: tuple[int, int]) -> None:
+        super().__init__(gpu, scene)
+        self.gbuffer = GBuffer(gpu, size)
+        self.program = gpu.shaders.program("common/scene.vert", "gbuffer.frag")
+
+    def execute(self, frame: Frame) -> bool:
+        ctx = self.gpu.ctx
+        fbo = self.gbuffer.fbo
+        fbo.use()
+        fbo.clear(0.0, 0.0, 0.0, 0.0, depth=1.0)
+        ctx.enable(moderngl.DEPTH_TEST)
+        ctx.disable(moderngl.CULL_FACE)
+        self.scene.bind_materials()
+        set_uniforms(self.program, u_eye=tuple(frame.eye), **self.scene.material_uniforms())
+        self.program["u_view_proj"].write(mat4_bytes(frame.view_proj))  # type: ignore[union-attr]
+        self.scene.draw(self.program, frame.time)
+        frame.resources["gbuffer"] = self.gbuffer
+        return True

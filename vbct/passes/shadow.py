@@ -1,0 +1,188 @@
+"""Shadow maps: an orthographic map for the sun fitted to the scene, a 6-face atlas per point/spot light.
+
+Reads the scene geometry; writes ``shadow_maps``. Re-rendered only when a light or a dynamic object moved
+(a static scene renders its shadow maps once). Bias: slope-scaled polygon offset at render time plus a
+normal offset of ``normal_offset_texels`` shadow texels at lookup (shaders/common/lights.glsl).
+"""
+
+from __future__ import annotations
+
+import math
+
+import moderngl
+import numpy as np
+
+from vbct.gl import Gpu
+from vbct.gpu_scene import GpuScene, mat4_bytes, set_uniforms
+from vbct.passes.base import Frame, RenderPass
+from vbct.scene.model import PointLight
+from vbct.transforms import CUBE_FACES, look_at, normalize, ortho, perspective
+
+MAX_POINT_LIGHTS = 4  # shaders/common/lights.glsl
+UNIT_SUN_SHADOW = 8
+UNIT_POINT_SHADOW = 9  # .. 12
+PROFILE_IDS = {"isotropic": 0, "cosine": 1, "spot": 2}
+# Maps [-1,1] clip space to [0,1] texture space.
+_BIAS = np.array([[0.5, 0, 0, 0.5], [0, 0.5, 0, 0.5], [0, 0, 0.5, 0.5], [0, 0, 0, 1.0]])
+
+
+class ShadowPass(RenderPass):
+    name = "shadow"
+    writes = ("shadow_maps",)
+
+    def __init__(self, gpu: Gpu, scene: GpuScene, sun_size: int = 2048, point_size: int = 512,
+                 normal_offset_texels: float = 1.5, slope_bias: tuple[float, float] = (2.0, 4.0)) -> None:
+        super().__init__(gpu, scene)
+        s = scene.scene
+        if len(s.point_lights) > MAX_POINT_LIGHTS:
+            from vbct.errors import SceneError
+
+            raise SceneError(f"scene '{s.name}': {len(s.point_lights)} point/spot lights, at most "
+                             f"{MAX_POINT_LIGHTS} are supported; remove some")
+        for light in s.point_lights:
+            if light.profile not in PROFILE_IDS:
+                from vbct.errors import SceneError
+
+                raise SceneError(f"scene '{s.name}': unknown light profile '{light.profile}' "
+                                 f"(use one of {', '.join(PROFILE_IDS)})")
+        self.sun_size, self.point_size = sun_size, point_size
+        self.normal_offset_texels = normal_offset_texels
+        self.slope_bias = slope_bias
+        self.program = gpu.shaders.program("common/scene.vert", "shadow.frag")
+        self.lo, self.hi = s.bounds()
+        self.diagonal = float(np.linalg.norm(self.hi - self.lo))
+        mem = gpu.memory
+        self.sun_map = self.sun_fbo = None
+        if s.sun is not None:
+            self.sun_map = mem.depth_texture("shadow", "sun_shadow", (sun_size, sun_size))
+            self.sun_fbo = gpu.ctx.framebuffer(depth_attachment=self.sun_map)
+            self.sun_matrix, self.sun_texel_world = self._fit_sun()
+        self.point_maps, self.point_fbos, self.point_faces = [], [], []
+        for i, light in enumerate(s.point_lights):
+            tex = mem.depth_texture("shadow", f"point{i}_shadow", (3 * point_size, 2 * point_size))
+            self.point_maps.append(tex)
+            self.point_fbos.append(gpu.ctx.framebuffer(depth_attachment=tex))
+            self.point_faces.append(self._face_matrices(light))
+        for tex in [self.sun_map, *self.point_maps]:
+            if tex is not None:
+                tex.compare_func = "<="  # sampler2DShadow: hardware 2x2 PCF on top of the 3x3 taps
+                tex.filter = (moderngl.LINEAR, moderngl.LINEAR)
+        self._rendered_key: tuple | None = None
+
+    # --- light fitting --------------------------------------------------------------------------------
+    def _fit_sun(self) -> tuple[np.ndarray, float]:
+        sun = self.scene.scene.sun
+        assert sun is not None
+        d = normalize(np.asarray(sun.direction))
+        centre = (self.lo + self.hi) / 2
+        view = look_at(centre + d * self.diagonal, centre, (0.0, 1.0, 0.0))
+        corners = np.array([[x, y, z, 1.0] for x in (self.lo[0], self.hi[0]) for y in (self.lo[1], self.hi[1])
+                            for z in (self.lo[2], self.hi[2])])
+        ls = (view @ corners.T).T[:, :3]
+        a, b = ls.min(axis=0), ls.max(axis=0)
+        pad = 0.01 * self.diagonal
+        proj = ortho(a[0] - pad, b[0] + pad, a[1] - pad, b[1] + pad, -b[2] - pad, -a[2] + pad)
+        self.sun_view_proj = proj @ view
+        texel = max(b[0] - a[0], b[1] - a[1]) / self.sun_size
+        return _BIAS @ self.sun_view_proj, float(texel)
+
+    def _face_matrices(self, light: PointLight) -> list[np.ndarray | None]:
+        """World -> clip per cube face; None for faces that see only directions the light does not emit."""
+        near = max(self.diagonal * 1e-4, 1e-4)
+        proj = perspective(90.0, 1.0, near, self.diagonal * 2.0)
+        pos = np.asarray(light.position, dtype=np.float64)
+        axis = normalize(np.asarray(light.axis)) if light.profile != "isotropic" else None
+        faces: list[np.ndarray | None] = []
+        for direction, up in CUBE_FACES:
+            d = np.asarray(direction, dtype=np.float64)
+            if axis is not None:
+                # A face spans directions within ~54.7 deg of its axis; skip it when all are behind the light.
+                u = np.asarray(up, dtype=np.float64)
+                r = np.cross(d, u)
+                corners = [d + sx * r + sy * u for sx in (-1, 1) for sy in (-1, 1)]
+                limit = 0.0 if light.profile == "cosine" else math.cos(math.radians(light.outer_angle_deg))
+                if max(float(np.dot(normalize(c), axis)) for c in corners) <= limit - 1e-9 and \
+                        float(np.dot(d, axis)) <= limit:
+                    faces.append(None)
+                    continue
+            faces.append(proj @ look_at(pos, pos + d, up))
+        return faces
+
+    # --- rendering --------------------------------------------------------------------------------------
+    def _key(self, frame: Frame) -> tuple:
+        s = self.scene.scene
+        dyn = frame.time if s.dynamic_objects else None
+        return (dyn, repr(s.sun), repr(s.point_lights))
+
+    def execute(self, frame: Frame) -> bool:
+        frame.resources["shadow_maps"] = self
+        key = self._key(frame)
+        frame.resources["shadows_changed"] = key != self._rendered_key
+        if key == self._rendered_key:
+            return False  # nothing moved since the maps were drawn
+        ctx = self.gpu.ctx
+        self.scene.bind_materials()
+        set_uniforms(self.program, **self.scene.material_uniforms())
+        ctx.enable(moderngl.DEPTH_TEST)
+        ctx.disable(moderngl.CULL_FACE)  # thin two-sided geometry must cast shadows from both sides
+        ctx.polygon_offset = self.slope_bias
+        try:
+            if self.sun_fbo is not None:
+                self.sun_fbo.use()
+                self.sun_fbo.clear(depth=1.0)
+                self.program["u_view_proj"].write(mat4_bytes(self.sun_view_proj))  # type: ignore[union-attr]
+                self.scene.draw(self.program, frame.time)
+            for fbo, faces in zip(self.point_fbos, self.point_faces, strict=True):
+                fbo.use()
+                fbo.clear(depth=1.0)
+                for f, vp in enumerate(faces):
+                    if vp is None:
+                        continue
+                    n = self.point_size
+                    fbo.viewport = ((f % 3) * n, (f // 3) * n, n, n)
+                    fbo.use()  # moderngl applies a framebuffer's viewport when it is bound
+                    self.program["u_view_proj"].write(mat4_bytes(vp))  # type: ignore[union-attr]
+                    self.scene.draw(self.program, frame.time)
+        finally:
+            ctx.polygon_offset = (0.0, 0.0)
+        self._rendered_key = key
+        frame.stats["shadow_faces"] = int(self.sun_fbo is not None) + sum(
+            f is not None for faces in self.point_faces for f in faces)
+        return True
+
+    def bind_lights(self, program: moderngl.Program | moderngl.ComputeShader) -> None:
+        """Set the uniforms of shaders/common/lights.glsl on ``program`` and bind the shadow maps."""
+        s = self.scene.scene
+        # Sampler uniforms always get their own units: two sampler types on one unit is a GL error even
+        # when the shader never samples them.
+        values: dict[str, object] = {"u_has_sun": int(s.sun is not None), "u_point_count": len(s.point_lights),
+                                     "u_shadow_normal_offset": self.normal_offset_texels,
+                                     "u_sun_shadow": UNIT_SUN_SHADOW}
+        if s.sun is not None:
+            assert self.sun_map is not None
+            self.sun_map.use(UNIT_SUN_SHADOW)
+            values.update(u_sun_dir=tuple(normalize(np.asarray(s.sun.direction))),
+                          u_sun_irradiance=tuple(float(c) * s.sun.intensity for c in s.sun.color),
+                          u_sun_texel_world=self.sun_texel_world)
+            if "u_sun_matrix" in program:
+                program["u_sun_matrix"].write(mat4_bytes(self.sun_matrix))  # type: ignore[union-attr]
+        n = MAX_POINT_LIGHTS
+        pos, inten, axis, params = (np.zeros((n, 4), "f4") for _ in range(4))
+        faces = np.tile(np.eye(4, dtype="f4"), (n * 6, 1, 1))
+        for i, light in enumerate(s.point_lights):
+            self.point_maps[i].use(UNIT_POINT_SHADOW + i)
+            pos[i] = (*light.position, PROFILE_IDS[light.profile])
+            inten[i, :3] = np.asarray(light.color) * light.intensity
+            axis[i] = (*normalize(np.asarray(light.axis)), math.cos(math.radians(light.outer_angle_deg)))
+            params[i, :2] = (math.cos(math.radians(light.inner_angle_deg)), self.point_size)
+            for f, vp in enumerate(self.point_faces[i]):
+                if vp is not None:
+                    faces[i * 6 + f] = vp
+        values.update(u_point_position=pos, u_point_intensity=inten, u_point_axis=axis, u_point_params=params)
+        set_uniforms(program, **values)
+        if "u_point_face_matrix" in program:
+            program["u_point_face_matrix"].write(np.ascontiguousarray(faces.transpose(0, 2, 1)).tobytes())  # type: ignore[union-attr]
+        if "u_point_shadow" in program:
+            member = program["u_point_shadow"]
+            units = np.arange(UNIT_POINT_SHADOW, UNIT_POINT_SHADOW + n, dtype="i4")[: member.array_length]  # type: ignore[union-attr]
+            member.write(units.tobytes())  # type: ignore[union-attr]

@@ -1,0 +1,276 @@
+"""The one voxelization pass shared by every structure, and the resolve/injection passes after it.
+
+``Voxelizer.run`` rasterizes the scene (or one dynamic object) onto any ``Lattice`` (a dense grid, a clipmap
+level, an SVO's finest level), clipped to a sub-box before rasterization, into one of three outputs:
+``accumulate`` (exact integer sums in ``VoxelAccumulators``), ``count`` (fragment count only) or ``append``
+(packed fragments into a list). Coverage: ``binary`` (MSAA 4x generates fragments, each counts once),
+``msaa`` (weighted by covered samples) or ``conservative`` (triangle expansion in the geometry stage).
+
+Fragment-list entry (uvec4, 16 bytes): x = position x<<20 | y<<10 | z (10 bits per axis: lattices up to
+1024^3); y = albedo r | g<<8 | b<<16 | (weight | two_sided<<3)<<24; z = normal (n*0.5+0.5)*255 in r|g<<8|b<<16;
+w = emission relative to the emission scale, 8 bits per channel.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import moderngl
+import numpy as np
+
+from vbct.errors import VbctError
+from vbct.gl import Gpu
+from vbct.gpu_scene import GpuScene, set_uniforms
+
+COVERAGES = ("binary", "msaa", "conservative")
+OUTPUTS = ("accumulate", "count", "append")
+ACC_CHANNELS_BASE = 8  # shaders/common/voxel_accumulators.glsl
+ACC_CHANNELS_EMISSION = 11
+MAX_WEIGHT_PER_VOXEL = 16_843_009  # 2^32-1 // (255 * 1): 8-bit values times weights must fit a uint32 sum
+MAX_FRAGMENTS_PER_VOXEL_MSAA = MAX_WEIGHT_PER_VOXEL // 4
+MAX_APPEND_LATTICE = 1024  # 10 bits per axis in the packed fragment position
+COUNTER_WORDS = 8  # [0] fragments emitted [1] FS invocations [2] list overflow [3] append index
+#                    [4] voxels resolved [5] accumulator overflow [6] voxels injected [7] spare
+IMAGE_UNIT_ALBEDO, IMAGE_UNIT_NORMAL, IMAGE_UNIT_EMISSION, IMAGE_UNIT_RADIANCE = 12, 13, 14, 15
+
+
+class AccumulatorOverflow(VbctError):
+    pass
+
+
+@dataclass
+class Lattice:
+    origin: np.ndarray  # world position of voxel (0,0,0)'s min corner
+    voxel_size: float
+    dims: tuple[int, int, int]
+    storage_dims: tuple[int, int, int] | None = None  # toroidal window (clipmap); default = dims
+    wrap_origin: tuple[int, int, int] = (0, 0, 0)
+    storage_offset: tuple[int, int, int] = (0, 0, 0)
+
+    def uniforms(self) -> dict[str, object]:
+        return {"u_lattice_origin": tuple(float(x) for x in self.origin), "u_voxel_size": float(self.voxel_size),
+                "u_lattice_dims": tuple(int(d) for d in self.dims),
+                "u_storage_dims": tuple(int(d) for d in (self.storage_dims or self.dims)),
+                "u_wrap_origin": tuple(int(x) for x in self.wrap_origin),
+                "u_storage_offset": tuple(int(x) for x in self.storage_offset)}
+
+    @classmethod
+    def cube_around(cls, lo: np.ndarray, hi: np.ndarray, n: int, margin_voxels: float = 1.0) -> Lattice:
+        """A cubic N^3 lattice over the bounds (cubic voxels), with a small margin so surfaces on the bounds
+        are inside."""
+        extent = float(np.max(hi - lo))
+        voxel = extent / (n - 2 * margin_voxels) if n > 2 * margin_voxels else extent / n
+        centre = (np.asarray(lo) + np.asarray(hi)) / 2
+        return cls(origin=centre - voxel * n / 2, voxel_size=voxel, dims=(n, n, n))
+
+
+class Counters:
+    """An SSBO of uint counters the voxel passes increment (fragments, invocations, overflow flags)."""
+
+    def __init__(self, gpu: Gpu, group: str, name: str) -> None:
+        self.buffer = gpu.memory.buffer(group, name, reserve=COUNTER_WORDS * 4)
+        self.reset()
+
+    def reset(self) -> None:
+        self.buffer.write(bytes(COUNTER_WORDS * 4))
+
+    def bind(self) -> None:
+        self.buffer.bind_to_storage_buffer(1)
+
+    def read(self) -> np.ndarray:
+        return np.frombuffer(self.buffer.read(), dtype=np.uint32).copy()
+
+
+class VoxelAccumulators:
+    """r32ui 3D images, one per channel (8, or 11 when the scene injects emission)."""
+
+    def __init__(self, gpu: Gpu, group: str, size: tuple[int, int, int], emission: bool) -> None:
+        self.gpu = gpu
+        self.size = size
+        self.channels = ACC_CHANNELS_EMISSION if emission else ACC_CHANNELS_BASE
+        self.images = [gpu.memory.texture3d(group, f"accumulator{c}", size, 1, "u4") for c in range(self.channels)]
+        self._clear = gpu.shaders.compute("voxel_clear.comp")
+        self.clear()
+
+    def bind(self) -> None:
+        for c, img in enumerate(self.images):
+            img.bind_to_image(c, read=True, write=True)
+
+    def clear(self, box_min: tuple[int, int, int] = (0, 0, 0), box_max: tuple[int, int, int] | None = None) -> None:
+        """Zero a box of storage texels (the whole images by default)."""
+        box_max = box_max or self.size
+        extent = [b - a for a, b in zip(box_min, box_max, strict=True)]
+        if min(extent) <= 0:
+            return
+        for c, img in enumerate(self.images):
+            img.bind_to_image(0, read=False, write=True)
+            set_uniforms(self._clear, u_box_min=tuple(box_min), u_box_max=tuple(box_max))
+            self._clear.run(*(-(-e // 4) for e in extent))
+            del c
+        self.gpu.ctx.memory_barrier()
+
+    def defines(self) -> dict[str, object]:
+        return {"ACC_CHANNELS": self.channels}
+
+
+class Voxelizer:
+    """Rasterizes triangles onto a lattice. One GLSL path; the output and coverage are defines."""
+
+    def __init__(self, gpu: Gpu, scene: GpuScene, coverage: str = "msaa") -> None:
+        if coverage not in COVERAGES:
+            raise VbctError(f"unknown coverage '{coverage}' (choose from {', '.join(COVERAGES)})")
+        self.gpu = gpu
+        self.scene = scene
+        self.coverage = coverage
+        self.emission = scene_has_injected_emission(scene)
+        self.emission_scale = emission_scale(scene)
+        self._fbos: dict[int, moderngl.Framebuffer] = {}
+
+    def program(self, output: str) -> moderngl.Program:
+        if output not in OUTPUTS:
+            raise ValueError(output)
+        defines: dict[str, object] = {f"VOXELIZE_{output.upper()}": 1, f"COVERAGE_{self.coverage.upper()}": 1,
+                                      "ACC_CHANNELS": ACC_CHANNELS_EMISSION if self.emission else ACC_CHANNELS_BASE}
+        return self.gpu.shaders.program("common/scene.vert", "voxelize.frag", "voxelize.geom", defines=defines)
+
+    def _framebuffer(self, raster: int) -> moderngl.Framebuffer:
+        if raster not in self._fbos:
+            samples = 0 if self.coverage == "conservative" else 4
+            self._fbos[raster] = self.gpu.ctx.empty_framebuffer((raster, raster), samples=samples)
+        return self._fbos[raster]
+
+    def run(self, lattice: Lattice, output: str, counters: Counters, *, time: float = 0.0,
+            accumulators: VoxelAccumulators | None = None, fragment_list: moderngl.Buffer | None = None,
+            capacity: int = 0, clip_min: tuple[float, float, float] | None = None,
+            clip_max: tuple[float, float, float] | None = None, static: bool = True, dynamic: bool = True,
+            only_dynamic: int | None = None, subtract: bool = False) -> None:
+        """Voxelize into ``output``. ``clip_min/max`` is a sub-box in lattice voxels (default: the lattice)."""
+        if output == "append" and max(lattice.dims) > MAX_APPEND_LATTICE:
+            raise VbctError(f"fragment lists pack 10 bits per axis: lattices up to {MAX_APPEND_LATTICE}^3, "
+                            f"asked for {max(lattice.dims)}")
+        ctx = self.gpu.ctx
+        prog = self.program(output)
+        raster = int(max(lattice.dims))
+        fbo = self._framebuffer(raster)
+        fbo.use()
+        ctx.disable(moderngl.DEPTH_TEST | moderngl.CULL_FACE)
+        self.scene.bind_materials()
+        counters.bind()
+        if accumulators is not None:
+            accumulators.bind()
+        if fragment_list is not None:
+            fragment_list.bind_to_storage_buffer(2)
+        identity = np.eye(4, dtype="f4")
+        prog["u_view_proj"].write(identity.tobytes())  # type: ignore[union-attr]
+        set_uniforms(prog, **lattice.uniforms(), **self.scene.material_uniforms(),
+                     u_clip_min=tuple(float(c) for c in (clip_min or (0.0, 0.0, 0.0))),
+                     u_clip_max=tuple(float(c) for c in (clip_max or lattice.dims)),
+                     u_raster_size=float(raster), u_emission_scale=tuple(self.emission_scale),
+                     u_subtract=int(subtract), u_capacity=int(capacity))
+        for i in range(6):
+            ctx.enable_direct(0x3000 + i)  # GL_CLIP_DISTANCE0..5: the sub-box clip
+        try:
+            self.scene.draw(prog, time, static=static, dynamic=dynamic, only_dynamic=only_dynamic)
+        finally:
+            for i in range(6):
+                ctx.disable_direct(0x3000 + i)
+        ctx.memory_barrier()
+
+
+def scene_has_injected_emission(scene: GpuScene) -> bool:
+    s = scene.scene
+    return not s.emission_is_light_proxy and any(max(m.emission) > 0 for m in s.materials)
+
+
+def emission_scale(scene: GpuScene) -> tuple[float, float, float]:
+    """Per-channel maximum emission: emission is stored as 8 bits relative to it (exact for one level)."""
+    s = scene.scene
+    top = np.zeros(3)
+    for m in s.materials:
+        top = np.maximum(top, np.asarray(m.emission, dtype=np.float64))
+    return tuple(float(max(v, 1e-30)) for v in top)  # type: ignore[return-value]
+
+
+def radiance_scale(scene: GpuScene) -> float:
+    """Voxel radiance is stored times this factor so that fp16 keeps full precision for any light level:
+    the brightest plausible injected radiance maps to about 1."""
+    s = scene.scene
+    lo, hi = s.bounds()
+    diag = float(np.linalg.norm(hi - lo)) or 1.0
+    ref = 0.0
+    if s.sun is not None:
+        ref = max(ref, s.sun.intensity * max(s.sun.color))
+    for light in s.point_lights:
+        ref = max(ref, light.intensity * max(light.color) / (0.05 * diag) ** 2)
+    if scene_has_injected_emission(scene):
+        ref = max(ref, max(emission_scale(scene)))
+    return 1.0 / ref if ref > 0 else 1.0
+
+
+class VoxelShading:
+    """Resolve (integer sums -> albedo/opacity, normal, emission) and injection (-> radiance) over a box.
+
+    Used by the dense grid and each clipmap level; the images are storage-sized and share the lattice's
+    toroidal addressing."""
+
+    def __init__(self, gpu: Gpu, scene: GpuScene, group: str, size: tuple[int, int, int], coverage: str,
+                 accumulators: VoxelAccumulators) -> None:
+        self.gpu = gpu
+        self.scene = scene
+        self.accumulators = accumulators
+        mem = gpu.memory
+        self.albedo = mem.texture3d(group, "voxel_albedo", size, 4, "f1")
+        self.normal = mem.texture3d(group, "voxel_normal", size, 4, "f1")
+        self.emission = None
+        if accumulators.channels > ACC_CHANNELS_BASE:
+            self.emission = mem.texture3d(group, "voxel_emission", size, 4, "f2")
+        self.fractional = coverage == "msaa"
+        self._resolve = gpu.shaders.compute("voxel_resolve.comp", accumulators.defines())
+        inject_defines: dict[str, object] = {"HAS_EMISSION": 1} if self.emission is not None else {}
+        self._inject = gpu.shaders.compute("voxel_inject.comp", inject_defines)
+        self.radiance_scale = radiance_scale(scene)
+        self.emission_scale = emission_scale(scene)
+
+    def resolve(self, lattice: Lattice, counters: Counters, box_min: tuple[int, int, int],
+                box_max: tuple[int, int, int]) -> None:
+        prog = self._resolve
+        self.accumulators.bind()
+        counters.bind()
+        self.albedo.bind_to_image(IMAGE_UNIT_ALBEDO, read=False, write=True)
+        self.normal.bind_to_image(IMAGE_UNIT_NORMAL, read=False, write=True)
+        if self.emission is not None:
+            self.emission.bind_to_image(IMAGE_UNIT_EMISSION, read=False, write=True)
+        set_uniforms(prog, **lattice.uniforms(), u_box_min=tuple(box_min), u_box_max=tuple(box_max),
+                     u_fractional=int(self.fractional))
+        _dispatch(prog, box_min, box_max)
+        self.gpu.ctx.memory_barrier()
+
+    def inject(self, lattice: Lattice, counters: Counters, shadows: object, radiance: moderngl.Texture3D,
+               box_min: tuple[int, int, int], box_max: tuple[int, int, int],
+               out_offset: tuple[int, int, int] = (0, 0, 0), bias_voxels: float = 1.0) -> None:
+        prog = self._inject
+        counters.bind()
+        self.albedo.bind_to_image(IMAGE_UNIT_ALBEDO, read=True, write=False)
+        self.normal.bind_to_image(IMAGE_UNIT_NORMAL, read=True, write=False)
+        if self.emission is not None:
+            self.emission.bind_to_image(IMAGE_UNIT_EMISSION, read=True, write=False)
+        radiance.bind_to_image(IMAGE_UNIT_RADIANCE, read=False, write=True, level=0)
+        shadows.bind_lights(prog)  # type: ignore[attr-defined]
+        set_uniforms(prog, **lattice.uniforms(), u_box_min=tuple(box_min), u_box_max=tuple(box_max),
+                     u_out_offset=tuple(out_offset), u_radiance_scale=float(self.radiance_scale),
+                     u_emission_scale=tuple(self.emission_scale), u_bias_voxels=float(bias_voxels))
+        _dispatch(prog, box_min, box_max)
+        self.gpu.ctx.memory_barrier()
+
+
+def _dispatch(prog: moderngl.ComputeShader, box_min: tuple[int, int, int], box_max: tuple[int, int, int]) -> None:
+    extent = [int(b) - int(a) for a, b in zip(box_min, box_max, strict=True)]
+    if min(extent) > 0:
+        prog.run(*(-(-e // 4) for e in extent))
+
+
+def check_accumulator_overflow(counters: np.ndarray, where: str) -> None:
+    if counters[5]:
+        raise AccumulatorOverflow(
+            f"{where}: a voxel received more than {MAX_WEIGHT_PER_VOXEL:,} units of coverage weight "
+            f"({MAX_FRAGMENTS_PER_VOXEL_MSAA:,} MSAA-4x fragments), past the exact 32-bit sums; use a finer lattice")

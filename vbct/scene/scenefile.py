@@ -1,0 +1,365 @@
+"""TOML scene files -> model.Scene.
+
+Schema (every key is checked: unknown keys, wrong types and wrong lengths are SceneErrors naming the file
+and the key path, e.g. ``sun.colour`` or ``dynamic_objects[1].keys[0].rotate``)::
+
+    name = "sponza"                      # optional, default: the file's stem
+    camera_path = "sponza_path.json"     # optional camera-path JSON (vbct.scene.camera_path)
+    ambient = [0, 0, 0]                  # optional constant sky radiance
+    emission_is_light_proxy = false      # optional: emissive surfaces stand for the point lights
+
+    [camera]                             # required
+    eye = [x, y, z]                      # required
+    target = [x, y, z]                   # required
+    up = [0, 1, 0]                       # optional
+    fov = 60.0                           # vertical, degrees
+    near = 0.1
+    far = 1000.0
+
+    [sun]                                # optional
+    direction = [x, y, z]                # towards the sun; normalised at load
+    color = [1, 1, 1]
+    intensity = 1.0                      # irradiance at normal incidence = intensity * color
+
+    [[point_lights]]                     # any number
+    position = [x, y, z]                 # required
+    color = [1, 1, 1]
+    intensity = 1.0                      # radiant intensity (per steradian)
+    profile = "isotropic"                # "isotropic" | "cosine" | "spot"
+    axis = [0, -1, 0]                    # for cosine / spot; normalised at load
+    inner_angle = 30.0                   # spot, degrees
+    outer_angle = 45.0
+    area_quad = [[x,y,z], [x,y,z], [x,y,z], [x,y,z]]   # optional: the area light it stands for
+    area_radiance = [r, g, b]
+
+    [[meshes]]                           # static geometry, any number
+    path = "@assets/sponza/sponza.obj"   # relative to this file, absolute, or @assets/... (asset root)
+    scale = 1.0                          # number or [x, y, z]      } applied at load: scale, then
+    rotate_deg = [0, 0, 0]               # Euler X then Y then Z    } rotate, then translate
+    translate = [0, 0, 0]                #                          } (positions and normals)
+    material = { base_color = [..], roughness = .., specular = .., emission = [..], two_sided = true }
+                                         # optional override: ONE plain material for every part of the mesh
+
+    [[dynamic_objects]]                  # any number
+    name = "bunny"                       # optional, default: the file's stem
+    path = "@assets/objects/bun_zipper_res2.ply"
+    scale = 1500.0                       # optional object-space placement baked into the mesh
+    rotate_deg = [0, 0, 0]               # (same rules as for meshes)
+    translate = [0, 0, 0]
+    material = { base_color = [0.8, 0.2, 0.2] }        # optional override (as above)
+    loop = true                          # animation loops with the last key's time as period
+    [[dynamic_objects.keys]]             # >= 1, sorted by t
+    t = 0.0                              # seconds, required
+    translate = [x, y, z]
+    rotate_deg = [x, y, z]
+    scale = 1.0
+
+``@assets/`` paths need an asset root: the caller passes ``assets`` (usually ``vbct.paths.asset_root(--assets)``);
+``None`` means there is none and such paths raise a SceneError telling the user to pass --assets or set
+VBCT_ASSETS.
+"""
+
+from __future__ import annotations
+
+import math
+import tomllib
+from pathlib import Path
+
+import numpy as np
+
+from vbct.errors import SceneError
+from vbct.scene.camera_path import load_camera_path
+from vbct.scene.loading import load_mesh_file
+from vbct.scene.model import (
+    Animation,
+    Camera,
+    DynamicObject,
+    Keyframe,
+    Material,
+    MeshPart,
+    PointLight,
+    Scene,
+    SunLight,
+)
+
+ASSET_PREFIX = "@assets/"
+
+_TOP = ("name", "camera", "camera_path", "ambient", "emission_is_light_proxy", "sun", "point_lights", "meshes",
+        "dynamic_objects")
+_CAMERA = ("eye", "target", "up", "fov", "near", "far")
+_SUN = ("direction", "color", "intensity")
+_POINT = ("position", "color", "intensity", "profile", "axis", "inner_angle", "outer_angle", "area_quad",
+          "area_radiance")
+_TRANSFORM = ("scale", "rotate_deg", "translate")
+_MESH = ("path", *_TRANSFORM, "material")
+_DYNAMIC = ("name", "path", *_TRANSFORM, "material", "loop", "keys")
+_KEY = ("t", "translate", "rotate_deg", "scale")
+_MATERIAL = ("name", "base_color", "roughness", "specular", "emission", "two_sided")
+
+_REQUIRED = object()
+
+
+class _Table:
+    """One TOML table with its key path; rejects unknown keys up front and reads typed values."""
+
+    def __init__(self, file: Path, data: object, where: str, allowed: tuple[str, ...]) -> None:
+        self.file, self.where = file, where
+        if not isinstance(data, dict):
+            raise self.error(where or "<top level>", f"expected a table with keys {', '.join(allowed)}, got {data!r}")
+        self.data = data
+        for key in data:
+            if key not in allowed:
+                section = f"[{where}]" if where else "the top level"
+                raise SceneError(f"{file}: unknown key '{self.path(key)}'; allowed in {section}: {', '.join(allowed)}")
+
+    def path(self, key: str) -> str:
+        return f"{self.where}.{key}" if self.where else key
+
+    def error(self, key_path: str, what: str) -> SceneError:
+        return SceneError(f"{self.file}: '{key_path}': {what}")
+
+    def has(self, key: str) -> bool:
+        return key in self.data
+
+    def _raw(self, key: str, default: object) -> object:
+        if key not in self.data:
+            if default is _REQUIRED:
+                raise SceneError(f"{self.file}: missing required key '{self.path(key)}'")
+            return default
+        return self.data[key]
+
+    def number(self, key: str, default: object = _REQUIRED, lo: float | None = None, hi: float | None = None,
+               lo_open: bool = False) -> float:
+        v = self._raw(key, default)
+        if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v):
+            raise self.error(self.path(key), f"expected a number, got {v!r}")
+        v = float(v)
+        if lo is not None and (v < lo or (lo_open and v == lo)):
+            raise self.error(self.path(key), f"{v} must be {'>' if lo_open else '>='} {lo}")
+        if hi is not None and v > hi:
+            raise self.error(self.path(key), f"{v} must be <= {hi}")
+        return v
+
+    def string(self, key: str, default: object = _REQUIRED) -> str:
+        v = self._raw(key, default)
+        if not isinstance(v, str) or not v:
+            raise self.error(self.path(key), f"expected a non-empty string, got {v!r}")
+        return v
+
+    def boolean(self, key: str, default: object = _REQUIRED) -> bool:
+        v = self._raw(key, default)
+        if not isinstance(v, bool):
+            raise self.error(self.path(key), f"expected true or false, got {v!r}")
+        return v
+
+    def vec3(self, key: str, default: object = _REQUIRED, unit: bool = False) -> tuple[float, float, float]:
+        v = self._raw(key, default)
+        out = _vec3(v, lambda what: self.error(self.path(key), what))
+        if unit:
+            n = math.sqrt(sum(c * c for c in out))
+            if n < 1e-12:
+                raise self.error(self.path(key), "a direction must not be the zero vector")
+            out = (out[0] / n, out[1] / n, out[2] / n)
+        return out
+
+    def scale3(self, key: str) -> tuple[float, float, float]:
+        """A uniform (number) or per-axis ([x, y, z]) scale, all non-zero."""
+        v = self._raw(key, 1.0)
+        if isinstance(v, int | float) and not isinstance(v, bool):
+            out = (float(v),) * 3
+        else:
+            out = _vec3(v, lambda what: self.error(self.path(key), f"{what} (or one number)"))
+        if any(not math.isfinite(c) or c == 0.0 for c in out):
+            raise self.error(self.path(key), f"scale must be finite and non-zero, got {v!r}")
+        return out  # type: ignore[return-value]
+
+    def tables(self, key: str, allowed: tuple[str, ...]) -> list[_Table]:
+        v = self._raw(key, [])
+        if not isinstance(v, list):
+            raise self.error(self.path(key), f"expected an array of tables ([[{self.path(key)}]]), got {v!r}")
+        return [_Table(self.file, item, f"{self.path(key)}[{i}]", allowed) for i, item in enumerate(v)]
+
+    def table(self, key: str, allowed: tuple[str, ...]) -> _Table | None:
+        if key not in self.data:
+            return None
+        return _Table(self.file, self.data[key], self.path(key), allowed)
+
+
+def _vec3(v: object, error) -> tuple[float, float, float]:  # error: Callable[[str], SceneError]
+    if not isinstance(v, list) or len(v) != 3:
+        raise error(f"expected a list of 3 numbers [x, y, z], got {v!r}")
+    if any(isinstance(c, bool) or not isinstance(c, int | float) or not math.isfinite(c) for c in v):
+        raise error(f"expected 3 finite numbers, got {v!r}")
+    return (float(v[0]), float(v[1]), float(v[2]))
+
+
+def resolve_path(raw: str, scene_file: Path, assets: Path | None, key_path: str) -> Path:
+    """``@assets/x`` -> asset root / x; relative paths -> beside the scene file; absolute paths as they are."""
+    if raw.startswith(ASSET_PREFIX) or raw == ASSET_PREFIX.rstrip("/"):
+        if assets is None:
+            raise SceneError(f"{scene_file}: '{key_path}' = {raw!r} needs the external asset root, but none was "
+                             "found; pass --assets DIR or set VBCT_ASSETS (e.g. to ../shared/scenes)")
+        return Path(assets) / raw[len(ASSET_PREFIX):]
+    p = Path(raw).expanduser()
+    return p if p.is_absolute() else scene_file.parent / p
+
+
+def transform_matrix(scale: tuple[float, float, float], rotate_deg: tuple[float, float, float],
+                     translate: tuple[float, float, float]) -> np.ndarray:
+    """4x4 world = T @ Rz @ Ry @ Rx @ S (the same Euler order as model.Animation)."""
+    rx, ry, rz = (math.radians(a) for a in rotate_deg)
+    cx, sx, cy, sy, cz, sz = math.cos(rx), math.sin(rx), math.cos(ry), math.sin(ry), math.cos(rz), math.sin(rz)
+    mx = np.array([[1, 0, 0], [0, cx, -sx], [0, sx, cx]])
+    my = np.array([[cy, 0, sy], [0, 1, 0], [-sy, 0, cy]])
+    mz = np.array([[cz, -sz, 0], [sz, cz, 0], [0, 0, 1]])
+    m = np.eye(4)
+    m[:3, :3] = mz @ my @ mx @ np.diag(scale)
+    m[:3, 3] = translate
+    return m
+
+
+def transform_part(part: MeshPart, m: np.ndarray) -> MeshPart:
+    """A copy of ``part`` with positions and normals (inverse transpose) transformed by the 4x4 ``m``."""
+    linear = m[:3, :3]
+    pos = part.positions.astype(np.float64) @ linear.T + m[:3, 3]
+    nrm = part.normals.astype(np.float64) @ np.linalg.inv(linear)  # rows: n' = inv(L).T @ n
+    length = np.linalg.norm(nrm, axis=1, keepdims=True)
+    nrm = np.where(length > 1e-20, nrm / np.maximum(length, 1e-30), (0.0, 1.0, 0.0))
+    idx = part.indices[:, ::-1] if np.linalg.det(linear) < 0 else part.indices  # mirroring flips winding
+    return MeshPart(positions=np.ascontiguousarray(pos, dtype=np.float32),
+                    normals=np.ascontiguousarray(nrm, dtype=np.float32), uvs=part.uvs,
+                    indices=np.ascontiguousarray(idx), material=part.material, name=part.name)
+
+
+def _read_transform(t: _Table) -> np.ndarray | None:
+    if not any(t.has(k) for k in _TRANSFORM):
+        return None
+    return transform_matrix(t.scale3("scale"), t.vec3("rotate_deg", [0.0, 0.0, 0.0]),
+                            t.vec3("translate", [0.0, 0.0, 0.0]))
+
+
+def _override_material(t: _Table, default_name: str) -> Material:
+    return Material(
+        name=t.string("name", default_name),
+        base_color=t.vec3("base_color", [0.8, 0.8, 0.8]),
+        roughness=t.number("roughness", 0.5, lo=0.0, hi=1.0),
+        specular=t.number("specular", 0.0, lo=0.0, hi=1.0),
+        emission=t.vec3("emission", [0.0, 0.0, 0.0]),
+        two_sided=t.boolean("two_sided", True),
+    )
+
+
+def _load_mesh(t: _Table, file: Path, assets: Path | None, materials: list[Material],
+               name: str | None = None) -> list[MeshPart]:
+    """Load ``path`` (with optional material override and transform), appending its materials."""
+    raw = t.string("path")
+    mesh_path = resolve_path(raw, file, assets, t.path("path"))
+    transform = _read_transform(t)
+    override = t.table("material", _MATERIAL)
+    try:
+        parts, mats = load_mesh_file(mesh_path, material_offset=len(materials))
+    except SceneError as e:
+        raise SceneError(f"{e} (referenced by {file}: '{t.path('path')}')") from e
+    if override is not None:
+        mats = [_override_material(override, name or mesh_path.stem)]
+        for p in parts:
+            p.material = len(materials)
+    materials.extend(mats)
+    if transform is not None:
+        parts = [transform_part(p, transform) for p in parts]
+    return parts
+
+
+def load_scene_file(path: Path, assets: Path | None = None) -> Scene:
+    """Load a TOML scene file (schema in the module docstring); ``assets`` is the asset root or None."""
+    file = Path(path)
+    try:
+        with file.open("rb") as f:
+            data = tomllib.load(f)
+    except FileNotFoundError as e:
+        raise SceneError(f"{file}: scene file not found; check the path or the scene name") from e
+    except tomllib.TOMLDecodeError as e:
+        raise SceneError(f"{file}: not valid TOML ({e})") from e
+    except OSError as e:
+        raise SceneError(f"{file}: cannot read scene file ({e})") from e
+
+    top = _Table(file, data, "", _TOP)
+    # Validate every table before loading meshes, so a typo is reported in milliseconds, not after Sponza.
+    cam_t = top.table("camera", _CAMERA)
+    if cam_t is None:
+        raise SceneError(f"{file}: missing required table [camera] (eye, target, fov, ...)")
+    camera = Camera(eye=cam_t.vec3("eye"), target=cam_t.vec3("target"), up=cam_t.vec3("up", [0.0, 1.0, 0.0], unit=True),
+                    fov_y_deg=cam_t.number("fov", 60.0, lo=0.0, lo_open=True, hi=179.0),
+                    near=cam_t.number("near", 0.1, lo=0.0, lo_open=True), far=cam_t.number("far", 1000.0))
+    if camera.far <= camera.near:
+        raise cam_t.error(cam_t.path("far"), f"far ({camera.far}) must be greater than near ({camera.near})")
+    if camera.eye == camera.target:
+        raise cam_t.error("camera", "eye and target are the same point")
+
+    sun = None
+    sun_t = top.table("sun", _SUN)
+    if sun_t is not None:
+        sun = SunLight(direction=sun_t.vec3("direction", unit=True), color=sun_t.vec3("color", [1.0, 1.0, 1.0]),
+                       intensity=sun_t.number("intensity", 1.0, lo=0.0))
+
+    lights: list[PointLight] = []
+    for lt in top.tables("point_lights", _POINT):
+        profile = lt.string("profile", "isotropic")
+        if profile not in PointLight.PROFILES:
+            raise lt.error(lt.path("profile"), f"{profile!r} is not one of {', '.join(PointLight.PROFILES)}")
+        inner = lt.number("inner_angle", 30.0, lo=0.0, hi=180.0)
+        outer = lt.number("outer_angle", 45.0, lo=0.0, hi=180.0)
+        if profile == "spot" and outer <= inner:
+            raise lt.error(lt.path("outer_angle"), f"outer_angle ({outer}) must exceed inner_angle ({inner})")
+        quad = None
+        if lt.has("area_quad"):
+            raw_quad = lt.data["area_quad"]
+            if not isinstance(raw_quad, list) or len(raw_quad) != 4:
+                raise lt.error(lt.path("area_quad"), f"expected 4 corners [[x,y,z], ...], got {raw_quad!r}")
+            quad_key = lt.path("area_quad")
+            quad = tuple(_vec3(c, lambda what, t=lt, k=quad_key: t.error(k, what)) for c in raw_quad)
+        lights.append(PointLight(position=lt.vec3("position"), color=lt.vec3("color", [1.0, 1.0, 1.0]),
+                                 intensity=lt.number("intensity", 1.0, lo=0.0), profile=profile,
+                                 axis=lt.vec3("axis", [0.0, -1.0, 0.0], unit=True), inner_angle_deg=inner,
+                                 outer_angle_deg=outer, area_quad=quad,  # type: ignore[arg-type]
+                                 area_radiance=lt.vec3("area_radiance") if lt.has("area_radiance") else None))
+
+    mesh_tables = top.tables("meshes", _MESH)
+    dyn_tables = top.tables("dynamic_objects", _DYNAMIC)
+    for t in (*mesh_tables, *dyn_tables):  # check nested tables and paths up front too
+        t.table("material", _MATERIAL)
+        resolve_path(t.string("path"), file, assets, t.path("path"))
+    animations: list[Animation] = []
+    for dt in dyn_tables:
+        keys: list[Keyframe] = []
+        for kt in dt.tables("keys", _KEY):
+            k = Keyframe(time=kt.number("t"), translation=kt.vec3("translate", [0.0, 0.0, 0.0]),
+                         rotation_deg=kt.vec3("rotate_deg", [0.0, 0.0, 0.0]),
+                         scale=kt.number("scale", 1.0, lo=0.0, lo_open=True))
+            if keys and k.time < keys[-1].time:
+                raise kt.error(kt.path("t"), f"{k.time} is before the previous key's {keys[-1].time}; sort keys by t")
+            keys.append(k)
+        if not keys:
+            raise SceneError(f"{file}: '{dt.path('keys')}' needs at least one [[{dt.where.split('[')[0]}.keys]] entry")
+        animations.append(Animation(keys, loop=dt.boolean("loop", True)))
+
+    camera_path = None
+    if top.has("camera_path"):
+        camera_path = load_camera_path(resolve_path(top.string("camera_path"), file, assets, "camera_path"))
+
+    materials: list[Material] = []
+    parts: list[MeshPart] = []
+    for mt in mesh_tables:
+        parts.extend(_load_mesh(mt, file, assets, materials))
+    dynamic: list[DynamicObject] = []
+    for dt, anim in zip(dyn_tables, animations, strict=True):
+        name = dt.string("name", Path(dt.string("path")).stem)
+        obj_parts = _load_mesh(dt, file, assets, materials, name)
+        dynamic.append(DynamicObject(name=name, parts=obj_parts, animation=anim))
+    if not parts and not dynamic:
+        raise SceneError(f"{file}: the scene has no geometry; add at least one [[meshes]] or [[dynamic_objects]]")
+
+    return Scene(name=top.string("name", file.stem), materials=materials, parts=parts, camera=camera, sun=sun,
+                 point_lights=lights, dynamic_objects=dynamic, camera_path=camera_path,
+                 ambient=top.vec3("ambient", [0.0, 0.0, 0.0]),
+                 emission_is_light_proxy=top.boolean("emission_is_light_proxy", False), source=file)

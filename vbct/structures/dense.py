@@ -1,0 +1,197 @@
+"""Dense structure: one mipmapped RGBA16F N^3 texture over the scene bounds (cubic voxels) -- the naive
+baseline and the oracle the clipmap and the SVO are checked against.
+
+Frame work, and only what the scene needs: the static geometry is voxelized once; each dynamic object's
+old contribution is subtracted exactly (integer sums) and its new one added, inside its bounding box only;
+resolve covers the changed boxes; injection and mipmapping rerun only when the shadow maps changed (a
+light or a shadow-casting object moved). A static scene does no voxel work after its first frame.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import moderngl
+import numpy as np
+
+from vbct.errors import VbctError
+from vbct.gl import Gpu, read_texture_level
+from vbct.gpu_scene import GpuScene, set_uniforms
+from vbct.passes.base import Frame, RenderPass
+from vbct.passes.voxelize import (
+    Counters,
+    Lattice,
+    VoxelAccumulators,
+    VoxelShading,
+    Voxelizer,
+    check_accumulator_overflow,
+    scene_has_injected_emission,
+)
+from vbct.structures.base import StructurePass, VoxelStructure
+
+Box = tuple[tuple[int, int, int], tuple[int, int, int]]
+RADIANCE_UNIT = 20  # texture unit of the radiance texture while cone tracing
+
+
+class DenseStructure(VoxelStructure):
+    name = "dense"
+    sampler_glsl = "structures/dense.glsl"
+
+    def __init__(self, gpu: Gpu, scene: GpuScene, settings: Any) -> None:
+        super().__init__(gpu, scene, settings)
+        n = int(settings.voxels)
+        if n < 8 or n > 512 or n & (n - 1):
+            raise VbctError(f"--voxels {n}: the dense grid needs a power of two from 8 to 512")
+        lo, hi = scene.scene.bounds()
+        self.lattice = Lattice.cube_around(lo, hi, n)
+        self.n = n
+        self.levels = int(math.log2(n)) + 1
+        size = (n, n, n)
+        self.voxelizer = Voxelizer(gpu, scene, settings.coverage)
+        self.counters = Counters(gpu, self.name, "counters")
+        self.accumulators = VoxelAccumulators(gpu, self.name, size, scene_has_injected_emission(scene))
+        self.shading = VoxelShading(gpu, scene, self.name, size, settings.coverage, self.accumulators)
+        self.radiance = gpu.memory.texture3d(self.name, "radiance", size, 4, "f2", mipmap_levels=self.levels)
+        self.radiance.filter = (moderngl.LINEAR_MIPMAP_LINEAR, moderngl.LINEAR)
+        self.sampler = gpu.ctx.sampler(filter=(moderngl.LINEAR_MIPMAP_LINEAR, moderngl.LINEAR), repeat_x=False,
+                                       repeat_y=False, repeat_z=False, border_color=(0.0, 0.0, 0.0, 0.0))
+        self.mipmap_program = gpu.shaders.compute("dense_mipmap.comp")
+        self.radiance_scale = self.shading.radiance_scale
+        # State shared by the passes of one frame.
+        self.static_done = False
+        self.dynamic_state: dict[int, tuple[float, Box]] = {}  # object -> (time voxelized at, clip box)
+        self.dirty: list[Box] = []
+        self.needs_inject = False
+        self.needs_mipmap = False
+        self.last_counters = np.zeros(8, np.uint32)
+        self.work: dict[str, int] = {}
+
+    # --- interface ----------------------------------------------------------------------------------
+    def passes(self) -> list[RenderPass]:
+        return [StructurePass(self, "voxelize", self.voxelize, writes=("voxel_sums",)),
+                StructurePass(self, "resolve", self.resolve, reads=("voxel_sums",), writes=("voxel_attributes",)),
+                StructurePass(self, "inject", self.inject, reads=("voxel_attributes", "shadow_maps"),
+                               writes=("voxel_radiance",)),
+                StructurePass(self, "mipmap", self.mipmap, reads=("voxel_radiance",), writes=("voxels",))]
+
+    def bind(self, program: moderngl.Program | moderngl.ComputeShader, first_unit: int) -> int:
+        self.radiance.use(RADIANCE_UNIT)
+        self.sampler.use(RADIANCE_UNIT)
+        extent = self.lattice.voxel_size * self.n
+        set_uniforms(program, u_dense_radiance=RADIANCE_UNIT, u_dense_origin=tuple(self.lattice.origin),
+                     u_dense_extent=float(extent), u_dense_voxel=float(self.lattice.voxel_size),
+                     u_dense_max_lod=float(self.levels - 1))
+        return first_unit
+
+    def voxel_size(self) -> float:
+        return float(self.lattice.voxel_size)
+
+    def trace_bounds(self) -> tuple[np.ndarray, np.ndarray]:
+        lo = self.lattice.origin
+        return lo, lo + self.lattice.voxel_size * self.n
+
+    def stats(self) -> dict[str, Any]:
+        return {"voxels": self.n, "levels": self.levels, "voxel_size": self.voxel_size(),
+                "coverage": self.settings.coverage, "work": dict(self.work)}
+
+    # --- passes -------------------------------------------------------------------------------------
+    def _object_box(self, index: int, time: float) -> Box:
+        """Lattice box of a dynamic object at ``time`` (its transformed bounding box, 1 voxel margin)."""
+        obj = self.scene.scene.dynamic_objects[index]
+        lo = np.min([p.positions.min(axis=0) for p in obj.parts], axis=0)
+        hi = np.max([p.positions.max(axis=0) for p in obj.parts], axis=0)
+        corners = np.array([[x, y, z, 1.0] for x in (lo[0], hi[0]) for y in (lo[1], hi[1]) for z in (lo[2], hi[2])])
+        world = (obj.animation.matrix(time) @ corners.T).T[:, :3]
+        a = np.floor((world.min(axis=0) - self.lattice.origin) / self.lattice.voxel_size) - 1
+        b = np.ceil((world.max(axis=0) - self.lattice.origin) / self.lattice.voxel_size) + 1
+        a = np.clip(a, 0, self.n).astype(int)
+        b = np.clip(b, 0, self.n).astype(int)
+        return (tuple(a.tolist()), tuple(b.tolist()))  # type: ignore[return-value]
+
+    def voxelize(self, frame: Frame) -> bool:
+        self.counters.reset()
+        self.dirty = []
+        ran = False
+        full: Box = ((0, 0, 0), (self.n, self.n, self.n))
+        if not self.static_done:
+            self.voxelizer.run(self.lattice, "accumulate", self.counters, accumulators=self.accumulators,
+                               time=frame.time, static=True, dynamic=False)
+            self.static_done = True
+            self.dirty.append(full)
+            ran = True
+        for i in range(len(self.scene.scene.dynamic_objects)):
+            previous = self.dynamic_state.get(i)
+            if previous is not None and previous[0] == frame.time:
+                continue  # did not move
+            box = self._object_box(i, frame.time)
+            if previous is not None:  # remove the old contribution exactly, with the same clip box
+                self.voxelizer.run(self.lattice, "accumulate", self.counters, accumulators=self.accumulators,
+                                   time=previous[0], only_dynamic=i, clip_min=previous[1][0], clip_max=previous[1][1],
+                                   subtract=True)
+                self.dirty.append(previous[1])
+            self.voxelizer.run(self.lattice, "accumulate", self.counters, accumulators=self.accumulators,
+                               time=frame.time, only_dynamic=i, clip_min=box[0], clip_max=box[1])
+            self.dynamic_state[i] = (frame.time, box)
+            self.dirty.append(box)
+            ran = True
+        self.work["fragments"] = int(self.counters.read()[0]) if ran else 0
+        return ran
+
+    def resolve(self, frame: Frame) -> bool:
+        if not self.dirty:
+            return False
+        for box in self.dirty:
+            self.shading.resolve(self.lattice, self.counters, box[0], box[1])
+        self.last_counters = self.counters.read()
+        check_accumulator_overflow(self.last_counters, f"dense {self.n}^3 voxelization")
+        self.work["voxels_resolved"] = int(self.last_counters[4])
+        self.needs_inject = True
+        return True
+
+    def inject(self, frame: Frame) -> bool:
+        shadows_changed = frame.resources.get("shadows_changed", True)
+        if not (self.needs_inject or shadows_changed):
+            return False
+        self.shading.inject(self.lattice, self.counters, frame.resources["shadow_maps"], self.radiance,
+                            (0, 0, 0), (self.n, self.n, self.n),
+                            bias_voxels=float(self.settings.options.get("inject_bias_voxels", 1.0)))
+        self.needs_inject = False
+        self.needs_mipmap = True
+        return True
+
+    def mipmap(self, frame: Frame) -> bool:
+        frame.resources["voxels"] = self
+        if not self.needs_mipmap:
+            return False
+        prog = self.mipmap_program
+        for level in range(1, self.levels):
+            size = self.n >> level
+            self.radiance.bind_to_image(0, read=True, write=False, level=level - 1)
+            self.radiance.bind_to_image(1, read=False, write=True, level=level)
+            set_uniforms(prog, u_box_min=(0, 0, 0), u_box_max=(size, size, size))
+            prog.run(*((max(size, 4) + 3) // 4,) * 3)
+            self.gpu.ctx.memory_barrier()
+        self.needs_mipmap = False
+        return True
+
+    # --- read-back for tests and tools ------------------------------------------------------------------
+    def read_level(self, level: int) -> np.ndarray:
+        """Radiance mip level as (N, N, N, 4) float32 indexed [x, y, z] (unscaled premultiplied rgb, opacity)."""
+        n = self.n >> level
+        data = read_texture_level(self.radiance, level, (n, n, n), 4, "f2").astype(np.float32)
+        arr = data.reshape(n, n, n, 4).transpose(2, 1, 0, 3).copy()  # GL stores x fastest
+        arr[..., :3] /= self.radiance_scale
+        return arr
+
+    def read_attributes(self) -> dict[str, np.ndarray]:
+        def read(tex: moderngl.Texture3D, dtype: Any) -> np.ndarray:
+            return np.frombuffer(tex.read(), dtype=dtype).reshape(self.n, self.n, self.n, 4).transpose(2, 1, 0, 3)
+
+        out = {"albedo": read(self.shading.albedo, np.uint8), "normal": read(self.shading.normal, np.uint8)}
+        return out
+
+    def read_accumulator(self, channel: int) -> np.ndarray:
+        data = np.frombuffer(self.accumulators.images[channel].read(), dtype=np.uint32)
+        return data.reshape(self.n, self.n, self.n).transpose(2, 1, 0).copy()
+
