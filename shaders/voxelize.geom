@@ -59,7 +59,7 @@ void main() {
         vec2 a = px[i], b = px[(i + 1) % 3];
         vec3 e = vec3(a.y - b.y, b.x - a.x, 0.0);      // inward normal of edge a->b (CCW)
         e.z = -dot(e.xy, a);
-        e.z -= 0.5 * (abs(e.x) + abs(e.y));            // move the edge out by half a pixel
+        e.z += 0.5 * (abs(e.x) + abs(e.y));            // move the edge out by half a pixel (inside: e.p >= 0)
         planes[i] = e;
     }
     vec2 grown[3];

@@ -8,6 +8,7 @@ import sys
 from pathlib import Path
 
 import numpy as np
+import pytest
 from PIL import Image
 
 from vbct.cli import main
@@ -58,8 +59,9 @@ def test_render_in_process_options(tmp_path: Path, capsys) -> None:
     rc = main(["render", "--scene", "plane", "--size", "32x32", "--out", str(png), "--terms", "direct",
                "--view", "albedo", "--exposure", "2", "--structure", "none", "--json", "-"])
     assert rc == 0
-    out = capsys.readouterr().out
-    report = json.loads(out[: out.index("\n}\n") + 3])  # the JSON comes first on stdout with '--json -'
+    captured = capsys.readouterr()
+    report = json.loads(captured.out)  # with '--json -' stdout is only the JSON, the table goes to stderr
+    assert "frame" in captured.err
     assert report["settings"]["view"] == "albedo" and report["settings"]["terms"] == ["direct"]
     assert png.is_file()
 
@@ -107,3 +109,22 @@ def test_mesh_file_scene(tmp_path: Path) -> None:
 
 def test_reference_needs_out() -> None:
     assert_user_error(vbct("reference", "--scene", "cornell"), "--out")
+
+
+def test_reference_command(tmp_path: Path) -> None:
+    pytest.importorskip("mitsuba")
+    out = vbct("reference", "--scene", "cornell", "--size", "16x16", "--spp", "4", "--bounces", "0",
+               "--out", str(tmp_path / "r.npy"), "--png", str(tmp_path / "r.png"), "--cache-dir", str(tmp_path / "c"))
+    assert out.returncode == 0, out.stderr
+    img = np.load(tmp_path / "r.npy")
+    assert img.shape == (16, 16, 3) and np.isfinite(img).all() and img.max() > 0
+    with Image.open(tmp_path / "r.png") as im:
+        assert im.size == (16, 16)
+
+
+def test_reference_without_mitsuba(tmp_path: Path) -> None:
+    """Without Mitsuba the command says how to get it, in one line."""
+    code = ("import sys; sys.modules['mitsuba'] = None; from vbct.cli import main; "
+            f"sys.exit(main(['reference', '--out', {str(tmp_path / 'r.npy')!r}]))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
+    assert_user_error(out, "pip install 'vbct[reference]'")

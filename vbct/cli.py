@@ -1,4 +1,4 @@
-"""The ``vbct`` command: ``info``, ``render``, ``reference``.
+"""The ``vbct`` command: ``info``, ``render``, ``reference``, ``bench``.
 
 Errors the user can cause (unknown scene, bad option value, missing file, a NaN in the image, a missing
 GL feature) print one line ``vbct: error: ...`` to stderr and exit with status 2, never a traceback.
@@ -231,23 +231,23 @@ def render_settings(args: argparse.Namespace) -> Any:
     return s
 
 
-def _print_report(scene_name: str, settings: Any, result: Any, renderer: str, frames: int) -> None:
+def report_lines(scene_name: str, settings: Any, result: Any, renderer: str, frames: int) -> list[str]:
+    """The human-readable summary: per-pass ms, frame ms, skipped passes, the clock, memory per group."""
     w, h = settings.width, settings.height
-    print(f"scene {scene_name}  {w}x{h}  structure {settings.structure}  on {renderer}")
+    out = [f"scene {scene_name}  {w}x{h}  structure {settings.structure}  on {renderer}"]
     label = f"pass (frame {frames} of {frames})" if frames > 1 else "pass"
     width = max([len(label), 8, *(len(n) for n in result.passes)])
-    print(f"{label:<{width}} {'ms':>10}")
-    for name, ms in result.passes.items():
-        print(f"{name:<{width}} {ms:>10.2f}")
-    print(f"{'frame':<{width}} {result.frame_ms:>10.2f}")
-    print(f"clock: {result.clock}" + (f"; skipped (nothing to do): {', '.join(result.skipped)}"
-                                      if result.skipped else ""))
+    out.append(f"{label:<{width}} {'ms':>10}")
+    out += [f"{name:<{width}} {ms:>10.2f}" for name, ms in result.passes.items()]
+    out.append(f"{'frame':<{width}} {result.frame_ms:>10.2f}")
+    out.append(f"clock: {result.clock}" + (f"; skipped (nothing to do): {', '.join(result.skipped)}"
+                                           if result.skipped else ""))
     mem = result.memory_bytes
     width = max([len("memory total"), *(len(g) for g in mem)])
-    print(f"{'memory':<{width}} {'MiB':>10}")
-    for group, nbytes in mem.items():
-        print(f"{group:<{width}} {nbytes / MIB:>10.2f}")
-    print(f"{'memory total':<{width}} {sum(mem.values()) / MIB:>10.2f}")
+    out.append(f"{'memory':<{width}} {'MiB':>10}")
+    out += [f"{group:<{width}} {nbytes / MIB:>10.2f}" for group, nbytes in mem.items()]
+    out.append(f"{'memory total':<{width}} {sum(mem.values()) / MIB:>10.2f}")
+    return out
 
 
 def cmd_render(args: argparse.Namespace) -> int:
@@ -287,9 +287,12 @@ def cmd_render(args: argparse.Namespace) -> int:
         save_json(args.json, report)
         if args.json != "-":
             outputs.append(args.json)
-    _print_report(scene.name, settings, result, caps.renderer, args.frames)
+    lines = report_lines(scene.name, settings, result, caps.renderer, args.frames)
     if outputs:
-        print("wrote " + ", ".join(outputs))
+        lines.append("wrote " + ", ".join(outputs))
+    # With --json - stdout carries only the JSON; the table goes to stderr then.
+    stream = sys.stderr if args.json == "-" else sys.stdout
+    stream.write("\n".join(lines) + "\n")
     return 0
 
 
@@ -332,28 +335,15 @@ def cmd_reference(args: argparse.Namespace) -> int:
 
 
 # ---------------------------------------------------------------------------------------------- parser
-def build_parser() -> argparse.ArgumentParser:
+def add_render_options(r: argparse.ArgumentParser) -> None:
+    """Options shared by `vbct render` and `vbct view`."""
     from vbct.scene.builtin import DEFAULT_SCENE
-
-    p = _Parser(prog="vbct", description="Voxel-based cone tracing test-bed: dense grid, 3D clipmap and sparse "
-                                         "voxel octree compared.")
-    sub = p.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
-    sub.required = True
-
-    info = sub.add_parser("info", help="OpenGL renderer, capabilities, timing clock and available structures")
-    info.add_argument("--json", action="store_true", help="print JSON instead of text")
-    info.set_defaults(func=cmd_info)
 
     scene_help = (f"built-in or shipped scene name (default {DEFAULT_SCENE}), a .toml scene file, "
                   "or a mesh file (.obj/.gltf/.glb/.ply)")
-    r = sub.add_parser("render", help="render one image and print per-pass timings and GPU memory")
     r.add_argument("--scene", default=DEFAULT_SCENE, help=scene_help)
     r.add_argument("--assets", metavar="DIR", help="external asset root (default $VBCT_ASSETS, else ../shared/scenes)")
     r.add_argument("--size", type=_size, default=DEFAULT_SIZE, metavar="WxH", help="image size (default 960x540)")
-    r.add_argument("--out", default="render.png", metavar="PNG", help="tone-mapped image (default render.png; "
-                   "'' to skip)")
-    r.add_argument("--hdr", metavar="NPY", help="also save the linear HDR image as float32 .npy")
-    r.add_argument("--json", metavar="PATH", help="write timings, memory, settings and stats as JSON ('-': stdout)")
     r.add_argument("--time", type=_finite_float, default=0.0, metavar="T", help="scene time in seconds (animation)")
     r.add_argument("--frames", type=_positive_int, default=1, metavar="N",
                    help="render N frames and report the last (steady-state timings); default 1")
@@ -373,6 +363,28 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--exposure", type=_positive_float, metavar="E", help="exposure before tone mapping (default 1)")
     r.add_argument("--shadow-size", type=_positive_int, metavar="N", help="sun shadow map size (default 2048)")
     r.add_argument("--texture-size", type=_positive_int, metavar="N", help="texture array layer size (default 512)")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    from vbct.scene.builtin import DEFAULT_SCENE
+
+    p = _Parser(prog="vbct", description="Voxel-based cone tracing test-bed: dense grid, 3D clipmap and sparse "
+                                         "voxel octree compared.")
+    sub = p.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
+    sub.required = True
+
+    info = sub.add_parser("info", help="OpenGL renderer, capabilities, timing clock and available structures")
+    info.add_argument("--json", action="store_true", help="print JSON instead of text")
+    info.set_defaults(func=cmd_info)
+
+    scene_help = (f"built-in or shipped scene name (default {DEFAULT_SCENE}), a .toml scene file, "
+                  "or a mesh file (.obj/.gltf/.glb/.ply)")
+    r = sub.add_parser("render", help="render one image and print per-pass timings and GPU memory")
+    add_render_options(r)
+    r.add_argument("--out", default="render.png", metavar="PNG", help="tone-mapped image (default render.png; "
+                   "'' to skip)")
+    r.add_argument("--hdr", metavar="NPY", help="also save the linear HDR image as float32 .npy")
+    r.add_argument("--json", metavar="PATH", help="write timings, memory, settings and stats as JSON ('-': stdout)")
     r.set_defaults(func=cmd_render)
 
     ref = sub.add_parser("reference", help="path-traced reference image (Mitsuba 3; pip install 'vbct[reference]')")
@@ -390,6 +402,13 @@ def build_parser() -> argparse.ArgumentParser:
                      "~/.cache/vbct/reference)")
     ref.add_argument("--no-cache", action="store_true", help="always render, do not read or write the cache")
     ref.set_defaults(func=cmd_reference)
+
+    from vbct.bench import add_bench_parser
+
+    add_bench_parser(sub, _size, DEFAULT_SCENE)
+    from vbct.viewer import add_view_parser
+
+    add_view_parser(sub, add_render_options)
     return p
 
 

@@ -120,7 +120,7 @@ def _to_channels(px: np.ndarray, channels: int) -> np.ndarray:
         rgb = np.repeat(px[..., :1], 3, axis=2)
     else:
         rgb = px[..., :3]
-    alpha = px[..., 3:4] if c == 4 else (px[..., 1:2] if c == 2 else np.full(px.shape[:2] + (1,), 255, np.uint8))
+    alpha = px[..., 3:4] if c == 4 else (px[..., 1:2] if c == 2 else np.full((*px.shape[:2], 1), 255, np.uint8))
     return np.concatenate([rgb, alpha], axis=2)[..., :channels]
 
 
@@ -180,7 +180,8 @@ class GpuScene:
         tex.write(np.stack(layers).tobytes())
         tex.build_mipmaps()
         tex.filter = (moderngl.LINEAR_MIPMAP_LINEAR, moderngl.LINEAR)
-        tex.anisotropy = 8.0
+        # Anisotropic filtering costs ~3.5x G-buffer time on llvmpipe (measured on Sponza) and is free on GPUs.
+        tex.anisotropy = 1.0 if self.gpu.caps.is_llvmpipe else 8.0
         return tex
 
     def bind_materials(self) -> None:

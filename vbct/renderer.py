@@ -121,7 +121,9 @@ class Renderer:
             raise
         self.frames = 0
 
-    def render(self, time: float = 0.0, camera: Camera | None = None) -> FrameResult:
+    def render(self, time: float = 0.0, camera: Camera | None = None, readback: bool = True) -> FrameResult:
+        """Render one frame. ``readback=False`` (the viewer) leaves the image on the GPU: ``hdr`` is empty and
+        the present shader marks non-finite pixels instead."""
         t0 = _time.perf_counter()
         camera = camera or self.camera_at(time)
         frame = Frame(time=time, camera=camera, size=(self.settings.width, self.settings.height),
@@ -135,8 +137,8 @@ class Renderer:
             if not ran:
                 skipped.append(p.name)
                 clock.times.pop(p.name, None)
-        hdr = self.composite.read_hdr()
-        if self.settings.check_finite:
+        hdr = self.composite.read_hdr() if readback else np.zeros((0, 0, 3), np.float32)
+        if readback and self.settings.check_finite:
             check_finite(hdr, self.scene.name)
         self.frames += 1
         stats = dict(frame.stats)

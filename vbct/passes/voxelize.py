@@ -34,7 +34,7 @@ COUNTER_WORDS = 8  # [0] fragments emitted [1] FS invocations [2] list overflow 
 IMAGE_UNIT_ALBEDO, IMAGE_UNIT_NORMAL, IMAGE_UNIT_EMISSION, IMAGE_UNIT_RADIANCE = 12, 13, 14, 15
 
 
-class AccumulatorOverflow(VbctError):
+class AccumulatorOverflowError(VbctError):
     pass
 
 
@@ -271,6 +271,6 @@ def _dispatch(prog: moderngl.ComputeShader, box_min: tuple[int, int, int], box_m
 
 def check_accumulator_overflow(counters: np.ndarray, where: str) -> None:
     if counters[5]:
-        raise AccumulatorOverflow(
+        raise AccumulatorOverflowError(
             f"{where}: a voxel received more than {MAX_WEIGHT_PER_VOXEL:,} units of coverage weight "
             f"({MAX_FRAGMENTS_PER_VOXEL_MSAA:,} MSAA-4x fragments), past the exact 32-bit sums; use a finer lattice")

@@ -87,6 +87,23 @@ class MeshPart:
         return self.positions.min(axis=0), self.positions.max(axis=0)
 
 
+def _segment(times: list[float], t: float, loop: bool) -> tuple[int, float]:
+    """Keyframe interval (index of its first key) and blend weight at time t; loops over the key span."""
+    t0, t1 = times[0], times[-1]
+    if loop and t1 > t0:
+        t = t0 + (t - t0) % (t1 - t0)
+    t = min(max(t, t0), t1)
+    for i in range(len(times) - 1):
+        if t <= times[i + 1]:
+            span = times[i + 1] - times[i]
+            return i, 0.0 if span == 0 else (t - times[i]) / span
+    return max(len(times) - 2, 0), 1.0
+
+
+def _lerp(a: Vec3, b: Vec3, w: float) -> Vec3:
+    return tuple(float(p + (q - p) * w) for p, q in zip(a, b, strict=True))  # type: ignore[return-value]
+
+
 @dataclass
 class Keyframe:
     time: float  # seconds
@@ -106,17 +123,10 @@ class Animation:
         keys = self.keyframes
         if len(keys) == 1:
             return keys[0]
-        t0, t1 = keys[0].time, keys[-1].time
-        if self.loop and t1 > t0:
-            t = t0 + (t - t0) % (t1 - t0)
-        t = min(max(t, t0), t1)
-        for a, b in zip(keys, keys[1:], strict=False):
-            if t <= b.time:
-                w = 0.0 if b.time == a.time else (t - a.time) / (b.time - a.time)
-                lerp = lambda x, y: tuple(float(p + (q - p) * w) for p, q in zip(x, y, strict=True))  # noqa: E731
-                return Keyframe(t, lerp(a.translation, b.translation), lerp(a.rotation_deg, b.rotation_deg),
-                                a.scale + (b.scale - a.scale) * w)
-        return keys[-1]
+        i, w = _segment([k.time for k in keys], t, self.loop)
+        a, b = keys[i], keys[i + 1]
+        return Keyframe(a.time + (b.time - a.time) * w, _lerp(a.translation, b.translation, w),
+                        _lerp(a.rotation_deg, b.rotation_deg, w), a.scale + (b.scale - a.scale) * w)
 
     def matrix(self, t: float) -> np.ndarray:
         """Model matrix (4x4 float64, column vectors: world = M @ [p, 1]) at time t."""
@@ -201,17 +211,13 @@ class CameraPath:
 
     def at(self, t: float, base: Camera) -> Camera:
         keys = self.keys
-        t0, t1 = keys[0].time, keys[-1].time
-        if self.loop and t1 > t0:
-            t = t0 + (t - t0) % (t1 - t0)
-        t = min(max(t, t0), t1)
-        a = b = keys[0]
-        for a, b in zip(keys, keys[1:], strict=False):  # noqa: B007
-            if t <= b.time:
-                break
-        w = 0.0 if b.time == a.time else (t - a.time) / (b.time - a.time)
-        mix = lambda x, y: tuple(float(p + (q - p) * w) for p, q in zip(x, y, strict=True))  # noqa: E731
-        return Camera(mix(a.eye, b.eye), mix(a.target, b.target), base.up,
+        if len(keys) == 1:
+            a = b = keys[0]
+            w = 0.0
+        else:
+            i, w = _segment([k.time for k in keys], t, self.loop)
+            a, b = keys[i], keys[i + 1]
+        return Camera(_lerp(a.eye, b.eye, w), _lerp(a.target, b.target, w), base.up,
                       a.fov_y_deg + (b.fov_y_deg - a.fov_y_deg) * w, base.near, base.far)
 
 

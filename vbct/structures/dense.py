@@ -23,8 +23,8 @@ from vbct.passes.voxelize import (
     Counters,
     Lattice,
     VoxelAccumulators,
-    VoxelShading,
     Voxelizer,
+    VoxelShading,
     check_accumulator_overflow,
     scene_has_injected_emission,
 )
