@@ -58,7 +58,8 @@ void main() {
         for (int i = 0; i < u_cone_count; ++i) {
             vec3 d = frame * u_cone_dirs[i];
             if (dot(d, Ng) < 0.05) d = normalize(d + Ng * (0.05 - dot(d, Ng)));  // never into the surface
-            ConeResult r = traceCone(origin, d, u_diffuse_tan_half, u_voxel, u_diffuse_step, u_max_distance);
+            ConeResult r = traceCone(origin, d, u_diffuse_tan_half, u_voxel, u_diffuse_step, u_max_distance,
+                                     pos.xyz, Ng);
             diffuse += r.radiance;
             occlusion += r.occlusion;
         }
@@ -72,7 +73,7 @@ void main() {
         // Cone half-angle from the GGX lobe width: tan(half) ~ alpha, at least ~0.6 degrees.
         float alpha = roughness * roughness;
         float tan_half = clamp(alpha, 0.01, 1.0);
-        ConeResult r = traceCone(origin, R, tan_half, u_voxel, u_specular_step, u_max_distance);
+        ConeResult r = traceCone(origin, R, tan_half, u_voxel, u_specular_step, u_max_distance, pos.xyz, Ng);
         spec = specular * r.radiance;
     }
     out_indirect = vec4(diffuse, ao);

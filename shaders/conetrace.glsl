@@ -4,8 +4,13 @@
 //
 // March: front-to-back emission-absorption, the step tied to the cone diameter (step = max(u_step_factor *
 // diameter, u_min_step), so an aperture of 0 still terminates), opacity corrected for the step length,
-// stops at u_max_distance, outside the structure's bounds, or when opacity reaches 0.99.
+// stops at u_max_distance, one filter reach outside the structure's bounds, or when opacity reaches 0.99.
 // AO accumulates the same samples' opacity with the distance falloff 1 / (1 + lambda * t).
+// Surface-aware footprint: a sample's trilinear filter (one texel of its level on each side, and the surface
+// lies anywhere inside its own texel) must not reach
+// back to the surface the cone starts on, so the diameter is capped by half the sample's height above that
+// surface's tangent plane. Without the cap an open plane occludes itself (measured AO 0.64 instead of 1)
+// because wide cones near the horizon read coarse texels that contain the plane.
 uniform float u_min_step;          // world units (half the finest voxel)
 uniform float u_max_distance;      // world units
 uniform float u_ao_lambda;         // 1 / world units
@@ -19,7 +24,8 @@ struct ConeResult {
     float occlusion;   // AO-weighted opacity
 };
 
-ConeResult traceCone(vec3 origin, vec3 dir, float tan_half, float start, float step_factor, float max_dist) {
+ConeResult traceCone(vec3 origin, vec3 dir, float tan_half, float start, float step_factor, float max_dist,
+                     vec3 surface_point, vec3 surface_normal) {
     TraceState state;
     initTraceState(state, origin, dir);
     vec3 color = vec3(0.0);
@@ -27,8 +33,11 @@ ConeResult traceCone(vec3 origin, vec3 dir, float tan_half, float start, float s
     float t = start;
     for (int i = 0; i < 512 && t < max_dist && alpha < 0.99; ++i) {
         vec3 p = origin + dir * t;
-        if (any(lessThan(p, u_trace_min)) || any(greaterThan(p, u_trace_max))) break;
-        float diameter = max(2.0 * tan_half * t, 2.0 * u_min_step);
+        float height = dot(p - surface_point, surface_normal);
+        float diameter = max(min(2.0 * tan_half * t, height / 3.0), 2.0 * u_min_step);
+        // Past the bounds by more than the filter's reach nothing can be seen (surfaces on the boundary
+        // texels still are: the border colour is 0, so the last texels' filter tails count).
+        if (any(lessThan(p, u_trace_min - diameter)) || any(greaterThan(p, u_trace_max + diameter))) break;
         float step_len = max(step_factor * diameter, u_min_step);
         vec4 s = sampleVoxels(state, p, diameter);
         // The sample stands for a slab `diameter` thick; the step may cover more or less of it.

@@ -34,6 +34,12 @@ vec3 to_projection(vec3 p, int axis) {
 void main() {
     vec3 l[3];
     for (int i = 0; i < 3; ++i) l[i] = (v_world[i] - u_lattice_origin) / u_voxel_size;
+    // Cull triangles wholly outside the clip box before rasterization (a 2-voxel margin: a fragment's
+    // centroid depth may extrapolate about a voxel past the triangle, conservative growth about as much).
+    for (int c = 0; c < 3; ++c) {
+        if (max(max(l[0][c], l[1][c]), l[2][c]) < u_clip_min[c] - 2.0 ||
+            min(min(l[0][c], l[1][c]), l[2][c]) > u_clip_max[c] + 2.0) return;
+    }
     vec3 n = cross(l[1] - l[0], l[2] - l[0]);
     vec3 an = abs(n);
     if (an.x + an.y + an.z == 0.0) return;  // degenerate triangle: no area, no voxels

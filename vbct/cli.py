@@ -225,6 +225,7 @@ def render_settings(args: argparse.Namespace) -> Any:
     changes = {"voxels": args.voxels, "levels": args.levels, "cones": args.cones, "aperture_deg": args.aperture,
                "coverage": args.coverage, "terms": args.terms, "view": args.view, "view_level": args.view_level,
                "clipmap_update": args.clipmap_update, "svo_traversal": args.svo_traversal,
+               "anisotropic": args.anisotropic,
                "exposure": args.exposure, "shadow_size": args.shadow_size, "texture_size": args.texture_size}
     s = dataclasses.replace(s, **{k: v for k, v in changes.items() if v is not None})
     s.validate()
@@ -360,6 +361,8 @@ def add_render_options(r: argparse.ArgumentParser) -> None:
     r.add_argument("--view-level", type=_non_negative_int, metavar="K", help="mip level of the voxels view")
     r.add_argument("--clipmap-update", choices=("full", "incremental"), help="clipmap update (default incremental)")
     r.add_argument("--svo-traversal", choices=("cached", "topdown"), help="SVO lookup (default cached)")
+    r.add_argument("--anisotropic", action="store_true", default=None,
+                   help="dense: 6-direction anisotropic mips (walls stay opaque at coarse levels)")
     r.add_argument("--exposure", type=_positive_float, metavar="E", help="exposure before tone mapping (default 1)")
     r.add_argument("--shadow-size", type=_positive_int, metavar="N", help="sun shadow map size (default 2048)")
     r.add_argument("--texture-size", type=_positive_int, metavar="N", help="texture array layer size (default 512)")

@@ -46,6 +46,7 @@ class RenderSettings:
     exposure: float = 1.0
     clipmap_update: str = "incremental"  # full | incremental
     svo_traversal: str = "cached"  # cached | topdown
+    anisotropic: bool = False  # dense: 6-direction anisotropic mips (Crassin et al. 2011) instead of isotropic
     check_finite: bool = True
     options: dict[str, Any] = field(default_factory=dict)  # structure-specific extras
 

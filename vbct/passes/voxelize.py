@@ -55,7 +55,7 @@ class Lattice:
                 "u_storage_offset": tuple(int(x) for x in self.storage_offset)}
 
     @classmethod
-    def cube_around(cls, lo: np.ndarray, hi: np.ndarray, n: int, margin_voxels: float = 1.0) -> Lattice:
+    def cube_around(cls, lo: np.ndarray, hi: np.ndarray, n: int, margin_voxels: float = 2.0) -> Lattice:
         """A cubic N^3 lattice over the bounds (cubic voxels), with a small margin so surfaces on the bounds
         are inside."""
         extent = float(np.max(hi - lo))
@@ -84,11 +84,13 @@ class Counters:
 class VoxelAccumulators:
     """r32ui 3D images, one per channel (8, or 11 when the scene injects emission)."""
 
-    def __init__(self, gpu: Gpu, group: str, size: tuple[int, int, int], emission: bool) -> None:
+    def __init__(self, gpu: Gpu, group: str, size: tuple[int, int, int], emission: bool, prefix: str = "") -> None:
         self.gpu = gpu
         self.size = size
         self.channels = ACC_CHANNELS_EMISSION if emission else ACC_CHANNELS_BASE
-        self.images = [gpu.memory.texture3d(group, f"accumulator{c}", size, 1, "u4") for c in range(self.channels)]
+        # prefix: memory names are global, so a structure holding several sets (clipmap levels) names them apart
+        self.images = [gpu.memory.texture3d(group, f"{prefix}accumulator{c}", size, 1, "u4")
+                       for c in range(self.channels)]
         self._clear = gpu.shaders.compute("voxel_clear.comp")
         self.clear()
 
@@ -108,6 +110,29 @@ class VoxelAccumulators:
             self._clear.run(*(-(-e // 4) for e in extent))
             del c
         self.gpu.ctx.memory_barrier()
+
+    def clear_lattice_box(self, lattice: Lattice, box_min: tuple[int, int, int],
+                          box_max: tuple[int, int, int]) -> None:
+        """Zero a box given in lattice voxels, through the lattice's toroidal addressing (up to 8 storage boxes)."""
+        dims = lattice.storage_dims or lattice.dims
+        pieces: list[list[tuple[int, int]]] = []
+        for a in range(3):
+            lo, hi = int(box_min[a]), int(box_max[a])
+            if hi <= lo:
+                return
+            n = int(dims[a])
+            if hi - lo >= n:
+                ranges = [(0, n)]
+            else:
+                s0 = (lo + int(lattice.wrap_origin[a])) % n
+                s1 = s0 + (hi - lo)
+                ranges = [(s0, s1)] if s1 <= n else [(s0, n), (0, s1 - n)]
+            pieces.append([(r0 + int(lattice.storage_offset[a]), r1 + int(lattice.storage_offset[a]))
+                           for r0, r1 in ranges])
+        for x in pieces[0]:
+            for y in pieces[1]:
+                for z in pieces[2]:
+                    self.clear((x[0], y[0], z[0]), (x[1], y[1], z[1]))
 
     def defines(self) -> dict[str, object]:
         return {"ACC_CHANNELS": self.channels}
@@ -143,8 +168,14 @@ class Voxelizer:
             accumulators: VoxelAccumulators | None = None, fragment_list: moderngl.Buffer | None = None,
             capacity: int = 0, clip_min: tuple[float, float, float] | None = None,
             clip_max: tuple[float, float, float] | None = None, static: bool = True, dynamic: bool = True,
-            only_dynamic: int | None = None, subtract: bool = False) -> None:
-        """Voxelize into ``output``. ``clip_min/max`` is a sub-box in lattice voxels (default: the lattice)."""
+            only_dynamic: int | None = None, subtract: bool = False, exact_clip: bool = False) -> None:
+        """Voxelize into ``output``. ``clip_min/max`` is a sub-box in lattice voxels (default: the lattice).
+
+        ``exact_clip``: no hardware clipping; triangles wholly outside the box (2-voxel margin) are culled in
+        the geometry stage and the fragment stage keeps only voxels inside the box, so every voxel in the box
+        receives exactly the fragments a whole-lattice voxelization gives it. (Clipping a triangle at a box
+        face that crosses its dominant axis moves the MSAA centroid and splits the coverage weight between
+        the voxels on both sides; the clipmap re-voxelizes slabs beside old data and needs the exact form.)"""
         if output == "append" and max(lattice.dims) > MAX_APPEND_LATTICE:
             raise VbctError(f"fragment lists pack 10 bits per axis: lattices up to {MAX_APPEND_LATTICE}^3, "
                             f"asked for {max(lattice.dims)}")
@@ -167,12 +198,13 @@ class Voxelizer:
                      u_clip_max=tuple(float(c) for c in (clip_max or lattice.dims)),
                      u_raster_size=float(raster), u_emission_scale=tuple(self.emission_scale),
                      u_subtract=int(subtract), u_capacity=int(capacity))
-        for i in range(6):
+        clip_planes = 0 if exact_clip else 6
+        for i in range(clip_planes):
             ctx.enable_direct(0x3000 + i)  # GL_CLIP_DISTANCE0..5: the sub-box clip
         try:
             self.scene.draw(prog, time, static=static, dynamic=dynamic, only_dynamic=only_dynamic)
         finally:
-            for i in range(6):
+            for i in range(clip_planes):
                 ctx.disable_direct(0x3000 + i)
         ctx.memory_barrier()
 
@@ -214,16 +246,16 @@ class VoxelShading:
     toroidal addressing."""
 
     def __init__(self, gpu: Gpu, scene: GpuScene, group: str, size: tuple[int, int, int], coverage: str,
-                 accumulators: VoxelAccumulators) -> None:
+                 accumulators: VoxelAccumulators, prefix: str = "") -> None:
         self.gpu = gpu
         self.scene = scene
         self.accumulators = accumulators
         mem = gpu.memory
-        self.albedo = mem.texture3d(group, "voxel_albedo", size, 4, "f1")
-        self.normal = mem.texture3d(group, "voxel_normal", size, 4, "f1")
+        self.albedo = mem.texture3d(group, f"{prefix}voxel_albedo", size, 4, "f1")
+        self.normal = mem.texture3d(group, f"{prefix}voxel_normal", size, 4, "f1")
         self.emission = None
         if accumulators.channels > ACC_CHANNELS_BASE:
-            self.emission = mem.texture3d(group, "voxel_emission", size, 4, "f2")
+            self.emission = mem.texture3d(group, f"{prefix}voxel_emission", size, 4, "f2")
         self.fractional = coverage == "msaa"
         self._resolve = gpu.shaders.compute("voxel_resolve.comp", accumulators.defines())
         inject_defines: dict[str, object] = {"HAS_EMISSION": 1} if self.emission is not None else {}

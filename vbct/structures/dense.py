@@ -56,7 +56,22 @@ class DenseStructure(VoxelStructure):
         self.radiance.filter = (moderngl.LINEAR_MIPMAP_LINEAR, moderngl.LINEAR)
         self.sampler = gpu.ctx.sampler(filter=(moderngl.LINEAR_MIPMAP_LINEAR, moderngl.LINEAR), repeat_x=False,
                                        repeat_y=False, repeat_z=False, border_color=(0.0, 0.0, 0.0, 0.0))
+        # Directional mips clamp to the edge: a wall on the scene bounds fills the outermost coarse texels, and
+        # interpolating those with a zero border let cones leak through it (AO 0.10 -> see test_conetrace).
+        self.edge_sampler = gpu.ctx.sampler(filter=(moderngl.LINEAR_MIPMAP_LINEAR, moderngl.LINEAR),
+                                            repeat_x=False, repeat_y=False, repeat_z=False)
         self.mipmap_program = gpu.shaders.compute("dense_mipmap.comp")
+        # Optional 6-direction anisotropic mips (levels >= 1 per travel direction), see dense_mipmap.comp.
+        self.anisotropic = bool(getattr(settings, "anisotropic", False))
+        self.directional: list[moderngl.Texture3D] = []
+        if self.anisotropic and n >= 2:
+            half = (n // 2, n // 2, n // 2)
+            self.directional = [gpu.memory.texture3d(self.name, f"radiance_{d}", half, 4, "f2",
+                                                     mipmap_levels=self.levels - 1)
+                                for d in ("px", "nx", "py", "ny", "pz", "nz")]
+            for t in self.directional:
+                t.filter = (moderngl.LINEAR_MIPMAP_LINEAR, moderngl.LINEAR)
+            self.aniso_program = gpu.shaders.compute("dense_mipmap.comp", {"ANISOTROPIC": 1})
         self.radiance_scale = self.shading.radiance_scale
         # State shared by the passes of one frame.
         self.static_done = False
@@ -75,9 +90,19 @@ class DenseStructure(VoxelStructure):
                                writes=("voxel_radiance",)),
                 StructurePass(self, "mipmap", self.mipmap, reads=("voxel_radiance",), writes=("voxels",))]
 
+    def glsl_defines(self) -> dict[str, object]:
+        return {"DENSE_ANISOTROPIC": 1} if self.directional else {}
+
     def bind(self, program: moderngl.Program | moderngl.ComputeShader, first_unit: int) -> int:
         self.radiance.use(RADIANCE_UNIT)
         self.sampler.use(RADIANCE_UNIT)
+        if self.directional and "u_dense_dir" in program:
+            units = np.arange(RADIANCE_UNIT + 1, RADIANCE_UNIT + 7, dtype="i4")
+            for unit, tex in zip(units, self.directional, strict=True):
+                tex.use(int(unit))
+                self.edge_sampler.use(int(unit))
+            member = program["u_dense_dir"]  # the compiler may shorten the array to the indices it uses
+            member.write(units[: member.array_length].tobytes())  # type: ignore[union-attr]
         extent = self.lattice.voxel_size * self.n
         set_uniforms(program, u_dense_radiance=RADIANCE_UNIT, u_dense_origin=tuple(self.lattice.origin),
                      u_dense_extent=float(extent), u_dense_voxel=float(self.lattice.voxel_size),
@@ -93,6 +118,7 @@ class DenseStructure(VoxelStructure):
 
     def stats(self) -> dict[str, Any]:
         return {"voxels": self.n, "levels": self.levels, "voxel_size": self.voxel_size(),
+                "anisotropic": bool(self.directional),
                 "coverage": self.settings.coverage, "work": dict(self.work)}
 
     # --- passes -------------------------------------------------------------------------------------
@@ -172,6 +198,17 @@ class DenseStructure(VoxelStructure):
             set_uniforms(prog, u_box_min=(0, 0, 0), u_box_max=(size, size, size))
             prog.run(*((max(size, 4) + 3) // 4,) * 3)
             self.gpu.ctx.memory_barrier()
+        for index, tex in enumerate(self.directional):
+            axis, positive = index // 2, int(index % 2 == 0)
+            for level in range(self.levels - 1):  # directional level k holds global level k + 1
+                size = self.n >> (level + 1)
+                src = self.radiance if level == 0 else tex
+                src.bind_to_image(0, read=True, write=False, level=0 if level == 0 else level - 1)
+                tex.bind_to_image(1, read=False, write=True, level=level)
+                set_uniforms(self.aniso_program, u_box_min=(0, 0, 0), u_box_max=(size, size, size), u_axis=axis,
+                             u_positive=positive)
+                self.aniso_program.run(*((max(size, 4) + 3) // 4,) * 3)
+                self.gpu.ctx.memory_barrier()
         self.needs_mipmap = False
         return True
 

@@ -1,0 +1,98 @@
+// 3D clipmap: CLIP_LEVELS levels of N^3 RGBA16F voxels, level k's voxel = u_clip_voxel0 * 2^k, each level
+// centred on the camera (origin snapped to 2 of its voxels) and stored toroidally in its own texture with
+// REPEAT addressing, so the hardware's trilinear filter wraps exactly like the storage does.
+//
+// Level choice: lod = max(lod_d, lod_p). lod_d = log2(diameter / voxel0) is what the cone asks for (as in a
+// mip chain). lod_p is the finest level that holds the point: the sample's max-axis distance to the level's
+// snapped centre must stay half a texel inside the level (so no trilinear tap wraps to the far side), and in
+// the last u_clip_band voxels before that limit lod_p rises continuously from k to k+1 (a blend band: no seam).
+// The coarsest level fades to empty over its band. Between floor(lod) and floor(lod)+1 the two levels are
+// mixed linearly, which is quadrilinear mip sampling where the levels overlap (the filter pass makes a level's
+// inner region the 2x downsample of the finer level).
+uniform vec3 u_clip_origin[CLIP_LEVELS];  // world position of each level's lattice voxel (0,0,0)
+uniform vec3 u_clip_wrap[CLIP_LEVELS];    // toroidal shift (origin index mod N) / N
+uniform float u_clip_voxel0;              // finest voxel edge (world)
+uniform float u_clip_n;                   // voxels per level side
+uniform float u_clip_band;                // blend band width in voxels of the level
+uniform sampler3D u_clip_level0;
+#if CLIP_LEVELS > 1
+uniform sampler3D u_clip_level1;
+#endif
+#if CLIP_LEVELS > 2
+uniform sampler3D u_clip_level2;
+#endif
+#if CLIP_LEVELS > 3
+uniform sampler3D u_clip_level3;
+#endif
+#if CLIP_LEVELS > 4
+uniform sampler3D u_clip_level4;
+#endif
+#if CLIP_LEVELS > 5
+uniform sampler3D u_clip_level5;
+#endif
+#if CLIP_LEVELS > 6
+uniform sampler3D u_clip_level6;
+#endif
+#if CLIP_LEVELS > 7
+uniform sampler3D u_clip_level7;
+#endif
+
+struct TraceState { int unused; };  // level choice is cheap from the diameter (see sampleVoxels)
+
+void initTraceState(inout TraceState s, vec3 origin, vec3 direction) { s.unused = 0; }
+
+// Trilinear sample of level k; constant sampler indices only (sampler arrays need uniform indexing).
+vec4 clipFetch(int k, vec3 p) {
+    float extent = u_clip_n * u_clip_voxel0 * exp2(float(k));
+    vec3 uvw = (p - u_clip_origin[k]) / extent + u_clip_wrap[k];
+    switch (k) {
+        case 0: return textureLod(u_clip_level0, uvw, 0.0);
+#if CLIP_LEVELS > 1
+        case 1: return textureLod(u_clip_level1, uvw, 0.0);
+#endif
+#if CLIP_LEVELS > 2
+        case 2: return textureLod(u_clip_level2, uvw, 0.0);
+#endif
+#if CLIP_LEVELS > 3
+        case 3: return textureLod(u_clip_level3, uvw, 0.0);
+#endif
+#if CLIP_LEVELS > 4
+        case 4: return textureLod(u_clip_level4, uvw, 0.0);
+#endif
+#if CLIP_LEVELS > 5
+        case 5: return textureLod(u_clip_level5, uvw, 0.0);
+#endif
+#if CLIP_LEVELS > 6
+        case 6: return textureLod(u_clip_level6, uvw, 0.0);
+#endif
+#if CLIP_LEVELS > 7
+        case 7: return textureLod(u_clip_level7, uvw, 0.0);
+#endif
+    }
+    return vec4(0.0);
+}
+
+vec4 sampleVoxels(inout TraceState s, vec3 worldPos, float diameter) {
+    const float top = float(CLIP_LEVELS - 1);
+    float lod_d = min(log2(max(diameter / u_clip_voxel0, 1.0)), top);
+    // Levels finer than floor(lod_d) cannot matter, so the search starts there.
+    float lod_p = float(CLIP_LEVELS);  // outside every level
+    for (int k = int(floor(lod_d)); k < CLIP_LEVELS; ++k) {
+        float v = u_clip_voxel0 * exp2(float(k));
+        vec3 d = abs(worldPos - (u_clip_origin[k] + 0.5 * u_clip_n * v));
+        float dist = max(max(d.x, d.y), d.z);
+        float limit = (0.5 * u_clip_n - 0.5) * v;  // half a texel inside the level's faces
+        if (dist < limit) {
+            lod_p = float(k) + 1.0 - clamp((limit - dist) / (u_clip_band * v), 0.0, 1.0);
+            break;
+        }
+    }
+    float fade = clamp(float(CLIP_LEVELS) - lod_p, 0.0, 1.0);  // the coarsest level's band fades to empty
+    if (fade <= 0.0) return vec4(0.0);
+    float lod = min(max(lod_d, lod_p), top);
+    int k = int(floor(lod));
+    float f = lod - float(k);
+    vec4 a = clipFetch(k, worldPos);
+    if (f > 0.0 && k + 1 < CLIP_LEVELS) a = mix(a, clipFetch(k + 1, worldPos), f);
+    return a * fade;
+}

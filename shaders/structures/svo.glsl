@@ -1,0 +1,118 @@
+// Sparse voxel octree: the node pool layout shared by the build passes (shaders/svo_*.comp, which define
+// SVO_BUILD) and the cone tracer's sampler (TraceState / initTraceState / sampleVoxels below).
+//
+// Node pool (vbct/structures/svo.py; the contract is vbct/structures/svo_reference.py): breadth first,
+// Morton order within a level, root at index 0, 8-node chunks (chunk c = nodes 1 + 8c .. 8 + 8c).
+//   node_child[n]  bit 31: occupied; bits 0..30: interior node -> first node of its child chunk (0 = none),
+//                  leaf (depth D) -> its leaf index (the Morton rank of the leaf among occupied leaves).
+//   node_parent[n] chunk owner (root: 0).  Face neighbours live in six more arrays (svo_neighbours.comp).
+// Bricks: one 3x3x3 brick per occupied node in a 3D RGBA16F pool; brick index = the chunk index the node
+// owns ((child - 1) / 8) for interior nodes, u_svo_leaf_brick_base + leaf index for leaves. Brick b sits at
+// texel 3 * (b % cols.x, (b / cols.x) % cols.y, b / (cols.x * cols.y)); texel (a,b,c) is the value at the
+// cell point q + (a,b,c)/2, so hardware trilinear filtering between texel centres reproduces the dense mip
+// chain's trilinear field inside the cell exactly (see svo_reference.py, "Brick rule").
+#define SVO_OCCUPIED 0x80000000u
+#define SVO_PTR 0x7FFFFFFFu
+
+#ifdef SVO_BUILD
+#define SVO_POOL_QUALIFIER coherent
+#else
+#define SVO_POOL_QUALIFIER readonly
+#endif
+layout(std430, binding = 3) SVO_POOL_QUALIFIER buffer SvoNodeChild { uint node_child[]; };
+layout(std430, binding = 4) SVO_POOL_QUALIFIER buffer SvoNodeParent { uint node_parent[]; };
+
+uniform int u_svo_depth;               // D: leaves are 2^D per axis
+uniform uint u_svo_leaf_brick_base;    // number of interior occupied nodes (= chunks); leaf bricks follow
+uniform ivec2 u_svo_brick_cols;        // bricks per row and per slice of the brick pool
+
+uint svo_brick(uint word, int depth) {
+    uint p = word & SVO_PTR;
+    return depth < u_svo_depth ? (p - 1u) >> 3 : u_svo_leaf_brick_base + p;
+}
+
+ivec3 svo_brick_origin(uint b) {
+    uint cx = uint(u_svo_brick_cols.x), cy = uint(u_svo_brick_cols.y);
+    return 3 * ivec3(int(b % cx), int((b / cx) % cy), int(b / (cx * cy)));
+}
+
+#ifdef SVO_BUILD
+// 1D index over a 2D dispatch (llvmpipe and GL guarantee 65535 groups per dimension only).
+uint svo_thread_index(uint local_size) {
+    return (gl_WorkGroupID.y * gl_NumWorkGroups.x + gl_WorkGroupID.x) * local_size + gl_LocalInvocationIndex;
+}
+#else
+// ------------------------------------------------------------------------------ cone-tracer sampling
+uniform sampler3D u_svo_bricks;
+uniform vec3 u_svo_origin;       // world position of leaf voxel (0,0,0)'s min corner
+uniform float u_svo_voxel;       // leaf voxel edge (world)
+uniform vec3 u_svo_pool_size;    // brick pool size in texels
+
+// The deepest node reached by the previous sample of this cone (depth -1: none yet, -2: the octree is empty).
+// A cone's samples move about one cell at a time and its target depth only decreases, so the next lookup
+// usually restarts one or two levels up instead of at the root ("cached" traversal; SVO_TOPDOWN = the
+// thesis' root-to-depth descent for every sample).
+struct TraceState { uint node; int depth; ivec3 cell; };
+
+void initTraceState(inout TraceState s, vec3 origin, vec3 direction) {
+    s.node = 0u;
+    s.depth = (node_child[0] & SVO_OCCUPIED) != 0u ? -1 : -2;
+    s.cell = ivec3(0);
+}
+
+// Trilinear sample of a node's brick (node word w, at `depth`, cell `cell`) at leaf-unit point p.
+vec4 svo_brick_sample(uint w, int depth, vec3 p, ivec3 cell) {
+    vec3 f = clamp(p * (1.0 / float(1 << (u_svo_depth - depth))) - vec3(cell), 0.0, 1.0);
+    vec3 texel = vec3(svo_brick_origin(svo_brick(w, depth))) + 0.5 + 2.0 * f;
+    return textureLod(u_svo_bricks, texel / u_svo_pool_size, 0.0);
+}
+
+vec4 sampleVoxels(inout TraceState s, vec3 worldPos, float diameter) {
+    if (s.depth == -2) return vec4(0.0);
+    int D = u_svo_depth;
+    vec3 p = (worldPos - u_svo_origin) / u_svo_voxel;  // leaf units
+    if (any(lessThan(p, vec3(0.0))) || any(greaterThanEqual(p, vec3(float(1 << D))))) return vec4(0.0);
+    // Same level choice as the dense sampler: lod = log2(diameter / leaf voxel), quadrilinear between the
+    // depths D - floor(lod) (fine) and one above (coarse).
+    float lod = clamp(log2(max(diameter / u_svo_voxel, 1.0)), 0.0, float(D));
+    int l0 = min(int(floor(lod)), D);
+    float t = lod - float(l0);
+    int dfine = D - l0;
+    int dcoarse = max(dfine - 1, 0);
+    ivec3 leaf = min(ivec3(p), ivec3((1 << D) - 1));
+    uint node = 0u;
+    int d = 0;
+#ifndef SVO_TOPDOWN
+    if (s.depth >= 0) {
+        // Climb from the cached node to the first ancestor containing p (and no deeper than the coarse depth).
+        ivec3 x = s.cell ^ (leaf >> (D - s.depth));
+        int up = min(max(findMSB(x.x | x.y | x.z) + 1, s.depth - dcoarse), s.depth);
+        node = s.node;
+        for (int k = 0; k < up; ++k) node = node_parent[node];
+        d = s.depth - up;
+    }
+#endif
+    uint word = node_child[node];
+    uint coarse_word = word;  // the node at dcoarse on the way down (valid when d >= dcoarse)
+    while (d < dfine) {
+        ivec3 o = (leaf >> (D - d - 1)) & 1;
+        uint m = (word & SVO_PTR) + uint(o.x | (o.y << 1) | (o.z << 2));
+        uint mw = node_child[m];
+        if ((mw & SVO_OCCUPIED) == 0u) break;  // empty cell: nothing finer here
+        node = m;
+        word = mw;
+        ++d;
+        if (d == dcoarse) coarse_word = word;
+    }
+    // Both brick samples outside the loop and without branches (llvmpipe runs a texture fetch inside a
+    // divergent loop once per iteration for the whole SIMD group); misses are masked to 0 afterwards.
+    vec4 coarse = svo_brick_sample(coarse_word, dcoarse, p, leaf >> (D - dcoarse));
+    vec4 fine = svo_brick_sample(word, dfine, p, leaf >> (D - dfine));
+    coarse = d >= dcoarse ? coarse : vec4(0.0);
+    fine = d == dfine ? fine : vec4(0.0);
+    s.node = node;
+    s.depth = d;
+    s.cell = leaf >> (D - d);
+    return mix(fine, coarse, t);
+}
+#endif

@@ -1,0 +1,84 @@
+// SVO bricks of depth u_level (radiance filter for the leaves, mipmap filter above): each occupied node
+// gathers the values of its 26 same-depth neighbours and writes its 27 texels,
+//   texel(a,b,c) = sum over the cells sharing the point q + (a,b,c)/2 of value * w(a) w(b) w(c),
+//   w = (1/2, 1, 1/2), missing cells 0 -- svo_reference.py's brick rule (= dense trilinear at that point).
+// A gather, not a scatter: every texel has one writer, no atomics, and shared border texels come out
+// identical in the bricks that share them. Neighbours are found exactly (diagonals included, unlike a
+// 3-pass face exchange) by climbing to the lowest common ancestor and descending again; the climb is shared
+// by all 26 directions (the ancestor chain is kept).
+#define SVO_BUILD
+#include "structures/svo.glsl"
+layout(local_size_x = 64) in;
+layout(std430, binding = 13) readonly buffer NodeValues { vec4 node_values[]; };
+layout(rgba16f, binding = 0) uniform writeonly image3D u_bricks;
+uniform uint u_offset;
+uniform uint u_count;
+uniform int u_level;
+
+void main() {
+    uint i = svo_thread_index(64u);
+    if (i >= u_count) return;
+    uint n = u_offset + i;
+    uint w = node_child[n];
+    if ((w & SVO_OCCUPIED) == 0u) return;
+    int d = u_level;
+    // Ancestor chain and cell coordinate.
+    uint anc[11];
+    ivec3 q = ivec3(0);
+    uint m = n;
+    for (int k = d; k > 0; --k) {
+        anc[k] = m;
+        uint o = (m - 1u) & 7u;
+        q |= ivec3(int(o & 1u), int((o >> 1) & 1u), int((o >> 2) & 1u)) << (d - k);
+        m = node_parent[m];
+    }
+    anc[0] = 0u;
+    int size = 1 << d;
+    vec4 v[27];
+    for (int j = 0; j < 27; ++j) {
+        ivec3 dir = ivec3(j / 9, (j / 3) % 3, j % 3) - 1;
+        ivec3 t = q + dir;
+        v[j] = vec4(0.0);
+        if (j == 13) { v[j] = node_values[svo_brick(w, d)]; continue; }
+        if (any(lessThan(t, ivec3(0))) || any(greaterThanEqual(t, ivec3(size)))) continue;
+        ivec3 x = t ^ q;
+        int up = findMSB(x.x | x.y | x.z) + 1;  // levels up to the lowest common ancestor
+        uint node = anc[d - up];
+        bool found = true;
+        for (int k = d - up; k < d; ++k) {
+            int shift = d - k - 1;
+            ivec3 o = (t >> shift) & 1;
+            uint cw = node_child[node];
+            if ((cw & SVO_OCCUPIED) == 0u) { found = false; break; }
+            node = (cw & SVO_PTR) + uint(o.x | (o.y << 1) | (o.z << 2));
+        }
+        if (!found) continue;
+        uint tw = node_child[node];
+        if ((tw & SVO_OCCUPIED) != 0u) v[j] = node_values[svo_brick(tw, d)];
+    }
+    ivec3 origin = svo_brick_origin(svo_brick(w, d));
+    // Separable: texel index 0 = (cell -1 + cell 0) / 2, 1 = cell 0, 2 = (cell 0 + cell +1) / 2 per axis
+    // (constant indices only, so the arrays stay in registers).
+    vec4 uz[27];
+    for (int x = 0; x < 3; ++x)
+        for (int y = 0; y < 3; ++y) {
+            int r = x * 9 + y * 3;
+            vec4 v0 = v[r], v1 = v[r + 1], v2 = v[r + 2];
+            uz[r] = 0.5 * (v0 + v1); uz[r + 1] = v1; uz[r + 2] = 0.5 * (v1 + v2);
+        }
+    vec4 uy[27];
+    for (int x = 0; x < 3; ++x)
+        for (int c = 0; c < 3; ++c) {
+            int r = x * 9 + c;
+            vec4 v0 = uz[r], v1 = uz[r + 3], v2 = uz[r + 6];
+            uy[r] = 0.5 * (v0 + v1); uy[r + 3] = v1; uy[r + 6] = 0.5 * (v1 + v2);
+        }
+    for (int b = 0; b < 3; ++b)
+        for (int c = 0; c < 3; ++c) {
+            int r = b * 3 + c;
+            vec4 v0 = uy[r], v1 = uy[r + 9], v2 = uy[r + 18];
+            imageStore(u_bricks, origin + ivec3(0, b, c), 0.5 * (v0 + v1));
+            imageStore(u_bricks, origin + ivec3(1, b, c), v1);
+            imageStore(u_bricks, origin + ivec3(2, b, c), 0.5 * (v1 + v2));
+        }
+}

@@ -1,0 +1,112 @@
+"""``vbct report``: one tiny sweep on the Cornell box writes every file with finite numbers; absent
+structures are listed as absent; bad --sweep values are one clear error."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+from pathlib import Path
+
+import pytest
+
+pytest.importorskip("mitsuba")
+pytest.importorskip("matplotlib")
+pytest.importorskip("flip_evaluator")
+pytest.importorskip("skimage")
+
+from vbct.errors import VbctError
+from vbct.report import add_report_parser, parse_sweep, run_report
+from vbct.structures import STRUCTURES, available_structures
+
+
+def _args(*argv: str) -> argparse.Namespace:
+    p = argparse.ArgumentParser(prog="vbct")
+    add_report_parser(p.add_subparsers(dest="command"))
+    return p.parse_args(["report", *argv])
+
+
+def _finite_numbers(d: dict, keys: tuple[str, ...]) -> None:
+    for k in keys:
+        v = d[k]
+        assert isinstance(v, int | float) and math.isfinite(v), f"{d.get('name')}: {k} = {v!r}"
+
+
+METRICS = ("flip", "flip_hdr", "rmse", "rmse_surfaces", "ssim", "indirect_rmse", "frame_ms", "first_frame_ms",
+           "memory_total_bytes")
+
+
+def test_report_on_cornell_writes_everything(tmp_path: Path) -> None:
+    out = tmp_path / "rep"
+    args = _args("--scene", "cornell", "--size", "48x48", "--spp", "16", "--frames", "2",
+                 "--sweep", "structures=" + ",".join(STRUCTURES), "voxels=16,32", "cones=4",
+                 "--cache-dir", str(tmp_path / "cache"), "--out", str(out))
+    assert args.func is run_report
+    assert run_report(args) == 0
+    for name in ("report.json", "report.md", "pareto.png", "images.png", "images/reference_b1.png",
+                 "images/baseline_direct_plus_ambient.png", "images/dense-v16-c4_flip.png"):
+        assert (out / name).is_file() and (out / name).stat().st_size > 0, name
+    assert not list(out.glob(".*.tmp")), "a temporary file was left behind"
+    for png in ("pareto.png", "images.png"):
+        assert (out / png).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+    r = json.loads((out / "report.json").read_text())
+    for key in ("scene", "size", "spp", "sweep", "gl", "clock", "reference", "baselines", "configs", "absent"):
+        assert key in r, key
+    assert r["scene"] == "cornell" and r["size"] == [48, 48]
+    assert set(r["reference"]) == {"b0", "b1", "many"}
+    for name in ("direct_only", "direct_plus_ambient"):
+        _finite_numbers(r["baselines"][name], METRICS)
+        _finite_numbers(r["baselines"][name]["many"], ("flip", "rmse"))
+    amb = r["baselines"]["direct_plus_ambient"]["ambient"]
+    assert len(amb) == 3 and all(v >= 0 for v in amb) and max(amb) > 0  # the box has indirect light to fit
+
+    built = set(available_structures())
+    assert sorted(r["absent"]) == sorted(set(STRUCTURES) - built)
+    assert len(r["configs"]) == len(STRUCTURES) * 2  # every combination listed, built or not
+    for c in r["configs"]:
+        if c["structure"] in built:
+            assert c["status"] == "ok", c
+            _finite_numbers(c, METRICS)
+            _finite_numbers(c["many"], ("flip", "rmse"))
+            assert 0.0 <= c["flip"] <= 1.0 and -1.0 <= c["ssim"] <= 1.0
+            assert c["structure_bytes"] > 0 and "conetrace" in c["passes_ms"]
+        else:  # not built: reported absent, never with numbers
+            assert c["status"] == "absent" and "flip" not in c and "frame_ms" not in c
+    dense = {c["voxels"]: c for c in r["configs"] if c["structure"] == "dense"}
+    assert dense[32]["structure_bytes"] > dense[16]["structure_bytes"]  # 8x the voxels: more memory
+
+    md = (out / "report.md").read_text()
+    assert "| baseline: direct only |" in md and "| dense-v16-c4 |" in md
+    for s in r["absent"]:
+        assert f"| {s} | absent" in md
+
+
+@pytest.mark.parametrize("tokens, needle", [
+    (["voxels=64,abc"], "'abc' is not a whole number"),
+    (["voxels=100"], "power of two"),
+    (["cones=0"], "out of range"),
+    (["structures=dense,octree"], "unknown structure 'octree'"),
+    (["bounces=2"], "unknown key 'bounces'"),
+    (["voxels"], "use KEY=V1,V2"),
+    (["cones=4", "cones=6"], "given twice"),
+])
+def test_bad_sweep_is_one_clear_error(tokens: list[str], needle: str) -> None:
+    with pytest.raises(VbctError) as e:
+        parse_sweep(tokens)
+    msg = str(e.value)
+    assert needle in msg and "\n" not in msg and msg.startswith("--sweep")
+
+
+def test_bad_sweep_fails_before_any_work(tmp_path: Path) -> None:
+    args = _args("--scene", "cornell", "--sweep", "voxels=7", "--out", str(tmp_path / "rep"))
+    with pytest.raises(VbctError, match="power of two"):
+        run_report(args)
+    assert not (tmp_path / "rep").exists()
+
+
+def test_sweep_defaults_and_aliases() -> None:
+    s = parse_sweep(None)
+    assert s == {"structures": ["dense", "clipmap", "svo"], "voxels": [64, 128, 256], "cones": [4, 6, 9]}
+    s = parse_sweep(["structure=svo,dense,svo", "voxels=32"])
+    assert s["structures"] == ["svo", "dense"] and s["voxels"] == [32] and s["cones"] == [4, 6, 9]
