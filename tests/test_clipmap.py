@@ -37,8 +37,16 @@ def world():
     gpu.release()
 
 
+def _extent() -> float:
+    """A fixed finest extent (diagonal / 2^(L-1)) so the move tests' voxel arithmetic does not depend on
+    the default extent rule (which follows the camera)."""
+    lo, hi = load_scene("atrium_static").bounds()
+    return float(np.linalg.norm(hi - lo)) / 2 ** (LEVELS - 1)
+
+
 def _settings(**kw) -> RenderSettings:
-    base = dict(width=64, height=64, structure="clipmap", voxels=N, levels=LEVELS, coverage="msaa")
+    base = dict(width=64, height=64, structure="clipmap", voxels=N, levels=LEVELS, coverage="msaa",
+                options={"clipmap_extent": _extent()})
     base.update(kw)
     return RenderSettings(**base)
 

@@ -107,6 +107,7 @@ def test_bad_sweep_fails_before_any_work(tmp_path: Path) -> None:
 
 def test_sweep_defaults_and_aliases() -> None:
     s = parse_sweep(None)
-    assert s == {"structures": ["dense", "clipmap", "svo"], "voxels": [64, 128, 256], "cones": [4, 6, 9]}
+    assert s == {"structures": ["dense", "dense-aniso", "clipmap", "svo"], "voxels": [64, 128, 256],
+                 "cones": [4, 6, 9]}
     s = parse_sweep(["structure=svo,dense,svo", "voxels=32"])
     assert s["structures"] == ["svo", "dense"] and s["voxels"] == [32] and s["cones"] == [4, 6, 9]

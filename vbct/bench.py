@@ -130,14 +130,16 @@ def markdown(report: dict[str, Any]) -> str:
     return "\n".join(out) + "\n"
 
 
-def add_bench_parser(sub: Any, size_type: Any, scene_default: str) -> None:
+def add_bench_parser(sub: Any, scene_default: str) -> None:
+    from vbct.argtypes import image_size, positive_int
+
     b = sub.add_parser("bench", help="headless benchmark: per-pass ms, memory and code size per structure")
     b.add_argument("--scene", default=scene_default)
     b.add_argument("--assets", metavar="DIR")
     b.add_argument("--structures", default="dense,clipmap,svo", metavar="LIST")
     b.add_argument("--voxels", default="64,128", metavar="LIST")
-    b.add_argument("--size", type=size_type, default=(640, 360), metavar="WxH")
-    b.add_argument("--frames", type=int, default=5, metavar="N", help="timed frames after the build frame")
+    b.add_argument("--size", type=image_size, default=(640, 360), metavar="WxH")
+    b.add_argument("--frames", type=positive_int, default=5, metavar="N", help="timed frames after the build frame")
     b.add_argument("--still", action="store_true", help="keep the camera still (default: follow the scene's path)")
     b.add_argument("--out", default="bench/results/bench", metavar="DIR", help="folder for bench.json / bench.md")
     b.set_defaults(func=run_bench)

@@ -22,6 +22,7 @@ from typing import IO, Any, NoReturn
 
 import numpy as np
 
+from vbct.argtypes import finite_float, image_size, non_negative_int, positive_float, positive_int
 from vbct.errors import VbctError
 
 DEFAULT_SIZE = (960, 540)
@@ -42,53 +43,6 @@ class _Parser(argparse.ArgumentParser):
         raise SystemExit(2)
 
 
-def _size(text: str) -> tuple[int, int]:
-    parts = text.lower().split("x")
-    if len(parts) != 2 or not all(p.strip().isdigit() for p in parts):
-        raise argparse.ArgumentTypeError(f"bad size '{text}': use WIDTHxHEIGHT, e.g. 960x540")
-    w, h = int(parts[0]), int(parts[1])
-    if not (8 <= w <= 8192 and 8 <= h <= 8192):
-        raise argparse.ArgumentTypeError(f"size {w}x{h} out of range: each side must be 8..8192")
-    return w, h
-
-
-def _positive_int(text: str) -> int:
-    try:
-        v = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"'{text}' is not a whole number") from None
-    if v < 1:
-        raise argparse.ArgumentTypeError(f"{v} must be >= 1")
-    return v
-
-
-def _non_negative_int(text: str) -> int:
-    try:
-        v = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"'{text}' is not a whole number") from None
-    if v < 0:
-        raise argparse.ArgumentTypeError(f"{v} must be >= 0")
-    return v
-
-
-def _finite_float(text: str) -> float:
-    try:
-        v = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"'{text}' is not a number") from None
-    if not np.isfinite(v):
-        raise argparse.ArgumentTypeError(f"'{text}' is not a finite number")
-    return v
-
-
-def _positive_float(text: str) -> float:
-    v = _finite_float(text)
-    if v <= 0:
-        raise argparse.ArgumentTypeError(f"{v} must be > 0")
-    return v
-
-
 def _terms(text: str) -> tuple[str, ...]:
     terms = tuple(t.strip() for t in text.split(",") if t.strip())
     unknown = [t for t in terms if t not in TERM_CHOICES]
@@ -101,7 +55,7 @@ def _bounces(text: str) -> int | str:
     if text == "many":
         return "many"
     try:
-        return _non_negative_int(text)
+        return non_negative_int(text)
     except argparse.ArgumentTypeError:
         raise argparse.ArgumentTypeError(f"bad bounces '{text}': use 0, 1, 2, ... or 'many'") from None
 
@@ -344,28 +298,28 @@ def add_render_options(r: argparse.ArgumentParser) -> None:
                   "or a mesh file (.obj/.gltf/.glb/.ply)")
     r.add_argument("--scene", default=DEFAULT_SCENE, help=scene_help)
     r.add_argument("--assets", metavar="DIR", help="external asset root (default $VBCT_ASSETS, else ../shared/scenes)")
-    r.add_argument("--size", type=_size, default=DEFAULT_SIZE, metavar="WxH", help="image size (default 960x540)")
-    r.add_argument("--time", type=_finite_float, default=0.0, metavar="T", help="scene time in seconds (animation)")
-    r.add_argument("--frames", type=_positive_int, default=1, metavar="N",
+    r.add_argument("--size", type=image_size, default=DEFAULT_SIZE, metavar="WxH", help="image size (default 960x540)")
+    r.add_argument("--time", type=finite_float, default=0.0, metavar="T", help="scene time in seconds (animation)")
+    r.add_argument("--frames", type=positive_int, default=1, metavar="N",
                    help="render N frames and report the last (steady-state timings); default 1")
     r.add_argument("--structure", choices=STRUCTURE_CHOICES, default=None,
                    help="voxel structure for indirect light (default: dense when built, else none)")
-    r.add_argument("--voxels", type=_positive_int, metavar="N", help="lattice resolution N (default 128)")
-    r.add_argument("--levels", type=_positive_int, metavar="L", help="clipmap levels (default 6)")
-    r.add_argument("--cones", type=_positive_int, metavar="N", help="diffuse cones (default 6)")
-    r.add_argument("--aperture", type=_positive_float, metavar="DEG", help="diffuse cone full angle (default 60)")
+    r.add_argument("--voxels", type=positive_int, metavar="N", help="lattice resolution N (default 128)")
+    r.add_argument("--levels", type=positive_int, metavar="L", help="clipmap levels (default 6)")
+    r.add_argument("--cones", type=positive_int, metavar="N", help="diffuse cones (default 6)")
+    r.add_argument("--aperture", type=positive_float, metavar="DEG", help="diffuse cone full angle (default 60)")
     r.add_argument("--coverage", choices=("binary", "msaa", "conservative"), help="voxel coverage (default msaa)")
     r.add_argument("--terms", type=_terms, metavar="LIST", help="comma list of direct,diffuse,specular,ao "
                    "(default all)")
     r.add_argument("--view", choices=VIEW_CHOICES, help="what the image shows (default composite)")
-    r.add_argument("--view-level", type=_non_negative_int, metavar="K", help="mip level of the voxels view")
+    r.add_argument("--view-level", type=non_negative_int, metavar="K", help="mip level of the voxels view")
     r.add_argument("--clipmap-update", choices=("full", "incremental"), help="clipmap update (default incremental)")
     r.add_argument("--svo-traversal", choices=("cached", "topdown"), help="SVO lookup (default cached)")
     r.add_argument("--anisotropic", action="store_true", default=None,
                    help="dense: 6-direction anisotropic mips (walls stay opaque at coarse levels)")
-    r.add_argument("--exposure", type=_positive_float, metavar="E", help="exposure before tone mapping (default 1)")
-    r.add_argument("--shadow-size", type=_positive_int, metavar="N", help="sun shadow map size (default 2048)")
-    r.add_argument("--texture-size", type=_positive_int, metavar="N", help="texture array layer size (default 512)")
+    r.add_argument("--exposure", type=positive_float, metavar="E", help="exposure before tone mapping (default 1)")
+    r.add_argument("--shadow-size", type=positive_int, metavar="N", help="sun shadow map size (default 2048)")
+    r.add_argument("--texture-size", type=positive_int, metavar="N", help="texture array layer size (default 512)")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -393,14 +347,15 @@ def build_parser() -> argparse.ArgumentParser:
     ref = sub.add_parser("reference", help="path-traced reference image (Mitsuba 3; pip install 'vbct[reference]')")
     ref.add_argument("--scene", default=DEFAULT_SCENE, help=scene_help)
     ref.add_argument("--assets", metavar="DIR", help="external asset root")
-    ref.add_argument("--size", type=_size, default=DEFAULT_SIZE, metavar="WxH", help="image size (default 960x540)")
-    ref.add_argument("--spp", type=_positive_int, default=256, metavar="N", help="samples per pixel (default 256)")
+    ref.add_argument("--size", type=image_size, default=DEFAULT_SIZE, metavar="WxH",
+                     help="image size (default 960x540)")
+    ref.add_argument("--spp", type=positive_int, default=256, metavar="N", help="samples per pixel (default 256)")
     ref.add_argument("--bounces", type=_bounces, default="many", help="0 (direct only), 1, 2, ... or many (default)")
-    ref.add_argument("--seed", type=_non_negative_int, default=0)
-    ref.add_argument("--time", type=_finite_float, default=0.0, metavar="T", help="scene time in seconds")
+    ref.add_argument("--seed", type=non_negative_int, default=0)
+    ref.add_argument("--time", type=finite_float, default=0.0, metavar="T", help="scene time in seconds")
     ref.add_argument("--out", required=True, metavar="FILE", help="linear HDR output (.npy or .exr)")
     ref.add_argument("--png", metavar="PNG", help="also save a tone-mapped PNG")
-    ref.add_argument("--exposure", type=_positive_float, default=1.0, metavar="E", help="exposure of the PNG")
+    ref.add_argument("--exposure", type=positive_float, default=1.0, metavar="E", help="exposure of the PNG")
     ref.add_argument("--cache-dir", metavar="DIR", help="reference cache (default $VBCT_CACHE/reference or "
                      "~/.cache/vbct/reference)")
     ref.add_argument("--no-cache", action="store_true", help="always render, do not read or write the cache")
@@ -408,10 +363,13 @@ def build_parser() -> argparse.ArgumentParser:
 
     from vbct.bench import add_bench_parser
 
-    add_bench_parser(sub, _size, DEFAULT_SCENE)
+    add_bench_parser(sub, DEFAULT_SCENE)
     from vbct.viewer import add_view_parser
 
     add_view_parser(sub, add_render_options)
+    from vbct.report import add_report_parser
+
+    add_report_parser(sub)
     return p
 
 

@@ -44,12 +44,20 @@ from typing import IO, Any
 
 import numpy as np
 
+from vbct.argtypes import image_size, positive_float, positive_int
 from vbct.errors import VbctError
 
 MIB = 1024 * 1024
-DEFAULT_SWEEP: dict[str, list[Any]] = {"structures": ["dense", "clipmap", "svo"], "voxels": [64, 128, 256],
-                                       "cones": [4, 6, 9]}
-SWEEP_HELP = "structures=dense,clipmap,svo voxels=64,128,256 cones=4,6,9"
+DEFAULT_SWEEP: dict[str, list[Any]] = {"structures": ["dense", "dense-aniso", "clipmap", "svo"],
+                                       "voxels": [64, 128, 256], "cones": [4, 6, 9]}
+SWEEP_HELP = "structures=dense,dense-aniso,clipmap,svo voxels=64,128,256 cones=4,6,9"
+# Sweep variants of a structure: name -> (structure, RenderSettings changes).
+VARIANTS: dict[str, tuple[str, dict[str, Any]]] = {"dense-aniso": ("dense", {"anisotropic": True})}
+
+
+def structure_of(name: str) -> tuple[str, dict[str, Any]]:
+    """The real structure behind a sweep name, and the settings its variant changes."""
+    return VARIANTS.get(name, (name, {}))
 REFERENCE_BOUNCES: tuple[int | str, ...] = (0, 1, "many")
 
 
@@ -90,10 +98,10 @@ def parse_sweep(tokens: list[str] | None) -> dict[str, list[Any]]:
         seen.add(key)
         if key == "structures":
             names = [s.strip().lower() for s in text.split(",") if s.strip()]
-            bad = [s for s in names if s not in STRUCTURES]
+            bad = [s for s in names if s not in STRUCTURES and s not in VARIANTS]
             if bad or not names:
                 raise VbctError(f"--sweep structures={text}: unknown structure '{(bad or [text])[0]}'; "
-                                f"use {', '.join(STRUCTURES)}")
+                                f"use {', '.join([*STRUCTURES, *VARIANTS])}")
             sweep[key] = list(dict.fromkeys(names))
         elif key == "voxels":
             sweep[key] = list(dict.fromkeys(_parse_int_list(key, text, 8, 512, power_of_two=True)))
@@ -293,7 +301,7 @@ class Sweep:
     use_cache: bool = True
     progress: Progress | None = None
     gpu: Any = None
-    warm: set[str] = field(default_factory=set)
+    warm: set[tuple[str, tuple[tuple[str, Any], ...]]] = field(default_factory=set)
     surfaces: np.ndarray | None = None  # (H, W) non-emitter pixels, from the baseline's G-buffer
 
     def note(self, msg: str) -> None:
@@ -370,35 +378,39 @@ class Sweep:
             self.progress.step("baselines")
         return out, maps, imgs
 
-    def warm_up(self, structure: str) -> None:
+    def warm_up(self, structure: str, variant: dict[str, Any] | None = None) -> None:
         """Compile (llvmpipe JIT) this structure's shaders once with a tiny lattice, so the first frame of
         each configuration measures the structure build, not the compiler."""
         from vbct.renderer import Renderer
 
-        if structure in self.warm:
+        variant = variant or {}
+        key = (structure, tuple(sorted(variant.items())))
+        if key in self.warm:
             return
         t0 = _time.perf_counter()
-        with Renderer(self.scene, self._settings(structure=structure, voxels=16, cones=1), gpu=self.gpu) as r:
+        with Renderer(self.scene, self._settings(structure=structure, voxels=16, cones=1, **variant),
+                      gpu=self.gpu) as r:
             r.render()
         self.gpu.memory.release_all()
-        self.warm.add(structure)
+        self.warm.add(key)
         self.note(f"{structure}: shaders compiled in {_time.perf_counter() - t0:.1f} s (warm-up, not timed)")
 
     def config(self, cfg: Config, refs: References) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
         from vbct.metrics import flip_ldr, indirect_error, rmse
         from vbct.renderer import Renderer
 
-        self.warm_up(cfg.structure)
-        settings = self._settings(structure=cfg.structure, voxels=cfg.voxels, cones=cfg.cones)
+        structure, variant = structure_of(cfg.structure)
+        self.warm_up(structure, variant)
+        settings = self._settings(structure=structure, voxels=cfg.voxels, cones=cfg.cones, **variant)
         t0 = _time.perf_counter()
         with Renderer(self.scene, settings, gpu=self.gpu) as r:
             setup_ms = (_time.perf_counter() - t0) * 1000.0
             first, steady = self._frames(r)
             vct = steady[-1].hdr
-            timing, mem = _timing(steady), _memory(steady[-1], cfg.structure)
+            timing, mem = _timing(steady), _memory(steady[-1], structure)
             r.composite.terms = ("direct",)  # the same renderer without its indirect terms
             vct_direct = r.render().hdr
-            stats = steady[-1].stats.get(cfg.structure, {})
+            stats = steady[-1].stats.get(structure, {})
         self.gpu.memory.release_all()
         ref1 = refs.images["b1"]
         m, fmap = image_metrics(vct, ref1, self.exposure, self.surfaces)
@@ -413,7 +425,7 @@ class Sweep:
 
 
 # ------------------------------------------------------------------------------------------------ figures
-_COLOURS = {"dense": "tab:blue", "clipmap": "tab:orange", "svo": "tab:green"}
+_COLOURS = {"dense": "tab:blue", "dense-aniso": "tab:cyan", "clipmap": "tab:orange", "svo": "tab:green"}
 _STYLES = ["-", "--", ":", "-."]
 
 
@@ -526,36 +538,6 @@ def markdown(report: dict[str, Any]) -> str:
 
 
 # ------------------------------------------------------------------------------------------------ command
-def _size(text: str) -> tuple[int, int]:
-    parts = text.lower().split("x")
-    if len(parts) != 2 or not all(p.strip().isdigit() for p in parts):
-        raise argparse.ArgumentTypeError(f"bad size '{text}': use WIDTHxHEIGHT, e.g. 320x180")
-    w, h = int(parts[0]), int(parts[1])
-    if not (8 <= w <= 8192 and 8 <= h <= 8192):
-        raise argparse.ArgumentTypeError(f"size {w}x{h} out of range: each side must be 8..8192")
-    return w, h
-
-
-def _positive_int(text: str) -> int:
-    try:
-        v = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"'{text}' is not a whole number") from None
-    if v < 1:
-        raise argparse.ArgumentTypeError(f"{v} must be >= 1")
-    return v
-
-
-def _positive_float(text: str) -> float:
-    try:
-        v = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"'{text}' is not a number") from None
-    if not (math.isfinite(v) and v > 0):
-        raise argparse.ArgumentTypeError(f"{text} must be a finite number > 0")
-    return v
-
-
 def add_report_parser(subparsers: Any) -> argparse.ArgumentParser:
     """The ``report`` sub-command (``subparsers`` from ArgumentParser.add_subparsers)."""
     from vbct.scene.builtin import DEFAULT_SCENE
@@ -564,14 +546,14 @@ def add_report_parser(subparsers: Any) -> argparse.ArgumentParser:
                                              "path-traced reference; JSON, Markdown and PNG plots")
     p.add_argument("--scene", default=DEFAULT_SCENE, help=f"scene name or file (default {DEFAULT_SCENE})")
     p.add_argument("--assets", metavar="DIR", help="external asset root (default $VBCT_ASSETS, else ../shared/scenes)")
-    p.add_argument("--size", type=_size, default=(320, 180), metavar="WxH", help="image size (default 320x180)")
-    p.add_argument("--spp", type=_positive_int, default=256, metavar="N",
+    p.add_argument("--size", type=image_size, default=(320, 180), metavar="WxH", help="image size (default 320x180)")
+    p.add_argument("--spp", type=positive_int, default=256, metavar="N",
                    help="reference samples per pixel (default 256)")
     p.add_argument("--sweep", nargs="+", metavar="KEY=V,...", default=None,
                    help=f"configurations to run (default: {SWEEP_HELP})")
-    p.add_argument("--frames", type=_positive_int, default=5, metavar="N",
+    p.add_argument("--frames", type=positive_int, default=5, metavar="N",
                    help="steady-state frames timed per configuration after the build frame (default 5)")
-    p.add_argument("--exposure", type=_positive_float, default=1.0, metavar="E", help="tone-map exposure")
+    p.add_argument("--exposure", type=positive_float, default=1.0, metavar="E", help="tone-map exposure")
     p.add_argument("--cache-dir", metavar="DIR", help="reference cache (default $VBCT_CACHE/reference)")
     p.add_argument("--no-cache", action="store_true", help="always path-trace the references")
     p.add_argument("--out", required=True, metavar="DIR", help="output folder")
@@ -618,7 +600,7 @@ def run_report(args: argparse.Namespace) -> int:
         images: dict[str, dict[str, np.ndarray]] = {}
         failed = 0
         for cfg in configs:
-            if cfg.structure not in available:
+            if structure_of(cfg.structure)[0] not in available:
                 rows.append({"name": cfg.name, "structure": cfg.structure, "voxels": cfg.voxels, "cones": cfg.cones,
                              "status": "absent"})
                 continue

@@ -1,10 +1,10 @@
 """3D clipmap (Panteleev 2014; the thesis's chapter 4.1.3): L levels of N^3 voxels centred on the camera, level
 k's voxel twice level k-1's, so the levels nest and coarse levels reach far with the memory of L small grids.
 
-Geometry: level k's voxel is ``voxel0 * 2^k``; voxel0 = finest extent / N, finest extent = scene diagonal /
-2^(L-1) by default (the coarsest level then spans the scene diagonal: from anywhere near the scene centre it
-holds the whole scene), ``options["clipmap_extent"]`` overrides it. Voxels are indexed on one global grid per
-level anchored at ``options["clipmap_anchor"]`` (default half a finest voxel off the origin); level k's window is the
+Geometry: level k's voxel is ``voxel0 * 2^k``; voxel0 = finest extent / N, finest extent = coarsest
+extent / 2^(L-1), where the coarsest level holds the whole scene from the camera and its scripted path
+(default_coarsest_extent); ``options["clipmap_extent"]`` overrides the finest extent. Voxels are indexed on
+one global grid per level anchored at ``options["clipmap_anchor"]`` (default half a finest voxel off the origin); level k's window is the
 global voxels [o_k, o_k + N) with o_k = 2 * floor(eye / (2 * voxel_k)) - N / 2, i.e. snapped to two of its own voxels,
 so o_k is even, level k-1's window is aligned to level k's voxels, and a still camera never moves a level.
 
@@ -96,6 +96,17 @@ def _shift(box: Box, d: Any) -> Box:
             tuple(int(x - o) for x, o in zip(box[1], d, strict=True)))
 
 
+def default_coarsest_extent(scene: Any) -> float:
+    """The coarsest level must hold the whole scene from wherever the camera is: twice the largest max-axis
+    distance from the camera (and its scripted path) to a corner of the bounds, plus 10% for the snap
+    offset and the blend band -- and at least the scene diagonal (a camera inside a small scene)."""
+    lo, hi = scene.bounds()
+    corners = np.array([[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1]) for z in (lo[2], hi[2])])
+    eyes = [scene.camera.eye, *([k.eye for k in scene.camera_path.keys] if scene.camera_path else [])]
+    reach = max(float(np.abs(corners - np.asarray(e, dtype=np.float64)).max()) for e in eyes)
+    return max(float(np.linalg.norm(hi - lo)) or 1.0, 2.2 * reach)
+
+
 class ClipmapStructure(VoxelStructure):
     name = "clipmap"
     sampler_glsl = "structures/clipmap.glsl"
@@ -112,9 +123,7 @@ class ClipmapStructure(VoxelStructure):
             raise VbctError(f"--clipmap-update {mode}: choose full or incremental")
         self.n, self.levels, self.mode = n, levels, mode
         options = settings.options
-        lo, hi = scene.scene.bounds()
-        diagonal = float(np.linalg.norm(hi - lo)) or 1.0
-        extent0 = float(options.get("clipmap_extent", diagonal / 2 ** (levels - 1)))
+        extent0 = float(options.get("clipmap_extent", default_coarsest_extent(scene.scene) / 2 ** (levels - 1)))
         if not (extent0 > 0 and math.isfinite(extent0)):
             raise VbctError(f"clipmap_extent {extent0}: the finest level's extent must be a positive number")
         self.voxel0 = extent0 / n
