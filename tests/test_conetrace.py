@@ -20,14 +20,6 @@ from vbct.scene.builtin import CORNELL_LIGHT_RADIANCE, closed_box, cornell, plan
 SIZE = 48
 
 
-@pytest.fixture(scope="module")
-def gpu() -> Gpu:
-    g = Gpu.create()
-    yield g
-    g.release()
-    g.ctx.release()
-
-
 def _raw(tex) -> np.ndarray:
     """(H, W, 4) float32 in GL order (row 0 = bottom)."""
     w, h = tex.size

@@ -24,14 +24,6 @@ FP16_REL = 2.0**-10
 FP16_SUBNORMAL = 2.0**-24  # absolute spacing below 2^-14
 
 
-@pytest.fixture(scope="module")
-def gpu() -> Gpu:
-    g = Gpu.create()
-    yield g
-    g.release()
-    g.ctx.release()
-
-
 @pytest.fixture()
 def dense(gpu: Gpu):  # per test: GPU memory names are global, a later Renderer on this Gpu would replace it
     scene = plane()

@@ -30,14 +30,6 @@ FP16_ABS = 2.0**-24
 F32_REL = 1e-6
 
 
-@pytest.fixture(scope="module")
-def gpu() -> Gpu:
-    g = Gpu.create()
-    yield g
-    g.release()
-    g.ctx.release()
-
-
 @pytest.fixture()
 def make(gpu: Gpu):
     made: list = []

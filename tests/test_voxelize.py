@@ -29,14 +29,6 @@ from vbct.structures.reference import dilate, voxelize_triangles_sat
 ACC_ALBEDO_R, ACC_NORMAL_Z, ACC_WEIGHT = 0, 5, 6  # shaders/common/voxel_accumulators.glsl
 
 
-@pytest.fixture(scope="module")
-def gpu() -> Gpu:
-    g = Gpu.create()
-    yield g
-    g.release()
-    g.ctx.release()
-
-
 def part_of(tris: np.ndarray, material: int = 0) -> MeshPart:
     tris = np.asarray(tris, np.float32).reshape(-1, 3, 3)
     n = np.cross(tris[:, 1] - tris[:, 0], tris[:, 2] - tris[:, 0])

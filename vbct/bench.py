@@ -17,6 +17,7 @@ from pathlib import Path
 from typing import Any
 
 from vbct.errors import VbctError
+from vbct.outputs import save_text
 from vbct.paths import shader_dir
 
 MIB = 1024 * 1024
@@ -185,10 +186,8 @@ def run_bench(args: argparse.Namespace) -> int:
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     md = markdown(report)
-    for name, text in (("bench.json", json.dumps(report, indent=2)), ("bench.md", md)):
-        tmp = out / f".{name}.tmp"
-        tmp.write_text(text)
-        tmp.replace(out / name)  # atomic: never a half-written result
+    save_text(out / "bench.json", json.dumps(report, indent=2))
+    save_text(out / "bench.md", md)
     print(md)
     print(f"wrote {out / 'bench.json'}, {out / 'bench.md'}")
     return 0

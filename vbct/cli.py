@@ -14,16 +14,14 @@ import importlib.util
 import json
 import os
 import sys
-import tempfile
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from pathlib import Path
-from typing import IO, Any, NoReturn
-
-import numpy as np
+from typing import Any, NoReturn
 
 from vbct.argtypes import finite_float, image_size, non_negative_int, positive_float, positive_int
 from vbct.errors import VbctError
+from vbct.outputs import save_json, save_npy, save_png
 
 DEFAULT_SIZE = (960, 540)
 STRUCTURE_CHOICES = ("none", "dense", "clipmap", "svo")
@@ -62,68 +60,6 @@ def _bounces(text: str) -> int | str:
 
 def _progress(message: str) -> None:
     print(message, file=sys.stderr, flush=True)
-
-
-def _write_atomic(path: Path, write: Callable[[IO[bytes]], None]) -> None:
-    """Write through ``write(file)`` into a temporary file beside ``path``, then rename it into place."""
-    path = Path(path)
-    try:
-        path.parent.mkdir(parents=True, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    except OSError as e:
-        raise VbctError(f"{path}: cannot create the output file ({e.strerror or e})") from None
-    try:
-        with os.fdopen(fd, "wb") as f:
-            write(f)
-        umask = os.umask(0)  # mkstemp makes 0600 files; give the result the usual permissions
-        os.umask(umask)
-        os.chmod(tmp, 0o666 & ~umask)
-        os.replace(tmp, path)
-    except OSError as e:
-        raise VbctError(f"{path}: cannot write the output file ({e.strerror or e})") from None
-    finally:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-
-
-def save_png(path: Path, hdr: np.ndarray, exposure: float) -> None:
-    """Tone-mapped 8-bit image (vbct.metrics.to_srgb8); the format follows the extension (.png by default)."""
-    from PIL import Image
-
-    from vbct.metrics import to_srgb8
-
-    fmt = Image.registered_extensions().get(Path(path).suffix.lower())
-    if fmt is None:
-        raise VbctError(f"{path}: unknown image extension; use .png")
-    img = Image.fromarray(to_srgb8(hdr, exposure), "RGB")
-    _write_atomic(path, lambda f: img.save(f, format=fmt))
-
-
-def save_npy(path: Path, image: np.ndarray) -> None:
-    data = np.ascontiguousarray(image, dtype=np.float32)
-    _write_atomic(path, lambda f: np.save(f, data))
-
-
-def _jsonable(value: Any) -> Any:
-    if isinstance(value, dict):
-        return {str(k): _jsonable(v) for k, v in value.items()}
-    if isinstance(value, list | tuple):
-        return [_jsonable(v) for v in value]
-    if isinstance(value, np.generic):
-        return value.item()
-    if isinstance(value, np.ndarray):
-        return value.tolist()
-    if isinstance(value, Path):
-        return str(value)
-    return value
-
-
-def save_json(path: str, data: dict[str, Any]) -> None:
-    text = json.dumps(_jsonable(data), indent=2) + "\n"
-    if path == "-":
-        sys.stdout.write(text)
-        return
-    _write_atomic(Path(path), lambda f: f.write(text.encode()))
 
 
 # ------------------------------------------------------------------------------------------------ info

@@ -32,12 +32,9 @@ import argparse
 import io
 import json
 import math
-import os
 import statistics
 import sys
-import tempfile
 import time as _time
-from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import IO, Any
@@ -46,6 +43,7 @@ import numpy as np
 
 from vbct.argtypes import image_size, positive_float, positive_int
 from vbct.errors import VbctError
+from vbct.outputs import save_rgb8_png, save_text, write_atomic
 
 MIB = 1024 * 1024
 DEFAULT_SWEEP: dict[str, list[Any]] = {"structures": ["dense", "dense-aniso", "clipmap", "svo"],
@@ -126,35 +124,6 @@ def sweep_configs(sweep: dict[str, list[Any]]) -> list[Config]:
 
 
 # ------------------------------------------------------------------------------------------------ output
-def write_atomic(path: Path, write: Callable[[IO[bytes]], None]) -> None:
-    """Write through ``write(file)`` into a temporary file beside ``path``, then rename it into place."""
-    path = Path(path)
-    try:
-        path.parent.mkdir(parents=True, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    except OSError as e:
-        raise VbctError(f"{path}: cannot create the output file ({e.strerror or e})") from None
-    try:
-        with os.fdopen(fd, "wb") as f:
-            write(f)
-        umask = os.umask(0)  # mkstemp makes 0600 files; give the result the usual permissions
-        os.umask(umask)
-        os.chmod(tmp, 0o666 & ~umask)
-        os.replace(tmp, path)
-    except OSError as e:
-        raise VbctError(f"{path}: cannot write the output file ({e.strerror or e})") from None
-    finally:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-
-
-def _write_png(path: Path, rgb8: np.ndarray) -> None:
-    from PIL import Image
-
-    img = Image.fromarray(np.ascontiguousarray(rgb8), "RGB")
-    write_atomic(path, lambda f: img.save(f, format="PNG"))
-
-
 def _write_figure(path: Path, fig: Any, dpi: int = 100) -> None:
     buf = io.BytesIO()
     fig.savefig(buf, format="png", dpi=dpi)
@@ -583,8 +552,8 @@ def run_report(args: argparse.Namespace) -> int:
     scene = load_scene(args.scene, getattr(args, "assets", None))
     available = set(available_structures())
     configs = sweep_configs(sweep)
-    runnable = [c for c in configs if c.structure in available]
-    absent = [s for s in sweep["structures"] if s not in available]
+    runnable = [c for c in configs if structure_of(c.structure)[0] in available]
+    absent = [s for s in sweep["structures"] if structure_of(s)[0] not in available]
     progress = Progress(len(REFERENCE_BOUNCES) + 1 + len(runnable))
     if absent:
         progress.note(f"absent (not built in this version): {', '.join(absent)}")
@@ -646,22 +615,22 @@ def _write_outputs(out: Path, report: dict[str, Any], refs: References, base_img
     out.mkdir(parents=True, exist_ok=True)
     idir = out / "images"
     for key, img in refs.images.items():
-        _write_png(idir / f"reference_{key}.png", to_srgb8(img, exposure))
+        save_rgb8_png(idir / f"reference_{key}.png", to_srgb8(img, exposure))
     entries: list[tuple[str, np.ndarray, np.ndarray]] = []
     for name, img in base_imgs.items():
-        _write_png(idir / f"baseline_{name}.png", to_srgb8(img, exposure))
-        _write_png(idir / f"baseline_{name}_flip.png", _flip_rgb8(base_maps[name]))
+        save_rgb8_png(idir / f"baseline_{name}.png", to_srgb8(img, exposure))
+        save_rgb8_png(idir / f"baseline_{name}_flip.png", _flip_rgb8(base_maps[name]))
         entries.append((f"baseline: {name.replace('_', ' ')}", img, base_maps[name]))
     for name, d in images.items():
-        _write_png(idir / f"{name}.png", to_srgb8(d["vct"], exposure))
-        _write_png(idir / f"{name}_flip.png", _flip_rgb8(d["flip"]))
+        save_rgb8_png(idir / f"{name}.png", to_srgb8(d["vct"], exposure))
+        save_rgb8_png(idir / f"{name}_flip.png", _flip_rgb8(d["flip"]))
         entries.append((name, d["vct"], d["flip"]))
     title = f"{report['scene']} {report['size'][0]}x{report['size'][1]}, {report['gl']['renderer']}"
     _write_figure(out / "pareto.png", pareto_figure(report["configs"], report["baselines"], title))
     _write_figure(out / "images.png", images_figure(refs.images["b1"], entries, exposure, title), dpi=110)
     text = json.dumps(_finite(report), indent=2) + "\n"
-    write_atomic(out / "report.md", lambda f: f.write(markdown(report).encode()))
-    write_atomic(out / "report.json", lambda f: f.write(text.encode()))
+    save_text(out / "report.md", markdown(report))
+    save_text(out / "report.json", text)
 
 
 __all__ = ["Config", "Progress", "Sweep", "add_report_parser", "markdown", "parse_sweep", "run_report",

@@ -185,13 +185,10 @@ def run_viewer(args: argparse.Namespace) -> int:
 
 
 def _save_screen(ctx: Any, w: int, h: int, out: Path) -> None:
-    from PIL import Image
+    from vbct.outputs import save_rgb8_png
 
     data = np.frombuffer(ctx.screen.read(viewport=(0, 0, w, h), components=3), dtype=np.uint8).reshape(h, w, 3)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    tmp = out.with_name(f".{out.name}.tmp")
-    Image.fromarray(np.flipud(data)).save(tmp, format="PNG")
-    tmp.replace(out)
+    save_rgb8_png(out, np.flipud(data))
 
 
 _previous: dict[int, bool] = {}

@@ -62,6 +62,20 @@ class VoxelStructure(ABC):
         self.gpu.memory.release_group(self.name)
 
 
+class LatticeStructure(VoxelStructure):
+    """A structure over one cubic lattice of ``self.n`` voxels per side (``self.lattice``): dense, SVO."""
+
+    lattice: Any
+    n: int
+
+    def voxel_size(self) -> float:
+        return float(self.lattice.voxel_size)
+
+    def trace_bounds(self) -> tuple[Any, Any]:
+        lo = self.lattice.origin
+        return lo, lo + self.lattice.voxel_size * self.n
+
+
 class StructurePass(RenderPass):
     """A structure step as a pass: its name, what it reads and writes, and the method doing it (which
     returns False when it had nothing to do)."""

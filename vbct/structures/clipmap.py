@@ -1,12 +1,13 @@
 """3D clipmap (Panteleev 2014; the thesis's chapter 4.1.3): L levels of N^3 voxels centred on the camera, level
 k's voxel twice level k-1's, so the levels nest and coarse levels reach far with the memory of L small grids.
 
-Geometry: level k's voxel is ``voxel0 * 2^k``; voxel0 = finest extent / N, finest extent = coarsest
-extent / 2^(L-1), where the coarsest level holds the whole scene from the camera and its scripted path
-(default_coarsest_extent); ``options["clipmap_extent"]`` overrides the finest extent. Voxels are indexed on
-one global grid per level anchored at ``options["clipmap_anchor"]`` (default half a finest voxel off the origin); level k's window is the
-global voxels [o_k, o_k + N) with o_k = 2 * floor(eye / (2 * voxel_k)) - N / 2, i.e. snapped to two of its own voxels,
-so o_k is even, level k-1's window is aligned to level k's voxels, and a still camera never moves a level.
+Geometry: level k's voxel is ``voxel0 * 2^k``; voxel0 = finest extent / N, finest extent = coarsest extent /
+2^(L-1), where the coarsest level holds the whole scene from the camera and its scripted path
+(default_coarsest_extent); ``options["clipmap_extent"]`` overrides the finest extent. Voxels are indexed on one
+global grid per level anchored at ``options["clipmap_anchor"]`` (default half a finest voxel off the origin); level
+k's window is the global voxels [o_k, o_k + N) with o_k = 2 * floor(eye / (2 * voxel_k)) - N / 2, i.e. snapped to
+two of its own voxels, so o_k is even, level k-1's window is aligned to level k's voxels, and a still camera never
+moves a level.
 
 Storage: one RGBA16F N^3 radiance texture per level, toroidal (global voxel g at texel g mod N) with REPEAT
 addressing: the hardware trilinear filter then wraps exactly like the storage, with no border texels and no

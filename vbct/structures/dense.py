@@ -28,13 +28,13 @@ from vbct.passes.voxelize import (
     check_accumulator_overflow,
     scene_has_injected_emission,
 )
-from vbct.structures.base import StructurePass, VoxelStructure
+from vbct.structures.base import LatticeStructure, StructurePass
 
 Box = tuple[tuple[int, int, int], tuple[int, int, int]]
 RADIANCE_UNIT = 20  # texture unit of the radiance texture while cone tracing
 
 
-class DenseStructure(VoxelStructure):
+class DenseStructure(LatticeStructure):
     name = "dense"
     sampler_glsl = "structures/dense.glsl"
 
@@ -108,13 +108,6 @@ class DenseStructure(VoxelStructure):
                      u_dense_extent=float(extent), u_dense_voxel=float(self.lattice.voxel_size),
                      u_dense_max_lod=float(self.levels - 1))
         return first_unit
-
-    def voxel_size(self) -> float:
-        return float(self.lattice.voxel_size)
-
-    def trace_bounds(self) -> tuple[np.ndarray, np.ndarray]:
-        lo = self.lattice.origin
-        return lo, lo + self.lattice.voxel_size * self.n
 
     def stats(self) -> dict[str, Any]:
         return {"voxels": self.n, "levels": self.levels, "voxel_size": self.voxel_size(),

@@ -65,7 +65,7 @@ from vbct.passes.voxelize import (
     radiance_scale,
     scene_has_injected_emission,
 )
-from vbct.structures.base import StructurePass, VoxelStructure
+from vbct.structures.base import LatticeStructure, StructurePass
 
 BRICK_UNIT = 20  # texture unit of the brick pool while cone tracing
 GL_MAX_SHADER_STORAGE_BLOCK_SIZE = 0x90DE
@@ -89,7 +89,7 @@ class FragmentList:
     box: tuple[tuple[int, int, int], tuple[int, int, int]]
 
 
-class SvoStructure(VoxelStructure):
+class SvoStructure(LatticeStructure):
     name = "svo"
     sampler_glsl = "structures/svo.glsl"
 
@@ -212,13 +212,6 @@ class SvoStructure(VoxelStructure):
                                                                                          self.bricks.size),
                      **self._pool_uniforms())
         return first_unit
-
-    def voxel_size(self) -> float:
-        return float(self.lattice.voxel_size)
-
-    def trace_bounds(self) -> tuple[np.ndarray, np.ndarray]:
-        lo = self.lattice.origin
-        return lo, lo + self.lattice.voxel_size * self.n
 
     def stats(self) -> dict[str, Any]:
         mem = {k[len(MEM_PREFIX):]: v for k, v in self.gpu.memory.by_name(self.name).items()}
