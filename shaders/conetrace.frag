@@ -47,8 +47,10 @@ void main() {
     float roughness = texelFetch(g_normal, px, 0).w;
     float specular = texelFetch(g_albedo, px, 0).a;
     vec3 Ng = texelFetch(g_geometric, px, 0).xyz;
-    // Start one voxel off the surface (along the geometric normal) against self-occlusion.
-    vec3 origin = pos.xyz + Ng * u_voxel;
+    // Start off the surface (along the geometric normal) by the voxel size the structure resolves here, and
+    // first sample another voxel out, against self-occlusion.
+    float voxel = max(u_voxel, voxelSizeAt(pos.xyz));
+    vec3 origin = pos.xyz + Ng * voxel;
 
     vec3 diffuse = vec3(0.0);
     float ao = 1.0;
@@ -58,7 +60,7 @@ void main() {
         for (int i = 0; i < u_cone_count; ++i) {
             vec3 d = frame * u_cone_dirs[i];
             if (dot(d, Ng) < 0.05) d = normalize(d + Ng * (0.05 - dot(d, Ng)));  // never into the surface
-            ConeResult r = traceCone(origin, d, u_diffuse_tan_half, u_voxel, u_diffuse_step, u_max_distance,
+            ConeResult r = traceCone(origin, d, u_diffuse_tan_half, voxel, u_diffuse_step, u_max_distance,
                                      pos.xyz, Ng);
             diffuse += r.radiance;
             occlusion += r.occlusion;
@@ -73,7 +75,7 @@ void main() {
         // Cone half-angle from the GGX lobe width: tan(half) ~ alpha, at least ~0.6 degrees.
         float alpha = roughness * roughness;
         float tan_half = clamp(alpha, 0.01, 1.0);
-        ConeResult r = traceCone(origin, R, tan_half, u_voxel, u_specular_step, u_max_distance, pos.xyz, Ng);
+        ConeResult r = traceCone(origin, R, tan_half, voxel, u_specular_step, u_max_distance, pos.xyz, Ng);
         spec = specular * r.radiance;
     }
     out_indirect = vec4(diffuse, ao);

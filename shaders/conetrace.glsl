@@ -1,6 +1,7 @@
 // The one cone tracer. A structure plugs in through "structure.glsl" (an alias the host resolves), which
-// defines TraceState, initTraceState and sampleVoxels(state, worldPos, diameter) -> premultiplied
-// (radiance * u_radiance_scale, opacity).
+// defines TraceState, initTraceState, sampleVoxels(state, worldPos, diameter) -> premultiplied
+// (radiance * u_radiance_scale, opacity), and voxelSizeAt(worldPos): the finest voxel it resolves there
+// (constant for dense and SVO; growing with the distance to the camera for the clipmap).
 //
 // March: front-to-back emission-absorption, the step tied to the cone diameter (step = max(u_step_factor *
 // diameter, u_min_step), so an aperture of 0 still terminates), opacity corrected for the step length,
@@ -34,7 +35,7 @@ ConeResult traceCone(vec3 origin, vec3 dir, float tan_half, float start, float s
     for (int i = 0; i < 512 && t < max_dist && alpha < 0.99; ++i) {
         vec3 p = origin + dir * t;
         float height = dot(p - surface_point, surface_normal);
-        float diameter = max(min(2.0 * tan_half * t, height / 3.0), 2.0 * u_min_step);
+        float diameter = max(min(2.0 * tan_half * t, height / 3.0), max(2.0 * u_min_step, voxelSizeAt(p)));
         // Past the bounds by more than the filter's reach nothing can be seen (surfaces on the boundary
         // texels still are: the border colour is 0, so the last texels' filter tails count).
         if (any(lessThan(p, u_trace_min - diameter)) || any(greaterThan(p, u_trace_max + diameter))) break;

@@ -72,21 +72,30 @@ vec4 clipFetch(int k, vec3 p) {
     return vec4(0.0);
 }
 
+// The finest level (fractional inside a blend band) holding p, searching from level `first`;
+// CLIP_LEVELS when p is outside every level.
+float clipPositionLod(vec3 p, int first) {
+    for (int k = first; k < CLIP_LEVELS; ++k) {
+        float v = u_clip_voxel0 * exp2(float(k));
+        vec3 d = abs(p - (u_clip_origin[k] + 0.5 * u_clip_n * v));
+        float dist = max(max(d.x, d.y), d.z);
+        float limit = (0.5 * u_clip_n - 0.5) * v;  // half a texel inside the level's faces
+        if (dist < limit) return float(k) + 1.0 - clamp((limit - dist) / (u_clip_band * v), 0.0, 1.0);
+    }
+    return float(CLIP_LEVELS);
+}
+
+// The voxel size the clipmap resolves at p (the level a sample there reads): the cone tracer starts and
+// keeps its footprint at least this large, so a surface far from the camera does not occlude itself.
+float voxelSizeAt(vec3 worldPos) {
+    return u_clip_voxel0 * exp2(min(ceil(clipPositionLod(worldPos, 0)), float(CLIP_LEVELS - 1)));
+}
+
 vec4 sampleVoxels(inout TraceState s, vec3 worldPos, float diameter) {
     const float top = float(CLIP_LEVELS - 1);
     float lod_d = min(log2(max(diameter / u_clip_voxel0, 1.0)), top);
     // Levels finer than floor(lod_d) cannot matter, so the search starts there.
-    float lod_p = float(CLIP_LEVELS);  // outside every level
-    for (int k = int(floor(lod_d)); k < CLIP_LEVELS; ++k) {
-        float v = u_clip_voxel0 * exp2(float(k));
-        vec3 d = abs(worldPos - (u_clip_origin[k] + 0.5 * u_clip_n * v));
-        float dist = max(max(d.x, d.y), d.z);
-        float limit = (0.5 * u_clip_n - 0.5) * v;  // half a texel inside the level's faces
-        if (dist < limit) {
-            lod_p = float(k) + 1.0 - clamp((limit - dist) / (u_clip_band * v), 0.0, 1.0);
-            break;
-        }
-    }
+    float lod_p = clipPositionLod(worldPos, int(floor(lod_d)));
     float fade = clamp(float(CLIP_LEVELS) - lod_p, 0.0, 1.0);  // the coarsest level's band fades to empty
     if (fade <= 0.0) return vec4(0.0);
     float lod = min(max(lod_d, lod_p), top);

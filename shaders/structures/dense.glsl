@@ -17,6 +17,8 @@ struct TraceState { vec3 direction; };
 
 void initTraceState(inout TraceState s, vec3 origin, vec3 direction) { s.direction = direction; }
 
+float voxelSizeAt(vec3 worldPos) { return u_dense_voxel; }  // the same everywhere
+
 vec4 sampleVoxels(inout TraceState s, vec3 worldPos, float diameter) {
     vec3 uvw = (worldPos - u_dense_origin) / u_dense_extent;
     float lod = clamp(log2(max(diameter / u_dense_voxel, 1.0)), 0.0, u_dense_max_lod);

@@ -54,6 +54,8 @@ uniform vec3 u_svo_pool_size;    // brick pool size in texels
 // thesis' root-to-depth descent for every sample).
 struct TraceState { uint node; int depth; ivec3 cell; };
 
+float voxelSizeAt(vec3 worldPos) { return u_svo_voxel; }  // leaves everywhere the octree has geometry
+
 void initTraceState(inout TraceState s, vec3 origin, vec3 direction) {
     s.node = 0u;
     s.depth = (node_child[0] & SVO_OCCUPIED) != 0u ? -1 : -2;

@@ -6,6 +6,7 @@ update it (voxelize, resolve, inject, filter, ...), and provides one GLSL file d
     struct TraceState { ... };                        // per-cone state kept between samples
     void initTraceState(inout TraceState s, vec3 origin, vec3 direction);
     vec4 sampleVoxels(inout TraceState s, vec3 worldPos, float diameter);  // premultiplied rgb, opacity
+    float voxelSizeAt(vec3 worldPos);  // the finest voxel the structure resolves there (start offset, footprint)
 
 that the shared cone tracer (shaders/conetrace.glsl) includes. ``bind`` sets what that file samples.
 """
