@@ -358,3 +358,23 @@ def test_empty_and_bad_inputs(make) -> None:
         make(2048)
     with pytest.raises(VbctError, match="power of two"):
         make(48)
+
+
+def test_moving_object_revoxelizes_only_itself() -> None:
+    """Atrium's mover moves between frames: the static fragment lists are kept (same buffers, not
+    re-voxelized), only the dynamic object's list is rebuilt, and the octree built from both equals a fresh
+    build at that time bit for bit (the leaf sums are exact integers whatever the list order)."""
+    from vbct.renderer import Renderer, RenderSettings
+    from vbct.scene.builtin import atrium
+
+    settings = RenderSettings(width=48, height=48, structure="svo", voxels=32)
+    with Renderer(atrium(), settings) as r:
+        r.render(0.0)
+        static = [f.buffer for f in r.structure.static_lists]
+        moved = r.render(1.0)
+        assert [f.buffer for f in r.structure.static_lists] == static
+        assert r.structure.dynamic_lists and "svo_voxel_list" in moved.passes
+        back = r.render(0.0)
+    with Renderer(atrium(), settings) as fresh:
+        expected = fresh.render(0.0)
+    assert np.array_equal(back.hdr, expected.hdr)

@@ -87,6 +87,7 @@ class FragmentList:
     nodes: moderngl.Buffer | None  # per fragment: its node at the last level flagged
     count: int
     box: tuple[tuple[int, int, int], tuple[int, int, int]]
+    name: str = ""  # its GpuMemory name
 
 
 class SvoStructure(LatticeStructure):
@@ -125,6 +126,8 @@ class SvoStructure(LatticeStructure):
                                        repeat_z=False)
         self._programs: dict[tuple[str, tuple], moderngl.ComputeShader] = {}
         self.lists: list[FragmentList] = []
+        self.static_lists: list[FragmentList] = []  # voxelized once
+        self.dynamic_lists: list[FragmentList] = []  # voxelized again whenever the dynamic objects moved
         self.built_time: float | None = None
         self.fresh_lists = False
         self.fresh_octree = False
@@ -289,24 +292,42 @@ class SvoStructure(LatticeStructure):
         return True
 
     # --- voxel fragment list ----------------------------------------------------------------------------
-    def _release_lists(self) -> None:
-        for i in range(len(self.lists)):
-            self.gpu.memory.release(f"{MEM_PREFIX}fragments{i}")
-            self.gpu.memory.release(f"{MEM_PREFIX}fragment_nodes{i}")
-        self.lists = []
+    def _release_lists(self, lists: list[FragmentList] | None = None) -> None:
+        """Free fragment lists (all by default) and every per-fragment node buffer (rebuilt by construct)."""
+        for f in self.lists if lists is None else lists:
+            self.gpu.memory.release(f.name)
+        for name in [n for n in self.gpu.memory.by_name(self.name) if n.startswith(f"{MEM_PREFIX}fragment_nodes")]:
+            self.gpu.memory.release(name)
+        if lists is None:
+            self.lists, self.static_lists, self.dynamic_lists = [], [], []
 
-    def _count(self, time: float, box: tuple[tuple[int, int, int], tuple[int, int, int]]) -> int:
+    def _count(self, time: float, box: tuple[tuple[int, int, int], tuple[int, int, int]], static: bool,
+               dynamic: bool) -> int:
         self.counters.reset()
-        self.voxelizer.run(self.lattice, "count", self.counters, time=time, clip_min=box[0], clip_max=box[1])
+        self.voxelizer.run(self.lattice, "count", self.counters, time=time, clip_min=box[0], clip_max=box[1],
+                           static=static, dynamic=dynamic)
         return int(self.counters.read()[0])
 
     def build_voxel_lists(self, time: float) -> None:
+        """The static geometry's lists are built once; the dynamic objects' lists again whenever they moved --
+        what did not move is not re-voxelized. The octree is then constructed from all lists."""
+        if self.built_time is None or not self.static_lists:
+            self._release_lists()
+            self.static_lists = self._build_lists(time, static=True, dynamic=False, tag="s")
+        if self.scene.scene.dynamic_objects:
+            self._release_lists(self.dynamic_lists)
+            self.dynamic_lists = self._build_lists(time, static=False, dynamic=True, tag="d")
+        self.lists = self.static_lists + self.dynamic_lists
+        self.work["fragments"] = sum(f.count for f in self.lists)
+        self.work["fragment_lists"] = len(self.lists)
+        self.fresh_lists = True
+
+    def _build_lists(self, time: float, static: bool, dynamic: bool, tag: str) -> list[FragmentList]:
         """Count, then append into exactly sized lists (x slabs when one list would pass the binding cap)."""
-        self._release_lists()
         cap = self.max_list_bytes // FRAGMENT_BYTES
         n = self.n
         full = ((0, 0, 0), (n, n, n))
-        pending = [(full, self._count(time, full))]
+        pending = [(full, self._count(time, full, static, dynamic))]
         boxes: list[tuple[tuple[tuple[int, int, int], tuple[int, int, int]], int]] = []
         while pending:
             box, count = pending.pop()
@@ -321,24 +342,22 @@ class SvoStructure(LatticeStructure):
             xm = (x0 + x1) // 2
             for a, b in ((x0, xm), (xm, x1)):
                 sub = ((a, 0, 0), (b, n, n))
-                pending.append((sub, self._count(time, sub)))
+                pending.append((sub, self._count(time, sub, static, dynamic)))
         boxes.sort(key=lambda bc: bc[0][0][0])
         lists = []
         for i, (box, count) in enumerate(boxes):
-            buf = self._buffer(f"fragments{i}", count * FRAGMENT_BYTES)
+            name = f"fragments_{tag}{i}"
+            buf = self._buffer(name, count * FRAGMENT_BYTES)
             if count:
                 self.counters.reset()
                 self.voxelizer.run(self.lattice, "append", self.counters, time=time, fragment_list=buf,
-                                   capacity=count, clip_min=box[0], clip_max=box[1])
+                                   capacity=count, clip_min=box[0], clip_max=box[1], static=static, dynamic=dynamic)
                 c = self.counters.read()
                 if c[2] or int(c[3]) != count:
                     raise VbctError(f"SVO voxel list: the append pass produced {int(c[3]):,} fragments where the "
                                     f"count pass found {count:,} (non-deterministic rasterization?)")
-            lists.append(FragmentList(buf, None, count, box))
-        self.lists = lists
-        self.work["fragments"] = sum(f.count for f in lists)
-        self.work["fragment_lists"] = len(lists)
-        self.fresh_lists = True
+            lists.append(FragmentList(buf, None, count, box, MEM_PREFIX + name))
+        return lists
 
     def upload_fragments(self, fragments: np.ndarray) -> None:
         """Bypass the voxelizer: use ``fragments`` (M, 4) uint32 in the fragment-list format as the one list."""
@@ -349,10 +368,11 @@ class SvoStructure(LatticeStructure):
         if len(f) and max(int((pos >> 20).max()), int(((pos >> 10) & 0x3FF).max()), int((pos & 0x3FF).max())) >= self.n:
             raise VbctError(f"fragment positions must lie in [0, {self.n}) per axis")
         self._release_lists()
-        buf = self._buffer("fragments0", len(f) * FRAGMENT_BYTES)
+        buf = self._buffer("fragments_u0", len(f) * FRAGMENT_BYTES)
         if len(f):
             buf.write(f.tobytes())
-        self.lists = [FragmentList(buf, None, len(f), ((0, 0, 0), (self.n,) * 3))]
+        self.lists = self.static_lists = [FragmentList(buf, None, len(f), ((0, 0, 0), (self.n,) * 3),
+                                                       MEM_PREFIX + "fragments_u0")]
         self.fresh_lists = True
 
     # --- octree construction ------------------------------------------------------------------------------
@@ -383,6 +403,7 @@ class SvoStructure(LatticeStructure):
         root[0] = 0x80000000 | 1
         scratch.write(root.tobytes())
         for i, f in enumerate(self.lists):
+            self.gpu.memory.release(f"{MEM_PREFIX}fragment_nodes{i}")
             f.nodes = self._buffer(f"fragment_nodes{i}", f.count * 4)
         result = self._buffer("level_occupied", 4 * 16, zero=True)
         block_sums = self._buffer("block_sums", 4 * 1024)
@@ -673,7 +694,7 @@ class SvoStructure(LatticeStructure):
                 "attributes": self._read_u32(self.leaf_attributes, 4 * L).reshape(L, 4)}
 
     def release(self) -> None:
-        self.lists = []
+        self.lists, self.static_lists, self.dynamic_lists = [], [], []
         super().release()
 
 
