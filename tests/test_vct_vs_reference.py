@@ -140,7 +140,7 @@ def test_dense_vct_indirect_beats_constant_ambient_on_cornell() -> None:
     settings = RenderSettings(width=SIZE, height=SIZE, structure="dense", voxels=64, cones=6, anisotropic=True)
     with Renderer(scene, settings) as r:
         vct = r.render().hdr
-        r.composite.terms = ("direct",)  # same renderer, indirect terms off
+        r.composite.terms = ("direct", "ao")  # same renderer, bounce terms off (Cornell has no sky for AO)
         direct = r.render().hdr
         r.composite.view = "albedo"
         albedo = r.render().hdr

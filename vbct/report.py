@@ -377,7 +377,9 @@ class Sweep:
             first, steady = self._frames(r)
             vct = steady[-1].hdr
             timing, mem = _timing(steady), _memory(steady[-1], structure)
-            r.composite.terms = ("direct",)  # the same renderer without its indirect terms
+            # The same renderer without its bounce terms (diffuse, specular). AO stays: it occludes the sky,
+            # which the 0-bounce reference also sees occluded, so the difference is the bounce alone.
+            r.composite.terms = ("direct", "ao")
             vct_direct = r.render().hdr
             stats = steady[-1].stats.get(structure, {})
         self.gpu.memory.release_all()
@@ -473,8 +475,9 @@ def markdown(report: dict[str, Any]) -> str:
              f"GL: {r['gl']['renderer']} ({r['gl']['version']}); clock: {r['clock']}; reference: Mitsuba "
              f"{r['reference']['b1']['variant']}, {r['spp']} spp. Frame times are medians of {r['frames']} "
              "steady-state frames after the first (build) frame. Errors vs the 1-bounce reference unless "
-             "marked 'many' (unlimited bounces). Indirect RMSE: (image - its direct-only part) vs "
-             "(ref 1 bounce - ref 0 bounces). RMSE surfaces: linear RMSE without emitter pixels (and a 1-pixel "
+             "marked 'many' (unlimited bounces). Indirect RMSE: (image - the same render without its bounce "
+             "terms; direct light and the AO-occluded sky stay) vs (ref 1 bounce - ref 0 bounces). RMSE surfaces: "
+             "linear RMSE without emitter pixels (and a 1-pixel "
              "border around them), where the reference's antialiased light edges would dominate.", "",
              "| configuration | frame ms | build ms | per-pass ms | memory MiB (structure / total) | FLIP | "
              "HDR-FLIP | RMSE | RMSE surfaces | SSIM | indirect RMSE | FLIP many | RMSE many |",
