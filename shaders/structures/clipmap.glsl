@@ -1,6 +1,7 @@
 // 3D clipmap: CLIP_LEVELS levels of N^3 RGBA16F voxels, level k's voxel = u_clip_voxel0 * 2^k, each level
-// centred on the camera (origin snapped to 2 of its voxels) and stored toroidally in its own texture with
-// REPEAT addressing, so the hardware's trilinear filter wraps exactly like the storage does.
+// centred on the camera (origin snapped to 2 of its voxels) and stored toroidally in its own texture; the
+// tracer reads the atlas copy of all levels (clipmap_atlas.comp), whose one-texel wrap borders make the
+// hardware's trilinear filter wrap exactly like the storage does.
 //
 // Level choice: lod = max(lod_d, lod_p). lod_d = log2(diameter / voxel0) is what the cone asks for (as in a
 // mip chain). lod_p is the finest level that holds the point: the sample's max-axis distance to the level's
@@ -14,62 +15,20 @@ uniform vec3 u_clip_wrap[CLIP_LEVELS];    // toroidal shift (origin index mod N)
 uniform float u_clip_voxel0;              // finest voxel edge (world)
 uniform float u_clip_n;                   // voxels per level side
 uniform float u_clip_band;                // blend band width in voxels of the level
-uniform sampler3D u_clip_level0;
-#if CLIP_LEVELS > 1
-uniform sampler3D u_clip_level1;
-#endif
-#if CLIP_LEVELS > 2
-uniform sampler3D u_clip_level2;
-#endif
-#if CLIP_LEVELS > 3
-uniform sampler3D u_clip_level3;
-#endif
-#if CLIP_LEVELS > 4
-uniform sampler3D u_clip_level4;
-#endif
-#if CLIP_LEVELS > 5
-uniform sampler3D u_clip_level5;
-#endif
-#if CLIP_LEVELS > 6
-uniform sampler3D u_clip_level6;
-#endif
-#if CLIP_LEVELS > 7
-uniform sampler3D u_clip_level7;
-#endif
+uniform sampler3D u_clip_atlas;           // all levels: level k's (N+2)^3 block at z = k (N+2), wrap borders
 
 struct TraceState { int unused; };  // level choice is cheap from the diameter (see sampleVoxels)
 
 void initTraceState(inout TraceState s, vec3 origin, vec3 direction) { s.unused = 0; }
 
-// Trilinear sample of level k; constant sampler indices only (sampler arrays need uniform indexing).
+// Trilinear sample of level k from the atlas: the toroidal texel coordinate (wrapped into [0, N)) plus the
+// one-texel border, so the filter's taps at the seam read the wrapped neighbours.
 vec4 clipFetch(int k, vec3 p) {
     float extent = u_clip_n * u_clip_voxel0 * exp2(float(k));
-    vec3 uvw = (p - u_clip_origin[k]) / extent + u_clip_wrap[k];
-    switch (k) {
-        case 0: return textureLod(u_clip_level0, uvw, 0.0);
-#if CLIP_LEVELS > 1
-        case 1: return textureLod(u_clip_level1, uvw, 0.0);
-#endif
-#if CLIP_LEVELS > 2
-        case 2: return textureLod(u_clip_level2, uvw, 0.0);
-#endif
-#if CLIP_LEVELS > 3
-        case 3: return textureLod(u_clip_level3, uvw, 0.0);
-#endif
-#if CLIP_LEVELS > 4
-        case 4: return textureLod(u_clip_level4, uvw, 0.0);
-#endif
-#if CLIP_LEVELS > 5
-        case 5: return textureLod(u_clip_level5, uvw, 0.0);
-#endif
-#if CLIP_LEVELS > 6
-        case 6: return textureLod(u_clip_level6, uvw, 0.0);
-#endif
-#if CLIP_LEVELS > 7
-        case 7: return textureLod(u_clip_level7, uvw, 0.0);
-#endif
-    }
-    return vec4(0.0);
+    vec3 t = fract((p - u_clip_origin[k]) / extent + u_clip_wrap[k]) * u_clip_n + 1.0;
+    t.z += float(k) * (u_clip_n + 2.0);
+    return textureLod(u_clip_atlas, t / vec3(u_clip_n + 2.0, u_clip_n + 2.0, float(CLIP_LEVELS) * (u_clip_n + 2.0)),
+                      0.0);
 }
 
 // The finest level (fractional inside a blend band) holding p, searching from level `first`;

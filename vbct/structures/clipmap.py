@@ -9,12 +9,13 @@ k's window is the global voxels [o_k, o_k + N) with o_k = 2 * floor(eye / (2 * v
 two of its own voxels, so o_k is even, level k-1's window is aligned to level k's voxels, and a still camera never
 moves a level.
 
-Storage: one RGBA16F N^3 radiance texture per level, toroidal (global voxel g at texel g mod N) with REPEAT
-addressing: the hardware trilinear filter then wraps exactly like the storage, with no border texels and no
-copies. (A shared 3D texture holding all levels, as in the thesis, needs a border between levels that is
-rewritten from the wrapped side whenever a level moves, because a filter tap near a sub-texture's face must
-read the texel on its opposite face; per-level textures need only one texture unit per level, 6-8 units,
-and the writers bind one level at a time, so the 8-image-unit minimum does not constrain them.)
+Storage: one RGBA16F N^3 radiance texture per level, toroidal (global voxel g at texel g mod N), written one
+level at a time (the 8-image-unit minimum does not constrain the writers). Sampling: a shared atlas of all
+levels, each an (N+2)^3 block whose one-texel border holds the wrapped neighbours, refreshed by the
+``borders`` pass for the levels that changed. Measured why: with one sampler per level, the tracer's choice
+of level in divergent code made llvmpipe fetch from every level it switches over -- 759 ms against 222 ms
+for the atlas (atrium, 320x180, 64^3 x 6). Per-level REPEAT textures need no copy (the first version); the
+atlas costs one (N+2)^3 copy per changed level and (N+2)^3/N^3 of the radiance memory again.
 Per level also the integer sums (VoxelAccumulators) and resolved attributes (VoxelShading), toroidal the same
 way, so a level is updated where it changed only.
 
@@ -54,8 +55,8 @@ from vbct.passes.voxelize import (
 from vbct.structures.base import StructurePass, VoxelStructure
 
 Box = tuple[tuple[int, int, int], tuple[int, int, int]]
-FIRST_UNIT = 20  # level k's radiance is on texture unit FIRST_UNIT + k while cone tracing
-MAX_LEVELS = 8  # shaders/structures/clipmap.glsl declares 8 samplers
+FIRST_UNIT = 20  # the radiance atlas's texture unit while cone tracing
+MAX_LEVELS = 8
 UPDATE_MODES = ("full", "incremental")
 _uid = itertools.count()
 
@@ -149,8 +150,18 @@ class ClipmapStructure(VoxelStructure):
             self.accumulators.append(acc)
             self.shading.append(VoxelShading(gpu, scene, self.name, size, settings.coverage, acc, prefix=p))
             self.radiance.append(gpu.memory.texture3d(self.name, f"{p}radiance", size, 4, "f2"))
-        self.sampler = gpu.ctx.sampler(filter=(moderngl.LINEAR, moderngl.LINEAR), repeat_x=True, repeat_y=True,
-                                       repeat_z=True)
+        # What the cone tracer samples: every level's storage copied with wrap borders into one atlas
+        # texture (clipmap_atlas.comp), so one sampler serves all levels.
+        depth = levels * (n + 2)
+        if depth > gpu.caps.max_3d_texture_size:
+            raise VbctError(f"clipmap {n}^3 x {levels}: the levels' sampling atlas would be {depth} texels deep, over "
+                            f"this GL's 3D texture limit of {gpu.caps.max_3d_texture_size}; use fewer --levels or "
+                            f"a smaller --voxels")
+        self.atlas = gpu.memory.texture3d(self.name, f"{prefix}radiance_atlas", (n + 2, n + 2, levels * (n + 2)), 4,
+                                          "f2")
+        self.sampler = gpu.ctx.sampler(filter=(moderngl.LINEAR, moderngl.LINEAR), repeat_x=False, repeat_y=False,
+                                       repeat_z=False)
+        self.atlas_program = gpu.shaders.compute("clipmap_atlas.comp")
         self.downsample = gpu.shaders.compute("clipmap_downsample.comp")
         self.radiance_scale = self.shading[0].radiance_scale
         # Geometry bounds: static once, dynamic objects per frame (levels/boxes outside them draw nothing).
@@ -217,7 +228,8 @@ class ClipmapStructure(VoxelStructure):
                 StructurePass(self, "resolve", self.resolve, reads=("voxel_sums",), writes=("voxel_attributes",)),
                 StructurePass(self, "inject", self.inject, reads=("voxel_attributes", "shadow_maps"),
                                writes=("voxel_radiance",)),
-                StructurePass(self, "filter", self.filter, reads=("voxel_radiance",), writes=("voxels",))]
+                StructurePass(self, "filter", self.filter, reads=("voxel_radiance",), writes=("voxel_levels",)),
+                StructurePass(self, "borders", self.borders, reads=("voxel_levels",), writes=("voxels",))]
 
     def glsl_defines(self) -> dict[str, object]:
         return {"CLIP_LEVELS": self.levels}
@@ -225,13 +237,13 @@ class ClipmapStructure(VoxelStructure):
     def bind(self, program: moderngl.Program | moderngl.ComputeShader, first_unit: int) -> int:
         origins, wraps = np.zeros((self.levels, 3), "f4"), np.zeros((self.levels, 3), "f4")
         for k in range(self.levels):
-            self.radiance[k].use(FIRST_UNIT + k)
-            self.sampler.use(FIRST_UNIT + k)
             if self.origins[k] is not None:
                 origins[k] = self.lattice(k).origin
                 wraps[k] = (self.origins[k] % self.n) / self.n  # type: ignore[operator]
-            set_uniforms(program, **{f"u_clip_level{k}": FIRST_UNIT + k})
-        set_uniforms(program, u_clip_origin=origins, u_clip_wrap=wraps, u_clip_voxel0=float(self.voxel0),
+        self.atlas.use(FIRST_UNIT)
+        self.sampler.use(FIRST_UNIT)
+        set_uniforms(program, u_clip_atlas=FIRST_UNIT, u_clip_origin=origins, u_clip_wrap=wraps,
+                     u_clip_voxel0=float(self.voxel0),
                      u_clip_n=float(self.n), u_clip_band=float(self.band))
         return first_unit
 
@@ -260,7 +272,7 @@ class ClipmapStructure(VoxelStructure):
                            "voxels_resolved": int(counts[k, 4]), "voxels_injected": int(counts[k, 6]),
                            "voxels_filtered": int(self.filtered[k]), "empty": bool(self.empty[k])})
         return {"voxels": self.n, "levels": self.levels, "update": self.mode, "coverage": self.settings.coverage,
-                "voxel_size": self.voxel_size(), "storage": "one toroidal RGBA16F texture per level (REPEAT)",
+                "voxel_size": self.voxel_size(), "storage": "toroidal RGBA16F texture per level + wrap-bordered atlas",
                 "updated_voxels": int(counts[:, 4].sum()), "per_level": levels}
 
     # --- passes -------------------------------------------------------------------------------------
@@ -363,7 +375,6 @@ class ClipmapStructure(VoxelStructure):
         return ran
 
     def filter(self, frame: Frame) -> bool:
-        frame.resources["voxels"] = self
         changed: list[Box] = self.inject_boxes[0]
         self.filtered = [0] * self.levels
         ran = False
@@ -394,6 +405,20 @@ class ClipmapStructure(VoxelStructure):
                 ran = True
             changed = self.inject_boxes[k] + todo
         return ran
+
+    def borders(self, frame: Frame) -> bool:
+        """Copy the levels whose radiance changed this frame (injected or filtered) into the sampling atlas."""
+        frame.resources["voxels"] = self
+        changed = [k for k in range(self.levels) if self.inject_boxes[k] or self.filtered[k]]
+        prog = self.atlas_program
+        self.atlas.bind_to_image(1, read=False, write=True)
+        for k in changed:
+            self.radiance[k].bind_to_image(0, read=True, write=False)
+            set_uniforms(prog, u_n=self.n, u_block_z=k * (self.n + 2))
+            prog.run(*(-(-(self.n + 2) // 4),) * 3)
+        if changed:
+            self.gpu.ctx.memory_barrier()
+        return bool(changed)
 
     # --- read-back for tests and tools ----------------------------------------------------------------
     def _unwrap(self, k: int, storage: np.ndarray) -> np.ndarray:

@@ -1,0 +1,17 @@
+// Sampling copy of one clipmap level: its toroidal N^3 storage texture into its (N+2)^3 block of the shared
+// atlas, with a one-texel border on every side holding the wrapped neighbours (atlas texel a of the block =
+// storage texel (a - 1) mod N). Hardware trilinear filtering inside a block then wraps exactly like the
+// storage, and the cone tracer reads every level through ONE sampler: picking among per-level samplers
+// in divergent code makes a SIMD rasterizer (llvmpipe) fetch from every level it switches over.
+layout(local_size_x = 4, local_size_y = 4, local_size_z = 4) in;
+layout(rgba16f, binding = 0) uniform readonly image3D u_level;
+layout(rgba16f, binding = 1) uniform writeonly image3D u_atlas;
+uniform int u_n;          // voxels per level side
+uniform int u_block_z;    // first atlas z of this level's block: k * (N + 2)
+
+void main() {
+    ivec3 a = ivec3(gl_GlobalInvocationID);
+    if (any(greaterThanEqual(a, ivec3(u_n + 2)))) return;
+    ivec3 s = (a - 1 + u_n) % u_n;
+    imageStore(u_atlas, a + ivec3(0, 0, u_block_z), imageLoad(u_level, s));
+}
