@@ -22,7 +22,7 @@ import numpy as np
 from vbct.renderer import Renderer, RenderSettings
 from vbct.scenes import load_scene
 
-STRUCTURE_PASSES = ("voxelize", "resolve", "inject", "filter")
+STRUCTURE_PASSES = ("voxelize", "resolve", "inject", "filter", "borders")
 THESIS = {"gpu": "GTX 960m", "size": "1280x720", "voxels": "128^3 (256^3 in Table 5.1)",
           "voxelization_ms": 22.0, "preprocessing_ms": 90.0, "cone_tracing_ms": 50.0, "sum_ms": 166.0,
           "frame_s_128": 0.125329, "frame_s_256": 0.6483, "memory_mb": 100}
@@ -95,9 +95,9 @@ def main() -> None:
     (results / f"{stem}.json").write_text(json.dumps(out, indent=1))
     md = [f"# Clipmap benchmark ({'quick' if args.quick else 'full'}), Sponza, llvmpipe", "",
           "One-voxel camera move per frame (time frozen), mean over the moves. Update = voxelize + resolve + "
-          "inject + filter.", "",
-          "| mode | N^3 x L | size | update ms | voxelize | resolve | inject | filter | conetrace | frame ms | "
-          "updated voxels | clipmap MB |", "|---|---|---|---|---|---|---|---|---|---|---|---|"]
+          "inject + filter + borders (the sampling atlas copy).", "",
+          "| mode | N^3 x L | size | update ms | voxelize | resolve | inject | filter | borders | conetrace | "
+          "frame ms | updated voxels | clipmap MB |", "|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
         p = r["per_pass_ms_mean"]
         md.append(f"| {r['mode']} | {r['voxels']}^3 x{r['levels']} | {r['size']} | {r['update_ms_mean']:.1f} | "
