@@ -8,10 +8,12 @@ layout(rgba16f, binding = 0) uniform readonly image3D u_level;
 layout(rgba16f, binding = 1) uniform writeonly image3D u_atlas;
 uniform int u_n;          // voxels per level side
 uniform int u_block_z;    // first atlas z of this level's block: k * (N + 2)
+uniform ivec3 u_atlas_min;  // the block texels to refresh (block coordinates 0 .. N+1)
+uniform ivec3 u_atlas_max;
 
 void main() {
-    ivec3 a = ivec3(gl_GlobalInvocationID);
-    if (any(greaterThanEqual(a, ivec3(u_n + 2)))) return;
+    ivec3 a = u_atlas_min + ivec3(gl_GlobalInvocationID);
+    if (any(greaterThanEqual(a, u_atlas_max))) return;
     ivec3 s = (a - 1 + u_n) % u_n;
     imageStore(u_atlas, a + ivec3(0, 0, u_block_z), imageLoad(u_level, s));
 }

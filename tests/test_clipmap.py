@@ -12,7 +12,7 @@ import dataclasses
 import numpy as np
 import pytest
 
-from vbct.gl import Gpu
+from vbct.gl import Gpu, read_texture_level
 from vbct.gpu_scene import GpuScene
 from vbct.passes.base import Frame
 from vbct.passes.shadow import ShadowPass
@@ -300,3 +300,23 @@ def test_render_matches_dense_near_camera(world) -> None:
         assert d.mean() > 0
         rel = float(np.abs(c - d).mean() / d.mean())
         assert rel <= tol, (view, rel)
+
+
+def test_sampling_atlas_equals_the_levels_after_moves(world) -> None:
+    """The cone tracer samples the atlas, which the borders pass refreshes only where a level changed: after
+    a series of moves (slab updates of every level, and a jump past a whole level) each atlas block must
+    equal its level's toroidal storage with the one-texel wrap border -- bit for bit, it is a copy."""
+    gpu, scene, gscene, shadow = world
+    c = ClipmapStructure(gpu, gscene, _settings())
+    cam = _moved(scene.camera, (0.05, 0.05, 0.05))
+    _step(c, shadow, cam)
+    for move in ((1, 0, 0), (7, 0, 0), (3, -2, 5), (0, 0, 40), (-2, 1, 0)):
+        cam = _moved(cam, np.asarray(move, float) * c.voxel0)
+        _step(c, shadow, cam)
+    b = N + 2
+    atlas = read_texture_level(c.atlas, 0, (b, b, LEVELS * b), 4, "f2").reshape(LEVELS * b, b, b, 4)
+    wrap = (np.arange(b) - 1) % N
+    for k in range(LEVELS):
+        storage = read_texture_level(c.radiance[k], 0, (N, N, N), 4, "f2").reshape(N, N, N, 4)
+        expected = storage[np.ix_(wrap, wrap, wrap)]
+        assert np.array_equal(atlas[k * b:(k + 1) * b], expected), f"level {k}: atlas block out of date"

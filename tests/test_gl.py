@@ -46,3 +46,26 @@ def test_info_json() -> None:
     assert info["missing"] == []
     assert "none" in info["structures"]
     assert "cornell" in info["scenes"] and "atrium" in info["scenes"]
+
+
+def test_a_renderer_with_its_own_context_gives_the_previous_one_back() -> None:
+    """Making a standalone context current orphans the one before it: using that one's objects afterwards
+    crashed (a segfault in a draw). The Renderer restores the previously current context at release."""
+    import numpy as np
+
+    from vbct.gl import Gpu
+    from vbct.renderer import Renderer, RenderSettings
+    from vbct.scene.builtin import plane
+
+    outer = Gpu.create()
+    try:
+        tex = outer.memory.texture("test", "probe", (4, 4), 4, "f4", data=np.full(64, 0.25, "f4").tobytes())
+        with Renderer(plane(), RenderSettings(width=16, height=16)) as r:
+            assert r.render().hdr.shape == (16, 16, 3)
+        fbo = outer.ctx.framebuffer([tex])
+        fbo.use()
+        fbo.clear(0.5, 0.5, 0.5, 0.5)
+        assert np.allclose(np.frombuffer(tex.read(), "f4"), 0.5)
+    finally:
+        outer.release()
+        outer.ctx.release()

@@ -48,6 +48,37 @@ def create_headless_context() -> moderngl.Context:
         "Install Mesa's EGL/DRI drivers (Debian: libegl1 libegl-mesa0 libgl1-mesa-dri) or a GPU driver.")
 
 
+_EGL_DRAW, _EGL_READ = 0x3059, 0x305A
+
+
+def _egl() -> ctypes.CDLL | None:
+    try:
+        lib = ctypes.CDLL(ctypes.util.find_library("EGL") or "libEGL.so.1")
+    except OSError:
+        return None
+    for fn in ("eglGetCurrentContext", "eglGetCurrentDisplay", "eglGetCurrentSurface"):
+        getattr(lib, fn).restype = ctypes.c_void_p
+    lib.eglGetCurrentSurface.argtypes = [ctypes.c_int]
+    lib.eglMakeCurrent.argtypes = [ctypes.c_void_p] * 4
+    return lib
+
+
+def current_egl_context() -> tuple[int, int, int, int] | None:
+    """The EGL context current on this thread (display, draw, read, context), to restore after a context of
+    our own was made and destroyed: making a standalone context current silently orphans the previous one."""
+    egl = _egl()
+    if egl is None or not egl.eglGetCurrentContext():
+        return None
+    return (egl.eglGetCurrentDisplay(), egl.eglGetCurrentSurface(_EGL_DRAW), egl.eglGetCurrentSurface(_EGL_READ),
+            egl.eglGetCurrentContext())
+
+
+def restore_egl_context(saved: tuple[int, int, int, int] | None) -> None:
+    egl = _egl()
+    if saved is not None and egl is not None:
+        egl.eglMakeCurrent(*saved)
+
+
 def glsl_version(ctx: moderngl.Context) -> int:
     return 460 if ctx.version_code >= 460 else 450
 
@@ -186,24 +217,48 @@ _BYTES_PER_COMPONENT = {"f1": 1, "u1": 1, "i1": 1, "f2": 2, "u2": 2, "i2": 2, "f
 
 @dataclass
 class GpuMemory:
-    """Every GPU allocation goes through here, so reported bytes are those of the real resources."""
+    """Every GPU allocation goes through here, so reported bytes are those of the real resources.
+
+    Names are unique within a namespace (``scope``): a Renderer allocates in its own, so several renderers,
+    scenes and structures can share one context without one's resources replacing another's. Queries and
+    releases see the current namespace only; ``release_all`` frees everything."""
 
     ctx: moderngl.Context
-    entries: dict[str, tuple[str, int, Any]] = field(default_factory=dict)  # name -> (group, bytes, obj)
+    entries: dict[str, tuple[str, int, Any]] = field(default_factory=dict)  # key -> (group, bytes, obj)
+    namespace: str = ""
+
+    @contextmanager
+    def scope(self, namespace: str) -> Iterator[None]:
+        previous, self.namespace = self.namespace, namespace
+        try:
+            yield
+        finally:
+            self.namespace = previous
+
+    def _key(self, name: str) -> str:
+        return f"{self.namespace}::{name}" if self.namespace else name
+
+    def _own(self) -> list[tuple[str, str]]:
+        """(key, name) of the entries in the current namespace."""
+        if self.namespace:
+            head = f"{self.namespace}::"
+            return [(k, k[len(head):]) for k in self.entries if k.startswith(head)]
+        return [(k, k) for k in self.entries if "::" not in k]
 
     def _add(self, group: str, name: str, nbytes: int, obj: Any) -> Any:
         self.release(name)
-        self.entries[name] = (group, int(nbytes), obj)
+        self.entries[self._key(name)] = (group, int(nbytes), obj)
         return obj
 
     def release(self, name: str) -> None:
-        old = self.entries.pop(name, None)
+        old = self.entries.pop(self._key(name), None)
         if old is not None:
             old[2].release()
 
     def release_group(self, group: str) -> None:
-        for name in [n for n, e in self.entries.items() if e[0] == group]:
-            self.release(name)
+        for key, _ in self._own():
+            if self.entries[key][0] == group:
+                self.entries.pop(key)[2].release()
 
     def buffer(self, group: str, name: str, data: bytes | None = None, reserve: int = 0) -> moderngl.Buffer:
         buf = self.ctx.buffer(data) if data is not None else self.ctx.buffer(reserve=max(int(reserve), 4))
@@ -256,16 +311,18 @@ class GpuMemory:
 
     def by_group(self) -> dict[str, int]:
         out: dict[str, int] = {}
-        for group, nbytes, _ in self.entries.values():
+        for key, _ in self._own():
+            group, nbytes, _obj = self.entries[key]
             out[group] = out.get(group, 0) + nbytes
         return dict(sorted(out.items()))
 
     def by_name(self, group: str | None = None) -> dict[str, int]:
-        return {n: e[1] for n, e in self.entries.items() if group is None or e[0] == group}
+        return {name: self.entries[key][1] for key, name in self._own()
+                if group is None or self.entries[key][0] == group}
 
     def release_all(self) -> None:
-        for name in list(self.entries):
-            self.release(name)
+        for key in list(self.entries):
+            self.entries.pop(key)[2].release()
 
 
 @dataclass

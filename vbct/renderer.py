@@ -7,6 +7,7 @@ reported as such.
 
 from __future__ import annotations
 
+import itertools
 import time as _time
 from dataclasses import dataclass, field, replace
 from typing import Any
@@ -14,7 +15,7 @@ from typing import Any
 import numpy as np
 
 from vbct.errors import VbctError
-from vbct.gl import Gpu
+from vbct.gl import Gpu, current_egl_context, restore_egl_context
 from vbct.gpu_scene import GpuScene
 from vbct.passes.base import Frame, RenderPass
 from vbct.passes.gbuffer import GBufferPass
@@ -85,16 +86,30 @@ class FrameResult:
                 "wall_ms": round(self.wall_ms, 3), "memory_bytes": self.memory_bytes, "stats": self.stats}
 
 
+_renderer_ids = itertools.count()
+
+
 class Renderer:
-    """Keeps its GL context and resources across frames (viewer and benchmark render many)."""
+    """Keeps its GL context and resources across frames (viewer and benchmark render many). Its resources
+    live in a namespace of their own (GpuMemory.scope), so renderers can share a context with each other and
+    with resources made outside them."""
 
     def __init__(self, scene: Scene, settings: RenderSettings | None = None, gpu: Gpu | None = None) -> None:
         self.settings = settings or RenderSettings()
         self.settings.validate()
         self.scene = scene
         self._own_gpu = gpu is None
+        # A context of our own becomes current; whoever's context was current gets it back at release.
+        self._previous_context = current_egl_context() if gpu is None else None
         self.gpu = gpu or Gpu.create()
+        self.namespace = f"renderer{next(_renderer_ids)}"
+        with self.gpu.memory.scope(self.namespace):
+            self._build()
+        self.frames = 0
+
+    def _build(self) -> None:
         s = self.settings
+        scene = self.scene
         size = (s.width, s.height)
         try:
             self.gpu_scene = GpuScene(self.gpu, scene, texture_size=s.texture_size)
@@ -120,11 +135,14 @@ class Renderer:
         except BaseException:
             self.release()
             raise
-        self.frames = 0
 
     def render(self, time: float = 0.0, camera: Camera | None = None, readback: bool = True) -> FrameResult:
         """Render one frame. ``readback=False`` (the viewer) leaves the image on the GPU: ``hdr`` is empty and
         the present shader marks non-finite pixels instead."""
+        with self.gpu.memory.scope(self.namespace):
+            return self._render(time, camera, readback)
+
+    def _render(self, time: float, camera: Camera | None, readback: bool) -> FrameResult:
         t0 = _time.perf_counter()
         camera = camera or self.camera_at(time)
         frame = Frame(time=time, camera=camera, size=(self.settings.width, self.settings.height),
@@ -159,15 +177,20 @@ class Renderer:
         return replace(self.settings, **changes)
 
     def release(self) -> None:
+        with self.gpu.memory.scope(self.namespace):
+            self._release()
+        if self._own_gpu:
+            self.gpu.release()
+            self.gpu.ctx.release()
+            restore_egl_context(self._previous_context)
+
+    def _release(self) -> None:
         for p in getattr(self, "passes", []):
             p.release()
         if getattr(self, "structure", None) is not None:
             self.structure.release()
         if getattr(self, "gpu_scene", None) is not None:
             self.gpu_scene.release()
-        if self._own_gpu and getattr(self, "gpu", None) is not None:
-            self.gpu.release()
-            self.gpu.ctx.release()
 
     def __enter__(self) -> Renderer:
         return self

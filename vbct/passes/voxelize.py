@@ -54,6 +54,25 @@ class Lattice:
                 "u_wrap_origin": tuple(int(x) for x in self.wrap_origin),
                 "u_storage_offset": tuple(int(x) for x in self.storage_offset)}
 
+    def storage_boxes(self, box_min: tuple[int, int, int], box_max: tuple[int, int, int]
+                      ) -> list[tuple[tuple[int, int, int], tuple[int, int, int]]]:
+        """A box of lattice voxels as storage-texel boxes: toroidal addressing splits it into up to 8."""
+        dims = self.storage_dims or self.dims
+        pieces: list[list[tuple[int, int]]] = []
+        for a in range(3):
+            lo, hi = int(box_min[a]), int(box_max[a])
+            if hi <= lo:
+                return []
+            n = int(dims[a])
+            if hi - lo >= n:
+                ranges = [(0, n)]
+            else:
+                s0 = (lo + int(self.wrap_origin[a])) % n
+                s1 = s0 + (hi - lo)
+                ranges = [(s0, s1)] if s1 <= n else [(s0, n), (0, s1 - n)]
+            pieces.append([(r0 + int(self.storage_offset[a]), r1 + int(self.storage_offset[a])) for r0, r1 in ranges])
+        return [((x[0], y[0], z[0]), (x[1], y[1], z[1])) for x in pieces[0] for y in pieces[1] for z in pieces[2]]
+
     @classmethod
     def cube_around(cls, lo: np.ndarray, hi: np.ndarray, n: int, margin_voxels: float = 2.0) -> Lattice:
         """A cubic N^3 lattice over the bounds (cubic voxels), with a small margin so surfaces on the bounds
@@ -114,25 +133,8 @@ class VoxelAccumulators:
     def clear_lattice_box(self, lattice: Lattice, box_min: tuple[int, int, int],
                           box_max: tuple[int, int, int]) -> None:
         """Zero a box given in lattice voxels, through the lattice's toroidal addressing (up to 8 storage boxes)."""
-        dims = lattice.storage_dims or lattice.dims
-        pieces: list[list[tuple[int, int]]] = []
-        for a in range(3):
-            lo, hi = int(box_min[a]), int(box_max[a])
-            if hi <= lo:
-                return
-            n = int(dims[a])
-            if hi - lo >= n:
-                ranges = [(0, n)]
-            else:
-                s0 = (lo + int(lattice.wrap_origin[a])) % n
-                s1 = s0 + (hi - lo)
-                ranges = [(s0, s1)] if s1 <= n else [(s0, n), (0, s1 - n)]
-            pieces.append([(r0 + int(lattice.storage_offset[a]), r1 + int(lattice.storage_offset[a]))
-                           for r0, r1 in ranges])
-        for x in pieces[0]:
-            for y in pieces[1]:
-                for z in pieces[2]:
-                    self.clear((x[0], y[0], z[0]), (x[1], y[1], z[1]))
+        for lo, hi in lattice.storage_boxes(box_min, box_max):
+            self.clear(lo, hi)
 
     def defines(self) -> dict[str, object]:
         return {"ACC_CHANNELS": self.channels}

@@ -180,6 +180,7 @@ class ClipmapStructure(VoxelStructure):
         self.skip = [False] * levels
         self.relight_all = False
         self.filtered: list[int] = [0] * levels
+        self.filtered_boxes: list[list[Box]] = [[] for _ in range(levels)]
         self.frames = 0
 
     # --- geometry of the levels ---------------------------------------------------------------------
@@ -377,6 +378,7 @@ class ClipmapStructure(VoxelStructure):
     def filter(self, frame: Frame) -> bool:
         changed: list[Box] = self.inject_boxes[0]
         self.filtered = [0] * self.levels
+        self.filtered_boxes = [[] for _ in range(self.levels)]
         ran = False
         prog = self.downsample
         for k in range(1, self.levels):
@@ -401,24 +403,34 @@ class ClipmapStructure(VoxelStructure):
                                  u_n=self.n)
                     prog.run(*(-(-(hi - lo) // 4) for lo, hi in zip(b[0], b[1], strict=True)))
                     self.filtered[k] += box_volume(b)
+                    self.filtered_boxes[k].append(b)
                 self.gpu.ctx.memory_barrier()
                 ran = True
             changed = self.inject_boxes[k] + todo
         return ran
 
     def borders(self, frame: Frame) -> bool:
-        """Copy the levels whose radiance changed this frame (injected or filtered) into the sampling atlas."""
+        """Copy what changed this frame (injected or filtered boxes) into the sampling atlas, with the wrap
+        borders those storage texels feed."""
         frame.resources["voxels"] = self
-        changed = [k for k in range(self.levels) if self.inject_boxes[k] or self.filtered[k]]
         prog = self.atlas_program
-        self.atlas.bind_to_image(1, read=False, write=True)
-        for k in changed:
+        ran = False
+        for k in range(self.levels):
+            boxes = self.inject_boxes[k] + self.filtered_boxes[k]
+            if not boxes:
+                continue
             self.radiance[k].bind_to_image(0, read=True, write=False)
-            set_uniforms(prog, u_n=self.n, u_block_z=k * (self.n + 2))
-            prog.run(*(-(-(self.n + 2) // 4),) * 3)
-        if changed:
+            self.atlas.bind_to_image(1, read=False, write=True)
+            lattice = self.lattice(k)
+            for lattice_box in boxes:
+                for lo, hi in lattice.storage_boxes(*lattice_box):
+                    for a0, a1 in _atlas_boxes(lo, hi, self.n):
+                        set_uniforms(prog, u_n=self.n, u_block_z=k * (self.n + 2), u_atlas_min=a0, u_atlas_max=a1)
+                        prog.run(*(-(-(b - a) // 4) for a, b in zip(a0, a1, strict=True)))
+                        ran = True
+        if ran:
             self.gpu.ctx.memory_barrier()
-        return bool(changed)
+        return ran
 
     # --- read-back for tests and tools ----------------------------------------------------------------
     def _unwrap(self, k: int, storage: np.ndarray) -> np.ndarray:
@@ -449,6 +461,21 @@ class ClipmapStructure(VoxelStructure):
         n = self.n
         data = np.frombuffer(self.accumulators[k].images[channel].read(), np.uint32).reshape(n, n, n)
         return self._unwrap(k, data.transpose(2, 1, 0)).copy()
+
+
+def _atlas_boxes(lo: tuple[int, int, int], hi: tuple[int, int, int], n: int
+                 ) -> list[tuple[tuple[int, int, int], tuple[int, int, int]]]:
+    """Atlas texels (block coordinates 0..N+1) fed by the storage box [lo, hi): atlas t holds storage
+    (t - 1) mod N, so the box itself lands at +1, and storage texel 0 / N-1 also feed the borders N+1 / 0."""
+    per_axis = []
+    for a in range(3):
+        ranges = [(lo[a] + 1, hi[a] + 1)]
+        if lo[a] == 0:
+            ranges.append((n + 1, n + 2))
+        if hi[a] == n:
+            ranges.append((0, 1))
+        per_axis.append(ranges)
+    return [((x[0], y[0], z[0]), (x[1], y[1], z[1])) for x in per_axis[0] for y in per_axis[1] for z in per_axis[2]]
 
 
 def _static_bounds(scene: GpuScene) -> tuple[np.ndarray, np.ndarray]:
