@@ -12,10 +12,11 @@ moves a level.
 Storage: one RGBA16F N^3 radiance texture per level, toroidal (global voxel g at texel g mod N), written one
 level at a time (the 8-image-unit minimum does not constrain the writers). Sampling: a shared atlas of all
 levels, each an (N+2)^3 block whose one-texel border holds the wrapped neighbours, refreshed by the
-``borders`` pass for the levels that changed. Measured why: with one sampler per level, the tracer's choice
-of level in divergent code made llvmpipe fetch from every level it switches over -- 759 ms against 222 ms
-for the atlas (atrium, 320x180, 64^3 x 6). Per-level REPEAT textures need no copy (the first version); the
-atlas costs one (N+2)^3 copy per changed level and (N+2)^3/N^3 of the radiance memory again.
+``borders`` pass where a level changed (the changed boxes and the border texels they feed). Measured why:
+with one sampler per level, the tracer's choice of level in divergent code made llvmpipe fetch from every
+level it switches over -- 759 ms against 222 ms for the atlas (atrium, 320x180, 64^3 x 6). Per-level REPEAT
+textures need no copy (the first version); the atlas costs a copy of what changed and (N+2)^3/N^3 of the
+radiance memory again.
 Per level also the integer sums (VoxelAccumulators) and resolved attributes (VoxelShading), toroidal the same
 way, so a level is updated where it changed only.
 
