@@ -630,8 +630,8 @@ def _write_outputs(out: Path, report: dict[str, Any], refs: References, base_img
         entries.append((name, d["vct"], d["flip"]))
     title = f"{report['scene']} {report['size'][0]}x{report['size'][1]}, {report['gl']['renderer']}"
     _write_figure(out / "pareto.png", pareto_figure(report["configs"], report["baselines"], title))
-    # 70 dpi keeps the grid of every configuration under ~1.5 MB (the per-configuration PNGs are full size).
-    _write_figure(out / "images.png", images_figure(refs.images["b1"], entries, exposure, title), dpi=70)
+    # 56 dpi keeps the grid of every configuration under ~1.5 MB (the per-configuration PNGs are full size).
+    _write_figure(out / "images.png", images_figure(refs.images["b1"], entries, exposure, title), dpi=56)
     text = json.dumps(_finite(report), indent=2) + "\n"
     save_text(out / "report.md", markdown(report))
     save_text(out / "report.json", text)
