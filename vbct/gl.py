@@ -265,12 +265,8 @@ class GpuMemory:
         return self._add(group, name, buf.size, buf)
 
     def texture(self, group: str, name: str, size: tuple[int, int], components: int, dtype: str = "f1",
-                data: bytes | None = None, samples: int = 0, mipmaps: bool = False,
-                internal_format: int | None = None) -> moderngl.Texture:
-        kwargs: dict[str, Any] = {}
-        if internal_format is not None:
-            kwargs["internal_format"] = internal_format
-        tex = self.ctx.texture(size, components, data, samples=samples, dtype=dtype, **kwargs)
+                data: bytes | None = None, samples: int = 0, mipmaps: bool = False) -> moderngl.Texture:
+        tex = self.ctx.texture(size, components, data, samples=samples, dtype=dtype)
         nbytes = size[0] * size[1] * components * _BYTES_PER_COMPONENT[dtype] * max(samples, 1)
         return self._add(group, name, nbytes * (4 / 3 if mipmaps else 1), tex)
 
@@ -290,11 +286,8 @@ class GpuMemory:
         return self._add(group, name, size[0] * size[1] * 6 * components * _BYTES_PER_COMPONENT[dtype], tex)
 
     def texture3d(self, group: str, name: str, size: tuple[int, int, int], components: int, dtype: str = "f1",
-                  mipmap_levels: int = 1, internal_format: int | None = None) -> moderngl.Texture3D:
-        kwargs: dict[str, Any] = {}
-        if internal_format is not None:
-            kwargs["internal_format"] = internal_format
-        tex = self.ctx.texture3d(size, components, dtype=dtype, **kwargs)
+                  mipmap_levels: int = 1) -> moderngl.Texture3D:
+        tex = self.ctx.texture3d(size, components, dtype=dtype)
         texel = components * _BYTES_PER_COMPONENT[dtype]
         nbytes = 0
         for level in range(mipmap_levels):  # exact bytes of the mip chain that will be allocated

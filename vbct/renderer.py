@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import itertools
 import time as _time
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -144,9 +144,7 @@ class Renderer:
 
     def _render(self, time: float, camera: Camera | None, readback: bool) -> FrameResult:
         t0 = _time.perf_counter()
-        camera = camera or self.camera_at(time)
-        frame = Frame(time=time, camera=camera, size=(self.settings.width, self.settings.height),
-                      lights_changed=self.frames == 0)
+        frame = Frame(time=time, camera=camera or self.scene.camera, size=(self.settings.width, self.settings.height))
         clock = self.gpu.clock
         clock.reset()
         skipped = []
@@ -166,15 +164,6 @@ class Renderer:
         return FrameResult(hdr=hdr, passes=dict(clock.times), skipped=skipped, frame_ms=sum(clock.times.values()),
                            wall_ms=(_time.perf_counter() - t0) * 1000.0, memory_bytes=self.gpu.memory.by_group(),
                            clock=clock.name, stats=stats)
-
-    def camera_at(self, time: float) -> Camera:
-        path = self.scene.camera_path
-        if path is None or not self.settings.options.get("follow_camera_path", False):
-            return self.scene.camera
-        return path.at(time, self.scene.camera)
-
-    def with_settings(self, **changes: Any) -> RenderSettings:
-        return replace(self.settings, **changes)
 
     def release(self) -> None:
         with self.gpu.memory.scope(self.namespace):

@@ -22,7 +22,6 @@ class Frame:
     camera: Camera
     size: tuple[int, int]
     resources: dict[str, Any] = field(default_factory=dict)
-    lights_changed: bool = True  # first frame, or a light moved / changed intensity
     stats: dict[str, Any] = field(default_factory=dict)  # per-pass counters for the JSON report
 
     @property

@@ -12,6 +12,7 @@ import math
 import moderngl
 import numpy as np
 
+from vbct.errors import SceneError
 from vbct.gl import Gpu
 from vbct.gpu_scene import GpuScene, mat4_bytes, set_uniforms
 from vbct.passes.base import Frame, RenderPass
@@ -35,14 +36,10 @@ class ShadowPass(RenderPass):
         super().__init__(gpu, scene)
         s = scene.scene
         if len(s.point_lights) > MAX_POINT_LIGHTS:
-            from vbct.errors import SceneError
-
             raise SceneError(f"scene '{s.name}': {len(s.point_lights)} point/spot lights, at most "
                              f"{MAX_POINT_LIGHTS} are supported; remove some")
         for light in s.point_lights:
             if light.profile not in PROFILE_IDS:
-                from vbct.errors import SceneError
-
                 raise SceneError(f"scene '{s.name}': unknown light profile '{light.profile}' "
                                  f"(use one of {', '.join(PROFILE_IDS)})")
         self.sun_size, self.point_size = sun_size, point_size

@@ -214,13 +214,6 @@ class DenseStructure(LatticeStructure):
         arr[..., :3] /= self.radiance_scale
         return arr
 
-    def read_attributes(self) -> dict[str, np.ndarray]:
-        def read(tex: moderngl.Texture3D, dtype: Any) -> np.ndarray:
-            return np.frombuffer(tex.read(), dtype=dtype).reshape(self.n, self.n, self.n, 4).transpose(2, 1, 0, 3)
-
-        out = {"albedo": read(self.shading.albedo, np.uint8), "normal": read(self.shading.normal, np.uint8)}
-        return out
-
     def read_accumulator(self, channel: int) -> np.ndarray:
         data = np.frombuffer(self.accumulators.images[channel].read(), dtype=np.uint32)
         return data.reshape(self.n, self.n, self.n).transpose(2, 1, 0).copy()
