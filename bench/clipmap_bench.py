@@ -35,7 +35,7 @@ def log(msg: str) -> None:
 def run_config(scene, width: int, height: int, voxels: int, levels: int, mode: str, moves: int) -> dict:
     """First frame (build), then ``moves`` frames each moving the camera one finest voxel along the path's
     direction (time frozen, so only the camera changes), then one still frame."""
-    s = RenderSettings(width=width, height=height, structure="clipmap", voxels=voxels, levels=levels,
+    s = RenderSettings.create(width=width, height=height, structure="clipmap", voxels=voxels, levels=levels,
                        clipmap_update=mode)
     path = scene.camera_path
     cam = path.at(0.0, scene.camera) if path is not None else scene.camera

@@ -1,7 +1,7 @@
 """What too small a shadow map does to radiance injection (thesis Figs 4.5-4.6): the atrium (sun) and the
 Cornell box (point light, cube-atlas faces) injected into a dense 64^3 grid with shadow maps from small to
 large; per size, the fraction of lit voxels whose injected radiance changes against the largest map, and a
-PNG of the voxel view (``RenderSettings(view='voxels')``). Writes bench/results/shadow_resolution.{json,md}
+PNG of the voxel view (``RenderSettings.create(view='voxels')``). Writes bench/results/shadow_resolution.{json,md}
 and bench/results/shadow_<scene>_<size>.png.
 
     python bench/shadow_resolution.py [--voxels 64]
@@ -40,11 +40,12 @@ def run_scene(gpu: Gpu, name: str, make: Any, sizes: tuple[int, ...], voxels: in
     levels: dict[int, np.ndarray] = {}
     for size in sizes:
         shadow = {"point_shadow_size": size} if point else {"shadow_size": size}
-        s = RenderSettings(width=320, height=180 if not point else 320, structure="dense", voxels=voxels, **shadow)
+        s = RenderSettings.create(width=320, height=180 if not point else 320, structure="dense", voxels=voxels,
+                                  **shadow)
         with Renderer(make(), s, gpu=gpu) as r:
             r.render(0.0)
             levels[size] = r.structure.read_level(0)[..., :3].astype(np.float64)
-        view = RenderSettings(width=s.width, height=s.height, structure="dense", voxels=voxels, view="voxels",
+        view = RenderSettings.create(width=s.width, height=s.height, structure="dense", voxels=voxels, view="voxels",
                               **shadow)
         with Renderer(make(), view, gpu=gpu) as r:
             _png(r.render(0.0).hdr, RESULTS / f"shadow_{name}_{size}.png")

@@ -51,7 +51,7 @@ def run_case(scene_name: str, voxels: int, size: tuple[int, int], frames: int) -
     scene = load(scene_name)
     trace: dict[str, float] = {}
     for structure, traversal in (("dense", "cached"), ("svo", "cached"), ("svo", "topdown")):
-        settings = RenderSettings(width=size[0], height=size[1], structure=structure, voxels=voxels,
+        settings = RenderSettings.create(width=size[0], height=size[1], structure=structure, voxels=voxels,
                                   svo_traversal=traversal)
         with Renderer(scene, settings) as r:
             first = r.render(0.0)

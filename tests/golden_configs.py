@@ -44,7 +44,7 @@ def record() -> None:
     for scene_name in SCENES:
         scene = load_scene(scene_name)
         for name, kwargs in CONFIGS.items():
-            with Renderer(scene, RenderSettings(width=SIZE, height=SIZE, **kwargs), gpu=gpu) as r:
+            with Renderer(scene, RenderSettings.create(width=SIZE, height=SIZE, **kwargs), gpu=gpu) as r:
                 for i, t in enumerate(TIMES):
                     arrays[f"{scene_name}/{name}/{i}"] = r.render(time=t).hdr
             print(scene_name, name, flush=True)

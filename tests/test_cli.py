@@ -46,7 +46,7 @@ def test_render_png_json_hdr(tmp_path: Path) -> None:
     assert report["scene"] == "cornell" and report["size"] == [64, 48]
     assert report["gl"]["renderer"] and report["gl"]["version"]
     assert {"gbuffer", "direct", "composite"} <= set(report["passes"])
-    assert report["skipped_passes"] == ["shadow"]  # frame 2 of a static scene reuses the shadow maps
+    assert report["skipped_passes"] == ["motion", "shadow"]  # frame 2 of a static scene: nothing moved, maps reused
     assert report["settings"]["width"] == 64 and report["memory_bytes"]["gbuffer"] > 0
     hdr = np.load(npy)
     assert hdr.shape == (48, 64, 3) and hdr.dtype == np.float32 and np.isfinite(hdr).all()

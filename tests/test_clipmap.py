@@ -11,11 +11,10 @@ import dataclasses
 
 import numpy as np
 import pytest
+from drive import StructureFrames
 
 from vbct.gl import Gpu, read_texture_level
 from vbct.gpu_scene import GpuScene
-from vbct.passes.base import Frame
-from vbct.passes.shadow import ShadowPass
 from vbct.renderer import Renderer, RenderSettings
 from vbct.scenes import load_scene
 from vbct.structures.clipmap import ClipmapStructure
@@ -31,7 +30,7 @@ def world():
     gpu = Gpu.create()
     scene = load_scene("atrium_static")
     gscene = GpuScene(gpu, scene, texture_size=128)
-    shadow = ShadowPass(gpu, gscene, 512, 128)
+    shadow = StructureFrames(gpu, gscene)
     yield gpu, scene, gscene, shadow
     gscene.release()
     gpu.release()
@@ -46,15 +45,14 @@ def _extent() -> float:
 
 def _settings(**kw) -> RenderSettings:
     base = dict(width=64, height=64, structure="clipmap", voxels=N, levels=LEVELS, coverage="msaa",
-                options={"clipmap_extent": _extent()})
+                clipmap_extent=_extent())
     base.update(kw)
-    return RenderSettings(**base)
+    return RenderSettings.create(**base)
 
 
-def _step(structure, shadow: ShadowPass, camera, time: float = 0.0) -> dict[str, bool]:
-    frame = Frame(time=time, camera=camera, size=(64, 64))
-    shadow.execute(frame)
-    return {p.name: p.execute(frame) for p in structure.passes()}
+def _step(structure, frames: StructureFrames, camera, time: float = 0.0) -> dict[str, bool]:
+    ran = frames.step(structure, camera, time)
+    return {name: did for name, did in ran.items() if name not in ("motion", "shadow")}
 
 
 def _moved(camera, offset):
@@ -137,7 +135,7 @@ def test_dynamic_object_boxes_equal_full_rebuild(world) -> None:
     try:
         scene = load_scene("atrium")
         gscene = GpuScene(gpu, scene, texture_size=128)
-        shadow = ShadowPass(gpu, gscene, 512, 128)
+        shadow = StructureFrames(gpu, gscene)
         a = ClipmapStructure(gpu, gscene, _settings())
         _step(a, shadow, scene.camera, time=0.0)
         ran = _step(a, shadow, scene.camera, time=0.7)
@@ -188,16 +186,13 @@ def test_levels_agree_where_they_overlap(world) -> None:
 def _aligned_pair(gpu, gscene, shadow, scene):
     """Dense 128^3 and a 3 x 32^3 clipmap on the same voxel grid (anchor = the dense origin, voxel0 = the dense
     voxel), camera beside a block on the court floor, at a dense voxel's centre (away from the snapping lines)."""
-    dense = DenseStructure(gpu, gscene, RenderSettings(structure="dense", voxels=128, coverage="msaa"))
+    dense = DenseStructure(gpu, gscene, RenderSettings.create(structure="dense", voxels=128, coverage="msaa"))
     origin, v = dense.lattice.origin, dense.lattice.voxel_size
     opts = {"clipmap_anchor": tuple(origin), "clipmap_extent": v * N}
-    clip = ClipmapStructure(gpu, gscene, _settings(options=opts))
+    clip = ClipmapStructure(gpu, gscene, _settings(**opts))
     index = np.floor((np.array([-4.3, 0.9, -0.4]) - origin) / v) + 0.5
     cam = dataclasses.replace(scene.camera, eye=tuple(origin + index * v))
-    frame = Frame(time=0.0, camera=cam, size=(64, 64))
-    shadow.execute(frame)
-    for p in dense.passes():
-        p.execute(frame)
+    shadow.step(dense, cam)
     _step(clip, shadow, cam)
     return dense, clip, cam
 
@@ -287,8 +282,10 @@ def test_render_matches_dense_near_camera(world) -> None:
         if name == "clipmap":
             opts |= {"clipmap_anchor": tuple(dense.lattice.origin), "clipmap_extent": v * N}
         for view in ("diffuse", "ao"):
-            s = RenderSettings(width=64, height=64, structure=name, voxels=128 if name == "dense" else N,
-                               levels=LEVELS, coverage="msaa", terms=("diffuse", "ao"), view=view, options=opts)
+            if name == "clipmap":
+                opts["levels"] = LEVELS
+            s = RenderSettings.create(width=64, height=64, structure=name, voxels=128 if name == "dense" else N,
+                                      coverage="msaa", terms=("diffuse", "ao"), view=view, **opts)
             with Renderer(scene, s) as r:
                 images[name, view] = r.render(0.0, cam).hdr
     # Measured: diffuse 5.2 %, AO 1.6 % mean absolute difference relative to the dense image's mean (the rest is

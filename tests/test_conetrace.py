@@ -28,7 +28,7 @@ def _raw(tex) -> np.ndarray:
 
 def render_indirect(gpu: Gpu, scene, **settings) -> tuple[np.ndarray, np.ndarray, Renderer]:
     """(indirect rgba in GL order, hdr in GL order, diagonal, voxel size) of one dense frame."""
-    s = RenderSettings(width=SIZE, height=SIZE, structure="dense", voxels=32, shadow_size=256, **settings)
+    s = RenderSettings.create(width=SIZE, height=SIZE, structure="dense", voxels=32, shadow_size=256, **settings)
     with Renderer(scene, s, gpu=gpu) as r:
         out = r.render(0.0)
         conetrace = next(p for p in r.passes if p.name == "conetrace")
@@ -41,7 +41,7 @@ def _centre(a: np.ndarray) -> np.ndarray:
 
 
 def _ao(gpu: Gpu, scene, falloff: float, anisotropic: bool = False) -> tuple[np.ndarray, float, float]:
-    ind, _, diagonal, voxel = render_indirect(gpu, scene, options={"ao_falloff": falloff}, anisotropic=anisotropic)
+    ind, _, diagonal, voxel = render_indirect(gpu, scene, ao_falloff=falloff, anisotropic=anisotropic)
     return _centre(ind[..., 3]), diagonal, voxel
 
 

@@ -14,6 +14,7 @@ from vbct.gpu_scene import GpuScene
 from vbct.passes.base import Frame
 from vbct.renderer import Renderer, RenderSettings
 from vbct.scene.builtin import atrium, atrium_static, cornell, plane
+from vbct.structures.base import LatticeUpdate
 from vbct.structures.dense import DenseStructure
 from vbct.structures.reference import mip_chain
 
@@ -28,7 +29,7 @@ FP16_SUBNORMAL = 2.0**-24  # absolute spacing below 2^-14
 def dense(gpu: Gpu):  # per test: GPU memory names are global, a later Renderer on this Gpu would replace it
     scene = plane()
     gs = GpuScene(gpu, scene)
-    d = DenseStructure(gpu, gs, RenderSettings(structure="dense", voxels=N))
+    d = DenseStructure(gpu, gs, RenderSettings.create(structure="dense", voxels=N))
     yield d
     d.release()
     gs.release()
@@ -38,8 +39,8 @@ def mip(dense: DenseStructure, level0: np.ndarray) -> list[np.ndarray]:
     """Write level 0 ([x, y, z, rgba] stored values), run the mipmap pass, read every level back (stored)."""
     data = np.ascontiguousarray(level0.astype(np.float16).transpose(2, 1, 0, 3))  # GL order: x fastest
     dense.radiance.write(data.tobytes())
-    dense.needs_mipmap = True
     frame = Frame(time=0.0, camera=dense.scene.scene.camera, size=(8, 8))
+    frame.resources["voxel_radiance"] = LatticeUpdate((((0, 0, 0), (dense.n,) * 3),))  # level 0 changed
     assert dense.mipmap(frame)
     assert frame.resources["voxels"] is dense
     scale = np.array([dense.radiance_scale] * 3 + [1.0])
@@ -113,7 +114,7 @@ def test_sun_sweep_gives_a_linear_finite_response(gpu: Gpu) -> None:
         scene.ambient = (0.0, 0.0, 0.0)  # ambient does not scale with the sun
         assert scene.sun is not None
         scene.sun.intensity = intensity
-        settings = RenderSettings(width=48, height=32, structure="dense", voxels=32, shadow_size=512)
+        settings = RenderSettings.create(width=48, height=32, structure="dense", voxels=32, shadow_size=512)
         with Renderer(scene, settings, gpu=gpu) as r:
             out = r.render(0.0)
             levels = [r.structure.read_level(level) for level in range(r.structure.levels)]
@@ -138,7 +139,7 @@ VOXEL_PASSES = ("voxelize", "resolve", "inject", "mipmap")
 
 @pytest.mark.parametrize("make", [cornell, atrium_static], ids=["cornell", "atrium_static"])
 def test_dense_render_reports_passes_and_skips_static_work(gpu: Gpu, make) -> None:
-    settings = RenderSettings(width=48, height=32, structure="dense", voxels=32, shadow_size=512)
+    settings = RenderSettings.create(width=48, height=32, structure="dense", voxels=32, shadow_size=512)
     with Renderer(make(), settings, gpu=gpu) as r:
         first = r.render(0.0)
         report = json.loads(json.dumps(first.report()))  # JSON-serialisable as the CLI writes it
@@ -163,7 +164,7 @@ def _accumulators(r: Renderer) -> np.ndarray:
 def test_moving_object_is_subtracted_exactly(gpu: Gpu) -> None:
     """atrium's 'mover': t=0 -> t=1 -> t=0 leaves the integer sums bit-identical to a fresh t=0 build (and the
     t=1 state equal to a fresh t=1 build): the old contribution is removed with the same values and clip box."""
-    settings = RenderSettings(width=32, height=32, structure="dense", voxels=64, shadow_size=512)
+    settings = RenderSettings.create(width=32, height=32, structure="dense", voxels=64, shadow_size=512)
 
     def fresh(t: float) -> np.ndarray:
         with Renderer(atrium(), settings, gpu=gpu) as r:

@@ -81,10 +81,10 @@ def _segment_hits(scene: Scene, a, b, parts: tuple[str, ...]) -> bool:
 def cornell_direct():
     """Cornell box, direct light only, 128x128: (scene, frame, G-buffer textures, direct target)."""
     scene = cornell()
-    with Renderer(scene, RenderSettings(width=SIZE, height=SIZE, terms=("direct",))) as r:
+    with Renderer(scene, RenderSettings.create(width=SIZE, height=SIZE, terms=("direct",))) as r:
         result = r.render()
-        g = {name: _read(t) for name, t in r.gbuffer.gbuffer.textures.items()}
-        g["depth"] = _read(r.gbuffer.gbuffer.depth)
+        g = {name: _read(t) for name, t in r.resource("gbuffer").textures.items()}
+        g["depth"] = _read(r.resource("gbuffer").depth)
         direct = _read(next(p for p in r.passes if p.name == "direct").target)
         yield scene, _frame(scene, (SIZE, SIZE)), g, direct, result
 
@@ -197,7 +197,7 @@ def test_block_shadow(cornell_direct) -> None:
 
 def test_cornell_report(cornell_direct) -> None:
     *_, result = cornell_direct
-    assert list(result.passes) == ["shadow", "gbuffer", "direct", "composite"]
+    assert list(result.passes) == ["motion", "shadow", "gbuffer", "direct", "composite"]
     assert result.skipped == [] and result.frame_ms > 0
     assert result.memory_bytes["gbuffer"] > 0 and result.memory_bytes["shadow"] > 0
     check_finite(result.hdr, "cornell")
@@ -224,9 +224,9 @@ def test_alpha_masked_texels_are_discarded() -> None:
         camera=Camera(eye=(0.0, 0.0, 3.0), target=(0.0, 0.0, 0.0), fov_y_deg=60.0, near=0.1, far=20.0),
         sun=SunLight((0.0, 0.0, 1.0), intensity=1.0),
     )
-    with Renderer(scene, RenderSettings(width=64, height=64, view="albedo")) as r:
+    with Renderer(scene, RenderSettings.create(width=64, height=64, view="albedo")) as r:
         hdr = r.render().hdr
-        pos = _read(r.gbuffer.gbuffer.textures["g_position"])
+        pos = _read(r.resource("gbuffer").textures["g_position"])
     frame = _frame(scene, (64, 64))
     for u, z_expected, colour in ((0.2, -1.0, wall_colour), (0.8, 0.0, quad_colour)):
         p = (-1 + 2 * u, 0.1, 0.0)
@@ -235,7 +235,7 @@ def test_alpha_masked_texels_are_discarded() -> None:
         # Albedo view: plain base colour through RGBA8 (1/255) -> 0.005.
         np.testing.assert_allclose(hdr[63 - y, x], colour, atol=5e-3, err_msg=f"u={u}")
     # And the cut-out casts no shadow: the sun is behind the camera, the wall behind the hole is lit.
-    with Renderer(scene, RenderSettings(width=64, height=64, view="direct")) as r:
+    with Renderer(scene, RenderSettings.create(width=64, height=64, view="direct")) as r:
         lit = r.render().hdr
     x, y = _pixel(frame, (-0.6, 0.1, 0.0))
     x2, y2 = _pixel(frame, (-3.0, 0.1, -1.0))  # wall far from the quad
@@ -245,9 +245,9 @@ def test_alpha_masked_texels_are_discarded() -> None:
 def test_atrium_renders_with_shadows() -> None:
     scene = atrium()
     w, h = 128, 72
-    with Renderer(scene, RenderSettings(width=w, height=h, terms=("direct",), shadow_size=1024)) as r:
+    with Renderer(scene, RenderSettings.create(width=w, height=h, terms=("direct",), shadow_size=1024)) as r:
         result = r.render()
-        g = {n: _read(r.gbuffer.gbuffer.textures[n]) for n in ("g_position", "g_geometric")}
+        g = {n: _read(r.resource("gbuffer").textures[n]) for n in ("g_position", "g_geometric")}
         direct = _read(next(p for p in r.passes if p.name == "direct").target)
     hdr = result.hdr
     assert np.isfinite(hdr).all()
@@ -276,5 +276,5 @@ def test_nan_in_scene_is_caught_by_renderer() -> None:
     """A NaN emission reaches the image through the real passes and stops the frame."""
     scene = plane()
     scene.materials[0].emission = (float("nan"), 0.0, 0.0)
-    with Renderer(scene, RenderSettings(width=32, height=32)) as r, pytest.raises(NumericalError, match="plane"):
+    with Renderer(scene, RenderSettings.create(width=32, height=32)) as r, pytest.raises(NumericalError, match="plane"):
         r.render()

@@ -60,7 +60,7 @@ def test_a_renderer_with_its_own_context_gives_the_previous_one_back() -> None:
     outer = Gpu.create()
     try:
         tex = outer.memory.texture("test", "probe", (4, 4), 4, "f4", data=np.full(64, 0.25, "f4").tobytes())
-        with Renderer(plane(), RenderSettings(width=16, height=16)) as r:
+        with Renderer(plane(), RenderSettings.create(width=16, height=16)) as r:
             assert r.render().hdr.shape == (16, 16, 3)
         fbo = outer.ctx.framebuffer([tex])
         fbo.use()

@@ -7,8 +7,8 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-
 from golden_configs import CONFIGS, SCENES, SIZE, TIMES, golden_path
+
 from vbct.renderer import Renderer, RenderSettings
 from vbct.scenes import load_scene
 
@@ -24,7 +24,7 @@ def golden() -> dict[str, np.ndarray]:
 def test_golden_hdr(gpu, golden, scene_name: str, config: str) -> None:
     scene = load_scene(scene_name)
     exact = str(golden["renderer"]) == gpu.caps.renderer
-    with Renderer(scene, RenderSettings(width=SIZE, height=SIZE, **CONFIGS[config]), gpu=gpu) as r:
+    with Renderer(scene, RenderSettings.create(width=SIZE, height=SIZE, **CONFIGS[config]), gpu=gpu) as r:
         for i, t in enumerate(TIMES):
             hdr = r.render(time=t).hdr
             want = golden[f"{scene_name}/{config}/{i}"]

@@ -17,7 +17,8 @@ pytest.importorskip("skimage")
 
 from vbct.errors import VbctError
 from vbct.report import add_report_parser, parse_sweep, run_report
-from vbct.structures import STRUCTURES, available_structures
+from vbct.structures import available_structures
+from vbct.structures import names as structure_names
 
 
 def _args(*argv: str) -> argparse.Namespace:
@@ -39,7 +40,7 @@ METRICS = ("flip", "flip_hdr", "rmse", "rmse_surfaces", "ssim", "indirect_rmse",
 def test_report_on_cornell_writes_everything(tmp_path: Path) -> None:
     out = tmp_path / "rep"
     args = _args("--scene", "cornell", "--size", "48x48", "--spp", "16", "--frames", "2",
-                 "--sweep", "structures=" + ",".join(STRUCTURES), "voxels=16,32", "cones=4",
+                 "--sweep", "structures=" + ",".join(structure_names()), "voxels=16,32", "cones=4",
                  "--cache-dir", str(tmp_path / "cache"), "--out", str(out))
     assert args.func is run_report
     assert run_report(args) == 0
@@ -62,8 +63,8 @@ def test_report_on_cornell_writes_everything(tmp_path: Path) -> None:
     assert len(amb) == 3 and all(v >= 0 for v in amb) and max(amb) > 0  # the box has indirect light to fit
 
     built = set(available_structures())
-    assert sorted(r["absent"]) == sorted(set(STRUCTURES) - built)
-    assert len(r["configs"]) == len(STRUCTURES) * 2  # every combination listed, built or not
+    assert sorted(r["absent"]) == sorted(set(structure_names()) - built)
+    assert len(r["configs"]) == len(structure_names()) * 2  # every combination listed, built or not
     for c in r["configs"]:
         if c["structure"] in built:
             assert c["status"] == "ok", c

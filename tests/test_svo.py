@@ -4,6 +4,7 @@ averaging under heavy contention, exact pool sizing, sampling and rendering agai
 
 from __future__ import annotations
 
+import dataclasses
 import subprocess
 import sys
 import textwrap
@@ -18,6 +19,7 @@ from vbct.passes.base import Frame
 from vbct.renderer import Renderer, RenderSettings
 from vbct.scene.builtin import cornell, plane
 from vbct.structures import svo_reference as ref
+from vbct.structures.base import LatticeUpdate
 from vbct.structures.dense import DenseStructure
 from vbct.structures.probe import probe_samples
 from vbct.structures.svo import THESIS_PASSES, SvoStructure, probe_sequence
@@ -36,7 +38,7 @@ def make(gpu: Gpu):
 
     def build(n: int = 16, **options) -> SvoStructure:
         gs = GpuScene(gpu, plane())
-        s = SvoStructure(gpu, gs, RenderSettings(structure="svo", voxels=n, options=options))
+        s = SvoStructure(gpu, gs, RenderSettings.create(structure="svo", voxels=n, **options))
         made.append((s, gs))
         return s
 
@@ -163,7 +165,7 @@ _CONTENTION = textwrap.dedent("""
     from vbct.scene.builtin import plane
     from vbct.structures.svo import SvoStructure
     gpu = Gpu.create()
-    s = SvoStructure(gpu, GpuScene(gpu, plane()), RenderSettings(structure="svo", voxels=64, coverage="binary"))
+    s = SvoStructure(gpu, GpuScene(gpu, plane()), RenderSettings.create(structure="svo", voxels=64, coverage="binary"))
     m = 1_000_000
     f = np.zeros((m, 4), np.uint32)
     f[:, 0] = (37 << 20) | (5 << 10) | 61
@@ -220,7 +222,7 @@ def test_split_fragment_lists_build_the_same_octree(gpu: Gpu) -> None:
     for cap in (None, 4 * 1024):  # the plane: ~1000 fragments = 16 KiB in one list
         gs = GpuScene(gpu, plane())
         opts = {} if cap is None else {"svo_max_list_bytes": cap}
-        s = SvoStructure(gpu, gs, RenderSettings(structure="svo", voxels=32, options=opts))
+        s = SvoStructure(gpu, gs, RenderSettings.create(structure="svo", voxels=32, **opts))
         s.build_voxel_lists(0.0)
         lists = len(s.lists)
         s.construct()
@@ -238,9 +240,9 @@ def test_leaves_equal_the_dense_voxelization(gpu: Gpu) -> None:
     """Same voxelizer, same integer scheme: the SVO's leaves are the dense grid's non-empty voxels with
     bit-identical sums."""
     gs = GpuScene(gpu, cornell())
-    settings = RenderSettings(structure="svo", voxels=32)
+    settings = RenderSettings.create(structure="svo", voxels=32)
     s = SvoStructure(gpu, gs, settings)
-    d = DenseStructure(gpu, gs, RenderSettings(structure="dense", voxels=32))
+    d = DenseStructure(gpu, gs, RenderSettings.create(structure="dense", voxels=32))
     try:
         s.build_voxel_lists(0.0)
         s.construct()
@@ -266,8 +268,8 @@ def test_sampling_matches_dense_at_same_leaf_resolution(gpu: Gpu) -> None:
     where the dense chain's trilinear field still bleeds in (half a cell around occupied cells)."""
     n, D = 16, 4
     gs = GpuScene(gpu, plane())
-    s = SvoStructure(gpu, gs, RenderSettings(structure="svo", voxels=n))
-    d = DenseStructure(gpu, gs, RenderSettings(structure="dense", voxels=n))
+    s = SvoStructure(gpu, gs, RenderSettings.create(structure="svo", voxels=n))
+    d = DenseStructure(gpu, gs, RenderSettings.create(structure="dense", voxels=n))
     try:
         rng = np.random.default_rng(11)
         g = np.stack(np.meshgrid(*(np.arange(n),) * 3, indexing="ij"), axis=-1).reshape(-1, 3)
@@ -277,8 +279,9 @@ def test_sampling_matches_dense_at_same_leaf_resolution(gpu: Gpu) -> None:
         s.build_from_leaves(coords, vals)
         grid = ref.dense_from_leaves(coords, vals.astype(np.float64), D)
         d.radiance.write(np.ascontiguousarray(grid.astype(np.float16).transpose(2, 1, 0, 3)).tobytes())
-        d.needs_mipmap = True
-        d.mipmap(Frame(time=0.0, camera=gs.scene.camera, size=(8, 8)))
+        frame = Frame(time=0.0, camera=gs.scene.camera, size=(8, 8))
+        frame.resources["voxel_radiance"] = LatticeUpdate((((0, 0, 0), (d.n,) * 3),))  # level 0 changed
+        d.mipmap(frame)
         leaf_pts = rng.uniform(0.0, n, (3000, 3))
         lods = rng.uniform(0.0, D, len(leaf_pts))
         world = s.lattice.origin + leaf_pts * s.lattice.voxel_size
@@ -312,7 +315,7 @@ def test_render_equals_dense_and_reports_thesis_passes(gpu: Gpu) -> None:
     images = {}
     reports = {}
     for structure in ("dense", "svo"):
-        settings = RenderSettings(width=96, height=64, structure=structure, voxels=32)
+        settings = RenderSettings.create(width=96, height=64, structure=structure, voxels=32)
         with Renderer(cornell(), settings, gpu=gpu) as r:
             first = r.render(0.0)
             second = r.render(0.0)
@@ -332,18 +335,23 @@ def test_render_equals_dense_and_reports_thesis_passes(gpu: Gpu) -> None:
 
 
 def test_light_change_reinjects_only(gpu: Gpu) -> None:
-    settings = RenderSettings(width=32, height=32, structure="svo", voxels=16)
-    with Renderer(cornell(), settings, gpu=gpu) as r:
+    """A brighter light re-renders the shadow maps and re-injects the leaves, and rebuilds nothing: the voxel
+    lists and the octree are kept (same pool), and more light reaches the voxels."""
+    scene = cornell()
+    settings = RenderSettings.create(width=32, height=32, structure="svo", voxels=16, terms=("direct", "diffuse"))
+    with Renderer(scene, settings, gpu=gpu) as r:
         r.render(0.0)
         svo = r.structure
         pool = svo.node_child
         before = svo.read_node_values()
-        frame = Frame(time=0.0, camera=r.scene.camera, size=(32, 32),
-                      resources={"shadows_changed": True, "shadow_maps": r.shadow})
-        ran = [p.name for p in svo.passes() if p.execute(frame)]
+        scene.point_lights = [dataclasses.replace(p, intensity=p.intensity * 2.0) for p in scene.point_lights]
+        result = r.render(0.0)
+        ran = [name for name in result.passes if name.startswith("svo_")]
         assert ran == ["svo_inject", "svo_radiance_filter", "svo_mipmap_insert", "svo_mipmap_filter"]
         assert svo.node_child is pool
-        np.testing.assert_array_equal(svo.read_node_values(), before)  # same light: same values
+        after = svo.read_node_values()
+        assert after[..., :3].sum() > before[..., :3].sum() * 1.2  # more light reached the voxels
+        np.testing.assert_array_equal(after[..., 3], before[..., 3])  # same geometry: same opacity
 
 
 def test_empty_and_bad_inputs(make) -> None:
@@ -367,7 +375,7 @@ def test_moving_object_revoxelizes_only_itself() -> None:
     from vbct.renderer import Renderer, RenderSettings
     from vbct.scene.builtin import atrium
 
-    settings = RenderSettings(width=48, height=48, structure="svo", voxels=32)
+    settings = RenderSettings.create(width=48, height=48, structure="svo", voxels=32)
     with Renderer(atrium(), settings) as r:
         r.render(0.0)
         static = [f.buffer for f in r.structure.static_lists]

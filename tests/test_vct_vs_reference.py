@@ -31,7 +31,7 @@ SPP = 64  # direct-only checks: two seeds of 64 spp, ~0.3 s each at 64x64
 def _direct_only(scene, size: int = SIZE) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Direct-only image through the full VCT pipeline (dense structure present, terms = direct), plus the
     G-buffer world positions and shading normals of the same frame."""
-    settings = RenderSettings(width=size, height=size, structure="dense", voxels=32, terms=("direct",))
+    settings = RenderSettings.create(width=size, height=size, structure="dense", voxels=32, terms=("direct",))
     with Renderer(scene, settings) as r:
         img = r.render().hdr
         return img, read_gbuffer(r, "g_position"), read_gbuffer(r, "g_normal")
@@ -137,12 +137,12 @@ def test_dense_vct_indirect_beats_constant_ambient_on_cornell() -> None:
     spp = 256
     ref0 = render_reference(scene, SIZE, SIZE, spp, 0)
     ref1 = render_reference(scene, SIZE, SIZE, spp, 1)
-    settings = RenderSettings(width=SIZE, height=SIZE, structure="dense", voxels=64, cones=6, anisotropic=True)
+    settings = RenderSettings.create(width=SIZE, height=SIZE, structure="dense", voxels=64, cones=6, anisotropic=True)
     with Renderer(scene, settings) as r:
         vct = r.render().hdr
-        r.composite.terms = ("direct", "ao")  # same renderer, bounce terms off (Cornell has no sky for AO)
+        r.configure(terms=("direct", "ao"))  # same renderer, bounce terms off (Cornell has no sky for AO)
         direct = r.render().hdr
-        r.composite.view = "albedo"
+        r.configure(view="albedo")
         albedo = r.render().hdr
         surfaces = surface_mask(read_gbuffer(r, "g_emission"))
     c = fit_constant_ambient(ref1, direct, albedo, surfaces)  # least squares: the best constant there is

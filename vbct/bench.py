@@ -52,10 +52,10 @@ def _resolve(rel: str) -> Path:
 
 
 def structure_files(name: str) -> list[Path]:
-    sd = shader_dir()
-    files = [_PACKAGE / "structures" / f"{name}.py", sd / "structures" / f"{name}.glsl",
-             *sorted(sd.glob(f"{name}_*.comp")), *sorted(sd.glob(f"{name}_*.glsl"))]
-    return [f for f in files if f.is_file()]
+    """The structure's own files, as its registry entry lists them."""
+    from vbct.structures import spec
+
+    return [f for f in spec(name).sources() if f.is_file()]
 
 
 def code_size(name: str) -> dict[str, Any]:
@@ -76,7 +76,7 @@ def bench_one(scene: Any, structure: str, voxels: int, size: tuple[int, int], fr
               extra: dict[str, Any]) -> dict[str, Any]:
     from vbct.renderer import Renderer, RenderSettings
 
-    settings = RenderSettings(width=size[0], height=size[1], structure=structure, voxels=voxels, **extra)
+    settings = RenderSettings.create(width=size[0], height=size[1], structure=structure, voxels=voxels, **extra)
     t0 = time.perf_counter()
     with Renderer(scene, settings) as r:
         setup_ms = (time.perf_counter() - t0) * 1000
@@ -149,12 +149,12 @@ def add_bench_parser(sub: Any, scene_default: str) -> None:
 def run_bench(args: argparse.Namespace) -> int:
     from vbct.gl import Gpu
     from vbct.scenes import load_scene
-    from vbct.structures import STRUCTURES, available_structures
+    from vbct.structures import available_structures, names
 
     structures = [s.strip() for s in args.structures.split(",") if s.strip()]
-    unknown = [s for s in structures if s not in STRUCTURES]
+    unknown = [s for s in structures if s not in names()]
     if unknown:
-        raise VbctError(f"--structures: unknown {', '.join(unknown)} (choose from {', '.join(STRUCTURES)})")
+        raise VbctError(f"--structures: unknown {', '.join(unknown)} (choose from {', '.join(names())})")
     try:
         voxel_sizes = [int(v) for v in args.voxels.split(",")]
     except ValueError:

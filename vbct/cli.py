@@ -9,7 +9,6 @@ interrupted or failed run leaves no half-written image behind.
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import importlib.util
 import json
 import os
@@ -22,11 +21,11 @@ from typing import Any, NoReturn
 from vbct.argtypes import finite_float, image_size, non_negative_int, positive_float, positive_int
 from vbct.errors import VbctError
 from vbct.outputs import save_json, save_npy, save_png
+from vbct.settings import TERMS as TERM_CHOICES
+from vbct.settings import VIEWS as VIEW_CHOICES
 
 DEFAULT_SIZE = (960, 540)
-STRUCTURE_CHOICES = ("none", "dense", "clipmap", "svo")
-VIEW_CHOICES = ("composite", "direct", "diffuse", "specular", "ao", "albedo", "voxels")
-TERM_CHOICES = ("direct", "diffuse", "specular", "ao")
+
 MIB = 1024 * 1024
 
 
@@ -108,18 +107,20 @@ def default_structure() -> str:
 
 
 def render_settings(args: argparse.Namespace) -> Any:
-    from vbct.renderer import RenderSettings
+    """RenderSettings from the parsed options: shared ones, the tracer's, and the chosen structure's (a flag of
+    another structure is an error naming whose it is)."""
+    from vbct.options import given
+    from vbct.settings import RenderSettings, TraceSettings
+    from vbct.structures import registry
 
     w, h = args.size
-    s = RenderSettings(width=w, height=h, structure=args.structure or default_structure())
-    changes = {"voxels": args.voxels, "levels": args.levels, "cones": args.cones, "aperture_deg": args.aperture,
-               "coverage": args.coverage, "terms": args.terms, "view": args.view, "view_level": args.view_level,
-               "clipmap_update": args.clipmap_update, "svo_traversal": args.svo_traversal,
-               "anisotropic": args.anisotropic,
-               "exposure": args.exposure, "shadow_size": args.shadow_size, "texture_size": args.texture_size}
-    s = dataclasses.replace(s, **{k: v for k, v in changes.items() if v is not None})
-    s.validate()
-    return s
+    shared = {"terms": args.terms, "view": args.view, "view_level": args.view_level, "exposure": args.exposure,
+              "shadow_size": args.shadow_size, "texture_size": args.texture_size,
+              "memory_budget": getattr(args, "memory_budget", None)}
+    flat = {k: v for k, v in shared.items() if v is not None}
+    flat.update(given(args, [TraceSettings]))
+    flat.update(given(args, registry.settings_classes()))
+    return RenderSettings.create(args.structure or default_structure(), width=w, height=h, **flat)
 
 
 def report_lines(scene_name: str, settings: Any, result: Any, renderer: str, frames: int) -> list[str]:
@@ -166,7 +167,7 @@ def cmd_render(args: argparse.Namespace) -> int:
     report = {"scene": scene.name, "size": [settings.width, settings.height],
               "gl": {"renderer": caps.renderer, "version": caps.version}, **result.report(),
               "frames": args.frames, "time": args.time,
-              "settings": dataclasses.asdict(settings)}
+              "settings": settings.summary()}
     outputs = []
     if args.out:
         save_png(Path(args.out), result.hdr, settings.exposure)
@@ -238,24 +239,29 @@ def add_render_options(r: argparse.ArgumentParser) -> None:
     r.add_argument("--time", type=finite_float, default=0.0, metavar="T", help="scene time in seconds (animation)")
     r.add_argument("--frames", type=positive_int, default=1, metavar="N",
                    help="render N frames and report the last (steady-state timings); default 1")
-    r.add_argument("--structure", choices=STRUCTURE_CHOICES, default=None,
+    from vbct.options import add_arguments
+    from vbct.settings import TraceSettings
+    from vbct.structures import registry
+
+    r.add_argument("--structure", choices=registry.choices(), default=None,
                    help="voxel structure for indirect light (default: dense when built, else none)")
-    r.add_argument("--voxels", type=positive_int, metavar="N", help="lattice resolution N (default 128)")
-    r.add_argument("--levels", type=positive_int, metavar="L", help="clipmap levels (default 6)")
-    r.add_argument("--cones", type=positive_int, metavar="N", help="diffuse cones (default 6)")
-    r.add_argument("--aperture", type=positive_float, metavar="DEG", help="diffuse cone full angle (default 60)")
-    r.add_argument("--coverage", choices=("binary", "msaa", "conservative"), help="voxel coverage (default msaa)")
+    add_arguments(r, [TraceSettings])
+    add_arguments(r, registry.settings_classes(), owners=lambda classes: _owners(classes))
     r.add_argument("--terms", type=_terms, metavar="LIST", help="comma list of direct,diffuse,specular,ao "
                    "(default all)")
     r.add_argument("--view", choices=VIEW_CHOICES, help="what the image shows (default composite)")
     r.add_argument("--view-level", type=non_negative_int, metavar="K", help="mip level of the voxels view")
-    r.add_argument("--clipmap-update", choices=("full", "incremental"), help="clipmap update (default incremental)")
-    r.add_argument("--svo-traversal", choices=("cached", "topdown"), help="SVO lookup (default cached)")
-    r.add_argument("--anisotropic", action="store_true", default=None,
-                   help="dense: 6-direction anisotropic mips (walls stay opaque at coarse levels)")
     r.add_argument("--exposure", type=positive_float, metavar="E", help="exposure before tone mapping (default 1)")
     r.add_argument("--shadow-size", type=positive_int, metavar="N", help="sun shadow map size (default 2048)")
     r.add_argument("--texture-size", type=positive_int, metavar="N", help="texture array layer size (default 512)")
+
+
+def _owners(classes: list[type]) -> str:
+    """' [clipmap]' after the help of a flag only some structures have."""
+    from vbct.structures import registry
+
+    names = [n for n in registry.names() if registry.spec(n).settings in classes]
+    return "" if len(names) == len(registry.names()) else f" [{', '.join(names)}]"
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -16,3 +16,7 @@ class CapabilityError(VbctError):
 class ShaderError(VbctError):
     """A GLSL file failed to compile or link; the message names the file and line."""
 
+
+
+class MemoryBudgetError(VbctError):
+    """An allocation would exceed the GPU memory budget (``--memory-budget``); checked before allocating."""

@@ -1,4 +1,4 @@
-"""OpenGL context (headless EGL or a glfw window), capability checks, pass clock and GPU memory accounting."""
+"""OpenGL context (headless EGL or a glfw window), capability checks, pass clock; the Gpu bundle."""
 
 from __future__ import annotations
 
@@ -8,12 +8,13 @@ import os
 import time
 from collections.abc import Iterator
 from contextlib import contextmanager
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any
 
 import moderngl
 
 from vbct.errors import CapabilityError
+from vbct.gpu_memory import GpuMemory
 
 # What later passes need (checked once at start-up so a missing feature fails with its name, not deep
 # inside a pass).
@@ -212,121 +213,15 @@ class PassClock:
         self.times[name] = self.times.get(name, 0.0) + ms
 
 
-_BYTES_PER_COMPONENT = {"f1": 1, "u1": 1, "i1": 1, "f2": 2, "u2": 2, "i2": 2, "f4": 4, "u4": 4, "i4": 4}
-
-
-@dataclass
-class GpuMemory:
-    """Every GPU allocation goes through here, so reported bytes are those of the real resources.
-
-    Names are unique within a namespace (``scope``): a Renderer allocates in its own, so several renderers,
-    scenes and structures can share one context without one's resources replacing another's. Queries and
-    releases see the current namespace only; ``release_all`` frees everything."""
-
-    ctx: moderngl.Context
-    entries: dict[str, tuple[str, int, Any]] = field(default_factory=dict)  # key -> (group, bytes, obj)
-    namespace: str = ""
-
-    @contextmanager
-    def scope(self, namespace: str) -> Iterator[None]:
-        previous, self.namespace = self.namespace, namespace
-        try:
-            yield
-        finally:
-            self.namespace = previous
-
-    def _key(self, name: str) -> str:
-        return f"{self.namespace}::{name}" if self.namespace else name
-
-    def _own(self) -> list[tuple[str, str]]:
-        """(key, name) of the entries in the current namespace."""
-        if self.namespace:
-            head = f"{self.namespace}::"
-            return [(k, k[len(head):]) for k in self.entries if k.startswith(head)]
-        return [(k, k) for k in self.entries if "::" not in k]
-
-    def _add(self, group: str, name: str, nbytes: int, obj: Any) -> Any:
-        self.release(name)
-        self.entries[self._key(name)] = (group, int(nbytes), obj)
-        return obj
-
-    def release(self, name: str) -> None:
-        old = self.entries.pop(self._key(name), None)
-        if old is not None:
-            old[2].release()
-
-    def release_group(self, group: str) -> None:
-        for key, _ in self._own():
-            if self.entries[key][0] == group:
-                self.entries.pop(key)[2].release()
-
-    def buffer(self, group: str, name: str, data: bytes | None = None, reserve: int = 0) -> moderngl.Buffer:
-        buf = self.ctx.buffer(data) if data is not None else self.ctx.buffer(reserve=max(int(reserve), 4))
-        return self._add(group, name, buf.size, buf)
-
-    def texture(self, group: str, name: str, size: tuple[int, int], components: int, dtype: str = "f1",
-                data: bytes | None = None, samples: int = 0, mipmaps: bool = False) -> moderngl.Texture:
-        tex = self.ctx.texture(size, components, data, samples=samples, dtype=dtype)
-        nbytes = size[0] * size[1] * components * _BYTES_PER_COMPONENT[dtype] * max(samples, 1)
-        return self._add(group, name, nbytes * (4 / 3 if mipmaps else 1), tex)
-
-    def depth_texture(self, group: str, name: str, size: tuple[int, int]) -> moderngl.Texture:
-        tex = self.ctx.depth_texture(size)
-        return self._add(group, name, size[0] * size[1] * 4, tex)
-
-    def texture_array(self, group: str, name: str, size: tuple[int, int, int], components: int,
-                      dtype: str = "f1", mipmaps: bool = False) -> moderngl.TextureArray:
-        tex = self.ctx.texture_array(size, components, dtype=dtype)
-        nbytes = size[0] * size[1] * size[2] * components * _BYTES_PER_COMPONENT[dtype]
-        return self._add(group, name, nbytes * (4 / 3 if mipmaps else 1), tex)
-
-    def texture_cube(self, group: str, name: str, size: tuple[int, int], components: int,
-                     dtype: str = "f4") -> moderngl.TextureCube:
-        tex = self.ctx.texture_cube(size, components, dtype=dtype)
-        return self._add(group, name, size[0] * size[1] * 6 * components * _BYTES_PER_COMPONENT[dtype], tex)
-
-    def texture3d(self, group: str, name: str, size: tuple[int, int, int], components: int, dtype: str = "f1",
-                  mipmap_levels: int = 1) -> moderngl.Texture3D:
-        tex = self.ctx.texture3d(size, components, dtype=dtype)
-        texel = components * _BYTES_PER_COMPONENT[dtype]
-        nbytes = 0
-        for level in range(mipmap_levels):  # exact bytes of the mip chain that will be allocated
-            nbytes += texel * max(1, size[0] >> level) * max(1, size[1] >> level) * max(1, size[2] >> level)
-        if mipmap_levels > 1:
-            tex.build_mipmaps(0, mipmap_levels - 1)  # allocate the chain now so the accounting is true
-        return self._add(group, name, nbytes, tex)
-
-    def renderbuffer(self, group: str, name: str, size: tuple[int, int], components: int, samples: int = 0,
-                     dtype: str = "f1") -> moderngl.Renderbuffer:
-        rb = self.ctx.renderbuffer(size, components, samples=samples, dtype=dtype)
-        return self._add(group, name, size[0] * size[1] * components * _BYTES_PER_COMPONENT[dtype] * max(samples, 1),
-                         rb)
-
-    def by_group(self) -> dict[str, int]:
-        out: dict[str, int] = {}
-        for key, _ in self._own():
-            group, nbytes, _obj = self.entries[key]
-            out[group] = out.get(group, 0) + nbytes
-        return dict(sorted(out.items()))
-
-    def by_name(self, group: str | None = None) -> dict[str, int]:
-        return {name: self.entries[key][1] for key, name in self._own()
-                if group is None or self.entries[key][0] == group}
-
-    def release_all(self) -> None:
-        for key in list(self.entries):
-            self.entries.pop(key)[2].release()
-
-
 @dataclass
 class Gpu:
-    """The context and what every pass shares: capabilities, clock, memory accounting, shader library."""
+    """The context and what every pass shares: capabilities, clock, GL object accounting, shader library."""
 
     ctx: moderngl.Context
     caps: Capabilities
     clock: PassClock
     memory: GpuMemory
-    shaders: Any  # vbct.shaders.ShaderLibrary (typed loosely to avoid an import cycle)
+    shaders: Any  # vbct.shaders.ShaderLibrary (typed loosely: shaders imports this module)
 
     @classmethod
     def create(cls, ctx: moderngl.Context | None = None, clock: str | None = None) -> Gpu:

@@ -130,6 +130,14 @@ class GpuScene:
     def __init__(self, gpu: Gpu, scene: Scene, texture_size: int = 512) -> None:
         self.gpu = gpu
         self.scene = scene
+        # A namespace of its own (inside the current one): two scenes on one context never share names, and
+        # the vertex arrays made on first draw (inside some pass) stay with the scene.
+        self._scope = gpu.memory.child_namespace("scene")
+        with gpu.memory.scope(self._scope):
+            self._upload(scene, texture_size)
+
+    def _upload(self, scene: Scene, texture_size: int) -> None:
+        gpu = self.gpu
         mem = gpu.memory
         self._vaos: dict[tuple[int, int], moderngl.VertexArray] = {}
 
@@ -202,7 +210,9 @@ class GpuScene:
             # Attributes a program does not read become padding (every attribute is 4-byte components).
             fmt = " ".join(f if a in names else f"{int(f[:-1]) * 4}x"
                            for f, a in zip(VERTEX_FORMAT.split(), VERTEX_ATTRIBUTES, strict=True))
-            buffers.vaos[key] = self.gpu.ctx.vertex_array(program, [(buffers.vbo, fmt, *names)], buffers.ibo)
+            with self.gpu.memory.scope(self._scope):
+                buffers.vaos[key] = self.gpu.memory.vertex_array("scene", program, [(buffers.vbo, fmt, *names)],
+                                                                 buffers.ibo)
         return buffers.vaos[key]
 
     def model_matrices(self, time: float) -> list[np.ndarray]:
@@ -225,8 +235,7 @@ class GpuScene:
 
     def release(self) -> None:
         for b in [self.static, *self.dynamic]:
-            for vao in b.vaos.values():
-                vao.release()
-            b.vaos.clear()
-        self.gpu.memory.release_group("scene")
+            b.vaos.clear()  # the vertex arrays are tracked in the "scene" group
+        with self.gpu.memory.scope(self._scope):
+            self.gpu.memory.release_namespace()
 

@@ -1,15 +1,18 @@
-"""Builds the pass list for a scene + structure, runs frames, collects pass timings and GPU memory.
+"""The Renderer: builds the render graph for a scene + settings, runs frames, collects pass timings and memory.
 
-Frame data flows one way: shadow maps -> structure update (voxelize, resolve, inject, filter) -> G-buffer
--> direct lighting -> cone trace -> composite -> HDR image. A pass with nothing to do is skipped and
-reported as such.
+Frame data flows through declared resources (vbct/passes/base.py, vbct/graph.py): scene motion -> shadow maps
+-> structure update (voxelize, resolve, inject, filter) -> G-buffer -> direct lighting -> cone trace ->
+composite -> HDR image. A pass with nothing to do is skipped and reported as such. Settings change at run time
+through ``configure``: what needs new resources is rebuilt, the rest retuned.
 """
 
 from __future__ import annotations
 
 import itertools
 import time as _time
-from dataclasses import dataclass, field
+from collections.abc import Iterator
+from contextlib import contextmanager
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -17,56 +20,19 @@ import numpy as np
 from vbct.errors import VbctError
 from vbct.gl import Gpu, current_egl_context, restore_egl_context
 from vbct.gpu_scene import GpuScene
-from vbct.passes.base import Frame, RenderPass
-from vbct.passes.gbuffer import GBufferPass
-from vbct.passes.lighting import TERMS, VIEWS, CompositePass, DirectLightingPass
-from vbct.passes.shadow import ShadowPass
+from vbct.graph import RenderGraph
+from vbct.passes.base import Frame, PassContext, RenderPass
+from vbct.passes.pipeline import SHARED_PASSES
 from vbct.scene.model import Camera, Scene
+from vbct.settings import RenderSettings
+
+__all__ = ["FrameResult", "NumericalError", "RenderSettings", "Renderer", "check_finite"]
+
+RETUNE_ONLY = {"exposure", "check_finite"}  # changes no pass needs new resources for
 
 
 class NumericalError(VbctError):
     """NaN or Inf reached the image."""
-
-
-@dataclass
-class RenderSettings:
-    width: int = 960
-    height: int = 540
-    structure: str = "none"  # none | dense | clipmap | svo
-    voxels: int = 128  # lattice resolution (dense N^3, clipmap level N^3, SVO leaf resolution)
-    levels: int = 6  # clipmap levels
-    cones: int = 6  # diffuse cones
-    aperture_deg: float = 60.0  # diffuse cone aperture (full angle)
-    coverage: str = "msaa"  # binary | msaa | conservative
-    terms: tuple[str, ...] = TERMS
-    view: str = "composite"  # composite | direct | diffuse | specular | ao | albedo | voxels
-    view_level: int = 0  # mip level for the voxel debug view
-    shadow_size: int = 2048
-    point_shadow_size: int = 512
-    texture_size: int = 512
-    exposure: float = 1.0
-    clipmap_update: str = "incremental"  # full | incremental
-    svo_traversal: str = "cached"  # cached | topdown
-    anisotropic: bool = False  # dense: 6-direction anisotropic mips (Crassin et al. 2011) instead of isotropic
-    check_finite: bool = True
-    options: dict[str, Any] = field(default_factory=dict)  # structure-specific extras
-
-    def validate(self) -> None:
-        if not (8 <= self.width <= 8192 and 8 <= self.height <= 8192):
-            raise VbctError(f"image size {self.width}x{self.height} out of range (8..8192 per side)")
-        unknown = [t for t in self.terms if t not in TERMS]
-        if unknown:
-            raise VbctError(f"unknown term(s) {', '.join(unknown)} (choose from {', '.join(TERMS)})")
-        if self.view not in VIEWS:
-            raise VbctError(f"unknown view '{self.view}' (choose from {', '.join(VIEWS)})")
-        if self.view in ("diffuse", "specular", "ao", "voxels") and self.structure == "none":
-            raise VbctError(f"--view {self.view} needs a voxel structure (--structure dense|clipmap|svo)")
-        if self.coverage not in ("binary", "msaa", "conservative"):
-            raise VbctError(f"unknown coverage '{self.coverage}' (binary, msaa or conservative)")
-        if self.cones < 1 or self.cones > 32:
-            raise VbctError(f"--cones {self.cones}: use 1..32")
-        if not 0.0 < self.aperture_deg < 180.0:
-            raise VbctError(f"--aperture {self.aperture_deg}: use a full cone angle in (0, 180) degrees")
 
 
 @dataclass
@@ -90,9 +56,8 @@ _renderer_ids = itertools.count()
 
 
 class Renderer:
-    """Keeps its GL context and resources across frames (viewer and benchmark render many). Its resources
-    live in a namespace of their own (GpuMemory.scope), so renderers can share a context with each other and
-    with resources made outside them."""
+    """Keeps its GL context and resources across frames (viewer and benchmark render many). Its GL objects live in
+    a namespace of its own (GpuMemory.scope), so renderers can share a context; ``release`` frees all of them."""
 
     def __init__(self, scene: Scene, settings: RenderSettings | None = None, gpu: Gpu | None = None) -> None:
         self.settings = settings or RenderSettings()
@@ -102,40 +67,69 @@ class Renderer:
         # A context of our own becomes current; whoever's context was current gets it back at release.
         self._previous_context = current_egl_context() if gpu is None else None
         self.gpu = gpu or Gpu.create()
+        if self.settings.memory_budget is not None:
+            self.gpu.memory.budget = self.settings.memory_budget
         self.namespace = f"renderer{next(_renderer_ids)}"
-        with self.gpu.memory.scope(self.namespace):
-            self._build()
+        self.gpu_scene: GpuScene | None = None
+        self.structure: Any = None
+        self.graph: RenderGraph | None = None
+        self.resources: dict[str, Any] = {}  # the last frame's resources (read-backs, the viewer's present)
         self.frames = 0
-
-    def _build(self) -> None:
-        s = self.settings
-        scene = self.scene
-        size = (s.width, s.height)
         try:
-            self.gpu_scene = GpuScene(self.gpu, scene, texture_size=s.texture_size)
-            self.structure = None
-            if s.structure != "none":
-                from vbct.structures import structure_class
-
-                self.structure = structure_class(s.structure)(self.gpu, self.gpu_scene, s)
-            self.shadow = ShadowPass(self.gpu, self.gpu_scene, s.shadow_size, s.point_shadow_size)
-            self.gbuffer = GBufferPass(self.gpu, self.gpu_scene, size)
-            self.composite = CompositePass(self.gpu, self.gpu_scene, size, s.terms, s.view)
-            passes: list[RenderPass] = [self.shadow]
-            if self.structure is not None:
-                passes += self.structure.passes()
-            passes += [self.gbuffer, DirectLightingPass(self.gpu, self.gpu_scene, size)]
-            if self.structure is not None:
-                from vbct.passes.conetrace import ConeTracePass
-
-                passes.append(ConeTracePass(self.gpu, self.gpu_scene, self.structure, s, size))
-            passes.append(self.composite)
-            self.passes = passes
-            check_pass_order(passes)
+            with self.gpu.memory.scope(self.namespace):
+                self.gpu_scene = GpuScene(self.gpu, scene, texture_size=self.settings.texture_size)
+                self._build()
         except BaseException:
             self.release()
             raise
 
+    # --- building ---------------------------------------------------------------------------------------
+    def _build(self) -> None:
+        """(Re)build the structure when the settings need one it does not have, then the pass graph."""
+        s = self.settings
+        wanted = s.structure if s.traced_terms else None
+        if self.structure is not None and (self.structure.name != wanted or self._structure_settings != s.voxel):
+            self._release_structure()
+        if wanted is not None and self.structure is None:
+            from vbct.structures import structure_class
+
+            with self.gpu.memory.subscope("structure"):
+                self.structure = structure_class(wanted)(self.gpu, self.gpu_scene, s)
+            self._structure_settings = s.voxel
+        with self.gpu.memory.subscope("passes"):
+            self.gpu.memory.release_namespace()
+            ctx = PassContext(self.gpu, self.gpu_scene, s, self.structure)
+            structure_passes = self.structure.passes() if self.structure is not None else []
+            shared = [cls(ctx) for cls in SHARED_PASSES if cls.wanted(s)]
+            self.graph = RenderGraph([*structure_passes, *shared], outputs=("hdr",))
+
+    def configure(self, **changes: Any) -> None:
+        """Change settings at run time (view, terms, exposure, cones, structure, ...): passes that need new
+        resources are rebuilt, the rest retuned, and nothing is traced for a term that is off."""
+        new = self.settings.replace(**changes)
+        old, self.settings = self.settings, new
+        if new.texture_size != old.texture_size:
+            raise VbctError("texture_size cannot change on a live renderer; make a new one")
+        if new.memory_budget != old.memory_budget:
+            self.gpu.memory.budget = new.memory_budget
+        changed = {k for k in vars(new) if getattr(new, k) != getattr(old, k)}
+        if changed <= RETUNE_ONLY | {"memory_budget"} or (changed <= RETUNE_ONLY | {"terms", "view"}
+                                                          and new.traced_terms == old.traced_terms
+                                                          and (new.view == "voxels") == (old.view == "voxels")):
+            for p in self.passes:
+                p.retune(new)
+            return
+        with self.gpu.memory.scope(self.namespace):
+            self._build()
+
+    @property
+    def passes(self) -> list[RenderPass]:
+        return list(self.graph) if self.graph is not None else []
+
+    def pass_named(self, name: str) -> RenderPass | None:
+        return self.graph.find(name) if self.graph is not None else None
+
+    # --- frames -----------------------------------------------------------------------------------------
     def render(self, time: float = 0.0, camera: Camera | None = None, readback: bool = True) -> FrameResult:
         """Render one frame. ``readback=False`` (the viewer) leaves the image on the GPU: ``hdr`` is empty and
         the present shader marks non-finite pixels instead."""
@@ -147,14 +141,12 @@ class Renderer:
         frame = Frame(time=time, camera=camera or self.scene.camera, size=(self.settings.width, self.settings.height))
         clock = self.gpu.clock
         clock.reset()
-        skipped = []
-        for p in self.passes:
-            with clock.section(p.name):
-                ran = p.execute(frame)
-            if not ran:
-                skipped.append(p.name)
-                clock.times.pop(p.name, None)
-        hdr = self.composite.read_hdr() if readback else np.zeros((0, 0, 3), np.float32)
+        ran = self.graph.run(frame, self._section) if self.graph is not None else {}
+        skipped = [name for name, did in ran.items() if not did]
+        for name in skipped:
+            clock.times.pop(name, None)
+        self.resources = frame.resources
+        hdr = self.read_hdr() if readback else np.zeros((0, 0, 3), np.float32)
         if readback and self.settings.check_finite:
             check_finite(hdr, self.scene.name)
         self.frames += 1
@@ -165,37 +157,53 @@ class Renderer:
                            wall_ms=(_time.perf_counter() - t0) * 1000.0, memory_bytes=self.gpu.memory.by_group(),
                            clock=clock.name, stats=stats)
 
+    @contextmanager
+    def _section(self, p: RenderPass) -> Iterator[None]:
+        """Time a pass; what it allocates while running belongs with the rest of its owner's objects."""
+        with self.gpu.memory.subscope("structure" if getattr(p, "structure", None) is not None else "passes"), \
+                self.gpu.clock.section(p.name):
+            yield
+
+    def resource(self, name: str) -> Any:
+        """A resource of the last frame (e.g. ``gbuffer`` for read-backs, ``hdr`` for the viewer)."""
+        if name not in self.resources:
+            raise KeyError(f"resource '{name}' was not written by the last frame (render a frame first)")
+        return self.resources[name]
+
+    def read_hdr(self) -> np.ndarray:
+        composite = self.pass_named("composite")
+        assert composite is not None
+        return composite.read_hdr()  # type: ignore[attr-defined]
+
+    # --- lifetime ---------------------------------------------------------------------------------------
+    def _release_structure(self) -> None:
+        if self.structure is not None:
+            with self.gpu.memory.subscope("structure"):
+                self.structure.release()
+                self.gpu.memory.release_namespace()
+            self.structure = None
+
     def release(self) -> None:
+        """Free every GL object this renderer made (and its context, when it made one)."""
         with self.gpu.memory.scope(self.namespace):
-            self._release()
-        if self._own_gpu:
+            for p in self.passes:
+                p.release()
+            self._release_structure()
+            if self.gpu_scene is not None:
+                self.gpu_scene.release()
+            self.gpu.memory.release_namespace()
+        self.graph, self.gpu_scene, self.resources = None, None, {}
+        if self._own_gpu and getattr(self, "gpu", None) is not None:
             self.gpu.release()
             self.gpu.ctx.release()
             restore_egl_context(self._previous_context)
-
-    def _release(self) -> None:
-        for p in getattr(self, "passes", []):
-            p.release()
-        if getattr(self, "structure", None) is not None:
-            self.structure.release()
-        if getattr(self, "gpu_scene", None) is not None:
-            self.gpu_scene.release()
+            self._own_gpu = False
 
     def __enter__(self) -> Renderer:
         return self
 
     def __exit__(self, *exc: object) -> None:
         self.release()
-
-
-def check_pass_order(passes: list[RenderPass]) -> None:
-    """Every resource a pass reads must be written by an earlier pass."""
-    written: set[str] = set()
-    for p in passes:
-        missing = [r for r in p.reads if r not in written]
-        if missing:
-            raise RuntimeError(f"pass '{p.name}' reads {missing} before any pass writes them")
-        written.update(p.writes)
 
 
 def check_finite(hdr: np.ndarray, label: str) -> None:

@@ -16,7 +16,7 @@ For one scene and camera:
 4. Metrics against the 1-bounce reference: FLIP (LDR, on the project tone map), HDR-FLIP, RMSE (linear),
    SSIM, the indirect-term RMSE; against the 'many' reference: FLIP and RMSE.
 
-Structures listed in vbct.structures.STRUCTURES but not built in this version are reported as absent (no
+Structures registered (vbct.structures.registry) but not built in this version are reported as absent (no
 numbers), never approximated. A configuration that fails (e.g. NaN in the image) is reported as an error
 row and the command exits 1 after writing everything else.
 
@@ -49,13 +49,15 @@ MIB = 1024 * 1024
 DEFAULT_SWEEP: dict[str, list[Any]] = {"structures": ["dense", "dense-aniso", "clipmap", "svo"],
                                        "voxels": [64, 128, 256], "cones": [4, 6, 9]}
 SWEEP_HELP = "structures=dense,dense-aniso,clipmap,svo voxels=64,128,256 cones=4,6,9"
-# Sweep variants of a structure: name -> (structure, RenderSettings changes).
-VARIANTS: dict[str, tuple[str, dict[str, Any]]] = {"dense-aniso": ("dense", {"anisotropic": True})}
 
 
 def structure_of(name: str) -> tuple[str, dict[str, Any]]:
-    """The real structure behind a sweep name, and the settings its variant changes."""
-    return VARIANTS.get(name, (name, {}))
+    """The real structure behind a sweep name (a structure or a registered variant), and the settings its
+    variant changes."""
+    from vbct.structures import report_variants
+
+    v = report_variants().get(name)
+    return (v.structure, dict(v.changes)) if v is not None else (name, {})
 REFERENCE_BOUNCES: tuple[int | str, ...] = (0, 1, "many")
 
 
@@ -78,7 +80,7 @@ def _parse_int_list(key: str, text: str, lo: int, hi: int, power_of_two: bool = 
 def parse_sweep(tokens: list[str] | None) -> dict[str, list[Any]]:
     """``["structures=dense,svo", "voxels=64,128", "cones=4"]`` -> {key: values}; missing keys keep the
     defaults. Any unknown key or value raises one VbctError line naming it and what is allowed."""
-    from vbct.structures import STRUCTURES
+    from vbct.structures import report_variants
 
     sweep = {k: list(v) for k, v in DEFAULT_SWEEP.items()}
     seen: set[str] = set()
@@ -96,10 +98,11 @@ def parse_sweep(tokens: list[str] | None) -> dict[str, list[Any]]:
         seen.add(key)
         if key == "structures":
             names = [s.strip().lower() for s in text.split(",") if s.strip()]
-            bad = [s for s in names if s not in STRUCTURES and s not in VARIANTS]
+            known = report_variants()
+            bad = [s for s in names if s not in known]
             if bad or not names:
                 raise VbctError(f"--sweep structures={text}: unknown structure '{(bad or [text])[0]}'; "
-                                f"use {', '.join([*STRUCTURES, *VARIANTS])}")
+                                f"use {', '.join(known)}")
             sweep[key] = list(dict.fromkeys(names))
         elif key == "voxels":
             sweep[key] = list(dict.fromkeys(_parse_int_list(key, text, 8, 512, power_of_two=True)))
@@ -192,7 +195,7 @@ class Progress:
 # ------------------------------------------------------------------------------------------------ metrics
 def read_gbuffer(renderer: Any, name: str) -> np.ndarray:
     """A G-buffer texture of the last frame as (H, W, C) float32 (8-bit ones scaled to [0, 1]), row 0 at the top."""
-    tex = renderer.gbuffer.gbuffer.textures[name]
+    tex = renderer.resource("gbuffer").textures[name]
     w, h = tex.size
     dtype = {"f1": np.uint8, "f2": np.float16, "f4": np.float32}[tex.dtype]
     data = np.frombuffer(tex.read(), dtype=dtype).reshape(h, w, tex.components).astype(np.float32)
@@ -280,7 +283,7 @@ class Sweep:
     def _settings(self, **kw: Any) -> Any:
         from vbct.renderer import RenderSettings
 
-        return RenderSettings(width=self.width, height=self.height, exposure=self.exposure, **kw)
+        return RenderSettings.create(width=self.width, height=self.height, exposure=self.exposure, **kw)
 
     def references(self) -> References:
         from vbct.reference import render_reference_info
@@ -319,11 +322,10 @@ class Sweep:
             r.render()  # JIT warm-up of the shared passes
             first, steady = self._frames(r)
             direct = steady[-1].hdr
-            r.composite.view = "albedo"  # the composite's albedo view is the G-buffer albedo, linear
+            r.configure(view="albedo")  # the composite's albedo view is the G-buffer albedo, linear
             albedo = r.render().hdr
             self.surfaces = surface_mask(read_gbuffer(r, "g_emission"))
             timing, mem = _timing(steady), _memory(steady[-1], None)
-        self.gpu.memory.release_all()
         ref1, ref_many = refs.images["b1"], refs.images["many"]
         # Fit on surfaces only: emitter pixels (and their antialiased edges) carry no ambient and would
         # dominate the least squares with radiance differences of ~10 in the Cornell box.
@@ -360,7 +362,6 @@ class Sweep:
         with Renderer(self.scene, self._settings(structure=structure, voxels=16, cones=1, **variant),
                       gpu=self.gpu) as r:
             r.render()
-        self.gpu.memory.release_all()
         self.warm.add(key)
         self.note(f"{structure}: shaders compiled in {_time.perf_counter() - t0:.1f} s (warm-up, not timed)")
 
@@ -379,10 +380,9 @@ class Sweep:
             timing, mem = _timing(steady), _memory(steady[-1], structure)
             # The same renderer without its bounce terms (diffuse, specular). AO stays: it occludes the sky,
             # which the 0-bounce reference also sees occluded, so the difference is the bounce alone.
-            r.composite.terms = ("direct", "ao")
+            r.configure(terms=("direct", "ao"))
             vct_direct = r.render().hdr
             stats = steady[-1].stats.get(structure, {})
-        self.gpu.memory.release_all()
         ref1 = refs.images["b1"]
         m, fmap = image_metrics(vct, ref1, self.exposure, self.surfaces)
         m["indirect_rmse"] = indirect_error(vct, vct_direct, ref1, refs.images["b0"])
@@ -396,8 +396,14 @@ class Sweep:
 
 
 # ------------------------------------------------------------------------------------------------ figures
-_COLOURS = {"dense": "tab:blue", "dense-aniso": "tab:cyan", "clipmap": "tab:orange", "svo": "tab:green"}
 _STYLES = ["-", "--", ":", "-."]
+
+
+def _colour(name: str) -> str:
+    from vbct.structures import report_variants
+
+    v = report_variants().get(name)
+    return v.colour if v is not None else "tab:purple"
 
 
 def pareto_figure(rows: list[dict[str, Any]], baselines: dict[str, Any], title: str) -> Any:
@@ -416,7 +422,7 @@ def pareto_figure(rows: list[dict[str, Any]], baselines: dict[str, Any], title: 
                 if not pts:
                     continue
                 xs, ys = [p["frame_ms"] for p in pts], [p[key] for p in pts]
-                ax.plot(xs, ys, _STYLES[i % len(_STYLES)], marker="o", color=_COLOURS.get(s, "tab:purple"),
+                ax.plot(xs, ys, _STYLES[i % len(_STYLES)], marker="o", color=_colour(s),
                         label=f"{s}, {c} cones")
                 for p in pts:
                     ax.annotate(str(p["voxels"]), (p["frame_ms"], p[key]), textcoords="offset points",
@@ -581,7 +587,6 @@ def run_report(args: argparse.Namespace) -> int:
                 row, imgs = sw.config(cfg, refs)
             except VbctError as e:  # e.g. NaN in the image, a structure refusing these settings
                 failed += 1
-                gpu.memory.release_all()
                 row, imgs = ({"name": cfg.name, "structure": cfg.structure, "voxels": cfg.voxels, "cones": cfg.cones,
                               "status": "error", "error": str(e).splitlines()[0] if str(e) else type(e).__name__},
                              {})

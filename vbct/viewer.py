@@ -120,9 +120,9 @@ def run_viewer(args: argparse.Namespace) -> int:
                     fly.look(pos[0] - cursor[0], pos[1] - cursor[1])
                 cursor = pos
                 for i, name in enumerate(VIEW_KEYS):
-                    if key(glfw.KEY_1 + i) and (renderer.structure is not None or name in ("composite", "direct",
-                                                                                          "albedo")):
-                        renderer.composite.view = name
+                    if key(glfw.KEY_1 + i) and name != renderer.settings.view and (
+                            renderer.settings.structure != "none" or name in ("composite", "direct", "albedo")):
+                        renderer.configure(view=name)
                 if key(glfw.KEY_EQUAL):
                     exposure *= 1.0 + dt
                 if key(glfw.KEY_MINUS):
@@ -158,7 +158,7 @@ def run_viewer(args: argparse.Namespace) -> int:
                 result = renderer.render(time=anim_time, camera=camera, readback=False)
                 ctx.screen.use()
                 ctx.viewport = (0, 0, w, h)
-                renderer.composite.target.use(0)
+                renderer.resource("hdr").use(0)
                 present.program["u_hdr"].value = 0
                 present.program["u_exposure"].value = exposure
                 present.draw()

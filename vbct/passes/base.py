@@ -1,4 +1,10 @@
-"""The pass interface and the per-frame data that flows through the passes."""
+"""The pass interface and the per-frame data that flows through the passes.
+
+A pass declares the frame resources it ``reads`` and ``writes`` (and ``provides``: resources published for
+whoever wants them, such as change flags, which may go unread). It takes its inputs only through
+``frame.read(name)`` and publishes through ``frame.write(name, value)``; both refuse names the running pass did
+not declare, and vbct.graph checks before the first frame that every read has a writer.
+"""
 
 from __future__ import annotations
 
@@ -8,10 +14,15 @@ from typing import Any
 import moderngl
 import numpy as np
 
+from vbct.errors import VbctError
 from vbct.gl import Gpu
 from vbct.gpu_scene import GpuScene
 from vbct.scene.model import Camera
 from vbct.transforms import look_at, perspective
+
+
+class GraphError(VbctError):
+    """A pass reads or writes a resource it did not declare, or reads one that nothing writes."""
 
 
 @dataclass
@@ -23,6 +34,21 @@ class Frame:
     size: tuple[int, int]
     resources: dict[str, Any] = field(default_factory=dict)
     stats: dict[str, Any] = field(default_factory=dict)  # per-pass counters for the JSON report
+    running: RenderPass | None = None  # set by the graph around each pass's execute
+
+    def read(self, name: str) -> Any:
+        p = self.running
+        if p is not None and name not in p.reads:
+            raise GraphError(f"pass '{p.name}' reads '{name}', which it does not declare in its reads")
+        if name not in self.resources:
+            raise GraphError(f"pass '{p.name if p else '?'}' reads '{name}', which no pass wrote this frame")
+        return self.resources[name]
+
+    def write(self, name: str, value: Any) -> None:
+        p = self.running
+        if p is not None and name not in p.writes and name not in p.provides:
+            raise GraphError(f"pass '{p.name}' writes '{name}', which it does not declare in its writes")
+        self.resources[name] = value
 
     @property
     def eye(self) -> np.ndarray:
@@ -42,23 +68,43 @@ class Frame:
         return self.projection @ self.view
 
 
+@dataclass
+class PassContext:
+    """What a pass is built from: the GPU, the scene on it, the settings, and the voxel structure (or None)."""
+
+    gpu: Gpu
+    scene: GpuScene
+    settings: Any  # vbct.settings.RenderSettings
+    structure: Any = None  # vbct.structures.base.VoxelStructure
+
+
 class RenderPass:
-    """A unit of GPU work. ``reads``/``writes`` name Frame.resources entries; the renderer checks the order."""
+    """A unit of GPU work. ``reads``/``writes``/``provides`` name frame resources; the graph orders and checks.
+    Passes whose settings can change at run time without a rebuild implement ``retune``."""
 
     name: str = "pass"
     reads: tuple[str, ...] = ()
     writes: tuple[str, ...] = ()
+    provides: tuple[str, ...] = ()
 
     def __init__(self, gpu: Gpu, scene: GpuScene) -> None:
         self.gpu = gpu
         self.scene = scene
 
+    @classmethod
+    def wanted(cls, settings: Any) -> bool:
+        """Whether a frame with these settings needs this pass (a shared pass not wanted is left out)."""
+        return True
+
     def execute(self, frame: Frame) -> bool:
         """Do the work; return False when there was nothing to do (the pass is reported as skipped)."""
         raise NotImplementedError
 
+    def retune(self, settings: Any) -> None:
+        """Take new settings that need no new resources (exposure, view uniforms)."""
+
     def release(self) -> None:
-        """Resources live in gpu.memory; passes holding others free them here."""
+        """GL objects live in gpu.memory (the Renderer frees its namespace); passes holding others free them."""
 
 
 class Fullscreen:
@@ -67,7 +113,7 @@ class Fullscreen:
     def __init__(self, gpu: Gpu, fragment: str, defines: dict[str, object] | None = None,
                  aliases: dict[str, str] | None = None) -> None:
         self.program = gpu.shaders.program("common/fullscreen.vert", fragment, defines=defines, aliases=aliases)
-        self.vao = gpu.ctx.vertex_array(self.program, [])
+        self.vao = gpu.memory.vertex_array("passes", self.program, [])
 
     def draw(self) -> None:
         self.vao.render(moderngl.TRIANGLES, vertices=3)

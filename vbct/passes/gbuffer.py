@@ -6,8 +6,9 @@ from __future__ import annotations
 import moderngl
 
 from vbct.gl import Gpu
-from vbct.gpu_scene import GpuScene, mat4_bytes, set_uniforms
-from vbct.passes.base import Frame, RenderPass
+from vbct.gpu_scene import mat4_bytes, set_uniforms
+from vbct.passes.base import Frame, PassContext, RenderPass
+from vbct.units import Units
 
 # name -> (components, dtype); location order matches shaders/gbuffer.frag
 GBUFFER_TARGETS = {
@@ -28,26 +29,25 @@ class GBuffer:
         for tex in self.textures.values():
             tex.filter = (moderngl.NEAREST, moderngl.NEAREST)
         self.depth = mem.depth_texture("gbuffer", "g_depth", size)
-        self.fbo = gpu.ctx.framebuffer(list(self.textures.values()), self.depth)
+        self.fbo = gpu.memory.framebuffer("gbuffer", list(self.textures.values()), self.depth)
 
-    def bind(self, program: moderngl.Program | moderngl.ComputeShader, first_unit: int = 0) -> int:
-        """Bind every target that ``program`` samples; returns the next free texture unit."""
-        unit = first_unit
+    def bind(self, program: moderngl.Program | moderngl.ComputeShader, units: Units) -> None:
+        """Bind every target that ``program`` samples, on units from ``units``."""
         for name, tex in self.textures.items():
             if name in program:
+                unit = units.texture()
                 tex.use(unit)
                 program[name].value = unit  # type: ignore[union-attr]
-                unit += 1
-        return unit
 
 
 class GBufferPass(RenderPass):
     name = "gbuffer"
     writes = ("gbuffer",)
 
-    def __init__(self, gpu: Gpu, scene: GpuScene, size: tuple[int, int]) -> None:
-        super().__init__(gpu, scene)
-        self.gbuffer = GBuffer(gpu, size)
+    def __init__(self, ctx: PassContext) -> None:
+        super().__init__(ctx.gpu, ctx.scene)
+        gpu = ctx.gpu
+        self.gbuffer = GBuffer(gpu, (ctx.settings.width, ctx.settings.height))
         self.program = gpu.shaders.program("common/scene.vert", "gbuffer.frag")
 
     def execute(self, frame: Frame) -> bool:
@@ -61,5 +61,5 @@ class GBufferPass(RenderPass):
         set_uniforms(self.program, u_eye=tuple(frame.eye), **self.scene.material_uniforms())
         self.program["u_view_proj"].write(mat4_bytes(frame.view_proj))  # type: ignore[union-attr]
         self.scene.draw(self.program, frame.time)
-        frame.resources["gbuffer"] = self.gbuffer
+        frame.write("gbuffer", self.gbuffer)
         return True

@@ -1,17 +1,19 @@
 """Direct lighting (reads ``gbuffer``, ``shadow_maps``; writes ``direct``) and the composite
-(reads ``gbuffer``, ``direct``, optional ``indirect``; writes ``hdr``)."""
+(reads ``gbuffer``, ``direct``, and ``indirect``/``specular`` when the cone tracer runs; writes ``hdr``)."""
 
 from __future__ import annotations
+
+from typing import Any
 
 import moderngl
 import numpy as np
 
-from vbct.gl import Gpu
-from vbct.gpu_scene import GpuScene, set_uniforms
-from vbct.passes.base import Frame, Fullscreen, RenderPass
+from vbct.gpu_scene import set_uniforms
+from vbct.passes.base import Frame, Fullscreen, PassContext, RenderPass
+from vbct.settings import TERMS, VIEWS
+from vbct.units import Units
 
-TERMS = ("direct", "diffuse", "specular", "ao")
-VIEWS = {"composite": 0, "direct": 1, "diffuse": 2, "specular": 3, "ao": 4, "albedo": 5, "voxels": 6}
+VIEW_IDS = {name: i for i, name in enumerate(VIEWS)}
 
 
 class DirectLightingPass(RenderPass):
@@ -19,58 +21,64 @@ class DirectLightingPass(RenderPass):
     reads = ("gbuffer", "shadow_maps")
     writes = ("direct",)
 
-    def __init__(self, gpu: Gpu, scene: GpuScene, size: tuple[int, int]) -> None:
-        super().__init__(gpu, scene)
-        self.target = gpu.memory.texture("lighting", "direct", size, 4, "f4")
+    def __init__(self, ctx: PassContext) -> None:
+        super().__init__(ctx.gpu, ctx.scene)
+        size = (ctx.settings.width, ctx.settings.height)
+        self.target = ctx.gpu.memory.texture("lighting", "direct", size, 4, "f4")
         self.target.filter = (moderngl.NEAREST, moderngl.NEAREST)
-        self.fbo = gpu.ctx.framebuffer([self.target])
-        self.quad = Fullscreen(gpu, "direct.frag")
+        self.fbo = ctx.gpu.memory.framebuffer("lighting", [self.target])
+        self.quad = Fullscreen(ctx.gpu, "direct.frag")
 
     def execute(self, frame: Frame) -> bool:
         prog = self.quad.program
         self.fbo.use()
         self.gpu.ctx.disable(moderngl.DEPTH_TEST)
-        frame.resources["gbuffer"].bind(prog)
-        frame.resources["shadow_maps"].bind_lights(prog)
+        units = Units.for_program(self.name)
+        frame.read("gbuffer").bind(prog, units)
+        frame.read("shadow_maps").bind_lights(prog, units)
         set_uniforms(prog, u_eye=tuple(frame.eye))
         self.quad.draw()
-        frame.resources["direct"] = self.target
+        frame.write("direct", self.target)
         return True
 
 
 class CompositePass(RenderPass):
     name = "composite"
-    reads = ("gbuffer", "direct")
     writes = ("hdr",)
 
-    def __init__(self, gpu: Gpu, scene: GpuScene, size: tuple[int, int], terms: tuple[str, ...] = TERMS,
-                 view: str = "composite") -> None:
-        super().__init__(gpu, scene)
-        self.size = size
-        self.target = gpu.memory.texture("lighting", "hdr", size, 4, "f4")
-        self.fbo = gpu.ctx.framebuffer([self.target])
-        self.quad = Fullscreen(gpu, "composite.frag")
-        self.terms = terms
-        self.view = view
-        self.black = gpu.memory.texture("lighting", "black", (1, 1), 4, "f4", data=np.zeros(4, "f4").tobytes())
+    def __init__(self, ctx: PassContext) -> None:
+        super().__init__(ctx.gpu, ctx.scene)
+        s = ctx.settings
+        self.size = (s.width, s.height)
+        self.traced = bool(s.traced_terms)
+        self.reads = ("gbuffer", "direct", "indirect", "specular") if self.traced else ("gbuffer", "direct")
+        self.target = ctx.gpu.memory.texture("lighting", "hdr", self.size, 4, "f4")
+        self.fbo = ctx.gpu.memory.framebuffer("lighting", [self.target])
+        self.quad = Fullscreen(ctx.gpu, "composite.frag")
+        self.black = ctx.gpu.memory.texture("lighting", "black", (1, 1), 4, "f4", data=np.zeros(4, "f4").tobytes())
+        self.retune(s)
+
+    def retune(self, settings: Any) -> None:
+        self.terms, self.view = tuple(settings.terms), settings.view
 
     def execute(self, frame: Frame) -> bool:
         prog = self.quad.program
         self.fbo.use()
         self.gpu.ctx.disable(moderngl.DEPTH_TEST)
-        unit = frame.resources["gbuffer"].bind(prog)
-        indirect = frame.resources.get("indirect")
-        specular = frame.resources.get("specular")
-        for name, tex in (("t_direct", frame.resources["direct"]), ("t_indirect", indirect or self.black),
+        units = Units.for_program(self.name)
+        frame.read("gbuffer").bind(prog, units)
+        indirect = frame.read("indirect") if self.traced else None
+        specular = frame.read("specular") if self.traced else None
+        for name, tex in (("t_direct", frame.read("direct")), ("t_indirect", indirect or self.black),
                           ("t_specular", specular or self.black)):
+            unit = units.texture()
             tex.use(unit)
             set_uniforms(prog, **{name: unit})
-            unit += 1
         set_uniforms(prog, u_ambient=tuple(float(c) for c in self.scene.scene.ambient),
                      u_terms=tuple(float(t in self.terms) for t in TERMS), u_has_indirect=int(indirect is not None),
-                     u_view=VIEWS[self.view])
+                     u_view=VIEW_IDS[self.view])
         self.quad.draw()
-        frame.resources["hdr"] = self.target
+        frame.write("hdr", self.target)
         return True
 
     def read_hdr(self) -> np.ndarray:

@@ -13,15 +13,13 @@ import moderngl
 import numpy as np
 
 from vbct.errors import SceneError
-from vbct.gl import Gpu
-from vbct.gpu_scene import GpuScene, mat4_bytes, set_uniforms
-from vbct.passes.base import Frame, RenderPass
+from vbct.gpu_scene import mat4_bytes, set_uniforms
+from vbct.passes.base import Frame, PassContext, RenderPass
 from vbct.scene.model import PointLight
 from vbct.transforms import CUBE_FACES, look_at, normalize, ortho, perspective
+from vbct.units import Units
 
 MAX_POINT_LIGHTS = 4  # shaders/common/lights.glsl
-UNIT_SUN_SHADOW = 8
-UNIT_POINT_SHADOW = 9  # .. 12
 PROFILE_IDS = {"isotropic": 0, "cosine": 1, "spot": 2}
 # Maps [-1,1] clip space to [0,1] texture space.
 _BIAS = np.array([[0.5, 0, 0, 0.5], [0, 0.5, 0, 0.5], [0, 0, 0.5, 0.5], [0, 0, 0, 1.0]])
@@ -29,11 +27,15 @@ _BIAS = np.array([[0.5, 0, 0, 0.5], [0, 0.5, 0, 0.5], [0, 0, 0.5, 0.5], [0, 0, 0
 
 class ShadowPass(RenderPass):
     name = "shadow"
+    reads = ("scene_motion",)
     writes = ("shadow_maps",)
+    provides = ("shadows_changed",)  # for whatever injects light into voxels
 
-    def __init__(self, gpu: Gpu, scene: GpuScene, sun_size: int = 2048, point_size: int = 512,
-                 normal_offset_texels: float = 1.5, slope_bias: tuple[float, float] = (2.0, 4.0)) -> None:
-        super().__init__(gpu, scene)
+    def __init__(self, ctx: PassContext, normal_offset_texels: float = 1.5,
+                 slope_bias: tuple[float, float] = (2.0, 4.0)) -> None:
+        super().__init__(ctx.gpu, ctx.scene)
+        gpu, scene = ctx.gpu, ctx.scene
+        sun_size, point_size = ctx.settings.shadow_size, ctx.settings.point_shadow_size
         s = scene.scene
         if len(s.point_lights) > MAX_POINT_LIGHTS:
             raise SceneError(f"scene '{s.name}': {len(s.point_lights)} point/spot lights, at most "
@@ -52,19 +54,19 @@ class ShadowPass(RenderPass):
         self.sun_map = self.sun_fbo = None
         if s.sun is not None:
             self.sun_map = mem.depth_texture("shadow", "sun_shadow", (sun_size, sun_size))
-            self.sun_fbo = gpu.ctx.framebuffer(depth_attachment=self.sun_map)
+            self.sun_fbo = gpu.memory.framebuffer("shadow", depth=self.sun_map)
             self.sun_matrix, self.sun_texel_world = self._fit_sun()
         self.point_maps, self.point_fbos, self.point_faces = [], [], []
         for i, light in enumerate(s.point_lights):
             tex = mem.depth_texture("shadow", f"point{i}_shadow", (3 * point_size, 2 * point_size))
             self.point_maps.append(tex)
-            self.point_fbos.append(gpu.ctx.framebuffer(depth_attachment=tex))
+            self.point_fbos.append(gpu.memory.framebuffer("shadow", depth=tex))
             self.point_faces.append(self._face_matrices(light))
         for tex in [self.sun_map, *self.point_maps]:
             if tex is not None:
                 tex.compare_func = "<="  # sampler2DShadow: hardware 2x2 PCF on top of the 3x3 taps
                 tex.filter = (moderngl.LINEAR, moderngl.LINEAR)
-        self._rendered_key: tuple | None = None
+        self._rendered = False
 
     # --- light fitting --------------------------------------------------------------------------------
     def _fit_sun(self) -> tuple[np.ndarray, float]:
@@ -106,16 +108,12 @@ class ShadowPass(RenderPass):
         return faces
 
     # --- rendering --------------------------------------------------------------------------------------
-    def _key(self, frame: Frame) -> tuple:
-        s = self.scene.scene
-        dyn = frame.time if s.dynamic_objects else None
-        return (dyn, repr(s.sun), repr(s.point_lights))
-
     def execute(self, frame: Frame) -> bool:
-        frame.resources["shadow_maps"] = self
-        key = self._key(frame)
-        frame.resources["shadows_changed"] = key != self._rendered_key
-        if key == self._rendered_key:
+        motion = frame.read("scene_motion")
+        frame.write("shadow_maps", self)
+        changed = not self._rendered or bool(motion.moved) or motion.lights_changed
+        frame.write("shadows_changed", changed)
+        if not changed:
             return False  # nothing moved since the maps were drawn
         ctx = self.gpu.ctx
         self.scene.bind_materials()
@@ -142,22 +140,26 @@ class ShadowPass(RenderPass):
                     self.scene.draw(self.program, frame.time)
         finally:
             ctx.polygon_offset = (0.0, 0.0)
-        self._rendered_key = key
+        self._rendered = True
         frame.stats["shadow_faces"] = int(self.sun_fbo is not None) + sum(
             f is not None for faces in self.point_faces for f in faces)
         return True
 
-    def bind_lights(self, program: moderngl.Program | moderngl.ComputeShader) -> None:
-        """Set the uniforms of shaders/common/lights.glsl on ``program`` and bind the shadow maps."""
+    def bind_lights(self, program: moderngl.Program | moderngl.ComputeShader, units: Units | None = None) -> None:
+        """Set the uniforms of shaders/common/lights.glsl on ``program`` and bind the shadow maps on units from
+        ``units`` (a fresh allocation for this program when None)."""
+        units = units or Units.for_program("lights")
         s = self.scene.scene
+        sun_unit = units.texture()
+        point_units = [units.texture() for _ in range(MAX_POINT_LIGHTS)]
         # Sampler uniforms always get their own units: two sampler types on one unit is a GL error even
         # when the shader never samples them.
         values: dict[str, object] = {"u_has_sun": int(s.sun is not None), "u_point_count": len(s.point_lights),
                                      "u_shadow_normal_offset": self.normal_offset_texels,
-                                     "u_sun_shadow": UNIT_SUN_SHADOW}
+                                     "u_sun_shadow": sun_unit}
         if s.sun is not None:
             assert self.sun_map is not None
-            self.sun_map.use(UNIT_SUN_SHADOW)
+            self.sun_map.use(sun_unit)
             values.update(u_sun_dir=tuple(normalize(np.asarray(s.sun.direction))),
                           u_sun_irradiance=tuple(float(c) * s.sun.intensity for c in s.sun.color),
                           u_sun_texel_world=self.sun_texel_world)
@@ -167,7 +169,7 @@ class ShadowPass(RenderPass):
         pos, inten, axis, params = (np.zeros((n, 4), "f4") for _ in range(4))
         faces = np.tile(np.eye(4, dtype="f4"), (n * 6, 1, 1))
         for i, light in enumerate(s.point_lights):
-            self.point_maps[i].use(UNIT_POINT_SHADOW + i)
+            self.point_maps[i].use(point_units[i])
             pos[i] = (*light.position, PROFILE_IDS[light.profile])
             inten[i, :3] = np.asarray(light.color) * light.intensity
             axis[i] = (*normalize(np.asarray(light.axis)), math.cos(math.radians(light.outer_angle_deg)))
@@ -181,5 +183,5 @@ class ShadowPass(RenderPass):
             program["u_point_face_matrix"].write(np.ascontiguousarray(faces.transpose(0, 2, 1)).tobytes())  # type: ignore[union-attr]
         if "u_point_shadow" in program:
             member = program["u_point_shadow"]
-            units = np.arange(UNIT_POINT_SHADOW, UNIT_POINT_SHADOW + n, dtype="i4")[: member.array_length]  # type: ignore[union-attr]
-            member.write(units.tobytes())  # type: ignore[union-attr]
+            numbers = np.asarray(point_units, dtype="i4")[: member.array_length]  # type: ignore[union-attr]
+            member.write(numbers.tobytes())  # type: ignore[union-attr]

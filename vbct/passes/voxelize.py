@@ -163,7 +163,8 @@ class Voxelizer:
     def _framebuffer(self, raster: int) -> moderngl.Framebuffer:
         if raster not in self._fbos:
             samples = 0 if self.coverage == "conservative" else 4
-            self._fbos[raster] = self.gpu.ctx.empty_framebuffer((raster, raster), samples=samples)
+            self._fbos[raster] = self.gpu.memory.track(
+                "voxelizer", self.gpu.ctx.empty_framebuffer((raster, raster), samples=samples))
         return self._fbos[raster]
 
     def run(self, lattice: Lattice, output: str, counters: Counters, *, time: float = 0.0,

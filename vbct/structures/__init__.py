@@ -1,38 +1,37 @@
-"""Voxel structures. Adding one is a class here plus one GLSL sampling file: nothing else changes."""
+"""Voxel structures. Each is a plug-in registered here (vbct/structures/registry.py): a class, one GLSL sampling
+file and a typed settings dataclass. A new structure is its module, its GLSL file and one ``register`` call."""
 
 from __future__ import annotations
 
-import importlib
+from vbct.structures.registry import (
+    StructureSpec,
+    Variant,
+    available,
+    choices,
+    names,
+    register,
+    report_variants,
+    spec,
+)
+from vbct.structures.settings import ClipmapSettings, DenseSettings, SvoSettings
 
-from vbct.errors import VbctError
-
-# name -> "module:Class"; imported on demand so a structure's import cost is paid only when it is used.
-STRUCTURES: dict[str, str] = {
-    "dense": "vbct.structures.dense:DenseStructure",
-    "clipmap": "vbct.structures.clipmap:ClipmapStructure",
-    "svo": "vbct.structures.svo:SvoStructure",
-}
+register(StructureSpec("dense", "vbct.structures.dense:DenseStructure", DenseSettings, "structures/dense.glsl",
+                       "one N^3 RGBA16F 3D texture over the scene bounds with a mip chain", "tab:blue",
+                       (Variant("dense-aniso", "dense", {"anisotropic": True}, "tab:cyan"),)))
+register(StructureSpec("clipmap", "vbct.structures.clipmap:ClipmapStructure", ClipmapSettings,
+                       "structures/clipmap.glsl", "L nested N^3 levels centred on the camera, toroidally updated",
+                       "tab:orange"))
+register(StructureSpec("svo", "vbct.structures.svo:SvoStructure", SvoSettings, "structures/svo.glsl",
+                       "sparse voxel octree (8-node chunks, 3x3x3 bricks) with leaves at N^3", "tab:green"))
 
 
 def structure_class(name: str) -> type:
-    if name not in STRUCTURES:
-        raise VbctError(f"unknown structure '{name}' (choose from: none, {', '.join(STRUCTURES)})")
-    module, cls = STRUCTURES[name].split(":")
-    try:
-        mod = importlib.import_module(module)
-    except ModuleNotFoundError as exc:
-        if exc.name == module:
-            raise VbctError(f"structure '{name}' is not built yet in this version of vbct") from None
-        raise
-    return getattr(mod, cls)
+    return spec(name).load()
 
 
 def available_structures() -> list[str]:
-    out = []
-    for name in STRUCTURES:
-        try:
-            structure_class(name)
-            out.append(name)
-        except VbctError:
-            pass
-    return out
+    return available()
+
+
+__all__ = ["StructureSpec", "Variant", "available", "available_structures", "choices", "names", "register",
+           "report_variants", "spec", "structure_class"]

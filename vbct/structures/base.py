@@ -8,12 +8,15 @@ update it (voxelize, resolve, inject, filter, ...), and provides one GLSL file d
     vec4 sampleVoxels(inout TraceState s, vec3 worldPos, float diameter);  // premultiplied rgb, opacity
     float voxelSizeAt(vec3 worldPos);  // the finest voxel the structure resolves there (start offset, footprint)
 
-that the shared cone tracer (shaders/conetrace.glsl) includes. ``bind`` sets what that file samples.
+that the shared cone tracer (shaders/conetrace.glsl) includes. ``bind`` sets what that file samples. The
+structure's last pass publishes it as the ``voxels`` resource, which the cone tracer reads.
 """
 
 from __future__ import annotations
 
+import functools
 from abc import ABC, abstractmethod
+from dataclasses import dataclass
 from typing import Any
 
 import moderngl
@@ -21,24 +24,43 @@ import moderngl
 from vbct.gl import Gpu
 from vbct.gpu_scene import GpuScene
 from vbct.passes.base import Frame, RenderPass
+from vbct.units import Units
 
 
 class VoxelStructure(ABC):
     name: str = "structure"
     sampler_glsl: str = ""  # e.g. "structures/dense.glsl"
 
+    def __init_subclass__(cls, **kwargs: Any) -> None:
+        """Run every structure's constructor in a GPU namespace of its own instance, so two structures of one
+        kind on one context never share resource names."""
+        super().__init_subclass__(**kwargs)
+        init = cls.__dict__.get("__init__")
+        if init is None:
+            return
+
+        @functools.wraps(init)
+        def scoped(self: VoxelStructure, gpu: Gpu, *args: Any, **kw: Any) -> None:
+            if "_scope" not in self.__dict__:
+                self._scope = gpu.memory.child_namespace(cls.name)
+            with gpu.memory.scope(self._scope):
+                init(self, gpu, *args, **kw)
+
+        cls.__init__ = scoped  # type: ignore[method-assign]
+
     def __init__(self, gpu: Gpu, scene: GpuScene, settings: Any) -> None:
         self.gpu = gpu
         self.scene = scene
-        self.settings = settings
+        self.settings = settings  # vbct.settings.RenderSettings
+        self.config = settings.voxel  # this structure's typed settings (its registered dataclass)
 
     @abstractmethod
     def passes(self) -> list[RenderPass]:
         """Passes that keep the structure up to date, in execution order."""
 
     @abstractmethod
-    def bind(self, program: moderngl.Program | moderngl.ComputeShader, first_unit: int) -> int:
-        """Bind what ``sampleVoxels`` reads; returns the next free texture unit."""
+    def bind(self, program: moderngl.Program | moderngl.ComputeShader, units: Units) -> None:
+        """Bind what ``sampleVoxels`` reads, on texture units and bindings from ``units``."""
 
     def glsl_defines(self) -> dict[str, object]:
         return {}
@@ -57,10 +79,19 @@ class VoxelStructure(ABC):
         return {}
 
     def memory_bytes(self) -> int:
-        return self.gpu.memory.by_group().get(self.name, 0)
+        """Bytes of this structure's resources (its own namespace, and what its passes allocated while running)."""
+        mem = self.gpu.memory
+        total = mem.by_group().get(self.name, 0)
+        scope = self.__dict__.get("_scope")
+        if scope and not mem._inside(scope):
+            with mem.scope(scope):
+                total += mem.by_group().get(self.name, 0)
+        return total
 
     def release(self) -> None:
         self.gpu.memory.release_group(self.name)
+        with self.gpu.memory.scope(self.__dict__.get("_scope", self.gpu.memory.namespace)):
+            self.gpu.memory.release_namespace()
 
 
 class LatticeStructure(VoxelStructure):
@@ -78,13 +109,29 @@ class LatticeStructure(VoxelStructure):
 
 
 class StructurePass(RenderPass):
-    """A structure step as a pass: its name, what it reads and writes, and the method doing it (which
-    returns False when it had nothing to do)."""
+    """A structure step as a pass: its name, what it reads and writes, and the method doing it (which returns
+    False when it had nothing to do). A declared output the method did not write itself is published as the
+    structure's state (the step updated it in place)."""
 
     def __init__(self, structure: VoxelStructure, name: str, run: Any, reads: tuple[str, ...] = (),
                  writes: tuple[str, ...] = ()) -> None:
         super().__init__(structure.gpu, structure.scene)
+        self.structure = structure
         self.name, self.reads, self.writes, self._run = name, reads, writes, run
 
     def execute(self, frame: Frame) -> bool:
-        return bool(self._run(frame))
+        ran = bool(self._run(frame))
+        for name in self.writes:
+            if name not in frame.resources:
+                frame.write(name, self.structure)
+        return ran
+
+
+@dataclass(frozen=True)
+class LatticeUpdate:
+    """The lattice boxes a step changed this frame (empty: nothing changed): what the next step redoes."""
+
+    boxes: tuple[tuple[tuple[int, int, int], tuple[int, int, int]], ...] = ()
+
+    def __bool__(self) -> bool:
+        return bool(self.boxes)

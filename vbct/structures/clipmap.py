@@ -54,11 +54,9 @@ from vbct.passes.voxelize import (
     scene_has_injected_emission,
 )
 from vbct.structures.base import StructurePass, VoxelStructure
+from vbct.units import Units
 
 Box = tuple[tuple[int, int, int], tuple[int, int, int]]
-FIRST_UNIT = 20  # the radiance atlas's texture unit while cone tracing
-MAX_LEVELS = 8
-UPDATE_MODES = ("full", "incremental")
 _uid = itertools.count()
 
 
@@ -116,30 +114,25 @@ class ClipmapStructure(VoxelStructure):
 
     def __init__(self, gpu: Gpu, scene: GpuScene, settings: Any) -> None:
         super().__init__(gpu, scene, settings)
-        n, levels = int(settings.voxels), int(settings.levels)
-        if n < 16 or n > 512 or n & (n - 1):
-            raise VbctError(f"--voxels {n}: a clipmap level needs a power of two from 16 to 512 voxels per side")
-        if not 1 <= levels <= MAX_LEVELS:
-            raise VbctError(f"--levels {levels}: the clipmap supports 1 to {MAX_LEVELS} levels")
-        mode = str(getattr(settings, "clipmap_update", "incremental"))
-        if mode not in UPDATE_MODES:
-            raise VbctError(f"--clipmap-update {mode}: choose full or incremental")
+        cfg = self.config  # ClipmapSettings: N a power of two from 16 to 512, 1 to 8 levels
+        n, levels, mode = int(cfg.voxels), int(cfg.levels), str(cfg.update)
         self.n, self.levels, self.mode = n, levels, mode
-        options = settings.options
-        extent0 = float(options.get("clipmap_extent", default_coarsest_extent(scene.scene) / 2 ** (levels - 1)))
+        extent0 = float(cfg.extent if cfg.extent is not None else
+                        default_coarsest_extent(scene.scene) / 2 ** (levels - 1))
         if not (extent0 > 0 and math.isfinite(extent0)):
             raise VbctError(f"clipmap_extent {extent0}: the finest level's extent must be a positive number")
         self.voxel0 = extent0 / n
         # Default anchor half a finest voxel off the world origin: axis-aligned planes at round coordinates
         # (a floor at y = 0) then never lie on a voxel face of any level, where a face position computed at
         # another level origin may round to the other side (a whole layer of voxels flipping on a move).
-        self.anchor = np.asarray(options.get("clipmap_anchor", (0.5 * self.voxel0,) * 3), dtype=np.float64)
-        self.band = float(options.get("clipmap_blend_voxels", 2.0))
-        self.bias_voxels = float(options.get("inject_bias_voxels", 1.0))
+        self.anchor = np.asarray(cfg.anchor if cfg.anchor is not None else (0.5 * self.voxel0,) * 3,
+                                 dtype=np.float64)
+        self.band = float(cfg.blend_voxels)
+        self.bias_voxels = float(cfg.inject_bias_voxels)
         prefix = f"{self.name}{next(_uid)}_"
         size = (n, n, n)
         emission = scene_has_injected_emission(scene)
-        self.voxelizer = Voxelizer(gpu, scene, settings.coverage)
+        self.voxelizer = Voxelizer(gpu, scene, cfg.coverage)
         self.counters: list[Counters] = []
         self.accumulators: list[VoxelAccumulators] = []
         self.shading: list[VoxelShading] = []
@@ -149,7 +142,7 @@ class ClipmapStructure(VoxelStructure):
             self.counters.append(Counters(gpu, self.name, f"{p}counters"))
             acc = VoxelAccumulators(gpu, self.name, size, emission, prefix=p)
             self.accumulators.append(acc)
-            self.shading.append(VoxelShading(gpu, scene, self.name, size, settings.coverage, acc, prefix=p))
+            self.shading.append(VoxelShading(gpu, scene, self.name, size, cfg.coverage, acc, prefix=p))
             self.radiance.append(gpu.memory.texture3d(self.name, f"{p}radiance", size, 4, "f2"))
         # What the cone tracer samples: every level's storage copied with wrap borders into one atlas
         # texture (clipmap_atlas.comp), so one sampler serves all levels.
@@ -160,8 +153,8 @@ class ClipmapStructure(VoxelStructure):
                             f"a smaller --voxels")
         self.atlas = gpu.memory.texture3d(self.name, f"{prefix}radiance_atlas", (n + 2, n + 2, levels * (n + 2)), 4,
                                           "f2")
-        self.sampler = gpu.ctx.sampler(filter=(moderngl.LINEAR, moderngl.LINEAR), repeat_x=False, repeat_y=False,
-                                       repeat_z=False)
+        self.sampler = gpu.memory.sampler(self.name, filter=(moderngl.LINEAR, moderngl.LINEAR), repeat_x=False,
+                                          repeat_y=False, repeat_z=False)
         self.atlas_program = gpu.shaders.compute("clipmap_atlas.comp")
         self.downsample = gpu.shaders.compute("clipmap_downsample.comp")
         self.radiance_scale = self.shading[0].radiance_scale
@@ -226,28 +219,29 @@ class ClipmapStructure(VoxelStructure):
 
     # --- interface ----------------------------------------------------------------------------------
     def passes(self) -> list[RenderPass]:
-        return [StructurePass(self, "voxelize", self.voxelize, writes=("voxel_sums",)),
+        return [StructurePass(self, "voxelize", self.voxelize, reads=("scene_motion", "shadows_changed"),
+                              writes=("voxel_sums",)),
                 StructurePass(self, "resolve", self.resolve, reads=("voxel_sums",), writes=("voxel_attributes",)),
                 StructurePass(self, "inject", self.inject, reads=("voxel_attributes", "shadow_maps"),
-                               writes=("voxel_radiance",)),
+                              writes=("voxel_radiance",)),
                 StructurePass(self, "filter", self.filter, reads=("voxel_radiance",), writes=("voxel_levels",)),
                 StructurePass(self, "borders", self.borders, reads=("voxel_levels",), writes=("voxels",))]
 
     def glsl_defines(self) -> dict[str, object]:
         return {"CLIP_LEVELS": self.levels}
 
-    def bind(self, program: moderngl.Program | moderngl.ComputeShader, first_unit: int) -> int:
+    def bind(self, program: moderngl.Program | moderngl.ComputeShader, units: Units) -> None:
         origins, wraps = np.zeros((self.levels, 3), "f4"), np.zeros((self.levels, 3), "f4")
         for k in range(self.levels):
             if self.origins[k] is not None:
                 origins[k] = self.lattice(k).origin
                 wraps[k] = (self.origins[k] % self.n) / self.n  # type: ignore[operator]
-        self.atlas.use(FIRST_UNIT)
-        self.sampler.use(FIRST_UNIT)
-        set_uniforms(program, u_clip_atlas=FIRST_UNIT, u_clip_origin=origins, u_clip_wrap=wraps,
+        unit = units.texture()
+        self.atlas.use(unit)
+        self.sampler.use(unit)
+        set_uniforms(program, u_clip_atlas=unit, u_clip_origin=origins, u_clip_wrap=wraps,
                      u_clip_voxel0=float(self.voxel0),
                      u_clip_n=float(self.n), u_clip_band=float(self.band))
-        return first_unit
 
     def voxel_size(self) -> float:
         return float(self.voxel0)
@@ -273,7 +267,7 @@ class ClipmapStructure(VoxelStructure):
                            "fragments": int(counts[k, 0]), "fs_invocations": int(counts[k, 1]),
                            "voxels_resolved": int(counts[k, 4]), "voxels_injected": int(counts[k, 6]),
                            "voxels_filtered": int(self.filtered[k]), "empty": bool(self.empty[k])})
-        return {"voxels": self.n, "levels": self.levels, "update": self.mode, "coverage": self.settings.coverage,
+        return {"voxels": self.n, "levels": self.levels, "update": self.mode, "coverage": self.config.coverage,
                 "voxel_size": self.voxel_size(), "storage": "toroidal RGBA16F texture per level + wrap-bordered atlas",
                 "updated_voxels": int(counts[:, 4].sum()), "per_level": levels}
 
@@ -291,7 +285,7 @@ class ClipmapStructure(VoxelStructure):
         moved = [] if full else [i for i in objects if self.dynamic_state.get(i, (None,))[0] != time]
         geo_lo = np.min([self.static_box[0], *(b[0] for b in now.values())], axis=0)
         geo_hi = np.max([self.static_box[1], *(b[1] for b in now.values())], axis=0)
-        self.relight_all = full or bool(frame.resources.get("shadows_changed", True))
+        self.relight_all = full or bool(frame.read("shadows_changed"))
         ran = False
         old_origins = list(self.origins)
         for k in range(self.levels):
@@ -367,7 +361,7 @@ class ClipmapStructure(VoxelStructure):
             for k in range(self.levels):
                 self.inject_boxes[k] = [] if self.skip[k] else [self._whole()]
         ran = False
-        shadows = frame.resources["shadow_maps"]
+        shadows = frame.read("shadow_maps")
         for k in range(self.levels):
             for box in self.inject_boxes[k]:
                 self.shading[k].inject(self.lattice(k), self.counters[k], shadows, self.radiance[k], box[0], box[1],
@@ -413,7 +407,7 @@ class ClipmapStructure(VoxelStructure):
     def borders(self, frame: Frame) -> bool:
         """Copy what changed this frame (injected or filtered boxes) into the sampling atlas, with the wrap
         borders those storage texels feed."""
-        frame.resources["voxels"] = self
+        frame.write("voxels", self)
         prog = self.atlas_program
         ran = False
         for k in range(self.levels):

@@ -15,7 +15,6 @@ from typing import Any
 import moderngl
 import numpy as np
 
-from vbct.errors import VbctError
 from vbct.gl import Gpu, read_texture_level
 from vbct.gpu_scene import GpuScene, set_uniforms
 from vbct.passes.base import Frame, RenderPass
@@ -28,10 +27,10 @@ from vbct.passes.voxelize import (
     check_accumulator_overflow,
     scene_has_injected_emission,
 )
-from vbct.structures.base import LatticeStructure, StructurePass
+from vbct.structures.base import LatticeStructure, LatticeUpdate, StructurePass
+from vbct.units import Units
 
 Box = tuple[tuple[int, int, int], tuple[int, int, int]]
-RADIANCE_UNIT = 20  # texture unit of the radiance texture while cone tracing
 
 
 class DenseStructure(LatticeStructure):
@@ -40,29 +39,28 @@ class DenseStructure(LatticeStructure):
 
     def __init__(self, gpu: Gpu, scene: GpuScene, settings: Any) -> None:
         super().__init__(gpu, scene, settings)
-        n = int(settings.voxels)
-        if n < 8 or n > 512 or n & (n - 1):
-            raise VbctError(f"--voxels {n}: the dense grid needs a power of two from 8 to 512")
+        n = int(self.config.voxels)  # DenseSettings: a power of two from 8 to 512
         lo, hi = scene.scene.bounds()
         self.lattice = Lattice.cube_around(lo, hi, n)
         self.n = n
         self.levels = int(math.log2(n)) + 1
         size = (n, n, n)
-        self.voxelizer = Voxelizer(gpu, scene, settings.coverage)
+        self.voxelizer = Voxelizer(gpu, scene, self.config.coverage)
         self.counters = Counters(gpu, self.name, "counters")
         self.accumulators = VoxelAccumulators(gpu, self.name, size, scene_has_injected_emission(scene))
-        self.shading = VoxelShading(gpu, scene, self.name, size, settings.coverage, self.accumulators)
+        self.shading = VoxelShading(gpu, scene, self.name, size, self.config.coverage, self.accumulators)
         self.radiance = gpu.memory.texture3d(self.name, "radiance", size, 4, "f2", mipmap_levels=self.levels)
         self.radiance.filter = (moderngl.LINEAR_MIPMAP_LINEAR, moderngl.LINEAR)
-        self.sampler = gpu.ctx.sampler(filter=(moderngl.LINEAR_MIPMAP_LINEAR, moderngl.LINEAR), repeat_x=False,
-                                       repeat_y=False, repeat_z=False, border_color=(0.0, 0.0, 0.0, 0.0))
+        self.sampler = gpu.memory.sampler(self.name, filter=(moderngl.LINEAR_MIPMAP_LINEAR, moderngl.LINEAR),
+                                          repeat_x=False, repeat_y=False, repeat_z=False,
+                                          border_color=(0.0, 0.0, 0.0, 0.0))
         # Directional mips clamp to the edge: a wall on the scene bounds fills the outermost coarse texels, and
         # interpolating those with a zero border let cones leak through it (AO 0.10 -> see test_conetrace).
-        self.edge_sampler = gpu.ctx.sampler(filter=(moderngl.LINEAR_MIPMAP_LINEAR, moderngl.LINEAR),
-                                            repeat_x=False, repeat_y=False, repeat_z=False)
+        self.edge_sampler = gpu.memory.sampler(self.name, filter=(moderngl.LINEAR_MIPMAP_LINEAR, moderngl.LINEAR),
+                                               repeat_x=False, repeat_y=False, repeat_z=False)
         self.mipmap_program = gpu.shaders.compute("dense_mipmap.comp")
         # Optional 6-direction anisotropic mips (levels >= 1 per travel direction), see dense_mipmap.comp.
-        self.anisotropic = bool(getattr(settings, "anisotropic", False))
+        self.anisotropic = bool(self.config.anisotropic)
         self.directional: list[moderngl.Texture3D] = []
         if self.anisotropic and n >= 2:
             half = (n // 2, n // 2, n // 2)
@@ -76,43 +74,40 @@ class DenseStructure(LatticeStructure):
         # State shared by the passes of one frame.
         self.static_done = False
         self.dynamic_state: dict[int, tuple[float, Box]] = {}  # object -> (time voxelized at, clip box)
-        self.dirty: list[Box] = []
-        self.needs_inject = False
-        self.needs_mipmap = False
         self.last_counters = np.zeros(8, np.uint32)
         self.work: dict[str, int] = {}
 
     # --- interface ----------------------------------------------------------------------------------
     def passes(self) -> list[RenderPass]:
-        return [StructurePass(self, "voxelize", self.voxelize, writes=("voxel_sums",)),
+        return [StructurePass(self, "voxelize", self.voxelize, reads=("scene_motion",), writes=("voxel_sums",)),
                 StructurePass(self, "resolve", self.resolve, reads=("voxel_sums",), writes=("voxel_attributes",)),
-                StructurePass(self, "inject", self.inject, reads=("voxel_attributes", "shadow_maps"),
-                               writes=("voxel_radiance",)),
+                StructurePass(self, "inject", self.inject, reads=("voxel_attributes", "shadow_maps", "shadows_changed"),
+                              writes=("voxel_radiance",)),
                 StructurePass(self, "mipmap", self.mipmap, reads=("voxel_radiance",), writes=("voxels",))]
 
     def glsl_defines(self) -> dict[str, object]:
         return {"DENSE_ANISOTROPIC": 1} if self.directional else {}
 
-    def bind(self, program: moderngl.Program | moderngl.ComputeShader, first_unit: int) -> int:
-        self.radiance.use(RADIANCE_UNIT)
-        self.sampler.use(RADIANCE_UNIT)
+    def bind(self, program: moderngl.Program | moderngl.ComputeShader, units: Units) -> None:
+        radiance_unit = units.texture()
+        self.radiance.use(radiance_unit)
+        self.sampler.use(radiance_unit)
         if self.directional and "u_dense_dir" in program:
-            units = np.arange(RADIANCE_UNIT + 1, RADIANCE_UNIT + 7, dtype="i4")
-            for unit, tex in zip(units, self.directional, strict=True):
+            numbers = np.array([units.texture() for _ in self.directional], dtype="i4")
+            for unit, tex in zip(numbers, self.directional, strict=True):
                 tex.use(int(unit))
                 self.edge_sampler.use(int(unit))
             member = program["u_dense_dir"]  # the compiler may shorten the array to the indices it uses
-            member.write(units[: member.array_length].tobytes())  # type: ignore[union-attr]
+            member.write(numbers[: member.array_length].tobytes())  # type: ignore[union-attr]
         extent = self.lattice.voxel_size * self.n
-        set_uniforms(program, u_dense_radiance=RADIANCE_UNIT, u_dense_origin=tuple(self.lattice.origin),
+        set_uniforms(program, u_dense_radiance=radiance_unit, u_dense_origin=tuple(self.lattice.origin),
                      u_dense_extent=float(extent), u_dense_voxel=float(self.lattice.voxel_size),
                      u_dense_max_lod=float(self.levels - 1))
-        return first_unit
 
     def stats(self) -> dict[str, Any]:
         return {"voxels": self.n, "levels": self.levels, "voxel_size": self.voxel_size(),
                 "anisotropic": bool(self.directional),
-                "coverage": self.settings.coverage, "work": dict(self.work)}
+                "coverage": self.config.coverage, "work": dict(self.work)}
 
     # --- passes -------------------------------------------------------------------------------------
     def _object_box(self, index: int, time: float) -> Box:
@@ -129,59 +124,63 @@ class DenseStructure(LatticeStructure):
         return (tuple(a.tolist()), tuple(b.tolist()))  # type: ignore[return-value]
 
     def voxelize(self, frame: Frame) -> bool:
+        """Static geometry once; each moved dynamic object subtracted at its old pose and added at its new one,
+        inside its box. Publishes the changed boxes as ``voxel_sums``."""
+        motion = frame.read("scene_motion")
         self.counters.reset()
-        self.dirty = []
-        ran = False
-        full: Box = ((0, 0, 0), (self.n, self.n, self.n))
+        dirty: list[Box] = []
         if not self.static_done:
             self.voxelizer.run(self.lattice, "accumulate", self.counters, accumulators=self.accumulators,
                                time=frame.time, static=True, dynamic=False)
             self.static_done = True
-            self.dirty.append(full)
-            ran = True
+            dirty.append(((0, 0, 0), (self.n, self.n, self.n)))
         for i in range(len(self.scene.scene.dynamic_objects)):
             previous = self.dynamic_state.get(i)
-            if previous is not None and previous[0] == frame.time:
+            if previous is not None and i not in motion.moved:
                 continue  # did not move
             box = self._object_box(i, frame.time)
             if previous is not None:  # remove the old contribution exactly, with the same clip box
                 self.voxelizer.run(self.lattice, "accumulate", self.counters, accumulators=self.accumulators,
                                    time=previous[0], only_dynamic=i, clip_min=previous[1][0], clip_max=previous[1][1],
                                    subtract=True)
-                self.dirty.append(previous[1])
+                dirty.append(previous[1])
             self.voxelizer.run(self.lattice, "accumulate", self.counters, accumulators=self.accumulators,
                                time=frame.time, only_dynamic=i, clip_min=box[0], clip_max=box[1])
             self.dynamic_state[i] = (frame.time, box)
-            self.dirty.append(box)
-            ran = True
-        self.work["fragments"] = int(self.counters.read()[0]) if ran else 0
-        return ran
+            dirty.append(box)
+        self.work["fragments"] = int(self.counters.read()[0]) if dirty else 0
+        frame.write("voxel_sums", LatticeUpdate(tuple(dirty)))
+        return bool(dirty)
 
     def resolve(self, frame: Frame) -> bool:
-        if not self.dirty:
+        sums: LatticeUpdate = frame.read("voxel_sums")
+        frame.write("voxel_attributes", sums)
+        if not sums:
             return False
-        for box in self.dirty:
+        for box in sums.boxes:
             self.shading.resolve(self.lattice, self.counters, box[0], box[1])
         self.last_counters = self.counters.read()
         check_accumulator_overflow(self.last_counters, f"dense {self.n}^3 voxelization")
         self.work["voxels_resolved"] = int(self.last_counters[4])
-        self.needs_inject = True
         return True
 
     def inject(self, frame: Frame) -> bool:
-        shadows_changed = frame.resources.get("shadows_changed", True)
-        if not (self.needs_inject or shadows_changed):
+        """Radiance everywhere when the shadow maps changed or attributes did (injection is cheap next to
+        knowing which voxels a moved shadow touches)."""
+        attributes: LatticeUpdate = frame.read("voxel_attributes")
+        full: Box = ((0, 0, 0), (self.n, self.n, self.n))
+        if not (attributes or frame.read("shadows_changed")):
+            frame.write("voxel_radiance", LatticeUpdate())
             return False
-        self.shading.inject(self.lattice, self.counters, frame.resources["shadow_maps"], self.radiance,
-                            (0, 0, 0), (self.n, self.n, self.n),
-                            bias_voxels=float(self.settings.options.get("inject_bias_voxels", 1.0)))
-        self.needs_inject = False
-        self.needs_mipmap = True
+        self.shading.inject(self.lattice, self.counters, frame.read("shadow_maps"), self.radiance,
+                            full[0], full[1], bias_voxels=float(self.config.inject_bias_voxels))
+        frame.write("voxel_radiance", LatticeUpdate((full,)))
         return True
 
     def mipmap(self, frame: Frame) -> bool:
-        frame.resources["voxels"] = self
-        if not self.needs_mipmap:
+        changed = bool(frame.read("voxel_radiance"))
+        frame.write("voxels", self)
+        if not changed:
             return False
         prog = self.mipmap_program
         for level in range(1, self.levels):
@@ -202,7 +201,6 @@ class DenseStructure(LatticeStructure):
                              u_positive=positive)
                 self.aniso_program.run(*((max(size, 4) + 3) // 4,) * 3)
                 self.gpu.ctx.memory_barrier()
-        self.needs_mipmap = False
         return True
 
     # --- read-back for tests and tools ------------------------------------------------------------------

@@ -10,6 +10,7 @@ import numpy as np
 
 from vbct.gl import Gpu
 from vbct.gpu_scene import set_uniforms
+from vbct.units import Units
 
 
 def probe_samples(gpu: Gpu, structure: object, positions: np.ndarray, diameters: np.ndarray) -> np.ndarray:
@@ -25,7 +26,7 @@ def probe_samples(gpu: Gpu, structure: object, positions: np.ndarray, diameters:
     src = gpu.memory.buffer("probe", "probe_in", data.tobytes())
     dst = gpu.memory.buffer("probe", "probe_out", reserve=data.nbytes)
     try:
-        structure.bind(prog, 20)  # type: ignore[attr-defined]
+        structure.bind(prog, Units.for_program("probe"))  # type: ignore[attr-defined]
         src.bind_to_storage_buffer(6)
         dst.bind_to_storage_buffer(7)
         set_uniforms(prog, u_probe_count=len(pos))

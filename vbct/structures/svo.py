@@ -66,8 +66,8 @@ from vbct.passes.voxelize import (
     scene_has_injected_emission,
 )
 from vbct.structures.base import LatticeStructure, StructurePass
+from vbct.units import Units
 
-BRICK_UNIT = 20  # texture unit of the brick pool while cone tracing
 GL_MAX_SHADER_STORAGE_BLOCK_SIZE = 0x90DE
 FRAGMENT_BYTES = 16
 NEIGHBOUR_NAMES = ("xp", "xm", "yp", "ym", "zp", "zm")
@@ -96,34 +96,27 @@ class SvoStructure(LatticeStructure):
 
     def __init__(self, gpu: Gpu, scene: GpuScene, settings: Any) -> None:
         super().__init__(gpu, scene, settings)
-        n = int(settings.voxels)
-        if n > MAX_APPEND_LATTICE:
-            raise VbctError(f"--voxels {n}: the SVO packs leaf positions in 10 bits per axis, so at most "
-                            f"{MAX_APPEND_LATTICE} leaves per axis (octree depth 10); use --voxels 1024 or less")
-        if n < 8 or n & (n - 1):
-            raise VbctError(f"--voxels {n}: the SVO needs a power of two from 8 to {MAX_APPEND_LATTICE} leaves "
-                            "per axis")
-        traversal = str(getattr(settings, "svo_traversal", "cached"))
-        if traversal not in TRAVERSALS:
-            raise VbctError(f"--svo-traversal {traversal}: choose cached or topdown")
-        self.traversal = traversal
+        # SvoSettings: a power of two from 8 to 1024 leaves per axis (positions pack 10 bits per axis)
+        n = int(self.config.voxels)
+        assert n <= MAX_APPEND_LATTICE
+        self.traversal = str(self.config.traversal)
         self.n = n
         self.depth = int(math.log2(n))
         lo, hi = scene.scene.bounds()
         self.lattice = Lattice.cube_around(lo, hi, n)
-        self.voxelizer = Voxelizer(gpu, scene, settings.coverage)
+        self.voxelizer = Voxelizer(gpu, scene, self.config.coverage)
         self.counters = Counters(gpu, self.name, "svo_counters")
         self.emission = scene_has_injected_emission(scene)
         self.radiance_scale = radiance_scale(scene)
         self.emission_scale = emission_scale(scene)
-        options = getattr(settings, "options", {}) or {}
         limit = _gl_get_integer(GL_MAX_SHADER_STORAGE_BLOCK_SIZE) or (128 << 20)
         self.max_binding_bytes = int(limit)
         # One fragment list's cap (the binding limit; tests force a small one to exercise the x slabs).
-        self.max_list_bytes = min(int(options.get("svo_max_list_bytes", limit)), self.max_binding_bytes)
-        self.bias_voxels = float(options.get("inject_bias_voxels", 1.0))
-        self.sampler = gpu.ctx.sampler(filter=(moderngl.LINEAR, moderngl.LINEAR), repeat_x=False, repeat_y=False,
-                                       repeat_z=False)
+        cap = self.config.max_list_bytes
+        self.max_list_bytes = min(int(cap if cap is not None else limit), self.max_binding_bytes)
+        self.bias_voxels = float(self.config.inject_bias_voxels)
+        self.sampler = gpu.memory.sampler(self.name, filter=(moderngl.LINEAR, moderngl.LINEAR), repeat_x=False,
+                                          repeat_y=False, repeat_z=False)
         self._programs: dict[tuple[str, tuple], moderngl.ComputeShader] = {}
         self.lists: list[FragmentList] = []
         self.static_lists: list[FragmentList] = []  # voxelized once
@@ -157,7 +150,7 @@ class SvoStructure(LatticeStructure):
             raise VbctError(f"SVO {self.n}^3: '{name}' needs {nbytes / 2**20:.0f} MiB in one shader storage "
                             f"binding, over this GL's limit of {self.max_binding_bytes / 2**20:.0f} MiB; "
                             f"use a smaller --voxels")
-        buf = self.gpu.memory.buffer(self.name, MEM_PREFIX + name, reserve=nbytes)
+        buf = self.gpu.memory.buffer(self.name, MEM_PREFIX + name, reserve=nbytes, replace=True)  # rebuilds resize
         if zero:
             buf.clear()
         return buf
@@ -188,11 +181,13 @@ class SvoStructure(LatticeStructure):
 
     # --- interface ------------------------------------------------------------------------------------
     def passes(self) -> list[RenderPass]:
-        return [StructurePass(self, "svo_voxel_list", self.voxel_list_pass, writes=("svo_fragments",)),
+        return [StructurePass(self, "svo_voxel_list", self.voxel_list_pass, reads=("scene_motion",),
+                              writes=("svo_fragments",)),
                 StructurePass(self, "svo_octree", self.octree_pass, reads=("svo_fragments",), writes=("svo_nodes",)),
                 StructurePass(self, "svo_neighbours", self.neighbours_pass, reads=("svo_nodes",),
                               writes=("svo_neighbours",)),
-                StructurePass(self, "svo_inject", self.inject_pass, reads=("svo_nodes", "shadow_maps"),
+                StructurePass(self, "svo_inject", self.inject_pass,
+                              reads=("svo_nodes", "shadow_maps", "shadows_changed"),
                               writes=("svo_leaf_radiance",)),
                 StructurePass(self, "svo_radiance_filter", self.radiance_filter_pass,
                               reads=("svo_leaf_radiance", "svo_neighbours"), writes=("svo_leaf_bricks",)),
@@ -204,17 +199,18 @@ class SvoStructure(LatticeStructure):
     def glsl_defines(self) -> dict[str, object]:
         return {"SVO_TOPDOWN": 1} if self.traversal == "topdown" else {}
 
-    def bind(self, program: moderngl.Program | moderngl.ComputeShader, first_unit: int) -> int:
+    def bind(self, program: moderngl.Program | moderngl.ComputeShader, units: Units) -> None:
         if self.bricks is None or self.node_parent is None:
             raise VbctError("the SVO is sampled before it was built (run its passes first)")
-        self.bricks.use(BRICK_UNIT)
-        self.sampler.use(BRICK_UNIT)
+        unit = units.texture()
+        self.bricks.use(unit)
+        self.sampler.use(unit)
+        units.ssbo(3), units.ssbo(4)  # shaders/structures/svo.glsl: node_child, node_parent
         self._bind_pool()
-        set_uniforms(program, u_svo_bricks=BRICK_UNIT, u_svo_origin=tuple(float(x) for x in self.lattice.origin),
+        set_uniforms(program, u_svo_bricks=unit, u_svo_origin=tuple(float(x) for x in self.lattice.origin),
                      u_svo_voxel=float(self.lattice.voxel_size), u_svo_pool_size=tuple(float(x) for x in
                                                                                          self.bricks.size),
                      **self._pool_uniforms())
-        return first_unit
 
     def stats(self) -> dict[str, Any]:
         mem = {k[len(MEM_PREFIX):]: v for k, v in self.gpu.memory.by_name(self.name).items()}
@@ -223,7 +219,7 @@ class SvoStructure(LatticeStructure):
         fragments = sum(v for k, v in mem.items() if k.startswith(("fragments", "fragment_nodes")))
         bricks = mem.get("bricks", 0)
         return {"voxels": self.n, "depth": self.depth, "voxel_size": self.voxel_size(),
-                "coverage": self.settings.coverage, "traversal": self.traversal,
+                "coverage": self.config.coverage, "traversal": self.traversal,
                 "occupied_per_level": [int(x) for x in self.occupied_counts],
                 "nodes_per_level": [int(x) for x in self.level_count], "node_count": int(self.node_count),
                 "chunks": int(self.chunk_total), "leaves": int(self.leaf_total),
@@ -234,14 +230,9 @@ class SvoStructure(LatticeStructure):
                 "thesis_passes": dict(THESIS_PASSES), "work": dict(self.work)}
 
     # --- passes ---------------------------------------------------------------------------------------
-    def _needs_build(self, time: float) -> bool:
-        if self.built_time is None:
-            return True
-        # Moving objects: the octree is rebuilt (no incremental update; see the report's known gaps).
-        return bool(self.scene.scene.dynamic_objects) and time != self.built_time
-
     def voxel_list_pass(self, frame: Frame) -> bool:
-        if not self._needs_build(frame.time):
+        moved = bool(frame.read("scene_motion").moved)
+        if self.built_time is not None and not moved:
             return False
         self.build_voxel_lists(frame.time)
         self.built_time = frame.time
@@ -263,9 +254,9 @@ class SvoStructure(LatticeStructure):
         return True
 
     def inject_pass(self, frame: Frame) -> bool:
-        if not (self.fresh_octree or frame.resources.get("shadows_changed", True)):
+        if not (self.fresh_octree or frame.read("shadows_changed")):
             return False
-        self.inject(frame.resources["shadow_maps"])
+        self.inject(frame.read("shadow_maps"))
         self.fresh_octree = False
         self.needs_filter = True
         return True
@@ -283,7 +274,7 @@ class SvoStructure(LatticeStructure):
         return True
 
     def mipmap_filter_pass(self, frame: Frame) -> bool:
-        frame.resources["voxels"] = self
+        frame.write("voxels", self)
         if not self.needs_filter:
             return False
         for d in range(self.depth - 1, -1, -1):
@@ -469,7 +460,7 @@ class SvoStructure(LatticeStructure):
         L = self.leaf_total
         levels = np.stack([self.level_offset, self.level_count, self.occupied_counts,
                            np.concatenate([[0], np.cumsum(self.occupied_counts)[:-1]])], axis=1).astype(np.uint32)
-        self.gpu.memory.buffer(self.name, MEM_PREFIX + "levels", data=levels.tobytes())
+        self.gpu.memory.buffer(self.name, MEM_PREFIX + "levels", data=levels.tobytes(), replace=True)
         self.node_parent = self._buffer("node_parent", P * 4, zero=True)
         self.neighbours = [self._buffer(f"node_neighbour_{k}", P * 4, zero=True) for k in NEIGHBOUR_NAMES]
         self.node_values = self._buffer("node_values", B * 16, zero=True)
@@ -487,7 +478,8 @@ class SvoStructure(LatticeStructure):
             raise VbctError(f"SVO {self.n}^3: {B:,} bricks do not fit a {self.gpu.caps.max_3d_texture_size}^3 "
                             f"brick pool texture; use a smaller --voxels")
         self.brick_cols = (cx, cy, cz)
-        self.bricks = self.gpu.memory.texture3d(self.name, MEM_PREFIX + "bricks", (3 * cx, 3 * cy, 3 * cz), 4, "f2")
+        self.bricks = self.gpu.memory.texture3d(self.name, MEM_PREFIX + "bricks", (3 * cx, 3 * cy, 3 * cz), 4, "f2",
+                                                replace=True)
         self.bricks.filter = (moderngl.LINEAR, moderngl.LINEAR)
         interior = int(self.level_offset[self.depth]) if self.depth else 0
         if P > 1 and interior:
@@ -520,7 +512,7 @@ class SvoStructure(LatticeStructure):
         self.counters.reset()
         self.counters.bind()
         self._bind_leaf_buffers()
-        set_uniforms(res, **self._pool_uniforms(), u_count=L, u_fractional=int(self.settings.coverage == "msaa"))
+        set_uniforms(res, **self._pool_uniforms(), u_count=L, u_fractional=int(self.config.coverage == "msaa"))
         self._run(res, L, 256)
         self.gpu.ctx.memory_barrier()
         c = self.counters.read()
@@ -711,7 +703,7 @@ def probe_sequence(gpu: Gpu, structure: SvoStructure, positions: np.ndarray, dia
     src = gpu.memory.buffer("svo_probe", "svo_probe_in", data.tobytes())
     dst = gpu.memory.buffer("svo_probe", "svo_probe_out", reserve=data.nbytes)
     try:
-        structure.bind(prog, BRICK_UNIT)
+        structure.bind(prog, Units.for_program("svo_probe"))
         src.bind_to_storage_buffer(21)
         dst.bind_to_storage_buffer(22)
         set_uniforms(prog, u_count=len(pos), u_sequential=1)

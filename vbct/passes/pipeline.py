@@ -1,0 +1,23 @@
+"""The shared passes, one line each. The render graph (vbct/graph.py) orders them with the structure's own
+passes by what they read and write; each class's ``wanted(settings)`` says whether a frame needs it.
+
+A new pass: a RenderPass subclass with ``name``, ``reads``, ``writes``, ``wanted`` and a constructor taking a
+PassContext, plus one line in SHARED_PASSES.
+"""
+
+from __future__ import annotations
+
+from vbct.passes.conetrace import ConeTracePass
+from vbct.passes.gbuffer import GBufferPass
+from vbct.passes.lighting import CompositePass, DirectLightingPass
+from vbct.passes.motion import MotionPass
+from vbct.passes.shadow import ShadowPass
+
+SHARED_PASSES: list[type] = [
+    MotionPass,
+    ShadowPass,
+    GBufferPass,
+    DirectLightingPass,
+    ConeTracePass,
+    CompositePass,
+]

@@ -1,0 +1,151 @@
+"""RenderSettings: everything a Renderer is built from, typed and validated. The structure's own settings are
+its registered dataclass (vbct/structures/settings.py); the cone tracer's are TraceSettings.
+
+``RenderSettings.create(structure="clipmap", levels=4, cones=9, width=320)`` routes flat keywords to the
+dataclass that declares them (a structure field by its name or by its flag: ``update`` or ``clipmap_update``)
+and names any key nobody declares, so a typo is an error, never ignored.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass, field
+from typing import Any
+
+from vbct.errors import VbctError
+from vbct.options import Options, flag_of, option
+
+TERMS = ("direct", "diffuse", "specular", "ao")
+VIEWS = ("composite", "direct", "diffuse", "specular", "ao", "albedo", "voxels")
+TRACED_TERMS = ("diffuse", "specular", "ao")  # the terms the cone tracer computes
+VOXEL_VIEWS = ("diffuse", "specular", "ao", "voxels")  # views that show traced data
+
+
+@dataclass
+class TraceSettings(Options):
+    cones: int = option(6, "diffuse cones", lo=1, hi=32)
+    aperture_deg: float = option(60.0, "diffuse cone full angle in degrees", lo=1.0, hi=179.0, flag="--aperture")
+    ao_falloff: float = option(1.0, "AO falloff lambda, in 1 / scene diagonal", cli=False, lo=0.0)
+    diffuse_step: float = option(1.0, "diffuse cone step, in cone diameters", cli=False, lo=0.05)
+    specular_step: float = option(0.5, "specular cone step, in cone diameters", cli=False, lo=0.05)
+    max_distance: float | None = option(None, "cone length in world units (default: the scene diagonal)",
+                                        cli=False, lo=0.0)
+
+
+def _aliases(cls: type) -> dict[str, str]:
+    """Keyword -> field name: each field by its name and by its flag (``--clipmap-update`` -> clipmap_update)."""
+    out = {}
+    for f in dataclasses.fields(cls):
+        out[f.name] = f.name
+        out[flag_of(f).lstrip("-").replace("-", "_")] = f.name
+    return out
+
+
+@dataclass
+class RenderSettings:
+    width: int = 960
+    height: int = 540
+    structure: str = "none"  # a registered structure name, or "none"
+    voxel: Any = None  # the structure's settings dataclass (None with structure "none")
+    trace: TraceSettings = field(default_factory=TraceSettings)
+    terms: tuple[str, ...] = TERMS
+    view: str = "composite"
+    view_level: int = 0  # mip level for the voxel debug view
+    shadow_size: int = 2048
+    point_shadow_size: int = 512
+    texture_size: int = 512
+    exposure: float = 1.0
+    check_finite: bool = True
+    memory_budget: int | None = None  # bytes of GPU memory allocations may use (None: unlimited)
+
+    @classmethod
+    def create(cls, structure: str = "none", **flat: Any) -> RenderSettings:
+        return cls(structure=structure, voxel=_structure_settings(structure)).replace(**flat)
+
+    def replace(self, **flat: Any) -> RenderSettings:
+        """A validated copy with ``flat`` changes routed to this, the trace or the structure settings. A new
+        ``structure`` keeps the shared structure settings (voxels, coverage) that the new one also has."""
+        s = dataclasses.replace(self)
+        if "structure" in flat and flat["structure"] != self.structure:
+            s.structure = flat.pop("structure")
+            s.voxel = _carry_over(self.voxel, _structure_settings(s.structure))
+        flat.pop("structure", None)
+        own = {f.name for f in dataclasses.fields(self)} - {"voxel", "trace", "structure"}
+        trace_keys, voxel_keys = _aliases(TraceSettings), _aliases(type(s.voxel)) if s.voxel is not None else {}
+        mine = {k: v for k, v in flat.items() if k in own}
+        trace = {trace_keys[k]: v for k, v in flat.items() if k in trace_keys and k not in own}
+        voxel = {voxel_keys[k]: v for k, v in flat.items() if k in voxel_keys and k not in own and k not in trace_keys}
+        unknown = sorted(set(flat) - set(mine) - {k for k in flat if k in trace_keys or k in voxel_keys})
+        if unknown:
+            raise VbctError(_unknown_message(unknown, s.structure))
+        s = dataclasses.replace(s, **mine)
+        if trace:
+            s.trace = s.trace.replace_checked(**trace)
+        if voxel:
+            s.voxel = s.voxel.replace_checked(**voxel)
+        s.validate()
+        return s
+
+    @property
+    def traced_terms(self) -> tuple[str, ...]:
+        """Terms the cone tracer must compute: the enabled traced terms, or the one a voxel view shows."""
+        if self.structure == "none":
+            return ()
+        if self.view in VOXEL_VIEWS:
+            return (self.view,) if self.view != "voxels" else ("voxels",)
+        return tuple(t for t in self.terms if t in TRACED_TERMS)
+
+    def validate(self) -> None:
+        if not (8 <= self.width <= 8192 and 8 <= self.height <= 8192):
+            raise VbctError(f"image size {self.width}x{self.height} out of range (8..8192 per side)")
+        unknown = [t for t in self.terms if t not in TERMS]
+        if unknown:
+            raise VbctError(f"unknown term(s) {', '.join(unknown)} (choose from {', '.join(TERMS)})")
+        if self.view not in VIEWS:
+            raise VbctError(f"unknown view '{self.view}' (choose from {', '.join(VIEWS)})")
+        if self.view in VOXEL_VIEWS and self.structure == "none":
+            raise VbctError(f"--view {self.view} needs a voxel structure (--structure "
+                            f"{'|'.join(_registry().names())})")
+        if self.view_level < 0:
+            raise VbctError(f"--view-level {self.view_level}: must be 0 or more")
+        if self.memory_budget is not None and self.memory_budget <= 0:
+            raise VbctError(f"--memory-budget {self.memory_budget}: must be a positive number of bytes")
+        self.trace.validate()
+        if self.voxel is not None:
+            self.voxel.validate()
+
+    def summary(self) -> dict[str, Any]:
+        """JSON-able settings (the structure's under ``voxel``)."""
+        return dataclasses.asdict(self)
+
+
+def _registry() -> Any:
+    from vbct.structures import registry
+
+    return registry
+
+
+def _structure_settings(structure: str) -> Any:
+    if structure == "none":
+        return None
+    return _registry().spec(structure).settings()
+
+
+def _carry_over(old: Any, new: Any) -> Any:
+    if old is None or new is None:
+        return new
+    shared = {f.name: getattr(old, f.name) for f in dataclasses.fields(old)
+              if f.name in new.field_names() and getattr(old, f.name) != f.default}
+    return new.replace_checked(**shared) if shared else new
+
+
+def _unknown_message(unknown: list[str], structure: str) -> str:
+    registry = _registry()
+    owners = []
+    for key in unknown:
+        holders = [n for n in registry.names() if key in _aliases(registry.spec(n).settings)]
+        if holders:
+            owners.append(f"'{key}' is a setting of {' and '.join(holders)}, not of structure '{structure}'")
+        else:
+            owners.append(f"unknown setting '{key}'")
+    return "; ".join(owners)

@@ -1,0 +1,68 @@
+"""Typed settings of the built-in structures (their CLI flags, ranges and help come from these fields).
+
+Kept apart from the structure classes so that the CLI can list every structure's options without importing
+their GPU code."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from vbct.options import Options, option
+
+COVERAGES = ("binary", "msaa", "conservative")
+
+
+def _anchor(text: str) -> tuple[float, float, float]:
+    import argparse
+
+    parts = text.split(",")
+    try:
+        values = tuple(float(p) for p in parts)
+    except ValueError:
+        values = ()
+    if len(values) != 3:
+        raise argparse.ArgumentTypeError(f"bad anchor '{text}': use X,Y,Z")
+    return values  # type: ignore[return-value]
+
+
+@dataclass
+class LatticeSettings(Options):
+    """What every voxel structure shares: the lattice resolution and the voxelizer's coverage."""
+
+    voxels: int = option(128, "lattice resolution N (N^3 voxels; the SVO's leaves, one clipmap level)",
+                         lo=8, hi=1024, power_of_two=True)
+    coverage: str = option("msaa", "voxel coverage of the voxelizer", choices=COVERAGES)
+    inject_bias_voxels: float = option(1.0, "shadow lookup offset of injection, in voxels", cli=False, lo=0.0)
+
+
+@dataclass
+class DenseSettings(LatticeSettings):
+    voxels: int = option(128, "lattice resolution N (N^3 voxels; the SVO's leaves, one clipmap level)",
+                         lo=8, hi=512, power_of_two=True, why="the dense grid's mip chain")
+    anisotropic: bool = option(False, "dense: 6-direction anisotropic mips (walls stay opaque at coarse levels)")
+
+
+@dataclass
+class ClipmapSettings(LatticeSettings):
+    voxels: int = option(128, "lattice resolution N (N^3 voxels; the SVO's leaves, one clipmap level)",
+                         lo=16, hi=512, power_of_two=True, why="a clipmap level")
+    levels: int = option(6, "clipmap levels", lo=1, hi=8)
+    update: str = option("incremental", "clipmap update: re-voxelize what a move exposes, or everything",
+                         choices=("full", "incremental"), flag="--clipmap-update")
+    extent: float | None = option(None, "finest level's extent in world units (default: the coarsest holds the "
+                                  "scene from the camera path)", cli=False, lo=0.0, flag="--clipmap-extent")
+    anchor: tuple[float, float, float] | None = option(None, "world point the level grids are anchored at",
+                                                       cli=False, parse=_anchor, flag="--clipmap-anchor")
+    blend_voxels: float = option(2.0, "width of the blend band between levels, in voxels", cli=False, lo=0.0,
+                                 flag="--clipmap-blend-voxels")
+
+
+@dataclass
+class SvoSettings(LatticeSettings):
+    voxels: int = option(128, "lattice resolution N (N^3 voxels; the SVO's leaves, one clipmap level)",
+                         lo=8, hi=1024, power_of_two=True,
+                         why="the SVO packs leaf positions in 10 bits per axis: octree depth 3 to 10")
+    traversal: str = option("cached", "SVO lookup: restart from the previous sample's node, or from the root",
+                            choices=("cached", "topdown"), flag="--svo-traversal")
+    max_list_bytes: int | None = option(None, "cap of one fragment list buffer (default: the SSBO binding limit)",
+                                        cli=False, lo=16, flag="--svo-max-list-bytes")
