@@ -5,12 +5,12 @@
 #include "common/voxel_lattice.glsl"
 #include "common/inject.glsl"
 layout(local_size_x = 4, local_size_y = 4, local_size_z = 4) in;
-layout(rgba8, binding = 12) uniform readonly image3D u_albedo_in;
-layout(rgba8, binding = 13) uniform readonly image3D u_normal_in;
+layout(rgba8, binding = 2) uniform readonly image3D u_albedo_in;
+layout(rgba8, binding = 3) uniform readonly image3D u_normal_in;
 #ifdef HAS_EMISSION
-layout(rgba16f, binding = 14) uniform readonly image3D u_emission_in;
+layout(rgba16f, binding = 4) uniform readonly image3D u_emission_in;
 #endif
-layout(rgba16f, binding = 15) uniform writeonly image3D u_radiance_out;
+layout(rgba16f, binding = 5) uniform writeonly image3D u_radiance_out;
 layout(std430, binding = 1) coherent buffer Counters { uint counters[]; };  // [6] voxels injected
 uniform ivec3 u_box_min;
 uniform ivec3 u_box_max;

@@ -5,10 +5,10 @@
 #include "common/voxel_lattice.glsl"
 #include "common/voxel_accumulators.glsl"
 layout(local_size_x = 4, local_size_y = 4, local_size_z = 4) in;
-layout(rgba8, binding = 12) uniform writeonly image3D u_albedo_out;
-layout(rgba8, binding = 13) uniform writeonly image3D u_normal_out;
+layout(rgba8, binding = 2) uniform writeonly image3D u_albedo_out;
+layout(rgba8, binding = 3) uniform writeonly image3D u_normal_out;
 #if ACC_CHANNELS > 8
-layout(rgba16f, binding = 14) uniform writeonly image3D u_emission_out;
+layout(rgba16f, binding = 4) uniform writeonly image3D u_emission_out;
 #endif
 layout(std430, binding = 1) coherent buffer Counters { uint counters[]; };  // [4] voxels resolved, [5] overflow
 uniform ivec3 u_box_min;
@@ -19,7 +19,7 @@ void main() {
     ivec3 v = u_box_min + ivec3(gl_GlobalInvocationID);
     if (any(greaterThanEqual(v, u_box_max))) return;
     ivec3 t = storage_texel(v);
-    uint w = imageLoad(u_acc[ACC_WEIGHT], t).r;
+    uint w = acc_load(ACC_WEIGHT, t);
     atomicAdd(counters[4], 1u);
     if (w > MAX_WEIGHT_PER_VOXEL) atomicOr(counters[5], 1u);
     if (w == 0u) {
@@ -31,17 +31,17 @@ void main() {
         return;
     }
     float inv = 1.0 / (255.0 * float(w));
-    vec3 albedo = vec3(imageLoad(u_acc[ACC_ALBEDO_R], t).r, imageLoad(u_acc[ACC_ALBEDO_G], t).r,
-                       imageLoad(u_acc[ACC_ALBEDO_B], t).r) * inv;
-    vec3 n = vec3(imageLoad(u_acc[ACC_NORMAL_X], t).r, imageLoad(u_acc[ACC_NORMAL_Y], t).r,
-                  imageLoad(u_acc[ACC_NORMAL_Z], t).r) * inv * 2.0 - 1.0;
-    float two_sided = float(imageLoad(u_acc[ACC_TWO_SIDED], t).r) / float(w);
+    vec3 albedo = vec3(acc_load(ACC_ALBEDO_R, t), acc_load(ACC_ALBEDO_G, t),
+                       acc_load(ACC_ALBEDO_B, t)) * inv;
+    vec3 n = vec3(acc_load(ACC_NORMAL_X, t), acc_load(ACC_NORMAL_Y, t),
+                  acc_load(ACC_NORMAL_Z, t)) * inv * 2.0 - 1.0;
+    float two_sided = float(acc_load(ACC_TWO_SIDED, t)) / float(w);
     float opacity = u_fractional != 0 ? min(1.0, float(w) / 4.0) : 1.0;
     imageStore(u_albedo_out, t, vec4(albedo, opacity));
     imageStore(u_normal_out, t, vec4(n * 0.5 + 0.5, two_sided));
 #if ACC_CHANNELS > 8
-    vec3 e = vec3(imageLoad(u_acc[ACC_EMISSION_R], t).r, imageLoad(u_acc[ACC_EMISSION_G], t).r,
-                  imageLoad(u_acc[ACC_EMISSION_B], t).r) * inv;
+    vec3 e = vec3(acc_load(ACC_EMISSION_R, t), acc_load(ACC_EMISSION_G, t),
+                  acc_load(ACC_EMISSION_B, t)) * inv;
     imageStore(u_emission_out, t, vec4(e, 0.0));
 #endif
 }

@@ -47,18 +47,18 @@ void emit(ivec3 voxel, uvec3 albedo, uvec3 normal, uvec3 emission, uint weight, 
     atomicAdd(counters[0], 1u);
 #if defined(VOXELIZE_ACCUMULATE)
     ivec3 t = storage_texel(voxel);
-    imageAtomicAdd(u_acc[ACC_ALBEDO_R], t, amount(albedo.r * weight));
-    imageAtomicAdd(u_acc[ACC_ALBEDO_G], t, amount(albedo.g * weight));
-    imageAtomicAdd(u_acc[ACC_ALBEDO_B], t, amount(albedo.b * weight));
-    imageAtomicAdd(u_acc[ACC_NORMAL_X], t, amount(normal.x * weight));
-    imageAtomicAdd(u_acc[ACC_NORMAL_Y], t, amount(normal.y * weight));
-    imageAtomicAdd(u_acc[ACC_NORMAL_Z], t, amount(normal.z * weight));
-    imageAtomicAdd(u_acc[ACC_WEIGHT], t, amount(weight));
-    imageAtomicAdd(u_acc[ACC_TWO_SIDED], t, amount(two_sided * weight));
+    acc_add(ACC_ALBEDO_R, t, amount(albedo.r * weight));
+    acc_add(ACC_ALBEDO_G, t, amount(albedo.g * weight));
+    acc_add(ACC_ALBEDO_B, t, amount(albedo.b * weight));
+    acc_add(ACC_NORMAL_X, t, amount(normal.x * weight));
+    acc_add(ACC_NORMAL_Y, t, amount(normal.y * weight));
+    acc_add(ACC_NORMAL_Z, t, amount(normal.z * weight));
+    acc_add(ACC_WEIGHT, t, amount(weight));
+    acc_add(ACC_TWO_SIDED, t, amount(two_sided * weight));
 #if ACC_CHANNELS > 8
-    imageAtomicAdd(u_acc[ACC_EMISSION_R], t, amount(emission.r * weight));
-    imageAtomicAdd(u_acc[ACC_EMISSION_G], t, amount(emission.g * weight));
-    imageAtomicAdd(u_acc[ACC_EMISSION_B], t, amount(emission.b * weight));
+    acc_add(ACC_EMISSION_R, t, amount(emission.r * weight));
+    acc_add(ACC_EMISSION_G, t, amount(emission.g * weight));
+    acc_add(ACC_EMISSION_B, t, amount(emission.b * weight));
 #endif
 #elif defined(VOXELIZE_APPEND)
     uint index = atomicAdd(counters[3], 1u);

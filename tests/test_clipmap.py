@@ -83,7 +83,7 @@ def test_incremental_equals_full_rebuild(world, move) -> None:
     old = [o.copy() for o in a.origins]
     before = {k: (a.read_attribute(k, "albedo"), a.read_attribute(k, "normal")) for k in range(LEVELS)}
     for acc in a.accumulators:  # sentinels: whatever the update does not touch must keep them
-        acc.images[7].write(np.full(N ** 3, SENTINEL, np.uint32).tobytes())
+        acc.write_channel(7, np.full(N ** 3, SENTINEL, np.uint32))
     cam1 = _moved(cam0, np.asarray(move, float) * a.voxel0)
     ran = _step(a, shadow, cam1)
     assert ran["voxelize"] and ran["resolve"]

@@ -67,9 +67,7 @@ def sphere_tris(centre, radius: float) -> np.ndarray:
 
 
 def read_channel(acc: VoxelAccumulators, channel: int) -> np.ndarray:
-    nx, ny, nz = acc.size
-    data = np.frombuffer(acc.images[channel].read(), dtype=np.uint32)
-    return data.reshape(nz, ny, nx).transpose(2, 1, 0).copy()  # -> [x, y, z]
+    return acc.read_channel(channel).transpose(2, 1, 0).copy()  # (z, y, x) -> [x, y, z]
 
 
 def voxelize(gpu: Gpu, tris: np.ndarray, lattice: Lattice, coverage: str) -> np.ndarray:
@@ -188,7 +186,7 @@ def _accumulate(gpu: Gpu, gs: GpuScene, coverage: str) -> tuple[np.ndarray, np.n
     acc = VoxelAccumulators(gpu, "avg", _DIMS, emission=False)
     counters = Counters(gpu, "avg", "counters")
     Voxelizer(gpu, gs, coverage).run(lat, "accumulate", counters, accumulators=acc)
-    sums = np.array([int(np.frombuffer(img.read(), np.uint32)[_TARGET]) for img in acc.images], np.int64)
+    sums = np.array([int(acc.read_channel(c).ravel()[_TARGET]) for c in range(acc.channels)], np.int64)
     shading = VoxelShading(gpu, gs, "avg", _DIMS, coverage, acc)
     shading.resolve(lat, counters, (0, 0, 0), _DIMS)
     albedo = np.frombuffer(shading.albedo.read(), np.uint8).reshape(-1, 4)[_TARGET].copy()
@@ -253,7 +251,7 @@ def test_resolve_flags_a_voxel_past_the_bound(gpu: Gpu, averaging_scene: GpuScen
     w = np.zeros(dims[::-1], np.uint32)
     w[3, 1, 2] = weight  # voxel x=2, y=1, z=3
     w[0, 0, 0] = 7  # an ordinary voxel elsewhere
-    acc.images[ACC_WEIGHT].write(w.tobytes())
+    acc.write_channel(ACC_WEIGHT, w)
     shading = VoxelShading(gpu, averaging_scene, "ovf", dims, "binary", acc)
     shading.resolve(lat, counters, (0, 0, 0), dims)
     c = counters.read()

@@ -1,4 +1,4 @@
-// Exact voxel accumulation: per-voxel integer sums in r32ui images, resolved to float by a separate pass.
+// Exact voxel accumulation: per-voxel integer sums in r32ui images (channel tiles, below), resolved to float by a separate pass.
 // Every fragment adds q = round(255 * value) * w per channel (8-bit quantised albedo, normal and emission
 // relative to u_emission_scale; w = coverage weight 1..4), so sums are exact, order-independent, bit-identical
 // between runs, and subtractable (a moving object's old contribution is removed with the same values).
@@ -27,4 +27,32 @@
 #else
 #define ACC_QUALIFIER readonly
 #endif
-layout(r32ui, binding = 0) uniform ACC_QUALIFIER uimage3D u_acc[ACC_CHANNELS];
+// Channels are tiles of one r32ui image (GL guarantees only 8 image units and 8 image uniforms per stage,
+// NVIDIA exposes no more): channel c < 8 of storage texel t lives in u_acc at t + u_acc_tile * (c&1, c>>1&1,
+// c>>2) (2x2x2 tiles), the emission channels 8..10 in u_acc_emission at t + u_acc_tile * (0, 0, c-8).
+// Image units 0 and 1 (vbct/passes/voxelize.py).
+layout(r32ui, binding = 0) uniform ACC_QUALIFIER uimage3D u_acc;
+#if ACC_CHANNELS > 8
+layout(r32ui, binding = 1) uniform ACC_QUALIFIER uimage3D u_acc_emission;
+#endif
+uniform ivec3 u_acc_tile;  // one channel's tile: the storage size
+
+ivec3 acc_texel(int c, ivec3 t) {
+    return c < 8 ? t + u_acc_tile * ivec3(c & 1, (c >> 1) & 1, c >> 2) : t + ivec3(0, 0, u_acc_tile.z * (c - 8));
+}
+
+#ifdef ACC_WRITE
+void acc_add(int c, ivec3 t, uint value) {
+#if ACC_CHANNELS > 8
+    if (c >= 8) { imageAtomicAdd(u_acc_emission, acc_texel(c, t), value); return; }
+#endif
+    imageAtomicAdd(u_acc, acc_texel(c, t), value);
+}
+#else
+uint acc_load(int c, ivec3 t) {
+#if ACC_CHANNELS > 8
+    if (c >= 8) return imageLoad(u_acc_emission, acc_texel(c, t)).r;
+#endif
+    return imageLoad(u_acc, acc_texel(c, t)).r;
+}
+#endif

@@ -20,6 +20,7 @@ import numpy as np
 
 from vbct.errors import VbctError
 from vbct.gl import Gpu
+from vbct.gl_limits import SUPPORTED_LIMITS
 from vbct.gpu_scene import GpuScene, set_uniforms
 
 COVERAGES = ("binary", "msaa", "conservative")
@@ -31,7 +32,8 @@ MAX_FRAGMENTS_PER_VOXEL_MSAA = MAX_WEIGHT_PER_VOXEL // 4
 MAX_APPEND_LATTICE = 1024  # 10 bits per axis in the packed fragment position
 COUNTER_WORDS = 8  # [0] fragments emitted [1] FS invocations [2] list overflow [3] append index
 #                    [4] voxels resolved [5] accumulator overflow [6] voxels injected [7] spare
-IMAGE_UNIT_ALBEDO, IMAGE_UNIT_NORMAL, IMAGE_UNIT_EMISSION, IMAGE_UNIT_RADIANCE = 12, 13, 14, 15
+# Image units of voxel_resolve.comp / voxel_inject.comp (the accumulators take 0 and 1): all below GL's 8.
+IMAGE_UNIT_ALBEDO, IMAGE_UNIT_NORMAL, IMAGE_UNIT_EMISSION, IMAGE_UNIT_RADIANCE = 2, 3, 4, 5
 
 
 class AccumulatorOverflowError(VbctError):
@@ -101,33 +103,68 @@ class Counters:
 
 
 class VoxelAccumulators:
-    """r32ui 3D images, one per channel (8, or 11 when the scene injects emission)."""
+    """r32ui sums, 8 channels (11 when the scene injects emission) as tiles of two 3D images: channel c < 8 at
+    tile (c&1, c>>1&1, c>>2) of a 2x2x2-tiled image, the emission channels along z of a second one
+    (shaders/common/voxel_accumulators.glsl). One or two image uniforms instead of one per channel: GL
+    guarantees 8 per stage (vbct/gl_limits.py); the sums are the same integers, the bytes the same."""
 
     def __init__(self, gpu: Gpu, group: str, size: tuple[int, int, int], emission: bool, prefix: str = "") -> None:
         self.gpu = gpu
         self.size = size
         self.channels = ACC_CHANNELS_EMISSION if emission else ACC_CHANNELS_BASE
+        sx, sy, sz = (int(v) for v in size)
+        shapes = [(2 * sx, 2 * sy, 2 * sz)] + ([(sx, sy, 3 * sz)] if emission else [])
+        limit = int(SUPPORTED_LIMITS["MAX_3D_TEXTURE_SIZE"])
+        if max(max(s) for s in shapes) > limit:
+            raise VbctError(f"voxel accumulators of {sx}x{sy}x{sz} need a {max(max(s) for s in shapes)}-texel 3D "
+                            f"texture, over the {limit} every supported driver allows; use fewer voxels")
         # prefix: memory names are global, so a structure holding several sets (clipmap levels) names them apart
-        self.images = [gpu.memory.texture3d(group, f"{prefix}accumulator{c}", size, 1, "u4")
-                       for c in range(self.channels)]
+        self.images = [gpu.memory.texture3d(group, f"{prefix}accumulators{i}", shape, 1, "u4")
+                       for i, shape in enumerate(shapes)]
         self._clear = gpu.shaders.compute("voxel_clear.comp")
         self.clear()
 
+    def tile(self, channel: int) -> tuple[int, tuple[int, int, int]]:
+        """(image index, texel offset) of a channel's tile."""
+        sx, sy, sz = (int(v) for v in self.size)
+        if channel < ACC_CHANNELS_BASE:
+            return 0, (sx * (channel & 1), sy * ((channel >> 1) & 1), sz * (channel >> 2))
+        return 1, (0, 0, sz * (channel - ACC_CHANNELS_BASE))
+
     def bind(self) -> None:
-        for c, img in enumerate(self.images):
-            img.bind_to_image(c, read=True, write=True)
+        for unit, img in enumerate(self.images):  # image units 0 and 1 (voxel_accumulators.glsl)
+            img.bind_to_image(unit, read=True, write=True)
+
+    def uniforms(self) -> dict[str, object]:
+        return {"u_acc_tile": tuple(int(v) for v in self.size)}
+
+    def read_channel(self, channel: int) -> np.ndarray:
+        """One channel's sums, (z, y, x) uint32 as GL stores them."""
+        index, (ox, oy, oz) = self.tile(channel)
+        img = self.images[index]
+        w, h, d = img.size
+        data = np.frombuffer(img.read(), dtype=np.uint32).reshape(d, h, w)
+        sx, sy, sz = (int(v) for v in self.size)
+        return data[oz:oz + sz, oy:oy + sy, ox:ox + sx].copy()
+
+    def write_channel(self, channel: int, values: np.ndarray) -> None:
+        """Overwrite one channel's sums with (z, y, x) uint32 ``values`` (tests: sentinels, overflow)."""
+        index, offset = self.tile(channel)
+        sx, sy, sz = (int(v) for v in self.size)
+        data = np.ascontiguousarray(values, dtype=np.uint32).reshape(sz, sy, sx)
+        self.images[index].write(data.tobytes(), viewport=(*offset, sx, sy, sz))
 
     def clear(self, box_min: tuple[int, int, int] = (0, 0, 0), box_max: tuple[int, int, int] | None = None) -> None:
-        """Zero a box of storage texels (the whole images by default)."""
+        """Zero a box of storage texels in every channel (the whole tiles by default)."""
         box_max = box_max or self.size
         extent = [b - a for a, b in zip(box_min, box_max, strict=True)]
         if min(extent) <= 0:
             return
-        for c, img in enumerate(self.images):
-            img.bind_to_image(0, read=False, write=True)
-            set_uniforms(self._clear, u_box_min=tuple(box_min), u_box_max=tuple(box_max))
+        for c in range(self.channels):
+            index, offset = self.tile(c)
+            self.images[index].bind_to_image(0, read=False, write=True)
+            set_uniforms(self._clear, u_box_min=tuple(box_min), u_box_max=tuple(box_max), u_offset=offset)
             self._clear.run(*(-(-e // 4) for e in extent))
-            del c
         self.gpu.ctx.memory_barrier()
 
     def clear_lattice_box(self, lattice: Lattice, box_min: tuple[int, int, int],
@@ -189,8 +226,10 @@ class Voxelizer:
         ctx.disable(moderngl.DEPTH_TEST | moderngl.CULL_FACE)
         self.scene.bind_materials()
         counters.bind()
+        acc_uniforms: dict[str, object] = {}
         if accumulators is not None:
             accumulators.bind()
+            acc_uniforms = accumulators.uniforms()
         if fragment_list is not None:
             fragment_list.bind_to_storage_buffer(2)
         identity = np.eye(4, dtype="f4")
@@ -199,7 +238,7 @@ class Voxelizer:
                      u_clip_min=tuple(float(c) for c in (clip_min or (0.0, 0.0, 0.0))),
                      u_clip_max=tuple(float(c) for c in (clip_max or lattice.dims)),
                      u_raster_size=float(raster), u_emission_scale=tuple(self.emission_scale),
-                     u_subtract=int(subtract), u_capacity=int(capacity))
+                     u_subtract=int(subtract), u_capacity=int(capacity), **acc_uniforms)
         clip_planes = 0 if exact_clip else 6
         for i in range(clip_planes):
             ctx.enable_direct(0x3000 + i)  # GL_CLIP_DISTANCE0..5: the sub-box clip
@@ -275,7 +314,7 @@ class VoxelShading:
         if self.emission is not None:
             self.emission.bind_to_image(IMAGE_UNIT_EMISSION, read=False, write=True)
         set_uniforms(prog, **lattice.uniforms(), u_box_min=tuple(box_min), u_box_max=tuple(box_max),
-                     u_fractional=int(self.fractional))
+                     u_fractional=int(self.fractional), **self.accumulators.uniforms())
         _dispatch(prog, box_min, box_max)
         self.gpu.ctx.memory_barrier()
 

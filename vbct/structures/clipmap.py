@@ -459,8 +459,7 @@ class ClipmapStructure(VoxelStructure):
         return self._unwrap(k, np.frombuffer(tex.read(), np.uint8).reshape(n, n, n, 4).transpose(2, 1, 0, 3)).copy()
 
     def read_accumulator(self, k: int, channel: int) -> np.ndarray:
-        n = self.n
-        data = np.frombuffer(self.accumulators[k].images[channel].read(), np.uint32).reshape(n, n, n)
+        data = self.accumulators[k].read_channel(channel)
         return self._unwrap(k, data.transpose(2, 1, 0)).copy()
 
 

@@ -215,6 +215,5 @@ class DenseStructure(LatticeStructure):
         return arr
 
     def read_accumulator(self, channel: int) -> np.ndarray:
-        data = np.frombuffer(self.accumulators.images[channel].read(), dtype=np.uint32)
-        return data.reshape(self.n, self.n, self.n).transpose(2, 1, 0).copy()
+        return self.accumulators.read_channel(channel).transpose(2, 1, 0).copy()
 
