@@ -9,7 +9,7 @@
 #define SVO_BUILD
 #include "structures/svo.glsl"
 layout(local_size_x = 64) in;
-layout(std430, binding = 13) readonly buffer NodeValues { vec4 node_values[]; };
+layout(std430, binding = 6) readonly buffer NodeValues { vec4 node_values[]; };
 layout(rgba16f, binding = 0) uniform writeonly image3D u_bricks;
 uniform uint u_offset;
 uniform uint u_count;

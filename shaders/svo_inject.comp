@@ -8,9 +8,9 @@
 #include "common/lights.glsl"
 #include "common/inject.glsl"
 layout(local_size_x = 64) in;
-layout(std430, binding = 11) readonly buffer LeafPosition { uint leaf_position[]; };
-layout(std430, binding = 12) readonly buffer LeafAttributes { uvec4 attributes[]; };
-layout(std430, binding = 13) buffer NodeValues { vec4 node_values[]; };  // by brick index
+layout(std430, binding = 1) readonly buffer LeafPosition { uint leaf_position[]; };
+layout(std430, binding = 2) readonly buffer LeafAttributes { uvec4 attributes[]; };
+layout(std430, binding = 6) buffer NodeValues { vec4 node_values[]; };  // by brick index
 uniform uint u_count;  // leaves
 uniform vec3 u_lattice_origin;
 uniform float u_voxel_size;

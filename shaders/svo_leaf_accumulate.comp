@@ -7,12 +7,12 @@
 layout(local_size_x = 256) in;
 layout(std430, binding = 2) readonly buffer FragmentList { uvec4 fragments[]; };
 layout(std430, binding = 5) readonly buffer FragmentNode { uint frag_node[]; };
-layout(std430, binding = 8) buffer LeafAlbedo { uvec4 acc_albedo[]; };     // r g b sums, weight
-layout(std430, binding = 9) buffer LeafNormal { uvec4 acc_normal[]; };     // x y z sums, two-sided weight
+layout(std430, binding = 6) buffer LeafAlbedo { uvec4 acc_albedo[]; };     // r g b sums, weight
+layout(std430, binding = 7) buffer LeafNormal { uvec4 acc_normal[]; };     // x y z sums, two-sided weight
 #ifdef HAS_EMISSION
-layout(std430, binding = 10) buffer LeafEmission { uvec4 acc_emission[]; };  // r g b sums
+layout(std430, binding = 0) buffer LeafEmission { uvec4 acc_emission[]; };  // r g b sums
 #endif
-layout(std430, binding = 11) writeonly buffer LeafPosition { uint leaf_position[]; };
+layout(std430, binding = 1) writeonly buffer LeafPosition { uint leaf_position[]; };
 uniform uint u_count;
 
 void main() {

@@ -6,12 +6,12 @@
 #define MAX_WEIGHT_PER_VOXEL 16843009u
 layout(local_size_x = 256) in;
 layout(std430, binding = 1) coherent buffer Counters { uint counters[]; };  // [4] resolved, [5] overflow
-layout(std430, binding = 8) readonly buffer LeafAlbedo { uvec4 acc_albedo[]; };
-layout(std430, binding = 9) readonly buffer LeafNormal { uvec4 acc_normal[]; };
+layout(std430, binding = 6) readonly buffer LeafAlbedo { uvec4 acc_albedo[]; };
+layout(std430, binding = 7) readonly buffer LeafNormal { uvec4 acc_normal[]; };
 #ifdef HAS_EMISSION
-layout(std430, binding = 10) readonly buffer LeafEmission { uvec4 acc_emission[]; };
+layout(std430, binding = 0) readonly buffer LeafEmission { uvec4 acc_emission[]; };
 #endif
-layout(std430, binding = 12) writeonly buffer LeafAttributes { uvec4 attributes[]; };
+layout(std430, binding = 2) writeonly buffer LeafAttributes { uvec4 attributes[]; };
 uniform uint u_count;       // leaves
 uniform int u_fractional;   // 1: opacity from MSAA coverage; 0: binary
 

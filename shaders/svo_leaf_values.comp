@@ -5,9 +5,9 @@
 layout(local_size_x = 256) in;
 layout(std430, binding = 2) readonly buffer FragmentList { uvec4 fragments[]; };
 layout(std430, binding = 5) readonly buffer FragmentNode { uint frag_node[]; };
-layout(std430, binding = 11) writeonly buffer LeafPosition { uint leaf_position[]; };
-layout(std430, binding = 13) writeonly buffer NodeValues { vec4 node_values[]; };
-layout(std430, binding = 20) readonly buffer FragmentValues { vec4 fragment_values[]; };
+layout(std430, binding = 1) writeonly buffer LeafPosition { uint leaf_position[]; };
+layout(std430, binding = 6) writeonly buffer NodeValues { vec4 node_values[]; };
+layout(std430, binding = 7) readonly buffer FragmentValues { vec4 fragment_values[]; };
 uniform uint u_count;
 
 void main() {

@@ -3,7 +3,7 @@
 #define SVO_BUILD
 #include "structures/svo.glsl"
 layout(local_size_x = 256) in;
-layout(std430, binding = 13) buffer NodeValues { vec4 node_values[]; };
+layout(std430, binding = 6) buffer NodeValues { vec4 node_values[]; };
 uniform uint u_offset;
 uniform uint u_count;
 uniform int u_level;

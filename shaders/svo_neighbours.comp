@@ -5,12 +5,12 @@
 #define SVO_BUILD
 #include "structures/svo.glsl"
 layout(local_size_x = 256) in;
-layout(std430, binding = 14) buffer NeighbourXp { uint nb_xp[]; };
-layout(std430, binding = 15) buffer NeighbourXm { uint nb_xm[]; };
-layout(std430, binding = 16) buffer NeighbourYp { uint nb_yp[]; };
-layout(std430, binding = 17) buffer NeighbourYm { uint nb_ym[]; };
-layout(std430, binding = 18) buffer NeighbourZp { uint nb_zp[]; };
-layout(std430, binding = 19) buffer NeighbourZm { uint nb_zm[]; };
+layout(std430, binding = 0) buffer NeighbourXp { uint nb_xp[]; };
+layout(std430, binding = 1) buffer NeighbourXm { uint nb_xm[]; };
+layout(std430, binding = 2) buffer NeighbourYp { uint nb_yp[]; };
+layout(std430, binding = 5) buffer NeighbourYm { uint nb_ym[]; };
+layout(std430, binding = 6) buffer NeighbourZp { uint nb_zp[]; };
+layout(std430, binding = 7) buffer NeighbourZm { uint nb_zm[]; };
 uniform uint u_offset;
 uniform uint u_count;
 

@@ -2,8 +2,8 @@
 // a fresh TraceState each (or one shared cone state in order when u_sequential = 1).
 #include "structure.glsl"
 layout(local_size_x = 64) in;
-layout(std430, binding = 21) readonly buffer ProbeIn { vec4 probes[]; };  // xyz world, w diameter
-layout(std430, binding = 22) writeonly buffer ProbeOut { vec4 results[]; };
+layout(std430, binding = 6) readonly buffer ProbeIn { vec4 probes[]; };  // xyz world, w diameter
+layout(std430, binding = 7) writeonly buffer ProbeOut { vec4 results[]; };
 uniform uint u_count;
 uniform int u_sequential;
 

@@ -241,7 +241,8 @@ def check_resources(res: ProgramResources, limits: dict[str, int] | None = None)
     over(res.fragment_outputs, "MAX_DRAW_BUFFERS", "fragment outputs")
     for name, unit in sorted(res.image_units.items()):
         if not 0 <= unit < lim["MAX_IMAGE_UNITS"]:
-            out.append(f"{res.label}: image {name} at unit {unit}, not below MAX_IMAGE_UNITS = {lim['MAX_IMAGE_UNITS']}")
+            out.append(f"{res.label}: image {name} at unit {unit}, not below MAX_IMAGE_UNITS = "
+                       f"{lim['MAX_IMAGE_UNITS']}")
     for name, binding in sorted(res.ssbo_bindings.items()):
         if not 0 <= binding < lim["MAX_SHADER_STORAGE_BUFFER_BINDINGS"]:
             out.append(f"{res.label}: storage block {name} at binding {binding}, not below "

@@ -11,6 +11,13 @@
 // texel 3 * (b % cols.x, (b / cols.x) % cols.y, b / (cols.x * cols.y)); texel (a,b,c) is the value at the
 // cell point q + (a,b,c)/2, so hardware trilinear filtering between texel centres reproduces the dense mip
 // chain's trilinear field inside the cell exactly (see svo_reference.py, "Brick rule").
+//
+// Storage bindings, all below GL's guaranteed 8 (vbct/gl_limits.py); the pool keeps 3 and 4, the build passes
+// reuse the others (each pass binds its buffers before it runs; vbct/structures/svo.py SSBO_*):
+//   0 leaf emission sums | neighbours X+      1 counters | leaf positions | neighbours X-
+//   2 fragment list | leaf attributes | neighbours Y+      5 fragment -> node | neighbours Y-
+//   6 block sums | leaf albedo sums | node values | neighbours Z+ | probe input
+//   7 level totals | leaf normal sums | given leaf values | neighbours Z- | probe output
 #define SVO_OCCUPIED 0x80000000u
 #define SVO_PTR 0x7FFFFFFFu
 

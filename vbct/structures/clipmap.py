@@ -42,6 +42,7 @@ import numpy as np
 
 from vbct.errors import VbctError
 from vbct.gl import Gpu, read_texture_level
+from vbct.gl_limits import supported_3d_texture_size
 from vbct.gpu_scene import GpuScene, set_uniforms
 from vbct.passes.base import Frame, RenderPass
 from vbct.passes.voxelize import (
@@ -154,9 +155,10 @@ class ClipmapStructure(VoxelStructure):
         # What the cone tracer samples: every level's storage copied with wrap borders into one atlas
         # texture (clipmap_atlas.comp), so one sampler serves all levels.
         depth = levels * (n + 2)
-        if depth > gpu.caps.max_3d_texture_size:
+        max_3d = supported_3d_texture_size(gpu.caps.max_3d_texture_size)
+        if depth > max_3d:
             raise VbctError(f"clipmap {n}^3 x {levels}: the levels' sampling atlas would be {depth} texels deep, over "
-                            f"this GL's 3D texture limit of {gpu.caps.max_3d_texture_size}; use fewer --levels or "
+                            f"the 3D texture limit of {max_3d} (vbct/gl_limits.py); use fewer --levels or "
                             f"a smaller --voxels")
         self.atlas = gpu.memory.texture3d(self.name, f"{prefix}radiance_atlas", (n + 2, n + 2, levels * (n + 2)), 4,
                                           "f2")

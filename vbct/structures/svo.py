@@ -53,6 +53,7 @@ import numpy as np
 
 from vbct.errors import VbctError
 from vbct.gl import Gpu, _gl_get_integer, read_texture_level
+from vbct.gl_limits import supported_3d_texture_size, supported_ssbo_bytes
 from vbct.gpu_scene import GpuScene, set_uniforms
 from vbct.passes.base import Frame, RenderPass
 from vbct.passes.voxelize import (
@@ -79,6 +80,13 @@ THESIS_PASSES = {"svo_voxel_list": "Voxel list construction", "svo_octree": "Oct
 TRAVERSALS = ("cached", "topdown")
 SCAN_BLOCK = 1024  # nodes per work group in svo_scan.comp
 MEM_PREFIX = "svo_"  # GpuMemory names are global across groups: keep ours apart from other structures'
+# Storage-buffer bindings (shaders/structures/svo.glsl lists them): all below the 8 binding points every GL
+# driver has (vbct/gl_limits.py), so numbers are reused by passes that never run together.
+SSBO_LEAF_EMISSION, SSBO_LEAF_POSITION, SSBO_FRAGMENTS, SSBO_NODE_CHILD, SSBO_NODE_PARENT, SSBO_FRAGMENT_NODES = \
+    0, 1, 2, 3, 4, 5
+SSBO_LEAF_ATTRIBUTES, SSBO_LEAF_ALBEDO, SSBO_LEAF_NORMAL, SSBO_NODE_VALUES, SSBO_FRAGMENT_VALUES = 2, 6, 7, 6, 7
+SSBO_BLOCK_SUMS, SSBO_LEVEL_OCCUPIED, SSBO_PROBE_IN, SSBO_PROBE_OUT = 6, 7, 6, 7
+SSBO_NEIGHBOURS = (0, 1, 2, 5, 6, 7)  # X+ X- Y+ Y- Z+ Z-
 
 
 @dataclass
@@ -117,7 +125,7 @@ class SvoStructure(LatticeStructure):
         self.radiance_scale = radiance_scale(scene)
         self.emission_scale = emission_scale(scene)
         options = getattr(settings, "options", {}) or {}
-        limit = _gl_get_integer(GL_MAX_SHADER_STORAGE_BLOCK_SIZE) or (128 << 20)
+        limit = supported_ssbo_bytes(_gl_get_integer(GL_MAX_SHADER_STORAGE_BLOCK_SIZE))  # 128 MiB everywhere
         self.max_binding_bytes = int(limit)
         # One fragment list's cap (the binding limit; tests force a small one to exercise the x slabs).
         self.max_list_bytes = min(int(options.get("svo_max_list_bytes", limit)), self.max_binding_bytes)
@@ -167,9 +175,9 @@ class SvoStructure(LatticeStructure):
                 "u_svo_brick_cols": (int(self.brick_cols[0]), int(self.brick_cols[1]))}
 
     def _bind_pool(self, child: moderngl.Buffer | None = None) -> None:
-        (child or self.node_child).bind_to_storage_buffer(3)
+        (child or self.node_child).bind_to_storage_buffer(SSBO_NODE_CHILD)
         if self.node_parent is not None:
-            self.node_parent.bind_to_storage_buffer(4)
+            self.node_parent.bind_to_storage_buffer(SSBO_NODE_PARENT)
 
     def _empty_layout(self) -> None:
         D = self.depth
@@ -412,21 +420,21 @@ class SvoStructure(LatticeStructure):
         pool_u = {"u_svo_depth": D, "u_svo_leaf_brick_base": 0, "u_svo_brick_cols": (1, 1)}
         ctx = self.gpu.ctx
         for d in range(1, D + 1):
-            scratch.bind_to_storage_buffer(3)
+            scratch.bind_to_storage_buffer(SSBO_NODE_CHILD)
             for f in self.lists:
                 if not f.count:
                     continue
-                f.buffer.bind_to_storage_buffer(2)
+                f.buffer.bind_to_storage_buffer(SSBO_FRAGMENTS)
                 assert f.nodes is not None
-                f.nodes.bind_to_storage_buffer(5)
+                f.nodes.bind_to_storage_buffer(SSBO_FRAGMENT_NODES)
                 set_uniforms(flag, **pool_u, u_count=f.count, u_level=d)
                 self._run(flag, f.count, 256)
             ctx.memory_barrier()
             blocks = -(-int(count[d]) // SCAN_BLOCK)
             if blocks * 4 > block_sums.size:
                 block_sums = self._buffer("block_sums", blocks * 4)
-            block_sums.bind_to_storage_buffer(6)
-            result.bind_to_storage_buffer(7)
+            block_sums.bind_to_storage_buffer(SSBO_BLOCK_SUMS)
+            result.bind_to_storage_buffer(SSBO_LEVEL_OCCUPIED)
             chunk_base = int(occ[:d].sum())
             uniforms = dict(pool_u, u_offset=int(offset[d]), u_count=int(count[d]), u_blocks=blocks,
                             u_chunk_base=chunk_base, u_is_leaf=int(d == D), u_result=d)
@@ -446,8 +454,8 @@ class SvoStructure(LatticeStructure):
                     ctx.copy_buffer(bigger, scratch, size=int(offset[d + 1]) * 4)
                     mem.release(MEM_PREFIX + scratch_names[1 - which])
                     scratch = bigger
-                    scratch.bind_to_storage_buffer(3)
-                    block_sums.bind_to_storage_buffer(6)
+                    scratch.bind_to_storage_buffer(SSBO_NODE_CHILD)
+                    block_sums.bind_to_storage_buffer(SSBO_BLOCK_SUMS)
             set_uniforms(scans[2], **uniforms)
             scans[2].run(blocks)
             ctx.memory_barrier()
@@ -479,12 +487,13 @@ class SvoStructure(LatticeStructure):
         self.leaf_position = self._buffer("leaf_position", L * 4, zero=True)
         self.leaf_attributes = self._buffer("leaf_attributes", L * 16, zero=True)
         # Brick pool: 3x3x3 texels per brick, as near a cube of bricks as the 3D texture limit allows.
-        per_axis = max(1, self.gpu.caps.max_3d_texture_size // 3)
+        max_3d = supported_3d_texture_size(self.gpu.caps.max_3d_texture_size)
+        per_axis = max(1, max_3d // 3)
         cx = max(1, min(per_axis, math.ceil(B ** (1 / 3))))
         cy = max(1, min(per_axis, math.ceil(math.sqrt(B / cx))))
         cz = max(1, math.ceil(B / (cx * cy)))
         if cz > per_axis:
-            raise VbctError(f"SVO {self.n}^3: {B:,} bricks do not fit a {self.gpu.caps.max_3d_texture_size}^3 "
+            raise VbctError(f"SVO {self.n}^3: {B:,} bricks do not fit a {max_3d}^3 "
                             f"brick pool texture; use a smaller --voxels")
         self.brick_cols = (cx, cy, cz)
         self.bricks = self.gpu.memory.texture3d(self.name, MEM_PREFIX + "bricks", (3 * cx, 3 * cy, 3 * cz), 4, "f2")
@@ -506,20 +515,22 @@ class SvoStructure(LatticeStructure):
         defines = {"HAS_EMISSION": 1} if self.emission else {}
         acc = self._prog("svo_leaf_accumulate.comp", **defines)
         self._bind_pool()
-        self._bind_leaf_buffers()
+        self._bind_leaf_sums()
+        self.leaf_position.bind_to_storage_buffer(SSBO_LEAF_POSITION)
         for f in self.lists:
             if not f.count:
                 continue
-            f.buffer.bind_to_storage_buffer(2)
+            f.buffer.bind_to_storage_buffer(SSBO_FRAGMENTS)
             assert f.nodes is not None
-            f.nodes.bind_to_storage_buffer(5)
+            f.nodes.bind_to_storage_buffer(SSBO_FRAGMENT_NODES)
             set_uniforms(acc, **self._pool_uniforms(), u_count=f.count)
             self._run(acc, f.count, 256)
         self.gpu.ctx.memory_barrier()
         res = self._prog("svo_leaf_resolve.comp", **defines)
         self.counters.reset()
-        self.counters.bind()
-        self._bind_leaf_buffers()
+        self._bind_leaf_sums()
+        self.counters.bind()  # binding 1, where the accumulation had the leaf positions
+        self.leaf_attributes.bind_to_storage_buffer(SSBO_LEAF_ATTRIBUTES)
         set_uniforms(res, **self._pool_uniforms(), u_count=L, u_fractional=int(self.settings.coverage == "msaa"))
         self._run(res, L, 256)
         self.gpu.ctx.memory_barrier()
@@ -527,20 +538,17 @@ class SvoStructure(LatticeStructure):
         check_accumulator_overflow(c, f"SVO {self.n}^3 leaves")
         self.work["leaves_resolved"] = int(c[4])
 
-    def _bind_leaf_buffers(self) -> None:
-        self.leaf_albedo.bind_to_storage_buffer(8)
-        self.leaf_normal.bind_to_storage_buffer(9)
+    def _bind_leaf_sums(self) -> None:
+        self.leaf_albedo.bind_to_storage_buffer(SSBO_LEAF_ALBEDO)
+        self.leaf_normal.bind_to_storage_buffer(SSBO_LEAF_NORMAL)
         if self.leaf_emission is not None:
-            self.leaf_emission.bind_to_storage_buffer(10)
-        self.leaf_position.bind_to_storage_buffer(11)
-        self.leaf_attributes.bind_to_storage_buffer(12)
-        self.node_values.bind_to_storage_buffer(13)
+            self.leaf_emission.bind_to_storage_buffer(SSBO_LEAF_EMISSION)
 
     def find_neighbours(self) -> None:
         prog = self._prog("svo_neighbours.comp")
         self._bind_pool()
         for k, buf in enumerate(self.neighbours):
-            buf.bind_to_storage_buffer(14 + k)
+            buf.bind_to_storage_buffer(SSBO_NEIGHBOURS[k])
         for d in range(1, self.depth + 1):
             cnt = int(self.level_count[d])
             if not cnt:
@@ -555,7 +563,9 @@ class SvoStructure(LatticeStructure):
             return
         prog = self._prog("svo_inject.comp")
         self._bind_pool()
-        self._bind_leaf_buffers()
+        self.leaf_position.bind_to_storage_buffer(SSBO_LEAF_POSITION)
+        self.leaf_attributes.bind_to_storage_buffer(SSBO_LEAF_ATTRIBUTES)
+        self.node_values.bind_to_storage_buffer(SSBO_NODE_VALUES)
         shadows.bind_lights(prog)
         set_uniforms(prog, **self._pool_uniforms(), u_count=L,
                      u_lattice_origin=tuple(float(x) for x in self.lattice.origin),
@@ -567,7 +577,7 @@ class SvoStructure(LatticeStructure):
     def mipmap_insert(self) -> None:
         prog = self._prog("svo_mipmap_insert.comp")
         self._bind_pool()
-        self.node_values.bind_to_storage_buffer(13)
+        self.node_values.bind_to_storage_buffer(SSBO_NODE_VALUES)
         for d in range(self.depth - 1, -1, -1):
             cnt = int(self.level_count[d])
             if not cnt or not self.leaf_total:
@@ -583,7 +593,7 @@ class SvoStructure(LatticeStructure):
             return
         prog = self._prog("svo_brick.comp")
         self._bind_pool()
-        self.node_values.bind_to_storage_buffer(13)
+        self.node_values.bind_to_storage_buffer(SSBO_NODE_VALUES)
         self.bricks.bind_to_image(0, read=False, write=True)
         set_uniforms(prog, **self._pool_uniforms(), u_offset=int(self.level_offset[d]), u_count=cnt, u_level=d)
         self._run(prog, cnt, 64)
@@ -614,11 +624,12 @@ class SvoStructure(LatticeStructure):
             vals = self.gpu.memory.buffer(self.name, MEM_PREFIX + "fragment_values", data=v.tobytes())
             prog = self._prog("svo_leaf_values.comp")
             self._bind_pool()
-            self._bind_leaf_buffers()
-            self.lists[0].buffer.bind_to_storage_buffer(2)
+            self.leaf_position.bind_to_storage_buffer(SSBO_LEAF_POSITION)
+            self.node_values.bind_to_storage_buffer(SSBO_NODE_VALUES)
+            self.lists[0].buffer.bind_to_storage_buffer(SSBO_FRAGMENTS)
             assert self.lists[0].nodes is not None
-            self.lists[0].nodes.bind_to_storage_buffer(5)
-            vals.bind_to_storage_buffer(20)
+            self.lists[0].nodes.bind_to_storage_buffer(SSBO_FRAGMENT_NODES)
+            vals.bind_to_storage_buffer(SSBO_FRAGMENT_VALUES)
             set_uniforms(prog, **self._pool_uniforms(), u_count=len(c))
             self._run(prog, len(c), 256)
             self.gpu.ctx.memory_barrier()
@@ -712,8 +723,8 @@ def probe_sequence(gpu: Gpu, structure: SvoStructure, positions: np.ndarray, dia
     dst = gpu.memory.buffer("svo_probe", "svo_probe_out", reserve=data.nbytes)
     try:
         structure.bind(prog, BRICK_UNIT)
-        src.bind_to_storage_buffer(21)
-        dst.bind_to_storage_buffer(22)
+        src.bind_to_storage_buffer(SSBO_PROBE_IN)
+        dst.bind_to_storage_buffer(SSBO_PROBE_OUT)
         set_uniforms(prog, u_count=len(pos), u_sequential=1)
         prog.run(1)
         gpu.ctx.memory_barrier()
