@@ -94,7 +94,7 @@ def cmd_info(args: argparse.Namespace) -> int:
         print(f"{k:<12} {v}")
     print("capabilities:")
     for k, v in caps.as_dict().items():
-        if k not in ("renderer", "vendor", "version"):
+        if k not in ("renderer", "vendor", "version", "limits"):  # limits: in --json
             print(f"  {k:<30} {v}")
     return 0
 

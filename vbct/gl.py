@@ -14,12 +14,11 @@ from typing import Any
 import moderngl
 
 from vbct.errors import CapabilityError
+from vbct.gl_limits import SUPPORTED_LIMITS, driver_limits
 
-# What later passes need (checked once at start-up so a missing feature fails with its name, not deep
-# inside a pass).
-MIN_3D_TEXTURE_SIZE = 512
-MIN_IMAGE_UNITS = 8
-MIN_SSBO_BINDINGS = 8
+# What later passes need is checked once at start-up, so a missing feature fails with its name, not deep
+# inside a pass: every entry of vbct.gl_limits.SUPPORTED_LIMITS, the table every shader is checked against
+# (tests/test_gl_limits.py), so the requirements are what the shaders bind.
 
 GL_MAX_IMAGE_UNITS = 0x8F38
 GL_MAX_SHADER_STORAGE_BUFFER_BINDINGS = 0x90DD
@@ -99,6 +98,7 @@ class Capabilities:
     max_geometry_output_vertices: int
     atomic_float: bool
     is_llvmpipe: bool
+    limits: dict[str, int] = field(default_factory=dict)  # the driver's values of SUPPORTED_LIMITS' keys
 
     @classmethod
     def query(cls, ctx: moderngl.Context) -> Capabilities:
@@ -129,6 +129,7 @@ class Capabilities:
             max_geometry_output_vertices=get(GL_MAX_GEOMETRY_OUTPUT_VERTICES),
             atomic_float="GL_NV_shader_atomic_float" in ext,
             is_llvmpipe="llvmpipe" in renderer.lower() or "softpipe" in renderer.lower(),
+            limits=driver_limits() if ctx.version_code >= 430 else {},
         )
 
     def missing(self) -> list[str]:
@@ -136,16 +137,10 @@ class Capabilities:
         out = []
         if self.version_code < 450:
             out.append(f"OpenGL 4.5 core (have {self.version})")
-        if self.max_3d_texture_size < MIN_3D_TEXTURE_SIZE:
-            out.append(f"3D textures of {MIN_3D_TEXTURE_SIZE}^3 (max {self.max_3d_texture_size})")
-        if self.max_image_units < MIN_IMAGE_UNITS:
-            out.append(f"{MIN_IMAGE_UNITS} image units for image load/store and atomics (have {self.max_image_units})")
-        if self.max_ssbo_bindings < MIN_SSBO_BINDINGS:
-            out.append(f"{MIN_SSBO_BINDINGS} shader storage buffer bindings (have {self.max_ssbo_bindings})")
-        if self.max_compute_invocations < 256:
-            out.append(f"compute shaders with 256 invocations per group (have {self.max_compute_invocations})")
-        if self.max_geometry_output_vertices < 16:
-            out.append("geometry shaders")
+        for name, need in SUPPORTED_LIMITS.items():
+            have = self.limits.get(name)
+            if have is not None and have < need:
+                out.append(f"GL_{name} >= {need} (have {have})")
         return out
 
     def require(self) -> None:

@@ -87,6 +87,11 @@ def _glsl_literal(value: object) -> str:
     return str(value)
 
 
+# Every (stage files, defines, aliases) compiled from the project's shaders/ in this process, in the form of
+# vbct.gl_limits.Variant's fields: tests/test_gl_limits.py checks that VARIANTS lists each of them.
+COMPILED_VARIANTS: set[tuple[tuple[str, ...], tuple, tuple]] = set()
+
+
 class ShaderLibrary:
     """Compiles and caches programs by (stage files, defines)."""
 
@@ -107,6 +112,7 @@ class ShaderLibrary:
         aliases = aliases or {}
         key = ("program", vertex, fragment, geometry, tuple(sorted(defines.items())), tuple(sorted(aliases.items())))
         if key not in self._cache:
+            self._record(tuple(f for f in (vertex, fragment, geometry) if f), defines, aliases)
             stages = {"vertex_shader": vertex, "fragment_shader": fragment, "geometry_shader": geometry}
             sources = {k: self.source(v, defines, aliases) for k, v in stages.items() if v}
             try:
@@ -121,12 +127,17 @@ class ShaderLibrary:
         aliases = aliases or {}
         key = ("compute", name, tuple(sorted(defines.items())), tuple(sorted(aliases.items())))
         if key not in self._cache:
+            self._record((name,), defines, aliases)
             src = self.source(name, defines, aliases)
             try:
                 self._cache[key] = self.ctx.compute_shader(src.text)
             except Exception as exc:
                 raise ShaderError(_explain(exc, {"compute_shader": src})) from None
         return self._cache[key]  # type: ignore[return-value]
+
+    def _record(self, stages: tuple[str, ...], defines: dict[str, object], aliases: dict[str, str]) -> None:
+        if self.root == shader_dir():
+            COMPILED_VARIANTS.add((stages, tuple(sorted(defines.items())), tuple(sorted(aliases.items()))))
 
     def release(self) -> None:
         for prog in self._cache.values():
