@@ -6,6 +6,8 @@ past a limit fail and shaders at the limit pass."""
 from __future__ import annotations
 
 import dataclasses
+import shutil
+import subprocess
 from pathlib import Path
 
 import pytest
@@ -219,3 +221,23 @@ def test_accumulator_tiles_respect_the_3d_texture_limit(gpu: Gpu) -> None:
     with pytest.raises(VbctError, match="2050-texel 3D texture, over the 2048"):
         VoxelAccumulators(gpu, "limits_test", (1025, 4, 4), emission=False)
     assert gpu.memory.entries == before  # nothing allocated
+
+
+# ------------------------------------------------------------------------ a second GLSL front end
+_GLSLANG = shutil.which("glslangValidator")
+_EXTENSIONS = {"vertex": "vert", "fragment": "frag", "geometry": "geom", "compute": "comp"}
+
+
+@pytest.mark.skipif(_GLSLANG is None, reason="glslangValidator not installed (Debian glslang-tools; .ci/run has it)")
+def test_glslang_accepts_every_stage(gpu: Gpu, tmp_path: Path) -> None:
+    """Khronos' reference compiler on every stage of every variant: GLSL that Mesa tolerates but the spec (and
+    so a stricter driver's compiler) rejects fails here. Its limits file does not model the driver limits
+    (issue 10), which is why the counting above is done by GL introspection."""
+    files = []
+    for i, v in enumerate(VARIANTS):
+        for stage, text in v.sources(gpu.shaders).items():
+            path = tmp_path / f"v{i:03d}_{stage}.{_EXTENSIONS[stage]}"
+            path.write_text(text)
+            files.append(path)
+    run = subprocess.run([str(_GLSLANG), *map(str, files)], capture_output=True, text=True, timeout=300)
+    assert run.returncode == 0, run.stdout[-4000:] + run.stderr[-2000:]
