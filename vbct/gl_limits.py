@@ -1,12 +1,14 @@
 """GL resource limits every shader must stay within, and the check that counts what a linked program uses.
 
-``SUPPORTED_LIMITS`` is the limits table: the OpenGL 4.5 core profile's minimum maxima (spec, chapter 23
-"State Tables", table 23.53-23.67 "Implementation Dependent Values"; the numbers as extracted in
-github.com/geometrian/parse-GL-minimum-limits, gl4.5.txt). A conformant 4.5 driver -- NVIDIA, AMD, Intel's
-and Mesa's (llvmpipe included) -- exposes at least these, and some expose no more: NVIDIA's GL driver
-reports exactly 8 image units and 8 image uniforms per stage and refuses a program past them (link error
-C7624, issue 10). A shader inside the table therefore links everywhere we claim to run. Where this project
-needs more than the minimum it says so here and in ``EXCEEDS_MINIMUM`` (nothing does today).
+``SUPPORTED_LIMITS`` is the limits table: the OpenGL 4.5 core profile's minimum maxima (the spec's
+implementation-dependent state tables in chapter 23; values as extracted in
+github.com/geometrian/parse-GL-minimum-limits, gl4.5.txt). A conformant 4.5 driver -- NVIDIA's, AMD's,
+Intel's, Mesa's -- exposes at least these, and some expose no more: issue 10 reports NVIDIA's GL driver at
+exactly 8 image units and 8 image uniforms per stage, refusing a program past them (link error C7624). A
+shader inside the table therefore links everywhere we claim to run. Each entry's comment gives its spec
+section and, for comparison, what Mesa 22.3.6 llvmpipe (this project's CI driver) reports, measured with
+``driver_limits()``. Where this project needs more than the minimum it says so in ``EXCEEDS_MINIMUM``
+(nothing does today).
 
 ``introspect`` asks the driver what a linked moderngl program really uses (glGetProgramInterfaceiv /
 glGetProgramResourceiv with GL_REFERENCED_BY_*_SHADER: active image and sampler uniforms, shader storage
@@ -25,37 +27,38 @@ from typing import Any
 import moderngl
 
 # GL enum names without the GL_ prefix -> the value every supported driver exposes at least.
+# Comments: spec section of the limit; "llvmpipe N": Mesa 22.3.6 llvmpipe's own value (measured).
 SUPPORTED_LIMITS: dict[str, int] = {
-    # Image load/store (spec 8.26, 11.1.3.7). Minimum 8, and NVIDIA exposes exactly 8 (issue 10, C7624).
-    "MAX_IMAGE_UNITS": 8,                       # image unit numbers (bindings) must be < this
-    "MAX_VERTEX_IMAGE_UNIFORMS": 0,             # spec minimum 0: no images in vertex stages
-    "MAX_GEOMETRY_IMAGE_UNIFORMS": 0,           # spec minimum 0: no images in the voxelizer's geometry stage
-    "MAX_FRAGMENT_IMAGE_UNIFORMS": 8,           # spec minimum
-    "MAX_COMPUTE_IMAGE_UNIFORMS": 8,            # spec minimum
-    "MAX_COMBINED_IMAGE_UNIFORMS": 8,           # spec minimum, all stages of a program together
-    # Images + shader storage blocks + fragment outputs of one program (spec 8.26; the token is also
-    # MAX_COMBINED_IMAGE_UNITS_AND_FRAGMENT_OUTPUTS, 0x8F39). Spec minimum.
-    "MAX_COMBINED_SHADER_OUTPUT_RESOURCES": 8,
-    # Shader storage buffers (spec 7.8). Spec minima; vertex/geometry stages may have none.
-    "MAX_SHADER_STORAGE_BUFFER_BINDINGS": 8,    # binding points: block bindings must be < this
-    "MAX_VERTEX_SHADER_STORAGE_BLOCKS": 0,
-    "MAX_GEOMETRY_SHADER_STORAGE_BLOCKS": 0,
-    "MAX_FRAGMENT_SHADER_STORAGE_BLOCKS": 8,
-    "MAX_COMPUTE_SHADER_STORAGE_BLOCKS": 8,
-    "MAX_COMBINED_SHADER_STORAGE_BLOCKS": 8,
-    "MAX_SHADER_STORAGE_BLOCK_SIZE": 1 << 27,   # bytes (2^27 = 128 MiB) in one binding; llvmpipe's own cap too
-    # Textures (spec 8.5, 11.1.3.5). Spec minima.
-    "MAX_3D_TEXTURE_SIZE": 2048,                # per side: atlases that stack levels, tiles or faces
-    "MAX_TEXTURE_SIZE": 16384,
-    "MAX_ARRAY_TEXTURE_LAYERS": 2048,
-    "MAX_TEXTURE_IMAGE_UNITS": 16,              # samplers in the fragment stage
-    "MAX_VERTEX_TEXTURE_IMAGE_UNITS": 16,
-    "MAX_GEOMETRY_TEXTURE_IMAGE_UNITS": 16,
-    "MAX_COMPUTE_TEXTURE_IMAGE_UNITS": 16,
-    "MAX_COMBINED_TEXTURE_IMAGE_UNITS": 80,     # texture unit numbers must be < this (the unit allocator's cap)
-    "MAX_DRAW_BUFFERS": 8,                      # fragment outputs
-    "MAX_COMPUTE_WORK_GROUP_INVOCATIONS": 1024,
-    "MAX_GEOMETRY_OUTPUT_VERTICES": 256,
+    # Image load/store (spec 8.26, 11.1.3.7). 4.5 minimum 8; NVIDIA exposes exactly 8 (issue 10, C7624).
+    "MAX_IMAGE_UNITS": 8,                       # 8.26, llvmpipe 192; unit numbers must be < this
+    "MAX_VERTEX_IMAGE_UNIFORMS": 0,             # 11.1.3.7 minimum 0 (llvmpipe 32): no images in vertex stages
+    "MAX_GEOMETRY_IMAGE_UNIFORMS": 0,           # 11.1.3.7 minimum 0 (llvmpipe 32): none in the voxelizer's GS
+    "MAX_FRAGMENT_IMAGE_UNIFORMS": 8,           # 11.1.3.7, llvmpipe 32
+    "MAX_COMPUTE_IMAGE_UNIFORMS": 8,            # 11.1.3, llvmpipe 32
+    "MAX_COMBINED_IMAGE_UNIFORMS": 8,           # 11.1.3.7, llvmpipe 192; all stages of a program together
+    # Images + shader storage blocks + fragment outputs of one program (8.26; the same token as
+    # MAX_COMBINED_IMAGE_UNITS_AND_FRAGMENT_OUTPUTS, 0x8F39).
+    "MAX_COMBINED_SHADER_OUTPUT_RESOURCES": 8,  # 8.26, llvmpipe 280
+    # Shader storage buffers (spec 7.8); vertex and geometry stages may have none.
+    "MAX_SHADER_STORAGE_BUFFER_BINDINGS": 8,    # 7.8, llvmpipe 80; block bindings must be < this
+    "MAX_VERTEX_SHADER_STORAGE_BLOCKS": 0,      # 7.8 minimum 0 (llvmpipe 16)
+    "MAX_GEOMETRY_SHADER_STORAGE_BLOCKS": 0,    # 7.8 minimum 0 (llvmpipe 16)
+    "MAX_FRAGMENT_SHADER_STORAGE_BLOCKS": 8,    # 7.8, llvmpipe 16
+    "MAX_COMPUTE_SHADER_STORAGE_BLOCKS": 8,     # 7.8, llvmpipe 16
+    "MAX_COMBINED_SHADER_STORAGE_BLOCKS": 8,    # 7.8, llvmpipe 80
+    "MAX_SHADER_STORAGE_BLOCK_SIZE": 1 << 27,   # 7.8: 2^27 bytes = 128 MiB in one binding; llvmpipe the same
+    # Textures (spec 8.5, 11.1.3.5).
+    "MAX_3D_TEXTURE_SIZE": 2048,                # 8.5, llvmpipe 2048; per side: atlases of levels, tiles, faces
+    "MAX_TEXTURE_SIZE": 16384,                  # 8.5, llvmpipe 16384
+    "MAX_ARRAY_TEXTURE_LAYERS": 2048,           # 8.5, llvmpipe 2048
+    "MAX_TEXTURE_IMAGE_UNITS": 16,              # 11.1.3.5, llvmpipe 32; samplers in the fragment stage
+    "MAX_VERTEX_TEXTURE_IMAGE_UNITS": 16,       # 11.1.3.5, llvmpipe 32
+    "MAX_GEOMETRY_TEXTURE_IMAGE_UNITS": 16,     # 11.3.4, llvmpipe 32
+    "MAX_COMPUTE_TEXTURE_IMAGE_UNITS": 16,      # 11.1.3.5, llvmpipe 32
+    "MAX_COMBINED_TEXTURE_IMAGE_UNITS": 80,     # 11.1.3.5, llvmpipe 192; texture unit numbers must be < this
+    "MAX_DRAW_BUFFERS": 8,                      # 17.4.1, llvmpipe 8; fragment outputs
+    "MAX_COMPUTE_WORK_GROUP_INVOCATIONS": 1024,  # 19, llvmpipe 1024
+    "MAX_GEOMETRY_OUTPUT_VERTICES": 256,        # 11.3.4, llvmpipe 1024
 }
 
 # Limits this project needs above the spec minimum (name -> why); checked against the driver at start-up.
