@@ -21,10 +21,7 @@ from typing import Any, NoReturn
 from vbct.argtypes import finite_float, image_size, non_negative_int, positive_float, positive_int
 from vbct.errors import VbctError
 from vbct.outputs import save_json, save_npy, save_png
-from vbct.settings import TERMS as TERM_CHOICES
-from vbct.settings import VIEWS as VIEW_CHOICES
-
-DEFAULT_SIZE = (960, 540)
+from vbct.render_options import DEFAULT_SIZE, add_render_options, render_settings
 
 MIB = 1024 * 1024
 
@@ -38,14 +35,6 @@ class _Parser(argparse.ArgumentParser):
         hint = f" (see: vbct {where} --help)" if where else " (see: vbct --help)"
         sys.stderr.write(f"vbct: error: {message}{hint}\n")
         raise SystemExit(2)
-
-
-def _terms(text: str) -> tuple[str, ...]:
-    terms = tuple(t.strip() for t in text.split(",") if t.strip())
-    unknown = [t for t in terms if t not in TERM_CHOICES]
-    if unknown or not terms:
-        raise argparse.ArgumentTypeError(f"bad terms '{text}': a comma list of {', '.join(TERM_CHOICES)}")
-    return terms
 
 
 def _bounces(text: str) -> int | str:
@@ -99,30 +88,6 @@ def cmd_info(args: argparse.Namespace) -> int:
 
 
 # ---------------------------------------------------------------------------------------------- render
-def default_structure() -> str:
-    """'dense' once it is built, else 'none' (direct light only)."""
-    from vbct.structures import available_structures
-
-    return "dense" if "dense" in available_structures() else "none"
-
-
-def render_settings(args: argparse.Namespace) -> Any:
-    """RenderSettings from the parsed options: shared ones, the tracer's, and the chosen structure's (a flag of
-    another structure is an error naming whose it is)."""
-    from vbct.options import given
-    from vbct.settings import RenderSettings, TraceSettings
-    from vbct.structures import registry
-
-    w, h = args.size
-    shared = {"terms": args.terms, "view": args.view, "view_level": args.view_level, "exposure": args.exposure,
-              "shadow_size": args.shadow_size, "texture_size": args.texture_size,
-              "memory_budget": getattr(args, "memory_budget", None)}
-    flat = {k: v for k, v in shared.items() if v is not None}
-    flat.update(given(args, [TraceSettings]))
-    flat.update(given(args, registry.settings_classes()))
-    return RenderSettings.create(args.structure or default_structure(), width=w, height=h, **flat)
-
-
 def report_lines(scene_name: str, settings: Any, result: Any, renderer: str, frames: int) -> list[str]:
     """The human-readable summary: per-pass ms, frame ms, skipped passes, the clock, memory per group."""
     w, h = settings.width, settings.height
@@ -227,43 +192,6 @@ def cmd_reference(args: argparse.Namespace) -> int:
 
 
 # ---------------------------------------------------------------------------------------------- parser
-def add_render_options(r: argparse.ArgumentParser) -> None:
-    """Options shared by `vbct render` and `vbct view`."""
-    from vbct.scene.builtin import DEFAULT_SCENE
-
-    scene_help = (f"built-in or shipped scene name (default {DEFAULT_SCENE}), a .toml scene file, "
-                  "or a mesh file (.obj/.gltf/.glb/.ply)")
-    r.add_argument("--scene", default=DEFAULT_SCENE, help=scene_help)
-    r.add_argument("--assets", metavar="DIR", help="external asset root (default $VBCT_ASSETS, else ../shared/scenes)")
-    r.add_argument("--size", type=image_size, default=DEFAULT_SIZE, metavar="WxH", help="image size (default 960x540)")
-    r.add_argument("--time", type=finite_float, default=0.0, metavar="T", help="scene time in seconds (animation)")
-    r.add_argument("--frames", type=positive_int, default=1, metavar="N",
-                   help="render N frames and report the last (steady-state timings); default 1")
-    from vbct.options import add_arguments
-    from vbct.settings import TraceSettings
-    from vbct.structures import registry
-
-    r.add_argument("--structure", choices=registry.choices(), default=None,
-                   help="voxel structure for indirect light (default: dense when built, else none)")
-    add_arguments(r, [TraceSettings])
-    add_arguments(r, registry.settings_classes(), owners=lambda classes: _owners(classes))
-    r.add_argument("--terms", type=_terms, metavar="LIST", help="comma list of direct,diffuse,specular,ao "
-                   "(default all)")
-    r.add_argument("--view", choices=VIEW_CHOICES, help="what the image shows (default composite)")
-    r.add_argument("--view-level", type=non_negative_int, metavar="K", help="mip level of the voxels view")
-    r.add_argument("--exposure", type=positive_float, metavar="E", help="exposure before tone mapping (default 1)")
-    r.add_argument("--shadow-size", type=positive_int, metavar="N", help="sun shadow map size (default 2048)")
-    r.add_argument("--texture-size", type=positive_int, metavar="N", help="texture array layer size (default 512)")
-
-
-def _owners(classes: list[type]) -> str:
-    """' [clipmap]' after the help of a flag only some structures have."""
-    from vbct.structures import registry
-
-    names = [n for n in registry.names() if registry.spec(n).settings in classes]
-    return "" if len(names) == len(registry.names()) else f" [{', '.join(names)}]"
-
-
 def build_parser() -> argparse.ArgumentParser:
     from vbct.scene.builtin import DEFAULT_SCENE
 

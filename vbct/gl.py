@@ -16,6 +16,7 @@ import moderngl
 from vbct.errors import CapabilityError
 from vbct.gl_limits import SUPPORTED_LIMITS, driver_limits
 from vbct.gpu_memory import GpuMemory
+from vbct.shaders import ShaderLibrary, glsl_version
 
 # What later passes need is checked once at start-up, so a missing feature fails with its name, not deep
 # inside a pass: every entry of vbct.gl_limits.SUPPORTED_LIMITS, the table every shader is checked against
@@ -77,10 +78,6 @@ def restore_egl_context(saved: tuple[int, int, int, int] | None) -> None:
     egl = _egl()
     if saved is not None and egl is not None:
         egl.eglMakeCurrent(*saved)
-
-
-def glsl_version(ctx: moderngl.Context) -> int:
-    return 460 if ctx.version_code >= 460 else 450
 
 
 @dataclass
@@ -216,12 +213,10 @@ class Gpu:
     caps: Capabilities
     clock: PassClock
     memory: GpuMemory
-    shaders: Any  # vbct.shaders.ShaderLibrary (typed loosely: shaders imports this module)
+    shaders: ShaderLibrary
 
     @classmethod
     def create(cls, ctx: moderngl.Context | None = None, clock: str | None = None) -> Gpu:
-        from vbct.shaders import ShaderLibrary
-
         ctx = ctx or create_headless_context()
         caps = Capabilities.query(ctx)
         caps.require()

@@ -3,12 +3,16 @@
 Built from the shared passes (vbct.passes.registry: each pass class says when a frame needs it) and the
 structure's own passes. ``RenderGraph`` orders them so that every pass runs after the writers of what it reads
 (ties keep the given order), and refuses a graph in which a pass reads a resource nothing writes, two passes
-write one resource, or a written resource goes unread (except the graph's declared outputs and resources a
-pass merely ``provides``). Errors name the pass and the resource.
+write one resource, a written resource goes unread (except the graph's declared outputs and resources a pass
+merely ``provides``), or a pass's code reads or writes a name it does not declare (found in its source before
+the first frame; ``Frame.read``/``write`` check again while it runs). Errors name the pass and the resource.
 """
 
 from __future__ import annotations
 
+import ast
+import inspect
+import textwrap
 from collections.abc import Callable, Iterator, Sequence
 from contextlib import AbstractContextManager, nullcontext
 from typing import Any
@@ -85,7 +89,50 @@ def _ordered(passes: list[RenderPass]) -> list[RenderPass]:
     return order
 
 
+def _frame_accesses(fn: Any, depth: int = 0, seen: set[int] | None = None) -> set[tuple[str, str]]:
+    """("read"|"write", name) for every ``frame.read("name")`` / ``frame.write("name", ...)`` with a literal
+    name in ``fn``, following ``self.method(frame, ...)`` calls two levels deep: what a pass touches, known
+    before it runs."""
+    seen = seen if seen is not None else set()
+    target = getattr(fn, "__func__", fn)
+    if id(target) in seen or depth > 2:
+        return set()
+    seen.add(id(target))
+    try:
+        tree = ast.parse(textwrap.dedent(inspect.getsource(target)))
+    except (OSError, TypeError, SyntaxError):
+        return set()
+    found: set[tuple[str, str]] = set()
+    owner = getattr(fn, "__self__", None)
+    for node in ast.walk(tree):
+        if not (isinstance(node, ast.Call) and isinstance(node.func, ast.Attribute)):
+            continue
+        f = node.func
+        if (f.attr in ("read", "write") and isinstance(f.value, ast.Name) and f.value.id == "frame" and node.args
+                and isinstance(node.args[0], ast.Constant) and isinstance(node.args[0].value, str)):
+            found.add((f.attr, node.args[0].value))
+        elif (owner is not None and isinstance(f.value, ast.Name) and f.value.id == "self"
+              and any(isinstance(a, ast.Name) and a.id == "frame" for a in node.args)):
+            method = getattr(owner, f.attr, None)
+            if callable(method):
+                found |= _frame_accesses(method, depth + 1, seen)
+    return found
+
+
+def _check_accesses(p: RenderPass) -> None:
+    """A pass whose code reads or writes a resource it does not declare fails here, before any frame."""
+    code = [p.execute, *([p._run] if hasattr(p, "_run") else [])]  # StructurePass runs a structure method
+    for fn in code:
+        for kind, name in sorted(_frame_accesses(fn)):
+            declared = p.reads if kind == "read" else (*p.writes, *p.provides)
+            if name not in declared:
+                raise GraphError(f"pass '{p.name}' {kind}s '{name}', which it does not declare in its "
+                                 f"{'reads' if kind == 'read' else 'writes'}")
+
+
 def _check(passes: list[RenderPass], outputs: tuple[str, ...]) -> None:
+    for p in passes:
+        _check_accesses(p)
     read = {r for p in passes for r in p.reads}
     written = {r for p in passes for r in p.writes}
     for name in outputs:

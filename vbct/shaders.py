@@ -14,13 +14,17 @@ from pathlib import Path
 import moderngl
 
 from vbct.errors import ShaderError
-from vbct.gl import glsl_version
 from vbct.paths import shader_dir
 
 LINE_STRIDE = 100_000
 _INCLUDE = re.compile(r'^\s*#\s*include\s+"([^"]+)"\s*$')
 _MESA_POS = re.compile(r"\b(\d+):(\d+)\((\d+)\)")
 _NV_POS = re.compile(r"\b(\d+)\((\d+)\)\s*:")
+
+
+def glsl_version(ctx: moderngl.Context) -> int:
+    """The GLSL version shaders are compiled as: 460 where the context is 4.6, else 450."""
+    return 460 if ctx.version_code >= 460 else 450
 
 
 class ShaderSource:

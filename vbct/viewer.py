@@ -75,9 +75,9 @@ def run_viewer(args: argparse.Namespace) -> int:
     import glfw
     import moderngl
 
-    from vbct.cli import render_settings  # the same options as `vbct render`
     from vbct.gl import Gpu, enable_mesa_gl46
     from vbct.passes.base import Fullscreen
+    from vbct.render_options import render_settings  # the same options as `vbct render`
     from vbct.renderer import Renderer
     from vbct.scene.camera_path import save_camera_path
     from vbct.scene.model import CameraKey, CameraPath

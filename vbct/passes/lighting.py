@@ -67,8 +67,8 @@ class CompositePass(RenderPass):
         self.gpu.ctx.disable(moderngl.DEPTH_TEST)
         units = Units.for_program(self.name)
         frame.read("gbuffer").bind(prog, units)
-        indirect = frame.read("indirect") if self.traced else None
-        specular = frame.read("specular") if self.traced else None
+        traced = {name: frame.read(name) for name in self.reads if name in ("indirect", "specular")}
+        indirect, specular = traced.get("indirect"), traced.get("specular")
         for name, tex in (("t_direct", frame.read("direct")), ("t_indirect", indirect or self.black),
                           ("t_specular", specular or self.black)):
             unit = units.texture()
