@@ -1,0 +1,49 @@
+"""Lifetime: 20 renderers of each structure built, rendered and released on one shared Gpu leave 0 accounted
+bytes and no GL object alive. GpuMemory records every object it makes; after each release the GL itself is asked
+(glIsBuffer, glIsTexture, ...) whether the names that renderer held still exist, before anything reuses them."""
+
+from __future__ import annotations
+
+import ctypes
+
+import moderngl
+import pytest
+
+from vbct.gl import Gpu, raw_gl
+from vbct.renderer import Renderer, RenderSettings
+from vbct.scene.builtin import closed_box
+
+CONFIGS = {"none": {}, "dense": {"voxels": 16}, "clipmap": {"voxels": 16, "levels": 2}, "svo": {"voxels": 16}}
+_IS = {moderngl.Buffer: "glIsBuffer", moderngl.Texture: "glIsTexture", moderngl.Texture3D: "glIsTexture",
+       moderngl.TextureArray: "glIsTexture", moderngl.Framebuffer: "glIsFramebuffer",
+       moderngl.VertexArray: "glIsVertexArray", moderngl.Sampler: "glIsSampler"}
+
+
+def _alive(obj: object) -> bool:
+    fn = _IS.get(type(obj))
+    glo = getattr(obj, "glo", getattr(obj, "_glo", 0))
+    if fn is None or not glo or glo < 0:
+        return False
+    return bool(getattr(raw_gl(), fn)(ctypes.c_uint(glo)))
+
+
+@pytest.mark.parametrize("structure", list(CONFIGS))
+def test_twenty_renderers_release_everything(structure: str) -> None:
+    gpu = Gpu.create()
+    try:
+        scene = closed_box()
+        for i in range(20):
+            settings = RenderSettings.create(structure, width=16, height=16, shadow_size=64, **CONFIGS[structure])
+            r = Renderer(scene, settings, gpu=gpu)
+            r.render(time=0.1 * i)
+            held = [e.obj for k, e in gpu.memory.entries.items() if k[0].startswith(r.namespace)]
+            assert held and all(_alive(o) for o in held if type(o) in _IS)
+            assert sum(r.gpu.memory.by_group().values()) == 0  # queried outside its namespace: nothing of ours
+            r.release()
+            assert gpu.memory.live_objects(r.namespace) == []
+            assert not [o for o in held if _alive(o)], f"renderer {i}: GL objects outlive release"
+        assert gpu.memory.entries == {}
+        assert sum(gpu.memory.by_group().values()) == 0
+    finally:
+        gpu.release()
+        gpu.ctx.release()
