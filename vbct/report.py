@@ -207,16 +207,12 @@ def read_gbuffer(renderer: Any, name: str) -> np.ndarray:
 def surface_mask(emission: np.ndarray, dilate: int = 1) -> np.ndarray:
     """(H, W) bool: pixels that are not emitters, nor within ``dilate`` pixels of one (the reference
     antialiases an emitter's edge over its pixels, the rasterizer does not: those pixels differ by ~L)."""
+    from scipy import ndimage
+
     em = np.asarray(emission)[..., :3].max(axis=2) > 0.0
-    grown = em.copy()
-    for _ in range(dilate):
-        g = grown.copy()
-        g[1:] |= grown[:-1]
-        g[:-1] |= grown[1:]
-        g[:, 1:] |= grown[:, :-1]
-        g[:, :-1] |= grown[:, 1:]
-        grown = g
-    return ~grown
+    if dilate <= 0:
+        return ~em
+    return ~ndimage.binary_dilation(em, structure=ndimage.generate_binary_structure(2, 1), iterations=dilate)
 
 
 def image_metrics(img: np.ndarray, ref: np.ndarray, exposure: float,

@@ -18,6 +18,7 @@ from __future__ import annotations
 from collections.abc import Sequence
 
 import numpy as np
+from scipy import ndimage
 
 __all__ = [
     "dilate",
@@ -134,23 +135,12 @@ def dilate(mask: np.ndarray, radius: int = 1) -> np.ndarray:
 
     Voxels beyond the array are treated as empty; the result has the input's shape.
     """
-    out = np.asarray(mask, dtype=bool).copy()
     if radius < 0:
         raise ValueError(f"radius must be >= 0, got {radius}")
-    # The cube is separable: dilate along x, then y, then z.
-    for axis in range(out.ndim):
-        src = out
-        out = src.copy()
-        n = src.shape[axis]
-        for sh in range(1, radius + 1):
-            if sh >= n:
-                break
-            lo = [slice(None)] * src.ndim
-            hi = [slice(None)] * src.ndim
-            lo[axis], hi[axis] = slice(0, n - sh), slice(sh, n)
-            out[tuple(lo)] |= src[tuple(hi)]
-            out[tuple(hi)] |= src[tuple(lo)]
-    return out
+    mask = np.asarray(mask, dtype=bool)
+    if radius == 0:
+        return mask.copy()
+    return ndimage.binary_dilation(mask, structure=np.ones((2 * radius + 1,) * mask.ndim, dtype=bool))
 
 
 def mip_chain(values: np.ndarray) -> list[np.ndarray]:
