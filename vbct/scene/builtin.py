@@ -277,8 +277,8 @@ def _grille_texture(w: int = 128, h: int = 64) -> Texture:
     return Texture(pixels=rgba)
 
 
-def _atrium_build(with_mover: bool) -> Scene:
-    mats = [
+def _atrium_materials() -> list[Material]:
+    return [
         Material("stone", (0.70, 0.64, 0.55), roughness=0.8, specular=0.0),
         Material("floor", (0.52, 0.47, 0.41), roughness=0.6, specular=0.03),
         Material("column", (0.74, 0.70, 0.62), roughness=0.7, specular=0.01),
@@ -289,25 +289,26 @@ def _atrium_build(with_mover: bool) -> Scene:
         Material("crate", (0.45, 0.30, 0.17), roughness=0.75, specular=0.02),
         Material("mover", (0.90, 0.55, 0.10), roughness=0.4, specular=0.04),
     ]
-    mi = {m.name: i for i, m in enumerate(mats)}
-    parts: list[MeshPart] = []
 
-    # floor (also under the galleries) and outer walls: thick boxes outside the footprint, faces inward.
+
+def _atrium_shell(mi: dict[str, int]) -> list[MeshPart]:
+    """Floor (also under the galleries) and outer walls: thick boxes outside the footprint, faces inward."""
     b = _Builder()
     gx, gz = np.meshgrid(np.linspace(_X0, _X1, 11), np.linspace(-_ZW, _ZW, 7), indexing="ij")
     b.grid(np.stack([gx, np.zeros_like(gx), gz], axis=-1), hint=Y)  # 2 m tiles: no huge triangles
-    parts.append(b.part(mi["floor"], "floor"))
+    floor = b.part(mi["floor"], "floor")
     b = _Builder()
     t = 0.4
     b.box((_X0 - t, 0, -_ZW - t), (_X1 + t, _WALL_TOP, -_ZW), faces="zZY", max_edge=2.5)  # long walls
     b.box((_X0 - t, 0, _ZW), (_X1 + t, _WALL_TOP, _ZW + t), faces="zZY", max_edge=2.5)
     b.box((_X0 - t, 0, -_ZW), (_X0, _WALL_TOP, _ZW), faces="xXY", max_edge=2.5)  # short end walls
     b.box((_X1, 0, -_ZW), (_X1 + t, _WALL_TOP, _ZW), faces="xXY", max_edge=2.5)
-    parts.append(b.part(mi["stone"], "walls"))
+    return [floor, b.part(mi["stone"], "walls")]
 
-    # arcades: arch bays, columns (base + shaft + capital), end pilasters, gallery slabs
+
+def _atrium_arcades(mi: dict[str, int], bays: np.ndarray) -> list[MeshPart]:
+    """Arch bays, columns (base + shaft + capital), end pilasters, gallery slabs, balustrade screens."""
     arches, cols, slabs, grille = _Builder(), _Builder(), _Builder(), _Builder()
-    bays = np.arange(_X0, _X1 - 1e-6, _BAY)
     R = _BAY / 2 - _CAP
     for side in (-1.0, 1.0):
         zc = side * _ZA
@@ -332,10 +333,12 @@ def _atrium_build(with_mover: bool) -> Scene:
         z_in, z_out = sorted((zc + side * _ARC_D / 2, side * _ZW))
         for ybot, ytop in ((4.3, 4.5), (8.8, 9.0)):  # gallery floor slab, gallery roof
             slabs.box((_X0, ybot, z_in), (_X1, ytop, z_out), faces="yY", max_edge=2.5)
-    parts += [arches.part(mi["stone"], "arcades"), cols.part(mi["column"], "columns"),
-              slabs.part(mi["stone"], "gallery_slabs"), grille.part(mi["grille"], "balustrades")]
+    return [arches.part(mi["stone"], "arcades"), cols.part(mi["column"], "columns"),
+            slabs.part(mi["stone"], "gallery_slabs"), grille.part(mi["grille"], "balustrades")]
 
-    # hanging cloths in the upper arcade, in front of the balustrades, alternating colours
+
+def _atrium_cloths(mi: dict[str, int], mats: list[Material], bays: np.ndarray) -> list[MeshPart]:
+    """Hanging cloths in the upper arcade, in front of the balustrades, alternating colours."""
     cloth_mats = [mi["cloth_red"], mi["cloth_green"], mi["cloth_blue"]]
     cloths = {m: _Builder() for m in cloth_mats}
     k = 0
@@ -345,25 +348,34 @@ def _atrium_build(with_mover: bool) -> Scene:
             cloths[cloth_mats[k % 3]].cloth((x + 0.35, 7.6, z), (x + _BAY - 0.35, 7.6, z), 2.6,
                                            (0, 0, -side), sag=0.25, bulge=0.25)
             k += 1
-    parts += [bld.part(m, f"cloth_{mats[m].name.split('_')[1]}") for m, bld in cloths.items()]
+    return [bld.part(m, f"cloth_{mats[m].name.split('_')[1]}") for m, bld in cloths.items()]
 
-    # blocks on the court floor (shadow casters)
+
+def _atrium_blocks(mi: dict[str, int]) -> MeshPart:
+    """Blocks on the court floor (shadow casters)."""
     b = _Builder()
     b.box((-5.5, 0, -1.6), (-4.5, 1.0, -0.6))
     b.box((-5.3, 1.0, -1.4), (-4.7, 1.6, -0.8), yaw_deg=20)
     b.box((1.0, 0, 1.2), (4.0, 0.55, 1.8))
     b.box((-1.0, 0, -2.3), (-0.2, 0.8, -1.5), yaw_deg=35)
     b.box((-8.0, 0, 1.6), (-7.0, 1.4, 2.6), yaw_deg=-15)
-    parts.append(b.part(mi["crate"], "blocks"))
+    return b.part(mi["crate"], "blocks")
 
-    dynamic: list[DynamicObject] = []
-    if with_mover:
-        b = _Builder()
-        b.box((-0.35, -0.35, -0.35), (0.35, 0.35, 0.35))
-        keys = [Keyframe(0.0, (-6.0, 0.35, 1.5), (0, 0, 0)), Keyframe(3.0, (0.0, 0.35, -1.0), (0, 120, 0)),
-                Keyframe(6.0, (6.0, 0.35, 1.0), (0, 240, 0)), Keyframe(9.0, (-6.0, 0.35, 1.5), (0, 360, 0))]
-        dynamic.append(DynamicObject("mover", [b.part(mi["mover"], "mover")], Animation(keys, loop=True)))
 
+def _atrium_mover(mi: dict[str, int]) -> DynamicObject:
+    b = _Builder()
+    b.box((-0.35, -0.35, -0.35), (0.35, 0.35, 0.35))
+    keys = [Keyframe(0.0, (-6.0, 0.35, 1.5), (0, 0, 0)), Keyframe(3.0, (0.0, 0.35, -1.0), (0, 120, 0)),
+            Keyframe(6.0, (6.0, 0.35, 1.0), (0, 240, 0)), Keyframe(9.0, (-6.0, 0.35, 1.5), (0, 360, 0))]
+    return DynamicObject("mover", [b.part(mi["mover"], "mover")], Animation(keys, loop=True))
+
+
+def _atrium_build(with_mover: bool) -> Scene:
+    mats = _atrium_materials()
+    mi = {m.name: i for i, m in enumerate(mats)}
+    bays = np.arange(_X0, _X1 - 1e-6, _BAY)
+    parts = [*_atrium_shell(mi), *_atrium_arcades(mi, bays), *_atrium_cloths(mi, mats, bays), _atrium_blocks(mi)]
+    dynamic = [_atrium_mover(mi)] if with_mover else []
     sun_dir = _unit(np.array([0.35, 1.0, 0.3]))  # from +x+z: lights the -z arcade and the x=-10 wall
     return Scene(
         name="atrium" if with_mover else "atrium_static",
