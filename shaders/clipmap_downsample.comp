@@ -6,7 +6,7 @@ layout(rgba16f, binding = 0) uniform readonly image3D u_src;   // level k-1
 layout(rgba16f, binding = 1) uniform writeonly image3D u_dst;  // level k
 uniform ivec3 u_box_min;     // level-k lattice voxels
 uniform ivec3 u_box_max;
-uniform ivec3 u_dst_origin;  // global index of level k's lattice voxel 0
+uniform ivec3 u_dst_origin;  // global index of level k's lattice voxel 0, mod u_n (only g mod N matters)
 uniform int u_n;             // voxels per level side
 
 ivec3 wrap_n(ivec3 g) {

@@ -1,6 +1,8 @@
 // Indirect light for every G-buffer pixel: N diffuse cones (cosine-distributed directions, equal weights),
 // one specular cone along the mirror direction (aperture from roughness), AO from the diffuse cones.
 // Outputs: t_indirect = (mean diffuse-cone radiance = E / pi, AO), t_specular = (specular * cone radiance).
+// Everything is camera-relative: G-buffer positions are world - eye, and the structure's uniforms are bound
+// relative to the eye (VoxelStructure.bind's origin), so the eye is the origin here.
 #include "common/brdf.glsl"
 #include "structure.glsl"
 #include "conetrace.glsl"
@@ -9,7 +11,6 @@ uniform sampler2D g_albedo;
 uniform sampler2D g_normal;
 uniform sampler2D g_position;
 uniform sampler2D g_geometric;
-uniform vec3 u_eye;
 uniform int u_cone_count;
 uniform vec3 u_cone_dirs[32];     // tangent space, z = normal
 uniform float u_diffuse_tan_half; // tan(aperture / 2)
@@ -18,7 +19,7 @@ uniform float u_diffuse_step;
 uniform float u_specular_step;
 uniform int u_trace_diffuse;
 uniform int u_trace_specular;
-uniform mat4 u_inv_view_proj;
+uniform mat4 u_inv_view_proj;    // clip -> camera-relative world
 uniform float u_view_level_diameter;
 layout(location = 0) out vec4 out_indirect;
 layout(location = 1) out vec4 out_specular;
@@ -28,13 +29,13 @@ void main() {
 #ifdef VIEW_VOXELS
     // Debug view: the voxels of one level, ray-marched from the camera (unpremultiplied radiance).
     vec4 far_clip = u_inv_view_proj * vec4(v_texcoord * 2.0 - 1.0, 1.0, 1.0);
-    vec3 dir = normalize(far_clip.xyz / far_clip.w - u_eye);
+    vec3 dir = normalize(far_clip.xyz / far_clip.w);
     TraceState state;
-    initTraceState(state, u_eye, dir);
+    initTraceState(state, vec3(0.0), dir);
     vec3 c = vec3(0.0);
     float step_len = 0.5 * u_view_level_diameter;
     for (int i = 0; i < 4096; ++i) {
-        vec4 s = sampleVoxels(state, u_eye + dir * (float(i) * step_len), u_view_level_diameter);
+        vec4 s = sampleVoxels(state, dir * (float(i) * step_len), u_view_level_diameter);
         if (s.a > 0.3) { c = s.rgb / s.a * u_radiance_unscale; break; }
     }
     out_indirect = vec4(c, 1.0);
@@ -70,7 +71,7 @@ void main() {
     }
     vec3 spec = vec3(0.0);
     if (u_trace_specular != 0 && specular > 0.0) {
-        vec3 V = normalize(u_eye - pos.xyz);
+        vec3 V = normalize(-pos.xyz);
         vec3 R = reflect(-V, N);
         // Cone half-angle from the GGX lobe width: tan(half) ~ alpha, at least ~0.6 degrees.
         float alpha = roughness * roughness;

@@ -1,4 +1,5 @@
-// Direct lighting of the G-buffer: every light, shadowed, with the shared BRDF.
+// Direct lighting of the G-buffer: every light, shadowed, with the shared BRDF. Positions and the light
+// uniforms are camera-relative (the eye is the origin).
 #include "common/brdf.glsl"
 #include "common/lights.glsl"
 in vec2 v_texcoord;
@@ -6,7 +7,6 @@ uniform sampler2D g_albedo;
 uniform sampler2D g_normal;
 uniform sampler2D g_position;
 uniform sampler2D g_geometric;
-uniform vec3 u_eye;
 out vec4 out_radiance;
 
 void main() {
@@ -16,7 +16,7 @@ void main() {
     vec4 alb = texelFetch(g_albedo, px, 0);
     vec4 nr = texelFetch(g_normal, px, 0);
     vec3 Ng = texelFetch(g_geometric, px, 0).xyz;
-    vec3 V = normalize(u_eye - pos.xyz);
+    vec3 V = normalize(-pos.xyz);
     vec3 sum = vec3(0.0);
     for (int i = 0; i < light_count(); ++i) {
         vec3 L, E;

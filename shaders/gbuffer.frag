@@ -1,16 +1,16 @@
-// G-buffer: albedo+specular, shading normal+roughness, world position, emission, geometric normal.
+// G-buffer: albedo+specular, shading normal+roughness, camera-relative position, emission, geometric normal.
+// Positions are relative to the eye (v_world is world - eye, composed in float64 on the CPU), so they keep
+// float32's relative precision wherever the scene is; every consumer works relative to the eye.
 #define FRAGMENT_DERIVATIVES
 #include "common/material.glsl"
-in vec3 v_world;
+in vec3 v_world;  // world - eye
 in vec3 v_normal;
 in vec2 v_uv;
 flat in int v_material;
 
-uniform vec3 u_eye;
-
 layout(location = 0) out vec4 g_albedo;    // rgb albedo, a specular weight
 layout(location = 1) out vec4 g_normal;    // xyz shading normal (world, facing the viewer), w roughness
-layout(location = 2) out vec4 g_position;  // xyz world position, w = 1 where geometry was drawn
+layout(location = 2) out vec4 g_position;  // xyz world position - eye, w = 1 where geometry was drawn
 layout(location = 3) out vec4 g_emission;  // rgb emitted radiance
 layout(location = 4) out vec4 g_geometric; // xyz geometric normal facing the viewer
 
@@ -18,10 +18,12 @@ void main() {
     vec4 albedo = material_albedo(v_material, v_uv, -1.0);
     if (material_is_hole(v_material, albedo.a)) discard;
 
-    vec3 V = normalize(u_eye - v_world);
-    vec3 Ng = cross(dFdx(v_world), dFdy(v_world));
+    vec3 V = normalize(-v_world);
+    vec3 dx = dFdx(v_world), dy = dFdy(v_world);
+    vec3 Ng = cross(dx, dy);
     float ng_len = length(Ng);
-    Ng = ng_len > 1e-20 ? Ng / ng_len : V;
+    // Degenerate (edge-on) footprint, relative to the footprint's own size: the same at any scene scale.
+    Ng = ng_len > 1e-6 * length(dx) * length(dy) && ng_len > 0.0 ? Ng / ng_len : V;
     if (dot(Ng, V) < 0.0) Ng = -Ng;  // thin two-sided surfaces: shade the side facing the viewer
 
     // Interpolated vertex normal; zero/NaN (degenerate data) falls back to the geometric one.

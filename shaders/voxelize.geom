@@ -33,7 +33,9 @@ vec3 to_projection(vec3 p, int axis) {
 
 void main() {
     vec3 l[3];
-    for (int i = 0; i < 3; ++i) l[i] = (v_world[i] - u_lattice_origin) / u_voxel_size;
+    // The vertex stage already outputs lattice coordinates: u_model is buffer -> lattice, composed in float64
+    // on the CPU (Voxelizer.run), so float32 never holds a world coordinate far from the origin.
+    for (int i = 0; i < 3; ++i) l[i] = v_world[i];
     // Cull triangles wholly outside the clip box before rasterization (a 2-voxel margin: a fragment's
     // centroid depth may extrapolate about a voxel past the triangle, conservative growth about as much).
     for (int c = 0; c < 3; ++c) {

@@ -61,7 +61,7 @@ def _segment_hits(scene: Scene, a, b, parts: tuple[str, ...]) -> bool:
     for part in scene.parts:
         if part.name not in parts:
             continue
-        tri = part.positions.astype(np.float64)[part.indices]
+        tri = part.world_positions()[part.indices]
         e1, e2 = tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]
         pv = np.cross(d, e2)
         det = np.einsum("ij,ij->i", e1, pv)
@@ -84,6 +84,7 @@ def cornell_direct():
     with Renderer(scene, RenderSettings.create(width=SIZE, height=SIZE, terms=("direct",))) as r:
         result = r.render()
         g = {name: _read(t) for name, t in r.resource("gbuffer").textures.items()}
+        g["g_position"] = r.resource("gbuffer").world_positions()  # camera-relative target + the eye (float64)
         g["depth"] = _read(r.resource("gbuffer").depth)
         direct = _read(next(p for p in r.passes if p.name == "direct").target)
         yield scene, _frame(scene, (SIZE, SIZE)), g, direct, result
@@ -226,7 +227,7 @@ def test_alpha_masked_texels_are_discarded() -> None:
     )
     with Renderer(scene, RenderSettings.create(width=64, height=64, view="albedo")) as r:
         hdr = r.render().hdr
-        pos = _read(r.resource("gbuffer").textures["g_position"])
+        pos = r.resource("gbuffer").world_positions()
     frame = _frame(scene, (64, 64))
     for u, z_expected, colour in ((0.2, -1.0, wall_colour), (0.8, 0.0, quad_colour)):
         p = (-1 + 2 * u, 0.1, 0.0)
@@ -247,7 +248,8 @@ def test_atrium_renders_with_shadows() -> None:
     w, h = 128, 72
     with Renderer(scene, RenderSettings.create(width=w, height=h, terms=("direct",), shadow_size=1024)) as r:
         result = r.render()
-        g = {n: _read(r.resource("gbuffer").textures[n]) for n in ("g_position", "g_geometric")}
+        g = {"g_position": r.resource("gbuffer").world_positions(),
+             "g_geometric": _read(r.resource("gbuffer").textures["g_geometric"])}
         direct = _read(next(p for p in r.passes if p.name == "direct").target)
     hdr = result.hdr
     assert np.isfinite(hdr).all()

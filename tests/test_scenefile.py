@@ -110,7 +110,7 @@ def test_static_transform(assets_root: Path, tmp_path: Path) -> None:
     for p, q in zip(scene.parts, ref.parts, strict=True):
         # mm -> m, then 90 deg about Z: (x, y, z) -> (-y, x, z), then the translation.
         expect = np.column_stack([-q.positions[:, 1], q.positions[:, 0], q.positions[:, 2]]) * 0.001 + (1, 2, 3)
-        np.testing.assert_allclose(p.positions, expect, atol=1e-5)
+        np.testing.assert_allclose(p.world_positions(), expect, atol=1e-5)
         rotated_n = np.column_stack([-q.normals[:, 1], q.normals[:, 0], q.normals[:, 2]])
         np.testing.assert_allclose(p.normals, rotated_n, atol=1e-5)  # rotated, still unit (uniform scale)
 
@@ -223,7 +223,7 @@ def test_sponza_scene(sponza_scene: Scene) -> None:
         assert mat.base_color_texture is None  # plain coloured
         for t in np.linspace(0.0, 12.0, 49):  # over more than one loop
             m = obj.animation.matrix(float(t))
-            w = obj.parts[0].positions @ m[:3, :3].T + m[:3, 3]
+            w = obj.parts[0].world_positions() @ m[:3, :3].T + m[:3, 3]
             lo, hi = w.min(axis=0), w.max(axis=0)
             # On the floor (y = -2.5; 1 unit of slack), inside the court's free strip z in [-189, 92].
             assert lo[1] > -3.5 and lo[2] > -189 and hi[2] < 92 and -1000 < lo[0] and hi[0] < 1000, (obj.name, t)

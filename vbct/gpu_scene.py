@@ -3,6 +3,11 @@
 All static geometry is one vertex buffer drawn with a single call (the material index is a vertex
 attribute); each dynamic object is one more draw with its model matrix. Every pass that draws the scene
 (shadow maps, G-buffer, voxelization) uses ``draw`` and the shared vertex layout of shaders/common/scene.vert.
+
+Precision: each vertex buffer holds float32 positions relative to its own origin (the centre of its
+bounds, float64 on the CPU). ``draw`` takes the pass's world -> frame matrix (camera-relative, light-relative
+or world -> lattice) and composes frame @ model @ T(buffer origin) in float64, so ``u_model`` maps the small
+buffer coordinates straight into the pass's small coordinates: no large number ever reaches float32.
 """
 
 from __future__ import annotations
@@ -15,6 +20,7 @@ import numpy as np
 
 from vbct.gl import Gpu
 from vbct.scene.model import MeshPart, Scene, Texture
+from vbct.transforms import translation
 
 VERTEX_FORMAT = "3f 3f 2f 1i"
 VERTEX_ATTRIBUTES = ("in_position", "in_normal", "in_uv", "in_material")
@@ -51,12 +57,23 @@ def mat4_bytes(m: np.ndarray) -> bytes:
     return np.ascontiguousarray(np.asarray(m, dtype="f4").T).tobytes()
 
 
-def _interleave(parts: list[MeshPart]) -> tuple[bytes, bytes, int]:
+def buffer_origin(parts: list[MeshPart]) -> np.ndarray:
+    """The float64 centre of the parts' bounds: the origin their vertex buffer is relative to."""
+    if not parts:
+        return np.zeros(3)
+    lo = np.min([p.bounds()[0] for p in parts if len(p.positions)] or [np.zeros(3)], axis=0)
+    hi = np.max([p.bounds()[1] for p in parts if len(p.positions)] or [np.zeros(3)], axis=0)
+    return (np.asarray(lo, np.float64) + np.asarray(hi, np.float64)) / 2
+
+
+def _interleave(parts: list[MeshPart], origin: np.ndarray) -> tuple[bytes, bytes, int]:
     vertex_chunks, index_chunks, base = [], [], 0
     for part in parts:
         n = part.positions.shape[0]
         v = np.zeros(n, dtype=[("p", "f4", 3), ("n", "f4", 3), ("uv", "f4", 2), ("m", "i4")])
-        v["p"], v["n"], v["uv"], v["m"] = part.positions, part.normals, part.uvs, part.material
+        shift = np.asarray(part.origin, np.float64) - origin  # float64: small once both origins are subtracted
+        v["p"] = part.positions if not shift.any() else np.asarray(part.positions, np.float64) + shift
+        v["n"], v["uv"], v["m"] = part.normals, part.uvs, part.material
         vertex_chunks.append(v.tobytes())
         index_chunks.append((part.indices.astype(np.uint32) + base).tobytes())
         base += n
@@ -70,6 +87,7 @@ class MeshBuffers:
     ibo: moderngl.Buffer
     index_count: int
     vaos: dict[int, moderngl.VertexArray]
+    origin: np.ndarray  # float64 point the buffer's positions are relative to
 
 
 class TextureArrayPacker:
@@ -141,14 +159,16 @@ class GpuScene:
         mem = gpu.memory
         self._vaos: dict[tuple[int, int], moderngl.VertexArray] = {}
 
-        data, indices, count = _interleave(scene.parts)
+        origin = buffer_origin(scene.parts)
+        data, indices, count = _interleave(scene.parts, origin)
         self.static = MeshBuffers(mem.buffer("scene", "static_vertices", data),
-                                  mem.buffer("scene", "static_indices", indices), count, {})
+                                  mem.buffer("scene", "static_indices", indices), count, {}, origin)
         self.dynamic: list[MeshBuffers] = []
         for i, obj in enumerate(scene.dynamic_objects):
-            d, ix, c = _interleave(obj.parts)
+            origin = buffer_origin(obj.parts)
+            d, ix, c = _interleave(obj.parts, origin)
             self.dynamic.append(MeshBuffers(mem.buffer("scene", f"dynamic{i}_vertices", d),
-                                            mem.buffer("scene", f"dynamic{i}_indices", ix), c, {}))
+                                            mem.buffer("scene", f"dynamic{i}_indices", ix), c, {}, origin))
         self._upload_materials(texture_size)
 
     # --- materials and textures ---------------------------------------------------------------------
@@ -219,19 +239,25 @@ class GpuScene:
         return [obj.animation.matrix(time) for obj in self.scene.dynamic_objects]
 
     def draw(self, program: moderngl.Program, time: float = 0.0, static: bool = True, dynamic: bool = True,
-             mode: int = moderngl.TRIANGLES, only_dynamic: int | None = None) -> None:
-        """Draw the static geometry and/or the dynamic objects at ``time`` with ``program``."""
+             mode: int = moderngl.TRIANGLES, only_dynamic: int | None = None,
+             world_to_frame: np.ndarray | None = None) -> None:
+        """Draw the static geometry and/or the dynamic objects at ``time`` with ``program``. ``u_model`` maps
+        buffer coordinates into the pass's frame: ``world_to_frame`` (float64; default identity = world)."""
+        frame = np.eye(4) if world_to_frame is None else np.asarray(world_to_frame, np.float64)
         if static and only_dynamic is None and self.static.index_count:
-            if "u_model" in program:
-                program["u_model"].write(mat4_bytes(np.eye(4)))  # type: ignore[union-attr]
+            self._set_model(program, frame @ translation(self.static.origin))
             self._vao(program, self.static).render(mode, vertices=self.static.index_count)
         if dynamic or only_dynamic is not None:
             for i, (buffers, m) in enumerate(zip(self.dynamic, self.model_matrices(time), strict=True)):
                 if only_dynamic is not None and i != only_dynamic:
                     continue
-                if "u_model" in program:
-                    program["u_model"].write(mat4_bytes(m))  # type: ignore[union-attr]
+                self._set_model(program, frame @ m @ translation(buffers.origin))
                 self._vao(program, buffers).render(mode, vertices=buffers.index_count)
+
+    @staticmethod
+    def _set_model(program: moderngl.Program, model: np.ndarray) -> None:
+        if "u_model" in program:
+            program["u_model"].write(mat4_bytes(model))  # type: ignore[union-attr]
 
     def release(self) -> None:
         for b in [self.static, *self.dynamic]:

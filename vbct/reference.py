@@ -258,13 +258,13 @@ def _mesh(mi: Any, name: str, P: np.ndarray, N: np.ndarray, UV: np.ndarray, F: n
 
 def _world_parts(scene: Scene, time: float) -> list[tuple[str, MeshPart, np.ndarray, np.ndarray]]:
     """(name, part, world positions, world normals) for static parts and dynamic objects at ``time``."""
-    out = [(p.name or f"part{i}", p, np.asarray(p.positions, np.float32), np.asarray(p.normals, np.float32))
+    out = [(p.name or f"part{i}", p, p.world_positions().astype(np.float32), np.asarray(p.normals, np.float32))
            for i, p in enumerate(scene.parts)]
     for obj in scene.dynamic_objects:
         m = obj.animation.matrix(time)
         normal_m = np.linalg.inv(m[:3, :3])  # n' = M^-T n, i.e. row vectors n @ M^-1
         for j, p in enumerate(obj.parts):
-            P = (p.positions.astype(np.float64) @ m[:3, :3].T + m[:3, 3]).astype(np.float32)
+            P = (p.world_positions() @ m[:3, :3].T + m[:3, 3]).astype(np.float32)
             N = p.normals.astype(np.float64) @ normal_m
             N /= np.maximum(np.linalg.norm(N, axis=1, keepdims=True), 1e-30)
             out.append((f"{obj.name}_{p.name or j}", p, P, N.astype(np.float32)))

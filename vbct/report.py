@@ -194,8 +194,12 @@ class Progress:
 
 # ------------------------------------------------------------------------------------------------ metrics
 def read_gbuffer(renderer: Any, name: str) -> np.ndarray:
-    """A G-buffer texture of the last frame as (H, W, C) float32 (8-bit ones scaled to [0, 1]), row 0 at the top."""
-    tex = renderer.resource("gbuffer").textures[name]
+    """A G-buffer texture of the last frame as (H, W, C) float32 (8-bit ones scaled to [0, 1]), row 0 at the top.
+    ``g_position`` comes back in world space (the target holds world - eye; the eye is added in float64)."""
+    gbuffer = renderer.resource("gbuffer")
+    if name == "g_position":
+        return np.ascontiguousarray(np.flipud(gbuffer.world_positions())).astype(np.float32)
+    tex = gbuffer.textures[name]
     w, h = tex.size
     dtype = {"f1": np.uint8, "f2": np.float16, "f4": np.float32}[tex.dtype]
     data = np.frombuffer(tex.read(), dtype=dtype).reshape(h, w, tex.components).astype(np.float32)

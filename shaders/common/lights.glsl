@@ -1,5 +1,6 @@
 // Lights and their shadow maps, shared by direct lighting and radiance injection.
-// Uniforms are set by vbct/passes/shadow.py (ShadowPass.bind_lights).
+// Uniforms are set by vbct/passes/shadow.py (ShadowPass.bind_lights), relative to the caller's origin (the
+// eye for direct light, the lattice origin for injection): positions P passed in are relative to the same.
 #define MAX_POINT_LIGHTS 4
 #define PROFILE_ISOTROPIC 0
 #define PROFILE_COSINE 1
@@ -8,19 +9,20 @@
 uniform int u_has_sun;
 uniform vec3 u_sun_dir;            // unit, towards the sun
 uniform vec3 u_sun_irradiance;     // intensity * colour
-uniform mat4 u_sun_matrix;         // world -> shadow texture coordinates [0,1]^3
+uniform mat4 u_sun_matrix;         // (world - origin) -> shadow texture coordinates [0,1]^3
 uniform float u_sun_texel_world;   // world size of one shadow texel (normal-offset bias)
 uniform sampler2DShadow u_sun_shadow;
 
 uniform int u_point_count;
-uniform vec4 u_point_position[MAX_POINT_LIGHTS];   // xyz, w = profile
+uniform vec4 u_point_position[MAX_POINT_LIGHTS];   // xyz (relative to the origin), w = profile
 uniform vec4 u_point_intensity[MAX_POINT_LIGHTS];  // rgb radiant intensity on the axis
 uniform vec4 u_point_axis[MAX_POINT_LIGHTS];       // xyz unit axis, w = cos(outer angle)
 uniform vec4 u_point_params[MAX_POINT_LIGHTS];     // x cos(inner angle), y shadow-map resolution (per face)
-uniform mat4 u_point_face_matrix[MAX_POINT_LIGHTS * 6];  // world -> clip of each cube face (+X -X +Y -Y +Z -Z)
+uniform mat4 u_point_face_matrix[MAX_POINT_LIGHTS * 6];  // (world - origin) -> clip per cube face (+X -X +Y -Y +Z -Z)
 uniform sampler2DShadow u_point_shadow[MAX_POINT_LIGHTS];  // 3x2 atlas of the 6 faces
 
 uniform float u_shadow_normal_offset;  // normal-offset bias in shadow texels
+uniform float u_light_min_distance;    // a point on a light is this far from it (1e-6 of the scene diagonal)
 
 float pcf(sampler2DShadow map, vec3 coord, vec2 texel, vec2 lo, vec2 hi) {
     float sum = 0.0;
@@ -75,7 +77,7 @@ void light_incident(int i, vec3 P, vec3 N, float offset_texels, out vec3 L, out 
     }
     int k = i - u_has_sun;
     vec3 d = u_point_position[k].xyz - P;
-    float r2 = max(dot(d, d), 1e-12);
+    float r2 = max(dot(d, d), u_light_min_distance * u_light_min_distance);
     L = d * inversesqrt(r2);
     int profile = int(u_point_position[k].w);
     float cos_theta = dot(u_point_axis[k].xyz, -L);

@@ -4,10 +4,13 @@ in vec3 in_normal;
 in vec2 in_uv;
 in int in_material;
 
-uniform mat4 u_model;      // object -> world (identity for static geometry)
-uniform mat4 u_view_proj;  // world -> clip (identity for the voxelizer, whose geometry stage projects)
+// Every pass draws in a small frame of its own, composed in float64 on the CPU (vbct/gpu_scene.py draw):
+// the G-buffer camera-relative (world - eye), shadow maps relative to the light, the voxelizer in lattice
+// coordinates (voxel units). Vertex buffers are relative to their own origin.
+uniform mat4 u_model;      // vertex buffer -> the pass's frame
+uniform mat4 u_view_proj;  // the pass's frame -> clip (identity for the voxelizer, whose geometry stage projects)
 
-out vec3 v_world;
+out vec3 v_world;          // position in the pass's frame (camera-relative world, or lattice coordinates)
 out vec3 v_normal;
 out vec2 v_uv;
 flat out int v_material;
@@ -15,7 +18,10 @@ flat out int v_material;
 void main() {
     vec4 world = u_model * vec4(in_position, 1.0);
     v_world = world.xyz;
-    v_normal = transpose(inverse(mat3(u_model))) * in_normal;
+    // Inverse transpose, rescaled to determinant 1: the frame's scale (1 / voxel size in the voxelizer)
+    // leaves normals unit length however small or large the scene is.
+    mat3 linear = mat3(u_model);
+    v_normal = transpose(inverse(linear)) * in_normal * pow(abs(determinant(linear)), 1.0 / 3.0);
     v_uv = in_uv;
     v_material = in_material;
     gl_Position = u_view_proj * world;

@@ -18,7 +18,7 @@ from vbct.errors import VbctError
 from vbct.gl import Gpu
 from vbct.gpu_scene import GpuScene
 from vbct.scene.model import Camera
-from vbct.transforms import look_at, perspective
+from vbct.transforms import look_at, look_at_rotation, perspective, translation
 
 
 class GraphError(VbctError):
@@ -65,7 +65,18 @@ class Frame:
 
     @property
     def view_proj(self) -> np.ndarray:
+        """World -> clip (float64; the GPU gets ``relative_view_proj`` instead)."""
         return self.projection @ self.view
+
+    @property
+    def relative_view_proj(self) -> np.ndarray:
+        """Camera-relative world (world - eye) -> clip: what the G-buffer draws with."""
+        return self.projection @ look_at_rotation(self.camera.eye, self.camera.target, self.camera.up)
+
+    @property
+    def world_to_camera_relative(self) -> np.ndarray:
+        """World -> camera-relative world (the frame of the G-buffer's positions and the lighting passes)."""
+        return translation(-self.eye)
 
 
 @dataclass

@@ -81,13 +81,13 @@ class ConeTracePass(RenderPass):
         self.gpu.ctx.disable(moderngl.DEPTH_TEST)
         units = Units.for_program(self.name)
         frame.read("gbuffer").bind(prog, units)
-        voxels.bind(prog, units)
+        voxels.bind(prog, units, origin=frame.eye)  # camera-relative, as the G-buffer
         dirs = np.zeros((MAX_CONES, 3), "f4")
         dirs[: len(self.dirs)] = self.dirs
         voxel = float(voxels.voxel_size())
-        lo, hi = voxels.trace_bounds()
+        lo, hi = (np.asarray(b, np.float64) - frame.eye for b in voxels.trace_bounds())
         t = self.trace
-        set_uniforms(prog, u_eye=tuple(frame.eye), u_cone_count=len(self.dirs), u_cone_dirs=dirs,
+        set_uniforms(prog, u_cone_count=len(self.dirs), u_cone_dirs=dirs,
                      u_diffuse_tan_half=math.tan(math.radians(t.aperture_deg) / 2.0), u_voxel=voxel,
                      u_min_step=0.5 * voxel,
                      u_max_distance=float(t.max_distance if t.max_distance is not None else self.diagonal),
@@ -98,7 +98,8 @@ class ConeTracePass(RenderPass):
                      u_radiance_unscale=1.0 / float(voxels.radiance_scale),
                      u_view_level_diameter=voxel * 2.0 ** self.view_level)
         if "u_inv_view_proj" in prog:
-            prog["u_inv_view_proj"].write(mat4_bytes(np.linalg.inv(frame.view_proj)))  # type: ignore[union-attr]
+            inv = np.linalg.inv(frame.relative_view_proj)  # clip -> camera-relative world
+            prog["u_inv_view_proj"].write(mat4_bytes(inv))  # type: ignore[union-attr]
         self._draw(prog)
         frame.write("indirect", self.indirect)
         frame.write("specular", self.specular)

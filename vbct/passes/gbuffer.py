@@ -1,9 +1,11 @@
-"""Deferred G-buffer: albedo+specular (RGBA8), shading normal+roughness, world position, emission,
-geometric normal (float targets), depth. Reads the scene; writes ``gbuffer``."""
+"""Deferred G-buffer: albedo+specular (RGBA8), shading normal+roughness, camera-relative position (world -
+eye: ``GBuffer.eye`` is the eye of the frame drawn), emission, geometric normal (float targets), depth.
+Reads the scene; writes ``gbuffer``."""
 
 from __future__ import annotations
 
 import moderngl
+import numpy as np
 
 from vbct.gl import Gpu
 from vbct.gpu_scene import mat4_bytes, set_uniforms
@@ -30,6 +32,15 @@ class GBuffer:
             tex.filter = (moderngl.NEAREST, moderngl.NEAREST)
         self.depth = mem.depth_texture("gbuffer", "g_depth", size)
         self.fbo = gpu.memory.framebuffer("gbuffer", list(self.textures.values()), self.depth)
+        self.eye = np.zeros(3)  # float64 eye of the last frame: g_position holds world - eye
+
+    def world_positions(self) -> np.ndarray:
+        """(H, W, 4) float64 of the last frame, row 0 at the *bottom* (GL order): xyz world position (eye
+        added back in float64), w = 1 where geometry was drawn."""
+        w, h = self.size
+        rel = np.frombuffer(self.textures["g_position"].read(), dtype="f4").reshape(h, w, 4).astype(np.float64)
+        rel[..., :3] += self.eye * (rel[..., 3:4] != 0.0)
+        return rel
 
     def bind(self, program: moderngl.Program | moderngl.ComputeShader, units: Units) -> None:
         """Bind every target that ``program`` samples, on units from ``units``."""
@@ -58,8 +69,9 @@ class GBufferPass(RenderPass):
         ctx.enable(moderngl.DEPTH_TEST)
         ctx.disable(moderngl.CULL_FACE)
         self.scene.bind_materials()
-        set_uniforms(self.program, u_eye=tuple(frame.eye), **self.scene.material_uniforms())
-        self.program["u_view_proj"].write(mat4_bytes(frame.view_proj))  # type: ignore[union-attr]
-        self.scene.draw(self.program, frame.time)
+        set_uniforms(self.program, **self.scene.material_uniforms())
+        self.program["u_view_proj"].write(mat4_bytes(frame.relative_view_proj))  # type: ignore[union-attr]
+        self.scene.draw(self.program, frame.time, world_to_frame=frame.world_to_camera_relative)
+        self.gbuffer.eye = frame.eye
         frame.write("gbuffer", self.gbuffer)
         return True

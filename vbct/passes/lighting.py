@@ -35,8 +35,7 @@ class DirectLightingPass(RenderPass):
         self.gpu.ctx.disable(moderngl.DEPTH_TEST)
         units = Units.for_program(self.name)
         frame.read("gbuffer").bind(prog, units)
-        frame.read("shadow_maps").bind_lights(prog, units)
-        set_uniforms(prog, u_eye=tuple(frame.eye))
+        frame.read("shadow_maps").bind_lights(prog, units, origin=frame.eye)  # camera-relative, as the G-buffer
         self.quad.draw()
         frame.write("direct", self.target)
         return True

@@ -3,6 +3,11 @@
 Reads the scene geometry; writes ``shadow_maps``. Re-rendered only when a light or a dynamic object moved
 (a static scene renders its shadow maps once). Bias: slope-scaled polygon offset at render time plus a
 normal offset of ``normal_offset_texels`` shadow texels at lookup (shaders/common/lights.glsl).
+
+Precision: the sun map is drawn relative to the scene's centre and each point light's faces relative to the
+light (float64 compositions, see vbct/transforms.py); ``bind_lights`` hands the lookup matrices and light
+positions relative to the caller's origin (the eye, or a voxel lattice's origin). Near plane and the
+closest distance to a light are fractions of the scene diagonal, so every scale behaves the same.
 """
 
 from __future__ import annotations
@@ -16,13 +21,24 @@ from vbct.errors import SceneError
 from vbct.gpu_scene import mat4_bytes, set_uniforms
 from vbct.passes.base import Frame, PassContext, RenderPass
 from vbct.scene.model import PointLight
-from vbct.transforms import CUBE_FACES, look_at, normalize, ortho, perspective
+from vbct.transforms import (
+    CUBE_FACES,
+    look_at,
+    look_at_rotation,
+    normalize,
+    ortho,
+    perspective,
+    relative_to,
+    translation,
+)
 from vbct.units import Units
 
 MAX_POINT_LIGHTS = 4  # shaders/common/lights.glsl
 PROFILE_IDS = {"isotropic": 0, "cosine": 1, "spot": 2}
 # Maps [-1,1] clip space to [0,1] texture space.
 _BIAS = np.array([[0.5, 0, 0, 0.5], [0, 0.5, 0, 0.5], [0, 0, 0.5, 0.5], [0, 0, 0, 1.0]])
+POINT_NEAR_FRACTION = 1e-4  # point-light shadow near plane / scene diagonal
+LIGHT_MIN_DISTANCE_FRACTION = 1e-6  # a shaded point is never closer to a point light than this x diagonal
 
 
 class ShadowPass(RenderPass):
@@ -56,12 +72,17 @@ class ShadowPass(RenderPass):
             self.sun_map = mem.depth_texture("shadow", "sun_shadow", (sun_size, sun_size))
             self.sun_fbo = gpu.memory.framebuffer("shadow", depth=self.sun_map)
             self.sun_matrix, self.sun_texel_world = self._fit_sun()
-        self.point_maps, self.point_fbos, self.point_faces = [], [], []
+        self.point_maps, self.point_fbos = [], []
+        self.point_faces: list[list[np.ndarray | None]] = []  # world -> clip per face (float64)
+        self.point_face_rotations: list[list[np.ndarray | None]] = []  # light-relative world -> clip
         for i, light in enumerate(s.point_lights):
             tex = mem.depth_texture("shadow", f"point{i}_shadow", (3 * point_size, 2 * point_size))
             self.point_maps.append(tex)
             self.point_fbos.append(gpu.memory.framebuffer("shadow", depth=tex))
-            self.point_faces.append(self._face_matrices(light))
+            rotations = self._face_matrices(light)
+            self.point_face_rotations.append(rotations)
+            origin = np.asarray(light.position, dtype=np.float64)
+            self.point_faces.append([None if r is None else r @ translation(-origin) for r in rotations])
         for tex in [self.sun_map, *self.point_maps]:
             if tex is not None:
                 tex.compare_func = "<="  # sampler2DShadow: hardware 2x2 PCF on top of the 3x3 taps
@@ -82,14 +103,15 @@ class ShadowPass(RenderPass):
         pad = 0.01 * self.diagonal
         proj = ortho(a[0] - pad, b[0] + pad, a[1] - pad, b[1] + pad, -b[2] - pad, -a[2] + pad)
         self.sun_view_proj = proj @ view
+        self.sun_centre = centre  # the sun map is drawn relative to it
         texel = max(b[0] - a[0], b[1] - a[1]) / self.sun_size
         return _BIAS @ self.sun_view_proj, float(texel)
 
     def _face_matrices(self, light: PointLight) -> list[np.ndarray | None]:
-        """World -> clip per cube face; None for faces that see only directions the light does not emit."""
-        near = max(self.diagonal * 1e-4, 1e-4)
-        proj = perspective(90.0, 1.0, near, self.diagonal * 2.0)
-        pos = np.asarray(light.position, dtype=np.float64)
+        """Light-relative world (world - light position) -> clip per cube face; None for faces that see only
+        directions the light does not emit."""
+        diagonal = self.diagonal if self.diagonal > 0 else 1.0
+        proj = perspective(90.0, 1.0, diagonal * POINT_NEAR_FRACTION, diagonal * 2.0)
         axis = normalize(np.asarray(light.axis)) if light.profile != "isotropic" else None
         faces: list[np.ndarray | None] = []
         for direction, up in CUBE_FACES:
@@ -104,7 +126,7 @@ class ShadowPass(RenderPass):
                         float(np.dot(d, axis)) <= limit:
                     faces.append(None)
                     continue
-            faces.append(proj @ look_at(pos, pos + d, up))
+            faces.append(proj @ look_at_rotation(np.zeros(3), d, up))
         return faces
 
     # --- rendering --------------------------------------------------------------------------------------
@@ -125,9 +147,12 @@ class ShadowPass(RenderPass):
             if self.sun_fbo is not None:
                 self.sun_fbo.use()
                 self.sun_fbo.clear(depth=1.0)
-                self.program["u_view_proj"].write(mat4_bytes(self.sun_view_proj))  # type: ignore[union-attr]
-                self.scene.draw(self.program, frame.time)
-            for fbo, faces in zip(self.point_fbos, self.point_faces, strict=True):
+                vp = relative_to(self.sun_view_proj, self.sun_centre)
+                self.program["u_view_proj"].write(mat4_bytes(vp))  # type: ignore[union-attr]
+                self.scene.draw(self.program, frame.time, world_to_frame=translation(-self.sun_centre))
+            for fbo, faces, light in zip(self.point_fbos, self.point_face_rotations, self.scene.scene.point_lights,
+                                         strict=True):
+                to_light = translation(-np.asarray(light.position, dtype=np.float64))
                 fbo.use()
                 fbo.clear(depth=1.0)
                 for f, vp in enumerate(faces):
@@ -137,7 +162,7 @@ class ShadowPass(RenderPass):
                     fbo.viewport = ((f % 3) * n, (f // 3) * n, n, n)
                     fbo.use()  # moderngl applies a framebuffer's viewport when it is bound
                     self.program["u_view_proj"].write(mat4_bytes(vp))  # type: ignore[union-attr]
-                    self.scene.draw(self.program, frame.time)
+                    self.scene.draw(self.program, frame.time, world_to_frame=to_light)
         finally:
             ctx.polygon_offset = (0.0, 0.0)
         self._rendered = True
@@ -145,17 +170,22 @@ class ShadowPass(RenderPass):
             f is not None for faces in self.point_faces for f in faces)
         return True
 
-    def bind_lights(self, program: moderngl.Program | moderngl.ComputeShader, units: Units | None = None) -> None:
+    def bind_lights(self, program: moderngl.Program | moderngl.ComputeShader, units: Units | None = None,
+                    origin: np.ndarray | None = None) -> None:
         """Set the uniforms of shaders/common/lights.glsl on ``program`` and bind the shadow maps on units from
-        ``units`` (a fresh allocation for this program when None)."""
+        ``units`` (a fresh allocation for this program when None). Positions and matrices are relative to
+        ``origin`` (float64 world point; default the world origin): the shader's positions must be relative
+        to the same point."""
         units = units or Units.for_program("lights")
         s = self.scene.scene
+        o = np.zeros(3) if origin is None else np.asarray(origin, dtype=np.float64)
         sun_unit = units.texture()
         point_units = [units.texture() for _ in range(MAX_POINT_LIGHTS)]
         # Sampler uniforms always get their own units: two sampler types on one unit is a GL error even
         # when the shader never samples them.
         values: dict[str, object] = {"u_has_sun": int(s.sun is not None), "u_point_count": len(s.point_lights),
                                      "u_shadow_normal_offset": self.normal_offset_texels,
+                                     "u_light_min_distance": LIGHT_MIN_DISTANCE_FRACTION * (self.diagonal or 1.0),
                                      "u_sun_shadow": sun_unit}
         if s.sun is not None:
             assert self.sun_map is not None
@@ -164,19 +194,19 @@ class ShadowPass(RenderPass):
                           u_sun_irradiance=tuple(float(c) * s.sun.intensity for c in s.sun.color),
                           u_sun_texel_world=self.sun_texel_world)
             if "u_sun_matrix" in program:
-                program["u_sun_matrix"].write(mat4_bytes(self.sun_matrix))  # type: ignore[union-attr]
+                program["u_sun_matrix"].write(mat4_bytes(relative_to(self.sun_matrix, o)))  # type: ignore[union-attr]
         n = MAX_POINT_LIGHTS
         pos, inten, axis, params = (np.zeros((n, 4), "f4") for _ in range(4))
         faces = np.tile(np.eye(4, dtype="f4"), (n * 6, 1, 1))
         for i, light in enumerate(s.point_lights):
             self.point_maps[i].use(point_units[i])
-            pos[i] = (*light.position, PROFILE_IDS[light.profile])
+            pos[i] = (*(np.asarray(light.position, dtype=np.float64) - o), PROFILE_IDS[light.profile])
             inten[i, :3] = np.asarray(light.color) * light.intensity
             axis[i] = (*normalize(np.asarray(light.axis)), math.cos(math.radians(light.outer_angle_deg)))
             params[i, :2] = (math.cos(math.radians(light.inner_angle_deg)), self.point_size)
             for f, vp in enumerate(self.point_faces[i]):
                 if vp is not None:
-                    faces[i * 6 + f] = vp
+                    faces[i * 6 + f] = relative_to(vp, o)
         values.update(u_point_position=pos, u_point_intensity=inten, u_point_axis=axis, u_point_params=params)
         set_uniforms(program, **values)
         if "u_point_face_matrix" in program:

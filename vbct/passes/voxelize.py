@@ -22,6 +22,7 @@ from vbct.errors import VbctError
 from vbct.gl import Gpu
 from vbct.gl_limits import SUPPORTED_LIMITS
 from vbct.gpu_scene import GpuScene, set_uniforms
+from vbct.transforms import world_to_lattice
 
 COVERAGES = ("binary", "msaa", "conservative")
 OUTPUTS = ("accumulate", "count", "append")
@@ -42,15 +43,20 @@ class AccumulatorOverflowError(VbctError):
 
 @dataclass
 class Lattice:
-    origin: np.ndarray  # world position of voxel (0,0,0)'s min corner
+    """A voxel lattice. ``origin`` is float64 world; the GPU only ever gets it relative to a nearby point
+    (``uniforms(relative_to=...)``), and the voxelizer draws straight into lattice coordinates."""
+
+    origin: np.ndarray  # world position of voxel (0,0,0)'s min corner (float64)
     voxel_size: float
     dims: tuple[int, int, int]
     storage_dims: tuple[int, int, int] | None = None  # toroidal window (clipmap); default = dims
     wrap_origin: tuple[int, int, int] = (0, 0, 0)
     storage_offset: tuple[int, int, int] = (0, 0, 0)
 
-    def uniforms(self) -> dict[str, object]:
-        return {"u_lattice_origin": tuple(float(x) for x in self.origin), "u_voxel_size": float(self.voxel_size),
+    def uniforms(self, relative_to: np.ndarray | None = None) -> dict[str, object]:
+        """The shaders' lattice uniforms; ``u_lattice_origin`` is origin - relative_to (float64, then cast)."""
+        origin = np.asarray(self.origin, np.float64) - (0.0 if relative_to is None else np.asarray(relative_to))
+        return {"u_lattice_origin": tuple(float(x) for x in origin), "u_voxel_size": float(self.voxel_size),
                 "u_lattice_dims": tuple(int(d) for d in self.dims),
                 "u_storage_dims": tuple(int(d) for d in (self.storage_dims or self.dims)),
                 "u_wrap_origin": tuple(int(x) for x in self.wrap_origin),
@@ -76,6 +82,17 @@ class Lattice:
         return [((x[0], y[0], z[0]), (x[1], y[1], z[1])) for x in pieces[0] for y in pieces[1] for z in pieces[2]]
 
     @classmethod
+    def on_grid(cls, anchor: np.ndarray, voxel_size: float, index: np.ndarray, dims: tuple[int, int, int],
+                storage_dims: tuple[int, int, int] | None = None) -> Lattice:
+        """The lattice whose voxel 0 is voxel ``index`` (int64) of the global grid anchored at ``anchor`` (float64):
+        origin = anchor + index * voxel in float64. Toroidal storage wraps by index mod storage dims."""
+        idx = np.asarray(index, dtype=np.int64)
+        wrap = tuple(int(i) % int(d) for i, d in zip(idx, storage_dims, strict=True)) if storage_dims else (0, 0, 0)
+        return cls(origin=np.asarray(anchor, np.float64) + idx.astype(np.float64) * float(voxel_size),
+                   voxel_size=float(voxel_size), dims=dims, storage_dims=storage_dims,
+                   wrap_origin=wrap)  # type: ignore[arg-type]
+
+    @classmethod
     def cube_around(cls, lo: np.ndarray, hi: np.ndarray, n: int, margin_voxels: float = 2.0) -> Lattice:
         """A cubic N^3 lattice over the bounds (cubic voxels), with a small margin so surfaces on the bounds
         are inside."""
@@ -83,6 +100,15 @@ class Lattice:
         voxel = extent / (n - 2 * margin_voxels) if n > 2 * margin_voxels else extent / n
         centre = (np.asarray(lo) + np.asarray(hi)) / 2
         return cls(origin=centre - voxel * n / 2, voxel_size=voxel, dims=(n, n, n))
+
+
+def snap_index(point: np.ndarray, anchor: np.ndarray, voxel_size: float, multiple: int = 1) -> np.ndarray:
+    """int64 index of the global grid voxel (grid anchored at ``anchor``, float64) holding ``point``, rounded
+    down to a multiple of ``multiple`` voxels. int64: a 10^-4 voxel 10^6 units away is voxel 10^10, past int32."""
+    q = np.floor((np.asarray(point, np.float64) - np.asarray(anchor, np.float64)) / (multiple * float(voxel_size)))
+    if not np.all(np.abs(q) < 2.0 ** 62 / max(multiple, 1)):
+        raise VbctError(f"point {point} is too far from the voxel grid's anchor for 64-bit voxel indices")
+    return q.astype(np.int64) * np.int64(multiple)
 
 
 class Counters:
@@ -235,7 +261,9 @@ class Voxelizer:
             fragment_list.bind_to_storage_buffer(2)
         identity = np.eye(4, dtype="f4")
         prog["u_view_proj"].write(identity.tobytes())  # type: ignore[union-attr]
-        set_uniforms(prog, **lattice.uniforms(), **self.scene.material_uniforms(),
+        # The vertex stage outputs lattice coordinates (buffer -> world -> lattice composed in float64).
+        to_lattice = world_to_lattice(lattice.origin, lattice.voxel_size)
+        set_uniforms(prog, **lattice.uniforms(relative_to=lattice.origin), **self.scene.material_uniforms(),
                      u_clip_min=tuple(float(c) for c in (clip_min or (0.0, 0.0, 0.0))),
                      u_clip_max=tuple(float(c) for c in (clip_max or lattice.dims)),
                      u_raster_size=float(raster), u_emission_scale=tuple(self.emission_scale),
@@ -244,7 +272,8 @@ class Voxelizer:
         for i in range(clip_planes):
             ctx.enable_direct(0x3000 + i)  # GL_CLIP_DISTANCE0..5: the sub-box clip
         try:
-            self.scene.draw(prog, time, static=static, dynamic=dynamic, only_dynamic=only_dynamic)
+            self.scene.draw(prog, time, static=static, dynamic=dynamic, only_dynamic=only_dynamic,
+                            world_to_frame=to_lattice)
         finally:
             for i in range(clip_planes):
                 ctx.disable_direct(0x3000 + i)
@@ -329,9 +358,11 @@ class VoxelShading:
         if self.emission is not None:
             self.emission.bind_to_image(IMAGE_UNIT_EMISSION, read=True, write=False)
         radiance.bind_to_image(IMAGE_UNIT_RADIANCE, read=False, write=True, level=0)
-        shadows.bind_lights(prog)  # type: ignore[attr-defined]
-        set_uniforms(prog, **lattice.uniforms(), u_box_min=tuple(box_min), u_box_max=tuple(box_max),
-                     u_out_offset=tuple(out_offset), u_radiance_scale=float(self.radiance_scale),
+        # Voxel positions and lights relative to the lattice origin: small numbers wherever the lattice is.
+        shadows.bind_lights(prog, origin=lattice.origin)  # type: ignore[attr-defined]
+        set_uniforms(prog, **lattice.uniforms(relative_to=lattice.origin), u_box_min=tuple(box_min),
+                     u_box_max=tuple(box_max), u_out_offset=tuple(out_offset),
+                     u_radiance_scale=float(self.radiance_scale),
                      u_emission_scale=tuple(self.emission_scale), u_bias_voxels=float(bias_voxels))
         _dispatch(prog, box_min, box_max)
         self.gpu.ctx.memory_barrier()

@@ -14,11 +14,12 @@ Conventions (everything downstream relies on them):
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
+
+from vbct.transforms import trs
 
 Vec3 = tuple[float, float, float]
 
@@ -72,19 +73,27 @@ class Material:
 class MeshPart:
     """Triangles sharing one material. Vertices are not shared between parts."""
 
-    positions: np.ndarray  # (V, 3) float32
+    positions: np.ndarray  # (V, 3) float32, relative to ``origin``
     normals: np.ndarray  # (V, 3) float32, unit length (loaders repair zero/NaN normals)
     uvs: np.ndarray  # (V, 2) float32
     indices: np.ndarray  # (T, 3) uint32
     material: int  # index into Scene.materials
     name: str = ""
+    # float64 position of the part's own origin: world (or object) point = origin + positions, so a part far
+    # from the world origin keeps float32 precision in its vertices (the GPU composes the rest in float64).
+    origin: np.ndarray = field(default_factory=lambda: np.zeros(3))
 
     @property
     def triangle_count(self) -> int:
         return int(self.indices.shape[0])
 
+    def world_positions(self) -> np.ndarray:
+        """(V, 3) float64 positions in the space the part lives in (world, or object space)."""
+        return np.asarray(self.positions, np.float64) + np.asarray(self.origin, np.float64)
+
     def bounds(self) -> tuple[np.ndarray, np.ndarray]:
-        return self.positions.min(axis=0), self.positions.max(axis=0)
+        o = np.asarray(self.origin, np.float64)
+        return self.positions.min(axis=0) + o, self.positions.max(axis=0) + o
 
 
 def _segment(times: list[float], t: float, loop: bool) -> tuple[int, float]:
@@ -131,15 +140,7 @@ class Animation:
     def matrix(self, t: float) -> np.ndarray:
         """Model matrix (4x4 float64, column vectors: world = M @ [p, 1]) at time t."""
         k = self.sample(t)
-        rx, ry, rz = (math.radians(a) for a in k.rotation_deg)
-        cx, sx, cy, sy, cz, sz = math.cos(rx), math.sin(rx), math.cos(ry), math.sin(ry), math.cos(rz), math.sin(rz)
-        mx = np.array([[1, 0, 0], [0, cx, -sx], [0, sx, cx]])
-        my = np.array([[cy, 0, sy], [0, 1, 0], [-sy, 0, cy]])
-        mz = np.array([[cz, -sz, 0], [sz, cz, 0], [0, 0, 1]])
-        m = np.eye(4)
-        m[:3, :3] = (mz @ my @ mx) * k.scale
-        m[:3, 3] = k.translation
-        return m
+        return trs(k.translation, k.rotation_deg, k.scale)
 
 
 @dataclass
@@ -257,6 +258,6 @@ class Scene:
             for t in times:
                 m = obj.animation.matrix(t)
                 for p in obj.parts:
-                    w = p.positions @ m[:3, :3].T + m[:3, 3]
+                    w = p.world_positions() @ m[:3, :3].T + m[:3, 3]
                     lo, hi = np.minimum(lo, w.min(axis=0)), np.maximum(hi, w.max(axis=0))
         return lo.astype(np.float64), hi.astype(np.float64)

@@ -81,6 +81,7 @@ from vbct.scene.model import (
     Scene,
     SunLight,
 )
+from vbct.transforms import trs
 
 ASSET_PREFIX = "@assets/"
 
@@ -206,29 +207,25 @@ def resolve_path(raw: str, scene_file: Path, assets: Path | None, key_path: str)
 
 def transform_matrix(scale: tuple[float, float, float], rotate_deg: tuple[float, float, float],
                      translate: tuple[float, float, float]) -> np.ndarray:
-    """4x4 world = T @ Rz @ Ry @ Rx @ S (the same Euler order as model.Animation)."""
-    rx, ry, rz = (math.radians(a) for a in rotate_deg)
-    cx, sx, cy, sy, cz, sz = math.cos(rx), math.sin(rx), math.cos(ry), math.sin(ry), math.cos(rz), math.sin(rz)
-    mx = np.array([[1, 0, 0], [0, cx, -sx], [0, sx, cx]])
-    my = np.array([[cy, 0, sy], [0, 1, 0], [-sy, 0, cy]])
-    mz = np.array([[cz, -sz, 0], [sz, cz, 0], [0, 0, 1]])
-    m = np.eye(4)
-    m[:3, :3] = mz @ my @ mx @ np.diag(scale)
-    m[:3, 3] = translate
-    return m
+    """4x4 world = T @ Rz @ Ry @ Rx @ S (the same Euler order as model.Animation: vbct.transforms.trs)."""
+    return trs(translate, rotate_deg, scale)
 
 
 def transform_part(part: MeshPart, m: np.ndarray) -> MeshPart:
     """A copy of ``part`` with positions and normals (inverse transpose) transformed by the 4x4 ``m``."""
     linear = m[:3, :3]
-    pos = part.positions.astype(np.float64) @ linear.T + m[:3, 3]
+    pos = part.world_positions() @ linear.T + m[:3, 3]
+    # Positions stay relative to the part's (float64) bounds centre: a large translate keeps its precision.
+    origin = (pos.min(axis=0) + pos.max(axis=0)) / 2 if len(pos) else np.zeros(3)
+    pos = pos - origin
     nrm = part.normals.astype(np.float64) @ np.linalg.inv(linear)  # rows: n' = inv(L).T @ n
     length = np.linalg.norm(nrm, axis=1, keepdims=True)
     nrm = np.where(length > 1e-20, nrm / np.maximum(length, 1e-30), (0.0, 1.0, 0.0))
     idx = part.indices[:, ::-1] if np.linalg.det(linear) < 0 else part.indices  # mirroring flips winding
     return MeshPart(positions=np.ascontiguousarray(pos, dtype=np.float32),
                     normals=np.ascontiguousarray(nrm, dtype=np.float32), uvs=part.uvs,
-                    indices=np.ascontiguousarray(idx), material=part.material, name=part.name)
+                    indices=np.ascontiguousarray(idx), material=part.material, name=part.name,
+                    origin=origin)
 
 
 def _read_transform(t: _Table) -> np.ndarray | None:

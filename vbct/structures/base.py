@@ -8,8 +8,10 @@ update it (voxelize, resolve, inject, filter, ...), and provides one GLSL file d
     vec4 sampleVoxels(inout TraceState s, vec3 worldPos, float diameter);  // premultiplied rgb, opacity
     float voxelSizeAt(vec3 worldPos);  // the finest voxel the structure resolves there (start offset, footprint)
 
-that the shared cone tracer (shaders/conetrace.glsl) includes. ``bind`` sets what that file samples. The
-structure's last pass publishes it as the ``voxels`` resource, which the cone tracer reads.
+that the shared cone tracer (shaders/conetrace.glsl) includes. ``bind`` sets what that file samples, with
+every world position relative to ``origin`` (the eye while cone tracing; ``relative_origin``), so the
+sampler's positions are small float32 numbers wherever the scene lies. The structure's last pass publishes
+it as the ``voxels`` resource, which the cone tracer reads.
 """
 
 from __future__ import annotations
@@ -20,6 +22,7 @@ from dataclasses import dataclass
 from typing import Any
 
 import moderngl
+import numpy as np
 
 from vbct.gl import Gpu
 from vbct.gpu_scene import GpuScene
@@ -59,8 +62,10 @@ class VoxelStructure(ABC):
         """Passes that keep the structure up to date, in execution order."""
 
     @abstractmethod
-    def bind(self, program: moderngl.Program | moderngl.ComputeShader, units: Units) -> None:
-        """Bind what ``sampleVoxels`` reads, on texture units and bindings from ``units``."""
+    def bind(self, program: moderngl.Program | moderngl.ComputeShader, units: Units,
+             origin: np.ndarray | None = None) -> None:
+        """Bind what ``sampleVoxels`` reads, on texture units and bindings from ``units``, positions relative
+        to ``origin`` (float64 world; default the world origin)."""
 
     def glsl_defines(self) -> dict[str, object]:
         return {}
@@ -106,6 +111,12 @@ class LatticeStructure(VoxelStructure):
     def trace_bounds(self) -> tuple[Any, Any]:
         lo = self.lattice.origin
         return lo, lo + self.lattice.voxel_size * self.n
+
+
+def relative_origin(point: Any, origin: np.ndarray | None) -> tuple[float, float, float]:
+    """``point - origin`` in float64, as the float32 uniform a sampler gets."""
+    p = np.asarray(point, np.float64) - (0.0 if origin is None else np.asarray(origin, np.float64))
+    return (float(p[0]), float(p[1]), float(p[2]))
 
 
 class StructurePass(RenderPass):

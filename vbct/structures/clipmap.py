@@ -53,8 +53,9 @@ from vbct.passes.voxelize import (
     VoxelShading,
     check_accumulator_overflow,
     scene_has_injected_emission,
+    snap_index,
 )
-from vbct.structures.base import StructurePass, VoxelStructure
+from vbct.structures.base import StructurePass, VoxelStructure, relative_origin
 from vbct.units import Units
 
 Box = tuple[tuple[int, int, int], tuple[int, int, int]]
@@ -162,8 +163,8 @@ class ClipmapStructure(VoxelStructure):
         self.radiance_scale = self.shading[0].radiance_scale
         # Geometry bounds: static once, dynamic objects per frame (levels/boxes outside them draw nothing).
         self.static_box = _static_bounds(scene)
-        self.local_boxes = [(np.min([p.positions.min(axis=0) for p in o.parts], axis=0),
-                             np.max([p.positions.max(axis=0) for p in o.parts], axis=0))
+        self.local_boxes = [(np.min([p.bounds()[0] for p in o.parts], axis=0),
+                             np.max([p.bounds()[1] for p in o.parts], axis=0))
                             for o in scene.scene.dynamic_objects]
         # State kept between frames.
         self.origins: list[np.ndarray | None] = [None] * levels  # o_k, global voxel index of lattice voxel 0
@@ -184,15 +185,12 @@ class ClipmapStructure(VoxelStructure):
         return self.voxel0 * 2.0 ** k
 
     def origin_index(self, eye: np.ndarray, k: int) -> np.ndarray:
-        v = self.level_voxel(k)
-        return (2 * np.floor((np.asarray(eye, np.float64) - self.anchor) / (2 * v)) - self.n // 2).astype(np.int64)
+        return snap_index(eye, self.anchor, self.level_voxel(k), multiple=2) - np.int64(self.n // 2)
 
     def lattice(self, k: int, origin: np.ndarray | None = None) -> Lattice:
         o = self.origins[k] if origin is None else origin
         assert o is not None
-        v = self.level_voxel(k)
-        return Lattice(origin=self.anchor + o * v, voxel_size=v, dims=(self.n,) * 3, storage_dims=(self.n,) * 3,
-                       wrap_origin=tuple(int(x) % self.n for x in o))  # type: ignore[arg-type]
+        return Lattice.on_grid(self.anchor, self.level_voxel(k), o, (self.n,) * 3, storage_dims=(self.n,) * 3)
 
     def inner_box(self, k: int) -> Box | None:
         """Level k's voxels that level k-1 also covers, in level k's lattice voxels."""
@@ -232,11 +230,12 @@ class ClipmapStructure(VoxelStructure):
     def glsl_defines(self) -> dict[str, object]:
         return {"CLIP_LEVELS": self.levels}
 
-    def bind(self, program: moderngl.Program | moderngl.ComputeShader, units: Units) -> None:
+    def bind(self, program: moderngl.Program | moderngl.ComputeShader, units: Units,
+             origin: np.ndarray | None = None) -> None:
         origins, wraps = np.zeros((self.levels, 3), "f4"), np.zeros((self.levels, 3), "f4")
         for k in range(self.levels):
             if self.origins[k] is not None:
-                origins[k] = self.lattice(k).origin
+                origins[k] = relative_origin(self.lattice(k).origin, origin)
                 wraps[k] = (self.origins[k] % self.n) / self.n  # type: ignore[operator]
         unit = units.texture()
         self.atlas.use(unit)
@@ -396,8 +395,10 @@ class ClipmapStructure(VoxelStructure):
                 self.radiance[k - 1].bind_to_image(0, read=True, write=False)
                 self.radiance[k].bind_to_image(1, read=False, write=True)
                 for b in todo:
-                    set_uniforms(prog, u_box_min=b[0], u_box_max=b[1], u_dst_origin=tuple(int(x) for x in own),
-                                 u_n=self.n)
+                    # The shader needs global indices only mod N (N a power of two: (2g + c) mod N depends on
+                    # g mod N alone); the int64 index itself may be past int32 far from the world origin.
+                    set_uniforms(prog, u_box_min=b[0], u_box_max=b[1],
+                                 u_dst_origin=tuple(int(x) % self.n for x in own), u_n=self.n)
                     prog.run(*(-(-(hi - lo) // 4) for lo, hi in zip(b[0], b[1], strict=True)))
                     self.filtered[k] += box_volume(b)
                     self.filtered_boxes[k].append(b)
@@ -478,5 +479,5 @@ def _static_bounds(scene: GpuScene) -> tuple[np.ndarray, np.ndarray]:
     parts = scene.scene.parts
     if not parts:
         return np.full(3, np.inf), np.full(3, -np.inf)
-    return (np.min([p.positions.min(axis=0) for p in parts], axis=0).astype(np.float64),
-            np.max([p.positions.max(axis=0) for p in parts], axis=0).astype(np.float64))
+    return (np.min([p.bounds()[0] for p in parts], axis=0).astype(np.float64),
+            np.max([p.bounds()[1] for p in parts], axis=0).astype(np.float64))

@@ -27,7 +27,7 @@ from vbct.passes.voxelize import (
     check_accumulator_overflow,
     scene_has_injected_emission,
 )
-from vbct.structures.base import LatticeStructure, LatticeUpdate, StructurePass
+from vbct.structures.base import LatticeStructure, LatticeUpdate, StructurePass, relative_origin
 from vbct.units import Units
 
 Box = tuple[tuple[int, int, int], tuple[int, int, int]]
@@ -88,7 +88,8 @@ class DenseStructure(LatticeStructure):
     def glsl_defines(self) -> dict[str, object]:
         return {"DENSE_ANISOTROPIC": 1} if self.directional else {}
 
-    def bind(self, program: moderngl.Program | moderngl.ComputeShader, units: Units) -> None:
+    def bind(self, program: moderngl.Program | moderngl.ComputeShader, units: Units,
+             origin: np.ndarray | None = None) -> None:
         radiance_unit = units.texture()
         self.radiance.use(radiance_unit)
         self.sampler.use(radiance_unit)
@@ -100,7 +101,8 @@ class DenseStructure(LatticeStructure):
             member = program["u_dense_dir"]  # the compiler may shorten the array to the indices it uses
             member.write(numbers[: member.array_length].tobytes())  # type: ignore[union-attr]
         extent = self.lattice.voxel_size * self.n
-        set_uniforms(program, u_dense_radiance=radiance_unit, u_dense_origin=tuple(self.lattice.origin),
+        set_uniforms(program, u_dense_radiance=radiance_unit,
+                     u_dense_origin=relative_origin(self.lattice.origin, origin),
                      u_dense_extent=float(extent), u_dense_voxel=float(self.lattice.voxel_size),
                      u_dense_max_lod=float(self.levels - 1))
 
@@ -113,8 +115,8 @@ class DenseStructure(LatticeStructure):
     def _object_box(self, index: int, time: float) -> Box:
         """Lattice box of a dynamic object at ``time`` (its transformed bounding box, 1 voxel margin)."""
         obj = self.scene.scene.dynamic_objects[index]
-        lo = np.min([p.positions.min(axis=0) for p in obj.parts], axis=0)
-        hi = np.max([p.positions.max(axis=0) for p in obj.parts], axis=0)
+        lo = np.min([p.bounds()[0] for p in obj.parts], axis=0)
+        hi = np.max([p.bounds()[1] for p in obj.parts], axis=0)
         corners = np.array([[x, y, z, 1.0] for x in (lo[0], hi[0]) for y in (lo[1], hi[1]) for z in (lo[2], hi[2])])
         world = (obj.animation.matrix(time) @ corners.T).T[:, :3]
         a = np.floor((world.min(axis=0) - self.lattice.origin) / self.lattice.voxel_size) - 1

@@ -13,10 +13,13 @@ from vbct.gpu_scene import set_uniforms
 from vbct.units import Units
 
 
-def probe_samples(gpu: Gpu, structure: object, positions: np.ndarray, diameters: np.ndarray) -> np.ndarray:
+def probe_samples(gpu: Gpu, structure: object, positions: np.ndarray, diameters: np.ndarray,
+                  origin: np.ndarray | None = None) -> np.ndarray:
     """(M, 4) float32: sampleVoxels(position, diameter) = premultiplied (radiance * radiance_scale, opacity);
-    divide rgb by ``structure.radiance_scale`` for true radiance. ``positions`` (M, 3) world, ``diameters`` (M,)."""
-    pos = np.asarray(positions, dtype=np.float32).reshape(-1, 3)
+    divide rgb by ``structure.radiance_scale`` for true radiance. ``positions`` (M, 3) world, ``diameters`` (M,).
+    ``origin`` (float64 world): the sampler works relative to it, as the cone tracer does relative to the eye."""
+    o = np.zeros(3) if origin is None else np.asarray(origin, np.float64)
+    pos = (np.asarray(positions, dtype=np.float64).reshape(-1, 3) - o).astype(np.float32)
     dia = np.broadcast_to(np.asarray(diameters, dtype=np.float32), (len(pos),))
     if len(pos) == 0:
         return np.zeros((0, 4), np.float32)
@@ -26,7 +29,7 @@ def probe_samples(gpu: Gpu, structure: object, positions: np.ndarray, diameters:
     src = gpu.memory.buffer("probe", "probe_in", data.tobytes())
     dst = gpu.memory.buffer("probe", "probe_out", reserve=data.nbytes)
     try:
-        structure.bind(prog, Units.for_program("probe"))  # type: ignore[attr-defined]
+        structure.bind(prog, Units.for_program("probe"), origin=o)  # type: ignore[attr-defined]
         src.bind_to_storage_buffer(6)
         dst.bind_to_storage_buffer(7)
         set_uniforms(prog, u_probe_count=len(pos))

@@ -66,7 +66,7 @@ from vbct.passes.voxelize import (
     radiance_scale,
     scene_has_injected_emission,
 )
-from vbct.structures.base import LatticeStructure, StructurePass
+from vbct.structures.base import LatticeStructure, StructurePass, relative_origin
 from vbct.units import Units
 
 GL_MAX_SHADER_STORAGE_BLOCK_SIZE = 0x90DE
@@ -207,7 +207,8 @@ class SvoStructure(LatticeStructure):
     def glsl_defines(self) -> dict[str, object]:
         return {"SVO_TOPDOWN": 1} if self.traversal == "topdown" else {}
 
-    def bind(self, program: moderngl.Program | moderngl.ComputeShader, units: Units) -> None:
+    def bind(self, program: moderngl.Program | moderngl.ComputeShader, units: Units,
+             origin: np.ndarray | None = None) -> None:
         if self.bricks is None or self.node_parent is None:
             raise VbctError("the SVO is sampled before it was built (run its passes first)")
         unit = units.texture()
@@ -215,7 +216,7 @@ class SvoStructure(LatticeStructure):
         self.sampler.use(unit)
         units.ssbo(3), units.ssbo(4)  # shaders/structures/svo.glsl: node_child, node_parent
         self._bind_pool()
-        set_uniforms(program, u_svo_bricks=unit, u_svo_origin=tuple(float(x) for x in self.lattice.origin),
+        set_uniforms(program, u_svo_bricks=unit, u_svo_origin=relative_origin(self.lattice.origin, origin),
                      u_svo_voxel=float(self.lattice.voxel_size), u_svo_pool_size=tuple(float(x) for x in
                                                                                          self.bricks.size),
                      **self._pool_uniforms())
@@ -558,9 +559,8 @@ class SvoStructure(LatticeStructure):
         self.leaf_position.bind_to_storage_buffer(SSBO_LEAF_POSITION)
         self.leaf_attributes.bind_to_storage_buffer(SSBO_LEAF_ATTRIBUTES)
         self.node_values.bind_to_storage_buffer(SSBO_NODE_VALUES)
-        shadows.bind_lights(prog)
-        set_uniforms(prog, **self._pool_uniforms(), u_count=L,
-                     u_lattice_origin=tuple(float(x) for x in self.lattice.origin),
+        shadows.bind_lights(prog, origin=self.lattice.origin)  # leaf positions relative to the lattice origin
+        set_uniforms(prog, **self._pool_uniforms(), u_count=L, u_lattice_origin=(0.0, 0.0, 0.0),
                      u_voxel_size=float(self.lattice.voxel_size), u_radiance_scale=float(self.radiance_scale),
                      u_emission_scale=tuple(float(x) for x in self.emission_scale), u_bias_voxels=self.bias_voxels)
         self._run(prog, L, 64)
