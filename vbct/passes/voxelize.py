@@ -93,9 +93,11 @@ class Lattice:
                    wrap_origin=wrap)  # type: ignore[arg-type]
 
     @classmethod
-    def cube_around(cls, lo: np.ndarray, hi: np.ndarray, n: int, margin_voxels: float = 2.0) -> Lattice:
+    def cube_around(cls, lo: np.ndarray, hi: np.ndarray, n: int, margin_voxels: float = 2.5) -> Lattice:
         """A cubic N^3 lattice over the bounds (cubic voxels), with a small margin so surfaces on the bounds
-        are inside."""
+        are inside. The default margin of 2.5 voxels puts the largest axis's bounds mid-voxel: a wall on the
+        bounds never lies on a voxel face, where the last bit of rounding (the scene's position or scale)
+        would decide between two voxel layers (with 2.0, the atrium's end walls flipped a whole layer)."""
         extent = float(np.max(hi - lo))
         voxel = extent / (n - 2 * margin_voxels) if n > 2 * margin_voxels else extent / n
         centre = (np.asarray(lo) + np.asarray(hi)) / 2
