@@ -40,7 +40,7 @@ class ConstantStructure(VoxelStructure):
     def passes(self) -> list:
         return [StructurePass(self, "constant_field", lambda frame: False, writes=("voxels",))]
 
-    def bind(self, program, units) -> None:
+    def bind(self, program, units, origin=None) -> None:
         set_uniforms(program, u_const_radiance=(self.config.radiance,) * 3)
 
     def voxel_size(self) -> float:
