@@ -10,7 +10,6 @@ and bench/results/shadow_<scene>_<size>.png.
 from __future__ import annotations
 
 import argparse
-import json
 from pathlib import Path
 from typing import Any
 
@@ -28,11 +27,11 @@ CHANGED = (0.05, 0.25)  # relative change thresholds
 
 
 def _png(hdr: np.ndarray, path: Path) -> None:
-    from PIL import Image
+    from vbct.outputs import save_rgb8_png
 
     peak = float(np.percentile(hdr, 99.5)) or 1.0
     x = np.clip(hdr / peak, 0.0, 1.0) ** (1 / 2.2)
-    Image.fromarray((x * 255 + 0.5).astype(np.uint8)).save(path)
+    save_rgb8_png(path, (x * 255 + 0.5).astype(np.uint8))
 
 
 def run_scene(gpu: Gpu, name: str, make: Any, sizes: tuple[int, ...], voxels: int) -> dict[str, Any]:
@@ -87,13 +86,17 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--voxels", type=int, default=64)
     args = ap.parse_args()
-    RESULTS.mkdir(parents=True, exist_ok=True)
+    from vbct.measurement_schema import document
+    from vbct.outputs import save_json, save_text
+
     gpu = Gpu.create()
     results = [run_scene(gpu, "atrium", atrium_static, SUN_SIZES, args.voxels),
                run_scene(gpu, "cornell", cornell, POINT_SIZES, args.voxels)]
-    (RESULTS / "shadow_resolution.json").write_text(json.dumps(results, indent=2) + "\n")
+    gl = {"renderer": gpu.caps.renderer, "version": gpu.caps.version}
+    save_json(RESULTS / "shadow_resolution.json", document("shadow_resolution", "atrium,cornell", gl,
+                                                           gpu.clock.name, results=results))
     md = markdown(results)
-    (RESULTS / "shadow_resolution.md").write_text(md)
+    save_text(RESULTS / "shadow_resolution.md", md)
     print(md)
 
 

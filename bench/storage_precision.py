@@ -12,7 +12,6 @@ bench/results/storage_precision.{json,md}.
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 from typing import Any
 
@@ -174,7 +173,7 @@ def markdown(res: dict[str, Any]) -> str:
     for k, v in res["colours"].items():
         lines.append(f"| {k} | " + " | ".join(", ".join(f"{e:.1e}" for e in v[f]) for f in
                                              ("rgba16f", "rgb9e5", "r11g11b10f")) + " |")
-    gl = res["gl"]
+    gl = res["gl_checks"]
     lines += ["", f"## GL image load/store formats ({gl['rgba16f_image_store']['renderer']})", ""]
     lines += [f"- `{k}`: {v}" for k, v in gl["image_formats"].items()]
     t = gl["rgba16f_image_store"]
@@ -193,7 +192,7 @@ def _good(data: dict[str, float], limit: float) -> str:
 
 def findings(res: dict[str, Any]) -> list[str]:
     raw, sc = res["sweep"]["raw"], res["sweep"]["scaled"]
-    t = res["gl"]["rgba16f_image_store"]
+    t = res["gl_checks"]["rgba16f_image_store"]
     return [
         f"- RGBA16F raw: error <= 5e-4 for L in decades {_good(raw['rgba16f'], 5e-4)} only (fp16 normal range "
         "6.1e-5 .. 65504; subnormals below, clamped above): a sun of 1e4 or a dim 1e-5 scene would lose light.",
@@ -216,11 +215,19 @@ def findings(res: dict[str, Any]) -> list[str]:
 
 
 def main() -> None:
-    res: dict[str, Any] = {"sweep": sweep(), "colours": colour_test(), "gl": gl_checks()}
+    from vbct.gl import Gpu
+    from vbct.measurement_schema import document
+    from vbct.outputs import save_json, save_text
+
+    gpu = Gpu.create()  # for the file's GL renderer and clock (the schema's envelope)
+    gl, clock = {"renderer": gpu.caps.renderer, "version": gpu.caps.version}, gpu.clock.name
+    gpu.release()
+    gpu.ctx.release()
+    res: dict[str, Any] = document("storage_precision", "-", gl, clock, sweep=sweep(), colours=colour_test(),
+                                   gl_checks=gl_checks())
     res["findings"] = findings(res)
-    RESULTS.mkdir(parents=True, exist_ok=True)
-    (RESULTS / "storage_precision.json").write_text(json.dumps(res, indent=2) + "\n")
-    (RESULTS / "storage_precision.md").write_text(markdown(res))
+    save_json(RESULTS / "storage_precision.json", res)
+    save_text(RESULTS / "storage_precision.md", markdown(res))
     print(markdown(res))
 
 

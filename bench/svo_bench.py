@@ -1,19 +1,18 @@
 """SVO benchmark: the static build's pass breakdown beside the thesis' Table 5.2, and SVO vs dense cone-trace
-pass times at the same leaf resolution (both SVO traversals). Writes JSON + Markdown into bench/results/.
+pass times at the same leaf resolution (both SVO traversals). Writes JSON (the measurement schema) + Markdown
+into bench/results/.
 
     python bench/svo_bench.py            # sponza (if ../shared/scenes has it, else atrium) at 128^3 and 256^3
     python bench/svo_bench.py --quick    # atrium at 64^3, small image: a minute on llvmpipe
 
-Build times are those of a second, warm build on the same renderer (llvmpipe JIT-compiles every shader at
-its first dispatch, which would otherwise dominate); trace times are medians over steady frames. The clock is
-the renderer's (glFinish + perf_counter on llvmpipe, GL timer queries on GPUs).
+Measured by the harness (vbct.harness): shaders compiled by a compile frame first, so the build frame is the
+build alone; trace times are the median (and p95) over the timed frames of a still camera. The clock is the
+Gpu's (glFinish + perf_counter on llvmpipe, GL timer queries on GPUs).
 """
 
 from __future__ import annotations
 
 import argparse
-import json
-import statistics
 import sys
 from pathlib import Path
 from typing import Any
@@ -21,19 +20,17 @@ from typing import Any
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from vbct.renderer import Renderer, RenderSettings  # noqa: E402
+from vbct.argtypes import add_scene_options, int_item, list_type, positive_int  # noqa: E402
+from vbct.harness import Plan, Session  # noqa: E402
+from vbct.measurement_schema import document  # noqa: E402
+from vbct.outputs import save_json, save_text  # noqa: E402
+from vbct.settings import RenderSettings  # noqa: E402
 from vbct.structures.svo import THESIS_PASSES  # noqa: E402
 
 # Thesis Table 5.2 (Sponza, 512^3, static pass, ms).
 THESIS_MS = {"svo_voxel_list": 4.392, "svo_octree": 2367.21, "svo_neighbours": 26.67, "svo_inject": 3.05,
              "svo_radiance_filter": 10.1, "svo_mipmap_insert": 26.15, "svo_mipmap_filter": 71.1}
 THESIS_TRACE_MS = 213.07  # "Render image", Table 5.3
-
-
-def load(name: str) -> Any:
-    from vbct.scenes import load_scene
-
-    return load_scene(name)
 
 
 def pick_scene(quick: bool, name: str | None) -> str:
@@ -46,48 +43,43 @@ def pick_scene(quick: bool, name: str | None) -> str:
     return "sponza" if "sponza" in scene_names() else "atrium"
 
 
-def run_case(scene_name: str, voxels: int, size: tuple[int, int], frames: int) -> dict[str, Any]:
-    out: dict[str, Any] = {"voxels": voxels}
-    scene = load(scene_name)
+def run_case(session: Session, scene: Any, voxels: int, size: tuple[int, int], frames: int) -> dict[str, Any]:
+    out: dict[str, Any] = {"voxels": voxels, "runs": {}}
     trace: dict[str, float] = {}
     for structure, traversal in (("dense", "cached"), ("svo", "cached"), ("svo", "topdown")):
-        settings = RenderSettings.create(width=size[0], height=size[1], structure=structure, voxels=voxels,
-                                  svo_traversal=traversal)
-        with Renderer(scene, settings) as r:
-            first = r.render(0.0)
-            if structure == "svo" and traversal == "cached":
-                r.structure.built_time = None  # a second, warm build: compile time excluded
-                rebuilt = r.render(0.0)
-                out["build_ms"] = {k: round(rebuilt.passes.get(k, 0.0), 2) for k in THESIS_PASSES}
-                out["first_build_ms"] = {k: round(first.passes.get(k, 0.0), 2) for k in THESIS_PASSES}
-                st = rebuilt.stats["svo"]
-                out["stats"] = {k: st[k] for k in ("depth", "occupied_per_level", "nodes_per_level", "node_count",
-                                                   "bricks", "fragments", "fragment_lists", "memory_bytes")}
-                out["clock"] = rebuilt.clock
-            if structure == "dense":
-                out["dense_memory_bytes"] = first.memory_bytes.get("dense", 0)
-            times = [r.render(0.0).passes["conetrace"] for _ in range(frames)]
-            key = structure if structure == "dense" else f"svo_{traversal}"
-            trace[key] = round(statistics.median(times), 2)
+        extra = {"svo_traversal": traversal} if structure == "svo" else {}
+        settings = RenderSettings.create(structure, width=size[0], height=size[1], voxels=voxels, **extra)
+        m = session.run(scene, settings, Plan("still", frames))
+        key = structure if structure == "dense" else f"svo_{traversal}"
+        block = m.as_dict()
+        out["runs"][key] = {"structure": structure, "svo_traversal": traversal, "measurement": block}
+        trace[key] = block["passes"]["conetrace"]["median"]
+        if key == "svo_cached":
+            out["build_ms"] = {k: block["build"]["passes"].get(k, 0.0) for k in THESIS_PASSES}
+            st = m.last.stats["svo"]
+            out["stats"] = {k: st[k] for k in ("depth", "occupied_per_level", "nodes_per_level", "node_count",
+                                               "bricks", "fragments", "fragment_lists", "memory_bytes")}
+        if key == "dense":
+            out["dense_memory_bytes"] = block["structure_bytes"]
     out["conetrace_ms"] = trace
     out["svo_over_dense"] = {k: round(trace[k] / trace["dense"], 3) for k in ("svo_cached", "svo_topdown")}
     return out
 
 
 def markdown(result: dict[str, Any]) -> str:
-    lines = [f"# SVO benchmark ({result['scene']}, {result['size'][0]}x{result['size'][1]}, {result['renderer']})",
-             "", f"Clock: {result['cases'][0].get('clock', '?')}. Build = second (warm) static build; the first "
-             "includes llvmpipe's shader JIT.", ""]
+    lines = [f"# SVO benchmark ({result['scene']}, {result['size'][0]}x{result['size'][1]}, "
+             f"{result['gl']['renderer']})", "",
+             f"Clock: {result['clock']}. Build = the build frame (shaders compiled before it, vbct.harness); "
+             "cone trace = median of the timed frames.", ""]
     for case in result["cases"]:
         n = case["voxels"]
         st = case["stats"]
         mem = st["memory_bytes"]
         lines += [f"## {n}^3 (depth {st['depth']})", "",
-                  f"| pass | this ({n}^3) ms | first build ms | thesis (512^3, GTX) ms |", "|---|---:|---:|---:|"]
+                  f"| pass | this ({n}^3) ms | thesis (512^3, GTX) ms |", "|---|---:|---:|"]
         for k, label in THESIS_PASSES.items():
-            lines.append(f"| {label} (`{k}`) | {case['build_ms'][k]} | {case['first_build_ms'][k]} | {THESIS_MS[k]} |")
-        total = round(sum(case["build_ms"].values()), 2)
-        lines.append(f"| Sum | {total} | {round(sum(case['first_build_ms'].values()), 2)} | 2508.672 |")
+            lines.append(f"| {label} (`{k}`) | {case['build_ms'][k]:.2f} | {THESIS_MS[k]} |")
+        lines.append(f"| Sum | {sum(case['build_ms'].values()):.2f} | 2508.672 |")
         ct = case["conetrace_ms"]
         lines += ["", "| cone trace pass | ms | vs dense |", "|---|---:|---:|",
                   f"| dense {n}^3 | {ct['dense']} | 1.0 |",
@@ -105,31 +97,29 @@ def markdown(result: dict[str, Any]) -> str:
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="atrium, 64^3, 320x180, 3 frames")
-    ap.add_argument("--scene", default=None)
-    ap.add_argument("--voxels", type=int, nargs="*", default=None)
-    ap.add_argument("--size", default=None, help="WxH")
-    ap.add_argument("--frames", type=int, default=None)
+    add_scene_options(ap, size=(640, 360))
+    ap.set_defaults(scene=None, size=None)  # chosen by --quick and the assets present
+    ap.add_argument("--voxels", type=list_type("--voxels", int_item(8, 1024)), default=None, metavar="LIST")
+    ap.add_argument("--frames", type=positive_int, default=None, metavar="N")
     ap.add_argument("--out", default=str(ROOT / "bench" / "results"))
     args = ap.parse_args(argv)
-    scene = pick_scene(args.quick, args.scene)
-    voxels = args.voxels or ([64] if args.quick else [128, 256])
-    size = tuple(int(x) for x in (args.size or ("320x180" if args.quick else "640x360")).split("x"))
-    frames = args.frames or (3 if args.quick else 5)
-    from vbct.gl import Gpu
+    from vbct.progress import bar, configure_logging
+    from vbct.scenes import load_scene
 
-    gpu = Gpu.create()
-    renderer = gpu.caps.renderer
-    gpu.release()
-    gpu.ctx.release()
-    cases = [run_case(scene, n, size, frames) for n in voxels]  # type: ignore[arg-type]
-    result = {"scene": scene, "size": list(size), "renderer": renderer, "quick": args.quick, "cases": cases,
-              "thesis_static_ms": THESIS_MS, "thesis_render_ms": THESIS_TRACE_MS}
+    configure_logging()
+    scene = load_scene(pick_scene(args.quick, args.scene), args.assets)
+    voxels = args.voxels or ([64] if args.quick else [128, 256])
+    size = args.size or ((320, 180) if args.quick else (640, 360))
+    frames = args.frames or (3 if args.quick else 5)
+    with Session() as session:
+        cases = [run_case(session, scene, n, size, frames) for n in bar(voxels, desc="svo bench", unit="size")]
+        result = document("svo_bench", scene.name, session.gl, session.clock, size=list(size), quick=args.quick,
+                          cases=cases, thesis_static_ms=THESIS_MS, thesis_render_ms=THESIS_TRACE_MS)
     out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
     stem = "svo_bench_quick" if args.quick else "svo_bench"
-    (out / f"{stem}.json").write_text(json.dumps(result, indent=2) + "\n")
+    save_json(out / f"{stem}.json", result)
     md = markdown(result)
-    (out / f"{stem}.md").write_text(md)
+    save_text(out / f"{stem}.md", md)
     print(md)
     return 0
 

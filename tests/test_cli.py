@@ -12,6 +12,7 @@ import pytest
 from PIL import Image
 
 from vbct.cli import main
+from vbct.measurement_schema import validate
 
 
 def vbct(*args: str, cwd: Path | None = None) -> subprocess.CompletedProcess[str]:
@@ -40,14 +41,16 @@ def test_render_png_json_hdr(tmp_path: Path) -> None:
         assert im.size == (64, 48) and im.mode == "RGB"
         assert np.asarray(im).max() > 50  # the lit box, not a black image
     report = json.loads(js.read_text())
-    for key in ("scene", "size", "gl", "clock", "passes", "skipped_passes", "frame_ms", "memory_bytes", "settings",
-                "stats"):
+    assert validate(report) == ["$.measurement"]  # the one measurement schema
+    for key in ("scene", "size", "gl", "clock", "settings", "measurement"):
         assert key in report, key
-    assert report["scene"] == "cornell" and report["size"] == [64, 48]
-    assert report["gl"]["renderer"] and report["gl"]["version"]
-    assert {"gbuffer", "direct", "composite"} <= set(report["passes"])
-    assert report["skipped_passes"] == ["motion", "shadow"]  # frame 2 of a static scene: nothing moved, maps reused
-    assert report["settings"]["width"] == 64 and report["memory_bytes"]["gbuffer"] > 0
+    assert report["scene"] == "cornell" and report["size"] == [64, 48] and report["command"] == "render"
+    m = report["measurement"]
+    assert m["frames"] == 2 and m["warmup"] == 0 and m["scenario"] == "still"
+    assert {"gbuffer", "direct", "composite"} <= set(m["passes"])
+    assert "shadow" in m["build"]["passes"]  # the build frame draws the shadow maps ...
+    assert m["skipped_passes"] == ["motion", "shadow"]  # ... the timed frames of a static scene: nothing moved
+    assert report["settings"]["width"] == 64 and m["memory_bytes"]["gbuffer"] > 0
     hdr = np.load(npy)
     assert hdr.shape == (48, 64, 3) and hdr.dtype == np.float32 and np.isfinite(hdr).all()
     assert "frame" in out.stdout and "MiB" in out.stdout and report["clock"] in out.stdout
@@ -128,3 +131,12 @@ def test_reference_without_mitsuba(tmp_path: Path) -> None:
             f"sys.exit(main(['reference', '--out', {str(tmp_path / 'r.npy')!r}]))")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
     assert_user_error(out, "pip install 'vbct[reference]'")
+
+
+def test_bench_bad_options_are_one_line(tmp_path: Path) -> None:
+    out = tmp_path / "b"
+    assert_user_error(vbct("bench", "--structures", "dense,octree", "--out", str(out)), "unknown structure 'octree'")
+    assert_user_error(vbct("bench", "--voxels", "64,x", "--out", str(out)), "'x' is not a whole number")
+    assert_user_error(vbct("bench", "--scene", "cornell", "--scenario", "camera", "--out", str(out)),
+                      "no camera path")
+    assert not out.exists()  # nothing written, nothing half-written

@@ -16,9 +16,11 @@ pytest.importorskip("flip_evaluator")
 pytest.importorskip("skimage")
 
 from vbct.errors import VbctError
-from vbct.report import add_report_parser, parse_sweep, run_report
+from vbct.measurement_schema import validate
+from vbct.report import add_report_parser, default_sweep, parse_sweep, run_report, structure_of
 from vbct.structures import available_structures
-from vbct.structures import names as structure_names
+
+SWEEP_NAMES = default_sweep()["structures"]  # the structure registry's report variants
 
 
 def _args(*argv: str) -> argparse.Namespace:
@@ -33,14 +35,24 @@ def _finite_numbers(d: dict, keys: tuple[str, ...]) -> None:
         assert isinstance(v, int | float) and math.isfinite(v), f"{d.get('name')}: {k} = {v!r}"
 
 
-METRICS = ("flip", "flip_hdr", "rmse", "rmse_surfaces", "ssim", "indirect_rmse", "frame_ms", "first_frame_ms",
-           "memory_total_bytes")
+METRICS = ("flip", "flip_hdr", "rmse", "rmse_surfaces", "ssim", "indirect_rmse")
+
+
+def _timed(d: dict) -> dict:
+    """The harness's measurement block of a row, checked against the one schema's statistics."""
+    m = d["measurement"]
+    _finite_numbers(m["frame_ms"], ("median", "p95"))
+    _finite_numbers(m["build"], ("frame_ms",))
+    _finite_numbers(m, ("memory_total_bytes",))
+    assert m["frames"] == 2 and m["warmup"] == 1 and m["scenario"] == "still"
+    assert m["frame_ms"]["median"] > 0 and m["memory_total_bytes"] > 0
+    return m
 
 
 def test_report_on_cornell_writes_everything(tmp_path: Path) -> None:
     out = tmp_path / "rep"
     args = _args("--scene", "cornell", "--size", "48x48", "--spp", "16", "--frames", "2",
-                 "--sweep", "structures=" + ",".join(structure_names()), "voxels=16,32", "cones=4",
+                 "--sweep", "structures=" + ",".join(SWEEP_NAMES), "voxels=16,32", "cones=4",
                  "--cache-dir", str(tmp_path / "cache"), "--out", str(out))
     assert args.func is run_report
     assert run_report(args) == 0
@@ -52,29 +64,33 @@ def test_report_on_cornell_writes_everything(tmp_path: Path) -> None:
         assert (out / png).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
     r = json.loads((out / "report.json").read_text())
+    blocks = validate(r)  # the one measurement schema
     for key in ("scene", "size", "spp", "sweep", "gl", "clock", "reference", "baselines", "configs", "absent"):
         assert key in r, key
     assert r["scene"] == "cornell" and r["size"] == [48, 48]
     assert set(r["reference"]) == {"b0", "b1", "many"}
     for name in ("direct_only", "direct_plus_ambient"):
         _finite_numbers(r["baselines"][name], METRICS)
+        _timed(r["baselines"][name])
         _finite_numbers(r["baselines"][name]["many"], ("flip", "rmse"))
     amb = r["baselines"]["direct_plus_ambient"]["ambient"]
     assert len(amb) == 3 and all(v >= 0 for v in amb) and max(amb) > 0  # the box has indirect light to fit
 
     built = set(available_structures())
-    assert sorted(r["absent"]) == sorted(set(structure_names()) - built)
-    assert len(r["configs"]) == len(structure_names()) * 2  # every combination listed, built or not
+    assert sorted(r["absent"]) == sorted(s for s in SWEEP_NAMES if structure_of(s)[0] not in built)
+    assert len(r["configs"]) == len(SWEEP_NAMES) * 2  # every combination listed, built or not
+    assert len(blocks) == 2 + sum(c["status"] == "ok" for c in r["configs"])
     for c in r["configs"]:
-        if c["structure"] in built:
+        if structure_of(c["structure"])[0] in built:
             assert c["status"] == "ok", c
             _finite_numbers(c, METRICS)
             _finite_numbers(c["many"], ("flip", "rmse"))
             assert 0.0 <= c["flip"] <= 1.0 and -1.0 <= c["ssim"] <= 1.0
-            assert c["structure_bytes"] > 0 and "conetrace" in c["passes_ms"]
+            m = _timed(c)
+            assert m["structure_bytes"] > 0 and "conetrace" in m["passes"]
         else:  # not built: reported absent, never with numbers
-            assert c["status"] == "absent" and "flip" not in c and "frame_ms" not in c
-    dense = {c["voxels"]: c for c in r["configs"] if c["structure"] == "dense"}
+            assert c["status"] == "absent" and "flip" not in c and "measurement" not in c
+    dense = {c["voxels"]: c["measurement"] for c in r["configs"] if c["structure"] == "dense"}
     assert dense[32]["structure_bytes"] > dense[16]["structure_bytes"]  # 8x the voxels: more memory
 
     md = (out / "report.md").read_text()

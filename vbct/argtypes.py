@@ -1,10 +1,14 @@
-"""argparse value types shared by the sub-commands (render, view, reference, bench, report): each rejects a
-bad value with one clear line."""
+"""argparse value types and options shared by the sub-commands (render, view, reference, bench, report) and the
+bench scripts: each rejects a bad value with one clear line."""
 
 from __future__ import annotations
 
 import argparse
 import math
+from collections.abc import Callable, Sequence
+from typing import TypeVar
+
+T = TypeVar("T")
 
 
 def image_size(text: str) -> tuple[int, int]:
@@ -50,3 +54,94 @@ def positive_float(text: str) -> float:
     if v <= 0:
         raise argparse.ArgumentTypeError(f"{v} must be > 0")
     return v
+
+
+# ------------------------------------------------------------------------------------------ lists
+def comma_list(text: str, label: str, item: Callable[[str], T]) -> list[T]:
+    """The one list parser: ``"a, b,,a"`` -> ``[item("a"), item("b")]`` (blanks and repeats dropped, order
+    kept, at least one value). ``item`` raises ValueError with a short reason for a bad value; the result is
+    one ``VbctError`` line: ``{label}={text}: {reason}``."""
+    from vbct.errors import VbctError
+
+    values: list[T] = []
+    for raw in text.split(","):
+        raw = raw.strip()
+        if not raw:
+            continue
+        try:
+            v = item(raw)
+        except ValueError as e:
+            raise VbctError(f"{label}={text}: {e}") from None
+        if v not in values:
+            values.append(v)
+    if not values:
+        raise VbctError(f"{label}={text}: give at least one value, comma-separated")
+    return values
+
+
+def int_item(lo: int, hi: int, power_of_two: bool = False) -> Callable[[str], int]:
+    """A list item that is a whole number in lo..hi (and a power of two, if asked)."""
+
+    def parse(text: str) -> int:
+        try:
+            v = int(text)
+        except ValueError:
+            raise ValueError(f"'{text}' is not a whole number") from None
+        if not lo <= v <= hi or (power_of_two and v & (v - 1)):
+            raise ValueError(f"{v} is out of range; use " + (f"a power of two from {lo} to {hi}" if power_of_two
+                                                             else f"{lo}..{hi}"))
+        return v
+
+    return parse
+
+
+def choice_item(choices: Sequence[str], what: str) -> Callable[[str], str]:
+    """A list item that is one of ``choices`` (case-insensitive)."""
+
+    def parse(text: str) -> str:
+        v = text.lower()
+        if v not in choices:
+            raise ValueError(f"unknown {what} '{text}'; use {', '.join(choices)}")
+        return v
+
+    return parse
+
+
+def list_type(label: str, item: Callable[[str], T]) -> Callable[[str], list[T]]:
+    """An argparse ``type=`` for a comma list (a bad value is argparse's one-line usage error)."""
+
+    def parse(text: str) -> list[T]:
+        from vbct.errors import VbctError
+
+        try:
+            return comma_list(text, label, item)
+        except VbctError as e:
+            raise argparse.ArgumentTypeError(str(e)) from None
+
+    return parse
+
+
+# ------------------------------------------------------------------------------------------ shared options
+def add_scene_options(parser: argparse.ArgumentParser, size: tuple[int, int] = (960, 540)) -> None:
+    """``--scene``, ``--assets`` and ``--size``, the same for every command and bench script."""
+    from vbct.scene.builtin import DEFAULT_SCENE
+
+    parser.add_argument("--scene", default=DEFAULT_SCENE,
+                        help=f"built-in or shipped scene name (default {DEFAULT_SCENE}), a .toml scene file, "
+                             "or a mesh file (.obj/.gltf/.glb/.ply)")
+    parser.add_argument("--assets", metavar="DIR",
+                        help="external asset root (default $VBCT_ASSETS, else ../shared/scenes)")
+    parser.add_argument("--size", type=image_size, default=size, metavar="WxH",
+                        help=f"image size (default {size[0]}x{size[1]})")
+
+
+def add_measure_options(parser: argparse.ArgumentParser, frames: int, warmup: int, scenario: str) -> None:
+    """``--scenario``, ``--frames`` and ``--warmup`` of the measurement harness (vbct.harness)."""
+    from vbct.harness import SCENARIOS
+
+    parser.add_argument("--scenario", choices=SCENARIOS, default=scenario,
+                        help=f"what moves while timing (default {scenario}; see vbct.harness)")
+    parser.add_argument("--frames", type=positive_int, default=frames, metavar="N",
+                        help=f"timed frames after the build frame and the warm-up frames (default {frames})")
+    parser.add_argument("--warmup", type=non_negative_int, default=warmup, metavar="W",
+                        help=f"frames rendered and discarded after the build frame (default {warmup})")

@@ -1,25 +1,25 @@
-"""``vbct bench``: the headless benchmark. Per structure and lattice size: build time (first frame), steady
-per-pass ms over a scripted camera path (or a still camera), frame ms, GPU memory per group from the real
-resources, and code size. Writes JSON + Markdown (and prints the table).
+"""``vbct bench``: the headless benchmark. Per structure and lattice size, measured by the one harness
+(vbct.harness: compile frame, build frame reported as ``build``, warm-up frames, timed frames) under a
+scenario (still, camera, objects, both): build frame ms, per-pass and frame median and p95 ms, GPU memory
+per group from the real resources, and code size. Writes ``bench.json`` (the measurement schema) and
+``bench.md``.
 
-Timings are whatever clock the renderer uses (``finish+perf_counter`` on llvmpipe, 64-bit GL timer
-queries on GPUs); the output says which.
+Timings are whatever clock the ``Gpu`` uses (``finish+perf_counter`` on llvmpipe, 64-bit GL timer queries
+on GPUs); the output says which.
 """
 
 from __future__ import annotations
 
 import argparse
-import json
-import statistics
-import sys
-import time
+import logging
 from pathlib import Path
 from typing import Any
 
 from vbct.errors import VbctError
-from vbct.outputs import save_text
+from vbct.outputs import save_json, save_text
 from vbct.paths import shader_dir
 
+log = logging.getLogger(__name__)
 MIB = 1024 * 1024
 _PACKAGE = Path(__file__).resolve().parent
 # Files every structure shares (voxelizer, injection, cone tracer) -- counted once, separately.
@@ -28,6 +28,22 @@ SHARED_CODE = ("vbct/passes/voxelize.py", "vbct/passes/conetrace.py", "vbct/stru
                "shaders/voxel_inject.comp", "shaders/voxel_clear.comp", "shaders/conetrace.glsl",
                "shaders/conetrace.frag", "shaders/common/voxel_lattice.glsl",
                "shaders/common/voxel_accumulators.glsl")
+# --quick: a small sweep in well under a minute on llvmpipe.
+QUICK = {"size": (160, 90), "voxels": [32], "frames": 3, "warmup": 1}
+
+
+def structure_names() -> list[str]:
+    """Every registered structure (built or not)."""
+    from vbct.structures import names
+
+    return names()
+
+
+def structure_files(name: str) -> list[Path]:
+    """The structure's own Python and GLSL files, as its registry entry lists them."""
+    from vbct.structures import spec
+
+    return [f for f in spec(name).sources() if f.is_file()]
 
 
 def _lines(path: Path) -> tuple[int, int]:
@@ -51,13 +67,6 @@ def _resolve(rel: str) -> Path:
     return _PACKAGE.parent / rel
 
 
-def structure_files(name: str) -> list[Path]:
-    """The structure's own files, as its registry entry lists them."""
-    from vbct.structures import spec
-
-    return [f for f in spec(name).sources() if f.is_file()]
-
-
 def code_size(name: str) -> dict[str, Any]:
     files = structure_files(name) if name != "shared" else [p for p in map(_resolve, SHARED_CODE) if p.is_file()]
     py = [_lines(f) for f in files if f.suffix == ".py"]
@@ -67,62 +76,36 @@ def code_size(name: str) -> dict[str, Any]:
             "glsl_lines": sum(a for a, _ in glsl), "glsl_code_lines": sum(b for _, b in glsl)}
 
 
-def _progress(msg: str) -> None:
-    sys.stderr.write(msg + "\n")
-    sys.stderr.flush()
+def bench_one(session: Any, scene: Any, structure: str, voxels: int, size: tuple[int, int], plan: Any) -> dict:
+    """One configuration through the harness: its row of bench.json."""
+    from vbct.settings import RenderSettings
+
+    settings = RenderSettings.create(structure, width=size[0], height=size[1], voxels=voxels)
+    m = session.run(scene, settings, plan)
+    return {"structure": structure, "voxels": voxels, "size": list(size), "measurement": m.as_dict()}
 
 
-def bench_one(scene: Any, structure: str, voxels: int, size: tuple[int, int], frames: int, follow_path: bool,
-              extra: dict[str, Any]) -> dict[str, Any]:
-    from vbct.renderer import Renderer, RenderSettings
-
-    settings = RenderSettings.create(width=size[0], height=size[1], structure=structure, voxels=voxels, **extra)
-    t0 = time.perf_counter()
-    with Renderer(scene, settings) as r:
-        setup_ms = (time.perf_counter() - t0) * 1000
-        path = scene.camera_path if follow_path else None
-        duration = path.duration if path is not None else 0.0
-
-        def camera(i: int) -> tuple[float, Any]:
-            if path is None:
-                return 0.0, scene.camera
-            t = path.keys[0].time + duration * i / max(frames, 1)
-            return t, path.at(t, scene.camera)
-
-        t, cam = camera(0)
-        first = r.render(time=t, camera=cam)  # builds the structure (and JIT-compiles the shaders)
-        results = []
-        for i in range(frames):
-            t, cam = camera(i)
-            results.append(r.render(time=t, camera=cam))
-        names = sorted({n for res in results for n in res.passes})
-        passes = {n: statistics.median([res.passes.get(n, 0.0) for res in results]) for n in names}
-        ran = {n: sum(n in res.passes for res in results) for n in names}
-        return {"structure": structure, "voxels": voxels, "size": list(size), "frames": frames,
-                "camera_path": path is not None, "clock": first.clock, "setup_ms": round(setup_ms, 2),
-                "first_frame_ms": round(first.frame_ms, 2), "first_frame_passes": first.passes,
-                "frame_ms_median": round(statistics.median(r_.frame_ms for r_ in results), 2),
-                "frame_ms_mean": round(statistics.fmean(r_.frame_ms for r_ in results), 2),
-                "passes_median_ms": {k: round(v, 3) for k, v in passes.items()}, "pass_ran_frames": ran,
-                "memory_bytes": first.memory_bytes, "structure_memory_bytes": first.memory_bytes.get(structure, 0),
-                "stats": results[-1].stats.get(structure, {})}
+def _pass_cell(passes: dict[str, dict[str, float]]) -> str:
+    return ", ".join(f"{k} {v['median']:.1f}/{v['p95']:.1f}" for k, v in passes.items())
 
 
 def markdown(report: dict[str, Any]) -> str:
-    rows = report["runs"]
+    m0 = next((r["measurement"] for r in report["runs"] if "measurement" in r), None)
+    how = (f"{m0['frames']} timed frames, scenario `{m0['scenario']}` (camera moves: {m0['camera_moves']}, "
+           f"objects move: {m0['objects_move']}), after a compile frame, the build frame and {m0['warmup']} "
+           "warm-up frame(s)" if m0 else "no configuration ran")
     out = [f"# vbct bench: {report['scene']} ({report['gl']['renderer']})", "",
-           f"Clock: `{report['clock']}`. Frame and pass times are medians over {report['frames']} frames "
-           f"{'along the camera path' if report['camera_path'] else 'with a still camera'}, after one build frame.",
-           "", "| structure | voxels | build frame ms | frame ms | structure MiB | total MiB | passes (median ms) |",
-           "|---|---|---|---|---|---|---|"]
-    for r in rows:
-        if r.get("absent"):
+           f"Clock: `{report['clock']}`. {how} (vbct.harness). Frame and pass times: median / p95 ms.", "",
+           "| structure | voxels | build frame ms | frame ms (median / p95) | structure MiB | total MiB | "
+           "passes (median / p95 ms) |", "|---|---|---|---|---|---|---|"]
+    for r in report["runs"]:
+        if "measurement" not in r:
             out.append(f"| {r['structure']} | {r['voxels']} | absent | | | | {r['absent']} |")
             continue
-        passes = ", ".join(f"{k} {v:.1f}" for k, v in r["passes_median_ms"].items())
-        total = sum(r["memory_bytes"].values()) / MIB
-        out.append(f"| {r['structure']} | {r['voxels']} | {r['first_frame_ms']:.1f} | {r['frame_ms_median']:.1f} | "
-                   f"{r['structure_memory_bytes'] / MIB:.1f} | {total:.1f} | {passes} |")
+        m = r["measurement"]
+        out.append(f"| {r['structure']} | {r['voxels']} | {m['build']['frame_ms']:.1f} | "
+                   f"{m['frame_ms']['median']:.1f} / {m['frame_ms']['p95']:.1f} | {m['structure_bytes'] / MIB:.1f} | "
+                   f"{m['memory_total_bytes'] / MIB:.1f} | {_pass_cell(m['passes'])} |")
     out += ["", "## Code size (lines; code lines exclude blanks and comments)", "",
             "| part | Python | GLSL | files |", "|---|---|---|---|"]
     for name, c in report["code_size"].items():
@@ -131,62 +114,67 @@ def markdown(report: dict[str, Any]) -> str:
     return "\n".join(out) + "\n"
 
 
-def add_bench_parser(sub: Any, scene_default: str) -> None:
-    from vbct.argtypes import image_size, positive_int
+def add_bench_parser(sub: Any) -> None:
+    from vbct.argtypes import add_measure_options, add_scene_options, choice_item, int_item, list_type
 
     b = sub.add_parser("bench", help="headless benchmark: per-pass ms, memory and code size per structure")
-    b.add_argument("--scene", default=scene_default)
-    b.add_argument("--assets", metavar="DIR")
-    b.add_argument("--structures", default="dense,clipmap,svo", metavar="LIST")
-    b.add_argument("--voxels", default="64,128", metavar="LIST")
-    b.add_argument("--size", type=image_size, default=(640, 360), metavar="WxH")
-    b.add_argument("--frames", type=positive_int, default=5, metavar="N", help="timed frames after the build frame")
-    b.add_argument("--still", action="store_true", help="keep the camera still (default: follow the scene's path)")
+    add_scene_options(b, size=(640, 360))
+    b.add_argument("--structures", type=list_type("--structures", choice_item(structure_names(), "structure")),
+                   default=None, metavar="LIST", help="comma list (default: every registered structure)")
+    b.add_argument("--voxels", type=list_type("--voxels", int_item(8, 1024)), default=None, metavar="LIST",
+                   help="comma list of lattice sizes (default 64,128)")
+    add_measure_options(b, frames=5, warmup=1, scenario="both")
+    b.add_argument("--quick", action="store_true",
+                   help=f"a small sweep in under a minute: {QUICK['size'][0]}x{QUICK['size'][1]}, voxels "
+                        f"{QUICK['voxels'][0]}, {QUICK['frames']} frames (options given explicitly still apply)")
     b.add_argument("--out", default="bench/results/bench", metavar="DIR", help="folder for bench.json / bench.md")
-    b.set_defaults(func=run_bench)
+    b.set_defaults(func=run_bench, size=None, frames=None, warmup=None)  # resolved by --quick or DEFAULTS
+
+
+DEFAULTS = {"size": (640, 360), "voxels": [64, 128], "frames": 5, "warmup": 1}
+
+
+def _apply_quick(args: argparse.Namespace) -> None:
+    """Options not given take --quick's values, else the defaults."""
+    for key, value in (QUICK if args.quick else DEFAULTS).items():
+        if getattr(args, key, None) is None:
+            setattr(args, key, value)
 
 
 def run_bench(args: argparse.Namespace) -> int:
-    from vbct.gl import Gpu
+    from vbct.harness import Plan, Session, motion
+    from vbct.measurement_schema import document
+    from vbct.progress import bar
     from vbct.scenes import load_scene
-    from vbct.structures import available_structures, names
+    from vbct.structures import available_structures
 
-    structures = [s.strip() for s in args.structures.split(",") if s.strip()]
-    unknown = [s for s in structures if s not in names()]
-    if unknown:
-        raise VbctError(f"--structures: unknown {', '.join(unknown)} (choose from {', '.join(names())})")
-    try:
-        voxel_sizes = [int(v) for v in args.voxels.split(",")]
-    except ValueError:
-        raise VbctError(f"--voxels {args.voxels}: use a comma list of whole numbers, e.g. 64,128") from None
-    if args.frames < 1:
-        raise VbctError("--frames must be >= 1")
+    _apply_quick(args)
+    structures = args.structures or structure_names()
+    built = set(available_structures())
+    if not built & set(structures):
+        raise VbctError(f"--structures {','.join(structures)}: none of them is built in this version")
     scene = load_scene(args.scene, args.assets)
-    built = available_structures()
-    follow = not args.still and scene.camera_path is not None
+    plan = Plan(args.scenario, args.frames, args.warmup)
+    motion(scene, plan.scenario)  # a scenario the scene cannot play is an error before any work
+    configs = [(s, n) for s in structures for n in args.voxels]
     runs = []
-    total = len(structures) * len(voxel_sizes)
-    for k, (structure, n) in enumerate([(s, n) for s in structures for n in voxel_sizes], start=1):
-        _progress(f"[{k}/{total}] {structure} {n}^3 at {args.size[0]}x{args.size[1]} ...")
-        if structure not in built:
-            runs.append({"structure": structure, "voxels": n, "absent": "not built in this version"})
-            continue
-        run = bench_one(scene, structure, n, tuple(args.size), args.frames, follow, {})
-        _progress(f"    build frame {run['first_frame_ms']:.0f} ms, frame {run['frame_ms_median']:.0f} ms, "
-                  f"{run['structure_memory_bytes'] / MIB:.1f} MiB")
-        runs.append(run)
-    gpu = Gpu.create()
-    caps = gpu.caps
-    gpu.release()
-    gpu.ctx.release()
-    report = {"scene": scene.name, "gl": {"renderer": caps.renderer, "version": caps.version},
-              "clock": next((r["clock"] for r in runs if "clock" in r), "finish+perf_counter"),
-              "frames": args.frames, "camera_path": follow, "runs": runs,
-              "code_size": {name: code_size(name) for name in [*structures, "shared"]}}
+    with Session() as session:
+        for structure, n in bar(configs, desc="bench", unit="config"):
+            if structure not in built:
+                runs.append({"structure": structure, "voxels": n, "absent": "not built in this version"})
+                continue
+            run = bench_one(session, scene, structure, n, tuple(args.size), plan)
+            m = run["measurement"]
+            log.info("%s %d^3: build frame %.0f ms, frame %.0f ms (p95 %.0f), %.1f MiB", structure, n,
+                     m["build"]["frame_ms"], m["frame_ms"]["median"], m["frame_ms"]["p95"],
+                     m["structure_bytes"] / MIB)
+            runs.append(run)
+        report = document("bench", scene.name, session.gl, session.clock, size=list(args.size),
+                          quick=bool(args.quick), runs=runs,
+                          code_size={name: code_size(name) for name in [*structures, "shared"]})
     out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
     md = markdown(report)
-    save_text(out / "bench.json", json.dumps(report, indent=2))
+    save_json(out / "bench.json", report)
     save_text(out / "bench.md", md)
     print(md)
     print(f"wrote {out / 'bench.json'}, {out / 'bench.md'}")

@@ -11,16 +11,21 @@ from __future__ import annotations
 import argparse
 import importlib.util
 import json
-import os
 import sys
 import time
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any, NoReturn
 
-from vbct.argtypes import finite_float, image_size, non_negative_int, positive_float, positive_int
+from vbct.argtypes import (
+    add_scene_options,
+    finite_float,
+    non_negative_int,
+    positive_float,
+    positive_int,
+)
 from vbct.errors import VbctError
-from vbct.outputs import save_json, save_npy, save_png
+from vbct.outputs import save_json, save_npy, save_png, write_atomic_path
 from vbct.render_options import DEFAULT_SIZE, add_render_options, render_settings
 
 MIB = 1024 * 1024
@@ -44,10 +49,6 @@ def _bounces(text: str) -> int | str:
         return non_negative_int(text)
     except argparse.ArgumentTypeError:
         raise argparse.ArgumentTypeError(f"bad bounces '{text}': use 0, 1, 2, ... or 'many'") from None
-
-
-def _progress(message: str) -> None:
-    print(message, file=sys.stderr, flush=True)
 
 
 # ------------------------------------------------------------------------------------------------ info
@@ -88,63 +89,57 @@ def cmd_info(args: argparse.Namespace) -> int:
 
 
 # ---------------------------------------------------------------------------------------------- render
-def report_lines(scene_name: str, settings: Any, result: Any, renderer: str, frames: int) -> list[str]:
-    """The human-readable summary: per-pass ms, frame ms, skipped passes, the clock, memory per group."""
+def report_lines(scene_name: str, settings: Any, m: dict[str, Any], renderer: str) -> list[str]:
+    """The human-readable summary of a measurement block: the build frame, per-pass median (and p95) ms of the
+    timed frames, the clock, memory per group."""
     w, h = settings.width, settings.height
     out = [f"scene {scene_name}  {w}x{h}  structure {settings.structure}  on {renderer}"]
-    label = f"pass (frame {frames} of {frames})" if frames > 1 else "pass"
-    width = max([len(label), 8, *(len(n) for n in result.passes)])
-    out.append(f"{label:<{width}} {'ms':>10}")
-    out += [f"{name:<{width}} {ms:>10.2f}" for name, ms in result.passes.items()]
-    out.append(f"{'frame':<{width}} {result.frame_ms:>10.2f}")
-    out.append(f"clock: {result.clock}" + (f"; skipped (nothing to do): {', '.join(result.skipped)}"
-                                           if result.skipped else ""))
-    mem = result.memory_bytes
+    passes = m["passes"]
+    width = max([len("pass"), 12, *(len(n) for n in passes)])
+    label = f"median of {m['frames']}" if m["frames"] > 1 else "ms"
+    out.append(f"{'pass':<{width}} {label:>12} {'p95':>10}")
+    out += [f"{name:<{width}} {p['median']:>12.2f} {p['p95']:>10.2f}" for name, p in passes.items()]
+    out.append(f"{'frame':<{width}} {m['frame_ms']['median']:>12.2f} {m['frame_ms']['p95']:>10.2f}")
+    out.append(f"{'build frame':<{width}} {m['build']['frame_ms']:>12.2f}")
+    out.append(f"clock: {m['clock']}" + (f"; skipped (nothing to do): {', '.join(m['skipped_passes'])}"
+                                         if m["skipped_passes"] else ""))
+    mem = m["memory_bytes"]
     width = max([len("memory total"), *(len(g) for g in mem)])
     out.append(f"{'memory':<{width}} {'MiB':>10}")
     out += [f"{group:<{width}} {nbytes / MIB:>10.2f}" for group, nbytes in mem.items()]
-    out.append(f"{'memory total':<{width}} {sum(mem.values()) / MIB:>10.2f}")
+    out.append(f"{'memory total':<{width}} {m['memory_total_bytes'] / MIB:>10.2f}")
     return out
 
 
 def cmd_render(args: argparse.Namespace) -> int:
-    from vbct.renderer import Renderer
+    """One still image, measured by the harness: the build frame, then ``--frames`` timed frames; the image
+    is the last frame's."""
+    from vbct.harness import Plan, Session, measure
+    from vbct.measurement_schema import document
     from vbct.scenes import load_scene
 
     settings = render_settings(args)
-    t0 = time.perf_counter()
     scene = load_scene(args.scene, args.assets)
-    if time.perf_counter() - t0 > 1.0:
-        _progress(f"scene {scene.name}: {scene.triangle_count:,} triangles loaded in "
-                  f"{time.perf_counter() - t0:.1f} s")
-    t1 = time.perf_counter()
-    with Renderer(scene, settings) as r:
-        if time.perf_counter() - t1 > 2.0:
-            _progress(f"renderer ready in {time.perf_counter() - t1:.1f} s")
-        result = None
-        t2 = time.perf_counter()
-        for i in range(args.frames):
-            result = r.render(time=args.time)
-            if args.frames > 1 and time.perf_counter() - t2 > 2.0:
-                _progress(f"frame {i + 1}/{args.frames}: {result.frame_ms:.1f} ms")
-        assert result is not None
-        caps = r.gpu.caps
-    report = {"scene": scene.name, "size": [settings.width, settings.height],
-              "gl": {"renderer": caps.renderer, "version": caps.version}, **result.report(),
-              "frames": args.frames, "time": args.time,
-              "settings": settings.summary()}
+    plan = Plan("still", args.frames, warmup=0, time=args.time)
+    with Session() as session:
+        with session.renderer(scene, settings) as (r, setup_ms, compile_ms):
+            m = measure(r, plan, setup_ms=setup_ms, compile_ms=compile_ms)
+        block = m.as_dict()
+        report = document("render", scene.name, session.gl, session.clock, size=[settings.width, settings.height],
+                          time=args.time, settings=settings.summary(), measurement=block)
+    hdr = m.last.hdr
     outputs = []
     if args.out:
-        save_png(Path(args.out), result.hdr, settings.exposure)
+        save_png(Path(args.out), hdr, settings.exposure)
         outputs.append(args.out)
     if args.hdr:
-        save_npy(Path(args.hdr), result.hdr)
+        save_npy(Path(args.hdr), hdr)
         outputs.append(args.hdr)
     if args.json:
         save_json(args.json, report)
         if args.json != "-":
             outputs.append(args.json)
-    lines = report_lines(scene.name, settings, result, caps.renderer, args.frames)
+    lines = report_lines(scene.name, settings, block, report["gl"]["renderer"])
     if outputs:
         lines.append("wrote " + ", ".join(outputs))
     # With --json - stdout carries only the JSON; the table goes to stderr then.
@@ -171,16 +166,7 @@ def cmd_reference(args: argparse.Namespace) -> int:
                                       cache_dir=Path(args.cache_dir) if args.cache_dir else None,
                                       use_cache=not args.no_cache)
     seconds = time.perf_counter() - t0
-    out.parent.mkdir(parents=True, exist_ok=True)
-    tmp = out.with_name(f".{out.stem}.tmp{os.getpid()}{out.suffix}")  # same suffix: save_hdr picks the format
-    try:
-        save_hdr(tmp, img)
-        os.replace(tmp, out)
-    except OSError as e:
-        raise VbctError(f"{out}: cannot write the output file ({e.strerror or e})") from None
-    finally:
-        if tmp.exists():
-            tmp.unlink()
+    write_atomic_path(out, lambda tmp: save_hdr(tmp, img))
     outputs = [str(out)]
     if args.png:
         save_png(Path(args.png), img, args.exposure)
@@ -193,8 +179,6 @@ def cmd_reference(args: argparse.Namespace) -> int:
 
 # ---------------------------------------------------------------------------------------------- parser
 def build_parser() -> argparse.ArgumentParser:
-    from vbct.scene.builtin import DEFAULT_SCENE
-
     p = _Parser(prog="vbct", description="Voxel-based cone tracing test-bed: dense grid, 3D clipmap and sparse "
                                          "voxel octree compared.")
     sub = p.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
@@ -204,8 +188,6 @@ def build_parser() -> argparse.ArgumentParser:
     info.add_argument("--json", action="store_true", help="print JSON instead of text")
     info.set_defaults(func=cmd_info)
 
-    scene_help = (f"built-in or shipped scene name (default {DEFAULT_SCENE}), a .toml scene file, "
-                  "or a mesh file (.obj/.gltf/.glb/.ply)")
     r = sub.add_parser("render", help="render one image and print per-pass timings and GPU memory")
     add_render_options(r)
     r.add_argument("--out", default="render.png", metavar="PNG", help="tone-mapped image (default render.png; "
@@ -215,10 +197,7 @@ def build_parser() -> argparse.ArgumentParser:
     r.set_defaults(func=cmd_render)
 
     ref = sub.add_parser("reference", help="path-traced reference image (Mitsuba 3; pip install 'vbct[reference]')")
-    ref.add_argument("--scene", default=DEFAULT_SCENE, help=scene_help)
-    ref.add_argument("--assets", metavar="DIR", help="external asset root")
-    ref.add_argument("--size", type=image_size, default=DEFAULT_SIZE, metavar="WxH",
-                     help="image size (default 960x540)")
+    add_scene_options(ref, DEFAULT_SIZE)
     ref.add_argument("--spp", type=positive_int, default=256, metavar="N", help="samples per pixel (default 256)")
     ref.add_argument("--bounces", type=_bounces, default="many", help="0 (direct only), 1, 2, ... or many (default)")
     ref.add_argument("--seed", type=non_negative_int, default=0)
@@ -233,7 +212,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     from vbct.bench import add_bench_parser
 
-    add_bench_parser(sub, DEFAULT_SCENE)
+    add_bench_parser(sub)
     from vbct.viewer import add_view_parser
 
     add_view_parser(sub, add_render_options)
@@ -244,6 +223,9 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
+    from vbct.progress import configure_logging
+
+    configure_logging()
     try:
         args = build_parser().parse_args(argv)
         return int(args.func(args) or 0)

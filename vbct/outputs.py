@@ -4,6 +4,7 @@ interrupted run never leaves a half-written image, table or JSON behind."""
 from __future__ import annotations
 
 import json
+import math
 import os
 import sys
 import tempfile
@@ -38,6 +39,30 @@ def write_atomic(path: Path, write: Callable[[IO[bytes]], None]) -> None:
             os.unlink(tmp)
 
 
+def write_atomic_path(path: Path, write: Callable[[Path], None]) -> None:
+    """For writers that need a file name (Mitsuba's Bitmap picks the format from it): ``write(tmp)`` to a
+    temporary name with the same suffix beside ``path``, then rename it into place."""
+    path = Path(path)
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        fd, name = tempfile.mkstemp(dir=path.parent, prefix=f".{path.stem}.", suffix=f".tmp{path.suffix}")
+        os.close(fd)
+    except OSError as e:
+        raise VbctError(f"{path}: cannot create the output file ({e.strerror or e})") from None
+    tmp = Path(name)
+    try:
+        write(tmp)
+        umask = os.umask(0)
+        os.umask(umask)
+        os.chmod(tmp, 0o666 & ~umask)
+        os.replace(tmp, path)
+    except OSError as e:
+        raise VbctError(f"{path}: cannot write the output file ({e.strerror or e})") from None
+    finally:
+        if tmp.exists():
+            tmp.unlink()
+
+
 def save_png(path: Path, hdr: np.ndarray, exposure: float) -> None:
     """Tone-mapped 8-bit image (vbct.metrics.to_srgb8); the format follows the extension (.png by default)."""
     from PIL import Image
@@ -56,23 +81,32 @@ def save_npy(path: Path, image: np.ndarray) -> None:
     write_atomic(path, lambda f: np.save(f, data))
 
 
-def _jsonable(value: Any) -> Any:
+def jsonable(value: Any) -> Any:
+    """The one JSON sanitizer: NumPy scalars and arrays to Python, paths to strings, tuples to lists and
+    non-finite floats to None (JSON has no NaN; a number that is not finite is written as null)."""
     if isinstance(value, dict):
-        return {str(k): _jsonable(v) for k, v in value.items()}
+        return {str(k): jsonable(v) for k, v in value.items()}
     if isinstance(value, list | tuple):
-        return [_jsonable(v) for v in value]
-    if isinstance(value, np.generic):
-        return value.item()
+        return [jsonable(v) for v in value]
     if isinstance(value, np.ndarray):
-        return value.tolist()
+        return jsonable(value.tolist())
+    if isinstance(value, np.generic):
+        value = value.item()
     if isinstance(value, Path):
         return str(value)
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
     return value
 
 
-def save_json(path: str, data: dict[str, Any]) -> None:
-    text = json.dumps(_jsonable(data), indent=2) + "\n"
-    if path == "-":
+def json_text(data: Any, indent: int | None = 2) -> str:
+    return json.dumps(jsonable(data), indent=indent, allow_nan=False) + "\n"
+
+
+def save_json(path: str | Path, data: dict[str, Any]) -> None:
+    """Write ``data`` (sanitized) as JSON to ``path``, atomically; ``"-"`` writes to stdout."""
+    text = json_text(data)
+    if str(path) == "-":
         sys.stdout.write(text)
         return
     write_atomic(Path(path), lambda f: f.write(text.encode()))
@@ -87,3 +121,12 @@ def save_rgb8_png(path: Path, rgb8: np.ndarray) -> None:
 
 def save_text(path: Path, text: str) -> None:
     write_atomic(path, lambda f: f.write(text.encode()))
+
+
+def save_figure(path: Path, fig: Any, dpi: int = 100) -> None:
+    """A matplotlib figure as PNG."""
+    import io
+
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=dpi)
+    write_atomic(path, lambda f: f.write(buf.getvalue()))

@@ -61,8 +61,8 @@ from __future__ import annotations
 
 import hashlib
 import json
+import logging
 import os
-import sys
 import time as _time
 from dataclasses import asdict, fields
 from pathlib import Path
@@ -72,7 +72,10 @@ import numpy as np
 
 from vbct.errors import VbctError
 from vbct.metrics import srgb_to_linear
+from vbct.progress import bar
 from vbct.scene.model import Camera, Material, MeshPart, PointLight, Scene, Texture
+
+log = logging.getLogger(__name__)
 
 REFERENCE_VERSION = 1  # bump when the translation changes: invalidates cached references
 MAX_SAMPLES_PER_PASS = 1 << 23  # pixels * spp per mi.render call (llvm wavefront memory)
@@ -482,16 +485,14 @@ def render_reference_info(scene: Scene, width: int, height: int, spp: int, bounc
     label = (f"reference {scene.name} {width}x{height} spp {spp} max_depth {max_depth_for(bounces)} "
              f"({mitsuba_variant()}, {info['integrator']})")
     if loud:
-        print(f"{label}: rendering in {len(passes)} pass(es)...", file=sys.stderr, flush=True)
+        log.info("%s: rendering in %d pass(es)", label, len(passes))
     acc = np.zeros((height, width, 3), np.float64)
     t1 = _time.perf_counter()
-    for k, n in enumerate(passes):
+    for k, n in enumerate(bar(passes, desc=f"reference {scene.name} bounces={bounces}", unit="pass")):
         pass_seed = (int(seed) * 1_000_003 + k) & 0xFFFFFFFF  # distinct per (seed, pass)
         img = np.asarray(mi.render(mscene, spp=n, seed=pass_seed), np.float64).reshape(height, width, -1)[..., :3]
         acc += img * n
         render_count += 1
-        if loud and len(passes) > 1:
-            print(f"  pass {k + 1}/{len(passes)} done, {_time.perf_counter() - t1:.1f} s", file=sys.stderr, flush=True)
     t_render = _time.perf_counter() - t1
     out = (acc / spp).astype(np.float32)
     bad = ~np.isfinite(out).all(axis=2)
@@ -500,7 +501,7 @@ def render_reference_info(scene: Scene, width: int, height: int, spp: int, bounc
         raise VbctError(f"{label}: Mitsuba returned {r.size} non-finite pixel(s), first at row {r[0]} col {c[0]}; "
                         "check the scene for degenerate normals or NaN vertices")
     if loud:
-        print(f"{label}: done in {t_render:.1f} s (scene build {t_build:.1f} s)", file=sys.stderr, flush=True)
+        log.info("%s: done in %.1f s (scene build %.1f s)", label, t_render, t_build)
     meta = {"key": key, "scene": scene.name, "width": width, "height": height, "spp": spp, "bounces": bounces,
             "max_depth": max_depth_for(bounces), "seed": seed, "time": time, "variant": mitsuba_variant(),
             "mitsuba_version": mi.__version__, "integrator": info["integrator"], "notes": info["notes"],
@@ -508,13 +509,12 @@ def render_reference_info(scene: Scene, width: int, height: int, spp: int, bounc
             "reference_version": REFERENCE_VERSION, "cache_hit": False}
     if use_cache:
         try:
-            cdir.mkdir(parents=True, exist_ok=True)
-            tmp = npy.with_suffix(f".tmp{os.getpid()}.npy")
-            np.save(tmp, out)
-            os.replace(tmp, npy)
-            meta_path.write_text(json.dumps(meta, indent=1, default=str))
-        except OSError as e:
-            print(f"warning: could not write the reference cache in {cdir}: {e}", file=sys.stderr)
+            from vbct.outputs import save_json, save_npy
+
+            save_npy(npy, out)  # atomic (vbct.outputs): a reader never sees half an entry
+            save_json(meta_path, meta)
+        except (OSError, VbctError) as e:
+            log.warning("could not write the reference cache in %s: %s", cdir, e)
     return out, meta
 
 

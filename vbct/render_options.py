@@ -6,7 +6,15 @@ from __future__ import annotations
 import argparse
 from typing import Any
 
-from vbct.argtypes import finite_float, image_size, non_negative_int, positive_float, positive_int
+from vbct.argtypes import (
+    add_scene_options,
+    choice_item,
+    finite_float,
+    list_type,
+    non_negative_int,
+    positive_float,
+    positive_int,
+)
 from vbct.settings import TERMS as TERM_CHOICES
 from vbct.settings import VIEWS as VIEW_CHOICES
 
@@ -14,11 +22,7 @@ DEFAULT_SIZE = (960, 540)
 
 
 def _terms(text: str) -> tuple[str, ...]:
-    terms = tuple(t.strip() for t in text.split(",") if t.strip())
-    unknown = [t for t in terms if t not in TERM_CHOICES]
-    if unknown or not terms:
-        raise argparse.ArgumentTypeError(f"bad terms '{text}': a comma list of {', '.join(TERM_CHOICES)}")
-    return terms
+    return tuple(list_type("--terms", choice_item(TERM_CHOICES, "term"))(text))
 
 
 def default_structure() -> str:
@@ -47,16 +51,11 @@ def render_settings(args: argparse.Namespace) -> Any:
 
 def add_render_options(r: argparse.ArgumentParser) -> None:
     """Options shared by `vbct render` and `vbct view`."""
-    from vbct.scene.builtin import DEFAULT_SCENE
-
-    scene_help = (f"built-in or shipped scene name (default {DEFAULT_SCENE}), a .toml scene file, "
-                  "or a mesh file (.obj/.gltf/.glb/.ply)")
-    r.add_argument("--scene", default=DEFAULT_SCENE, help=scene_help)
-    r.add_argument("--assets", metavar="DIR", help="external asset root (default $VBCT_ASSETS, else ../shared/scenes)")
-    r.add_argument("--size", type=image_size, default=DEFAULT_SIZE, metavar="WxH", help="image size (default 960x540)")
+    add_scene_options(r, DEFAULT_SIZE)
     r.add_argument("--time", type=finite_float, default=0.0, metavar="T", help="scene time in seconds (animation)")
     r.add_argument("--frames", type=positive_int, default=1, metavar="N",
-                   help="render N frames and report the last (steady-state timings); default 1")
+                   help="render: timed frames after the build frame, the image is the last (default 1); "
+                        "view: frames to show, then exit")
     from vbct.options import add_arguments
     from vbct.settings import TraceSettings
     from vbct.structures import registry

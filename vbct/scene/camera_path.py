@@ -102,4 +102,6 @@ def save_camera_path(path: Path, camera_path: CameraPath) -> None:
     lines = [json.dumps(k) for k in data["keys"]]
     body = ",\n  ".join(lines)
     text = f'{{"loop": {json.dumps(data["loop"])},\n "keys": [\n  {body}\n ]}}\n'
-    Path(path).write_text(text, encoding="utf-8")
+    from vbct.outputs import save_text  # atomic, like every output file
+
+    save_text(Path(path), text)

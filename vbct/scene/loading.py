@@ -39,9 +39,9 @@ the published figures (Sponza: 262,267); rasterizers drop them and they carry no
 
 from __future__ import annotations
 
+import logging
 import math
 import re
-import sys
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -50,6 +50,8 @@ import numpy as np
 
 from vbct.errors import SceneError
 from vbct.scene.model import Material, MeshPart, Texture
+
+log = logging.getLogger(__name__)
 
 SPECULAR_SCALE = 0.04  # Ks = 1 -> specular weight 0.04, the F0 of a common dielectric (glTF's default)
 ROUGHNESS_MIN = 0.05  # below this GGX becomes a near-delta lobe that neither rasterizer nor voxel cones resolve
@@ -355,7 +357,7 @@ def load_mesh_file(path: Path, material_offset: int = 0, quiet: bool = False) ->
     """Load a mesh file into parts (world = file space) and the materials they use.
 
     ``MeshPart.material`` indices start at ``material_offset`` (the caller appends the materials to a
-    scene-wide list). Progress goes to stderr unless ``quiet``.
+    scene-wide list). Progress: a bar (vbct.progress) and one log line, unless ``quiet``.
     """
     path = Path(path)
     if not path.is_file():
@@ -363,20 +365,18 @@ def load_mesh_file(path: Path, material_offset: int = 0, quiet: bool = False) ->
     suffix = path.suffix.lower()
     if suffix not in MESH_SUFFIXES:
         raise SceneError(f"{path}: unsupported mesh format {suffix!r}; use one of {', '.join(MESH_SUFFIXES)}")
+    from contextlib import nullcontext
+
+    from vbct.progress import task
+
     t0 = time.perf_counter()
-    if not quiet:
-        print(f"loading {path.name} …", end="", file=sys.stderr, flush=True)
-    try:
+    with nullcontext() if quiet else task(f"load {path.name}"):
         parts, materials = _load(path, suffix, material_offset)
-    except SceneError:
-        if not quiet:
-            print(" failed", file=sys.stderr, flush=True)
-        raise
     if not quiet:
         tris = sum(p.triangle_count for p in parts)
         plural = "s" if len(materials) != 1 else ""
-        print(f" {tris:,} triangles, {len(materials)} material{plural} ({time.perf_counter() - t0:.1f} s)",
-              file=sys.stderr, flush=True)
+        log.info("loaded %s: %s triangles, %d material%s (%.1f s)", path.name, f"{tris:,}", len(materials), plural,
+                 time.perf_counter() - t0)
     return parts, materials
 
 
@@ -415,8 +415,8 @@ def _load(path: Path, suffix: str, material_offset: int) -> tuple[list[MeshPart]
                 if tm.name in mtl:
                     mat = material_from_mtl(mtl[tm.name])
                 else:  # usemtl names a material no library defines
-                    print(f"\nwarning: {path}: material {tm.name!r} is not defined in any mtllib; using a grey "
-                          "default", file=sys.stderr)
+                    log.warning("%s: material %r is not defined in any mtllib; using a grey default", path,
+                                tm.name)
                     mat = Material(name=str(tm.name))
             elif isinstance(tm, trimesh.visual.material.PBRMaterial):
                 mat = _pbr_material(tm, tm.name or f"{path.stem}_{len(materials)}")

@@ -1,0 +1,171 @@
+"""The files of ``vbct report``: pareto.png (error against frame time), images.png (reference | image | FLIP
+map), images/, report.md and report.json, each written atomically through vbct.outputs."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from vbct.outputs import save_figure, save_json, save_rgb8_png, save_text
+
+MIB = 1024 * 1024
+
+
+def frame_ms(row: dict[str, Any]) -> float:
+    """A row's median frame time (its measurement block)."""
+    return row["measurement"]["frame_ms"]["median"]
+
+
+def _flip_rgb8(err: np.ndarray) -> np.ndarray:
+    """FLIP error map (H, W) in [0, 1] -> magma-coloured RGB8 (FLIP's own convention)."""
+    from matplotlib import colormaps
+
+    return np.round(colormaps["magma"](np.clip(err, 0.0, 1.0))[..., :3] * 255.0).astype(np.uint8)
+
+
+# ------------------------------------------------------------------------------------------------ figures
+_STYLES = ["-", "--", ":", "-."]
+
+
+def pareto_figure(rows: list[dict[str, Any]], baselines: dict[str, Any], title: str, colours: dict[str, str]) -> Any:
+    """Error against frame time: one curve per sweep name and cone count over voxels; the baselines as
+    horizontal lines with a marker at their own frame time."""
+    from matplotlib.figure import Figure
+    from matplotlib.ticker import FuncFormatter
+
+    fig = Figure(figsize=(11, 4.6), layout="constrained")
+    axes = fig.subplots(1, 2)
+    ok = [r for r in rows if r["status"] == "ok"]
+    cones = sorted({r["cones"] for r in ok})
+    for ax, key, label in ((axes[0], "flip", "FLIP (vs 1-bounce reference)"),
+                           (axes[1], "indirect_rmse", "indirect-term RMSE (linear)")):
+        for s in dict.fromkeys(r["structure"] for r in ok):
+            for i, c in enumerate(cones):
+                pts = sorted((r for r in ok if r["structure"] == s and r["cones"] == c), key=lambda r: r["voxels"])
+                if not pts:
+                    continue
+                xs, ys = [frame_ms(p) for p in pts], [p[key] for p in pts]
+                ax.plot(xs, ys, _STYLES[i % len(_STYLES)], marker="o", color=colours.get(s, "tab:purple"),
+                        label=f"{s}, {c} cones")
+                for p in pts:
+                    ax.annotate(str(p["voxels"]), (frame_ms(p), p[key]), textcoords="offset points",
+                                xytext=(4, 4), fontsize=7)
+        for name, colour, mk in (("direct_only", "black", "s"), ("direct_plus_ambient", "tab:red", "D")):
+            b = baselines[name]
+            ax.axhline(b[key], color=colour, linestyle="--", linewidth=1.0)
+            ax.plot([frame_ms(b)], [b[key]], mk, color=colour, label=name.replace("_", " "))
+        ax.set_xscale("log")
+        ax.xaxis.set_major_formatter(FuncFormatter(lambda v, _pos: f"{v:g}"))
+        ax.xaxis.set_minor_formatter(FuncFormatter(lambda v, _pos: f"{v:g}" if f"{v:g}"[0] in "1235" else ""))
+        ax.set_xlabel("steady-state frame time (ms, log)")
+        ax.set_ylabel(label)
+        ax.grid(True, which="both", alpha=0.3)
+    axes[0].legend(fontsize=7)
+    fig.suptitle(title, fontsize=10)
+    return fig
+
+
+def images_figure(ref: np.ndarray, entries: list[tuple[str, np.ndarray, np.ndarray]], exposure: float,
+                  title: str) -> Any:
+    """Rows: reference | image | FLIP map, one per configuration (and baseline)."""
+    from matplotlib.figure import Figure
+
+    from vbct.metrics import to_srgb8
+
+    h, w = ref.shape[:2]
+    cell = 2.6
+    rows = max(len(entries), 1)
+    fig = Figure(figsize=(3 * cell * max(w / h, 0.5), rows * cell + 0.4), layout="constrained")
+    axes = np.atleast_2d(fig.subplots(rows, 3, squeeze=False))
+    ref8 = to_srgb8(ref, exposure)
+    for i, (label, img, fmap) in enumerate(entries):
+        for j, (pic, cap) in enumerate(((ref8, "reference (1 bounce)"), (to_srgb8(img, exposure), label),
+                                        (_flip_rgb8(fmap), f"FLIP {float(fmap.mean()):.3f}"))):
+            ax = axes[i, j]
+            ax.imshow(pic, interpolation="nearest")
+            ax.set_title(cap, fontsize=8)
+            ax.set_axis_off()
+    fig.suptitle(title, fontsize=10)
+    return fig
+
+
+# ------------------------------------------------------------------------------------------------ markdown
+def _fmt(v: Any, nd: int = 4) -> str:
+    if v is None:
+        return "-"
+    if isinstance(v, float):
+        return f"{v:.{nd}f}"
+    return str(v)
+
+
+def markdown(report: dict[str, Any]) -> str:
+    r = report
+    lines = [f"# vbct report: {r['scene']} {r['size'][0]}x{r['size'][1]}", "",
+             f"GL: {r['gl']['renderer']} ({r['gl']['version']}); clock: {r['clock']}; reference: Mitsuba "
+             f"{r['reference']['b1']['variant']}, {r['spp']} spp. Frame times: median of {r['plan']['frames']} "
+             f"timed frames (scenario {r['plan']['scenario']}) after the compile, build and "
+             f"{r['plan']['warmup']} warm-up frame(s) (vbct.harness). Errors vs the 1-bounce reference unless "
+             "marked 'many' (unlimited bounces). Indirect RMSE: (image - the same render without its bounce "
+             "terms; direct light and the AO-occluded sky stay) vs (ref 1 bounce - ref 0 bounces). RMSE surfaces: "
+             "linear RMSE without emitter pixels (and a 1-pixel "
+             "border around them), where the reference's antialiased light edges would dominate.", "",
+             "| configuration | frame ms | build ms | per-pass ms | memory MiB (structure / total) | FLIP | "
+             "HDR-FLIP | RMSE | RMSE surfaces | SSIM | indirect RMSE | FLIP many | RMSE many |",
+             "|---|---:|---:|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|"]
+
+    def row(name: str, d: dict[str, Any]) -> str:
+        m = d["measurement"]
+        passes = ", ".join(f"{k} {v['median']:.1f}" for k, v in m["passes"].items())
+        mem = f"{m['structure_bytes'] / MIB:.1f} / {m['memory_total_bytes'] / MIB:.1f}"
+        return (f"| {name} | {_fmt(frame_ms(d), 1)} | {_fmt(m['build']['frame_ms'], 1)} | {passes} | {mem} "
+                f"| {_fmt(d.get('flip'))} | {_fmt(d.get('flip_hdr'))} | {_fmt(d.get('rmse'))} "
+                f"| {_fmt(d.get('rmse_surfaces'))} | {_fmt(d.get('ssim'))} "
+                f"| {_fmt(d.get('indirect_rmse'))} | {_fmt(d['many']['flip'])} | {_fmt(d['many']['rmse'])} |")
+
+    for name in ("direct_only", "direct_plus_ambient"):
+        lines.append(row(f"baseline: {name.replace('_', ' ')}", r["baselines"][name]))
+    for c in r["configs"]:
+        if c["status"] == "ok":
+            lines.append(row(c["name"], c))
+        elif c["status"] == "error":
+            lines.append(f"| {c['name']} | error: {c.get('error', '')} |" + " |" * 11)
+    for s in r["absent"]:
+        lines.append(f"| {s} | absent (not built in this version) |" + " |" * 11)
+    amb = r["baselines"]["direct_plus_ambient"].get("ambient")
+    if amb:
+        lines += ["", f"Fitted constant ambient radiance (RGB, vs 1-bounce reference): "
+                      f"{', '.join(f'{v:.4g}' for v in amb)}."]
+    lines += ["", "Files: pareto.png (error against frame time), images.png (reference | image | FLIP map), "
+                  "images/ (each image and FLIP map)."]
+    return "\n".join(lines) + "\n"
+
+
+def write_outputs(out: Path, report: dict[str, Any], refs: Any, base_imgs: dict[str, np.ndarray],
+                  base_maps: dict[str, np.ndarray], images: dict[str, dict[str, np.ndarray]], exposure: float,
+                  colours: dict[str, str]) -> None:
+    """Every file of the report; report.json last, so its presence means the rest was written."""
+    from vbct.metrics import to_srgb8
+
+    out.mkdir(parents=True, exist_ok=True)
+    idir = out / "images"
+    for key, img in refs.images.items():
+        save_rgb8_png(idir / f"reference_{key}.png", to_srgb8(img, exposure))
+    entries: list[tuple[str, np.ndarray, np.ndarray]] = []
+    for name, img in base_imgs.items():
+        save_rgb8_png(idir / f"baseline_{name}.png", to_srgb8(img, exposure))
+        save_rgb8_png(idir / f"baseline_{name}_flip.png", _flip_rgb8(base_maps[name]))
+        entries.append((f"baseline: {name.replace('_', ' ')}", img, base_maps[name]))
+    for name, d in images.items():
+        save_rgb8_png(idir / f"{name}.png", to_srgb8(d["vct"], exposure))
+        save_rgb8_png(idir / f"{name}_flip.png", _flip_rgb8(d["flip"]))
+        entries.append((name, d["vct"], d["flip"]))
+    title = f"{report['scene']} {report['size'][0]}x{report['size'][1]}, {report['gl']['renderer']}"
+    save_figure(out / "pareto.png", pareto_figure(report["configs"], report["baselines"], title, colours))
+    # 56 dpi keeps the grid of every configuration under ~1.5 MB (the per-configuration PNGs are full size).
+    save_figure(out / "images.png", images_figure(refs.images["b1"], entries, exposure, title), dpi=56)
+    save_text(out / "report.md", markdown(report))
+    save_json(out / "report.json", report)
+
+
