@@ -71,7 +71,8 @@ def test_registered_structure_renders_through_the_cli(constant_structure, tmp_pa
     report = json.loads(js.read_text())
     assert report["settings"]["structure"] == "constant"
     assert report["settings"]["voxel"] == {"radiance": 0.25}
-    assert "conetrace" in report["passes"] and "constant_field" in report["skipped_passes"]
+    measured = report["measurement"]
+    assert "conetrace" in measured["passes"] and "constant_field" in measured["skipped_passes"]
     albedo = np.asarray(plane().materials[0].base_color, dtype=np.float64)
     floor = img[16, 16].astype(np.float64)
     np.testing.assert_allclose(floor, albedo * 0.25, rtol=1e-4)
