@@ -2,7 +2,13 @@
 
 from __future__ import annotations
 
+import glob
+import json
+import os
+import subprocess
+import sys
 import time
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -180,6 +186,7 @@ def test_cache_hit_returns_identical_array(tmp_path) -> None:
     img1, m1 = reference.render_reference_info(scene, 32, 32, 8, 1, cache_dir=tmp_path)
     assert not m1["cache_hit"] and (tmp_path / f"{m1['key']}.npy").is_file()
     assert (tmp_path / f"{m1['key']}.json").is_file()
+    assert sorted(p.name for p in tmp_path.iterdir()) == sorted([f"{m1['key']}.npy", f"{m1['key']}.json"])  # no temps
     n = reference.render_count
     t0 = time.perf_counter()
     img2, m2 = reference.render_reference_info(scene, 32, 32, 8, 1, cache_dir=tmp_path)
@@ -206,3 +213,38 @@ def test_hdr_roundtrip(tmp_path) -> None:
     for ext in (".npy", ".exr"):
         reference.save_hdr(tmp_path / f"x{ext}", img)
         np.testing.assert_array_equal(reference.load_hdr(tmp_path / f"x{ext}"), img)  # float32 EXR is lossless
+
+
+# ------------------------------------------------------------------------------------------------ first run
+def _libllvm15() -> str:
+    found = sorted(glob.glob("/usr/lib/*-linux-gnu/libLLVM-15.so*"))
+    if not found:
+        pytest.skip("libLLVM-15 not installed (Debian 12's default: apt-get install libllvm15)")
+    return found[0]
+
+
+def test_reference_with_libllvm15_never_aborts(tmp_path) -> None:
+    """Dr.Jit aborts (SIGABRT, "LLVM ERROR: Cannot select") when pointed at libLLVM-15; `vbct reference` must
+    still give a result (through scalar_rgb) or one clear line, and never die of a signal."""
+    env = {**os.environ, "DRJIT_LIBLLVM_PATH": _libllvm15(), "VBCT_CACHE": str(tmp_path / "cache"),
+           "PYTHONPATH": str(Path(__file__).resolve().parents[1])}
+    env.pop("VBCT_MITSUBA_VARIANT", None)
+    out = tmp_path / "ref.npy"
+    done = subprocess.run([sys.executable, "-m", "vbct.cli", "reference", "--scene", "plane", "--size", "16x12",
+                           "--spp", "2", "--no-cache", "--out", str(out)], env=env, capture_output=True, text=True,
+                          timeout=600, check=False)
+    lines = done.stderr.strip().splitlines()
+    assert done.returncode in (0, 2), done.stderr[-2000:]  # never -6 (SIGABRT)
+    assert len(lines) <= 1, lines  # at most one line: the fallback warning or the error
+    if done.returncode == 0:
+        img = np.load(out)
+        assert img.shape == (12, 16, 3) and np.isfinite(img).all() and img.mean() > 0
+        variant = "scalar_rgb" if lines else "llvm_ad_rgb"
+        assert f"({variant}, " in done.stdout
+        if lines:
+            assert lines[0].startswith("vbct: warning: Mitsuba's llvm_ad_rgb variant does not work")
+            # The probe's answer is cached on disk, keyed by the library, for the next process.
+            cached = json.loads((tmp_path / "cache" / "mitsuba_probe.json").read_text())
+            assert [e["ok"] for k, e in cached.items() if "libLLVM-15" in k] == [False]
+    else:
+        assert lines[0].startswith("vbct: error: ") and not out.exists()
