@@ -289,12 +289,18 @@ def test_unsupported_format(tmp_path: Path) -> None:
         load_mesh_file(_write(tmp_path / "a.fbx", "x"), quiet=True)
 
 
-def test_missing_texture(tmp_path: Path) -> None:
-    _write(tmp_path / "t.mtl", "newmtl foo\nKd 1 0 0\nmap_Kd textures/gone.png\n")
+def test_missing_texture(tmp_path: Path, caplog: pytest.LogCaptureFixture) -> None:
+    """Default: one warning and the material's own colour (Kd); strict: today's error, with advice."""
+    _write(tmp_path / "t.mtl", "newmtl foo\nKd 1 0 0\nmap_Kd textures/gone.png\nmap_d textures/gone_too.png\n")
     _write(tmp_path / "t.obj", "mtllib t.mtl\nusemtl foo\n" + QUAD + "f 1/1 2/2 3/3\n")
     with pytest.raises(SceneError, match=r"t\.mtl.*'foo'.*gone\.png.*not found") as info:
-        load_mesh_file(tmp_path / "t.obj", quiet=True)
-    assert "fix the path" in str(info.value)  # advice, not just the fact
+        load_mesh_file(tmp_path / "t.obj", quiet=True, strict=True)
+    assert "fix the path" in str(info.value) and "--strict" in str(info.value)  # advice, not just the fact
+    with caplog.at_level("WARNING", logger="vbct"):
+        _, (mat,) = load_mesh_file(tmp_path / "t.obj", quiet=True)
+    assert mat.base_color_texture is None and mat.alpha_texture is None and mat.base_color == (1.0, 0.0, 0.0)
+    (record,) = [r for r in caplog.records if r.levelname == "WARNING"]  # one line for both missing maps
+    assert "gone.png" in record.getMessage() and "1 more missing" in record.getMessage()
 
 
 def test_missing_mtllib(tmp_path: Path) -> None:

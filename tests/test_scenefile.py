@@ -32,6 +32,30 @@ path = "@assets/cornell/cornell_box.obj"
 """
 
 
+# A generated asset root with the two paths the TOML snippets name, so the schema tests need no shared assets:
+# a unit-ish box of 12 triangles in two materials, and a tetrahedron standing in for the teapot (x min -3).
+_BOX_OBJ = """mtllib box.mtl
+v 0 0 0\nv 556 0 0\nv 556 548.8 0\nv 0 548.8 0\nv 0 0 559.2\nv 556 0 559.2\nv 556 548.8 559.2\nv 0 548.8 559.2
+usemtl white
+f 1 2 3\nf 1 3 4\nf 5 7 6\nf 5 8 7\nf 1 5 6\nf 1 6 2\nf 4 3 7\nf 4 7 8
+usemtl red
+f 1 4 8\nf 1 8 5\nf 2 6 7\nf 2 7 3
+"""
+_BOX_MTL = "newmtl white\nKd 0.7 0.7 0.7\nnewmtl red\nKd 0.6 0.05 0.05\n"
+_TETRA_OBJ = "v -3 0 0\nv 3 0 0\nv 0 3 0\nv 0 0 3\nf 1 2 3\nf 1 4 2\nf 2 4 3\nf 3 4 1\n"
+
+
+@pytest.fixture(scope="module")
+def schema_assets(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    root = tmp_path_factory.mktemp("assets")
+    (root / "cornell").mkdir()
+    (root / "objects").mkdir()
+    (root / "cornell" / "cornell_box.obj").write_text(_BOX_OBJ)
+    (root / "cornell" / "box.mtl").write_text(_BOX_MTL)
+    (root / "objects" / "teapot.obj").write_text(_TETRA_OBJ)
+    return root
+
+
 def _toml(tmp_path: Path, text: str, name: str = "s.toml") -> Path:
     p = tmp_path / name
     p.write_text(text)
@@ -75,6 +99,8 @@ def test_camera_path_errors(tmp_path: Path) -> None:
     bad({"keys": [{**key, "zoom": 2}]}, r"keys\[0\]: unknown key\(s\) zoom")
     bad({"keys": [key], "speed": 1}, r"unknown key\(s\) speed; allowed: loop, keys")
     bad("{not json", r"bad\.json: not valid JSON \(line 1")
+    bad({"keys": [{**key, "eye": [0, 1e39, 0]}]}, r"keys\[0\]\.eye: 1e\+39 overflows 32-bit floats")
+    bad('{"keys": [{"t": NaN, "eye": [0, 0, 0], "target": [0, 0, -1], "fov": 60}]}', r"keys\[0\]\.t: expected a finite")
     with pytest.raises(SceneError, match=r"gone\.json.*not found"):
         load_camera_path(tmp_path / "gone.json")
 
@@ -101,12 +127,21 @@ def test_scene_with_assets(assets_root: Path, tmp_path: Path) -> None:
     np.testing.assert_allclose(hi, (556.0, 548.8, 559.2), atol=1e-3)
 
 
-def test_static_transform(assets_root: Path, tmp_path: Path) -> None:
+def test_generated_assets_scene(schema_assets: Path, tmp_path: Path) -> None:
+    scene = load_scene_file(_toml(tmp_path, CORNELL_TOML), schema_assets)
+    by_name = {m.name: m for m in scene.materials}
+    assert scene.triangle_count == 12 and sorted(by_name) == ["red", "white"]
+    assert by_name["red"].base_color == (0.6, 0.05, 0.05)
+    lo, hi = scene.bounds()
+    np.testing.assert_allclose(hi - lo, (556.0, 548.8, 559.2), atol=1e-3)
+
+
+def test_static_transform(schema_assets: Path, tmp_path: Path) -> None:
     text = CORNELL_TOML.replace('path = "@assets/cornell/cornell_box.obj"',
                                 'path = "@assets/cornell/cornell_box.obj"\nscale = 0.001\n'
                                 'rotate_deg = [0.0, 0.0, 90.0]\ntranslate = [1.0, 2.0, 3.0]')
-    scene = load_scene_file(_toml(tmp_path, text), assets_root)
-    ref = load_scene_file(_toml(tmp_path, CORNELL_TOML, "ref.toml"), assets_root)
+    scene = load_scene_file(_toml(tmp_path, text), schema_assets)
+    ref = load_scene_file(_toml(tmp_path, CORNELL_TOML, "ref.toml"), schema_assets)
     for p, q in zip(scene.parts, ref.parts, strict=True):
         # mm -> m, then 90 deg about Z: (x, y, z) -> (-y, x, z), then the translation.
         expect = np.column_stack([-q.positions[:, 1], q.positions[:, 0], q.positions[:, 2]]) * 0.001 + (1, 2, 3)
@@ -115,7 +150,11 @@ def test_static_transform(assets_root: Path, tmp_path: Path) -> None:
         np.testing.assert_allclose(p.normals, rotated_n, atol=1e-5)  # rotated, still unit (uniform scale)
 
 
-def test_material_override_and_dynamic(assets_root: Path, tmp_path: Path) -> None:
+@pytest.mark.parametrize("real", [False, True], ids=["generated", "shared_assets"])
+def test_material_override_and_dynamic(real: bool, schema_assets: Path, tmp_path: Path,
+                                       request: pytest.FixtureRequest) -> None:
+    root = request.getfixturevalue("assets_root") if real else schema_assets
+    base_tris, base_mats, pot_tris = (32, 4, 6320) if real else (12, 2, 4)
     text = CORNELL_TOML + """
 [[dynamic_objects]]
 name = "pot"
@@ -132,17 +171,17 @@ translate = [300.0, 0.0, 100.0]
 rotate_deg = [0.0, 90.0, 0.0]
 scale = 2.0
 """
-    scene = load_scene_file(_toml(tmp_path, text), assets_root)
+    scene = load_scene_file(_toml(tmp_path, text), root)
     (obj,) = scene.dynamic_objects
     assert obj.name == "pot" and not obj.animation.loop and len(obj.animation.keyframes) == 2
     mat = scene.materials[obj.parts[0].material]
     assert (mat.name, mat.base_color, mat.roughness, mat.specular) == ("pot", (0.9, 0.1, 0.1), 0.3, 0.5)
-    assert obj.parts[0].material == 4  # after Cornell's 4 materials
+    assert obj.parts[0].material == base_mats  # after the box's materials
     k = obj.animation.sample(1.0)
     assert k.translation == pytest.approx((200.0, 0.0, 100.0)) and k.scale == pytest.approx(1.5)
     lo, _ = obj.parts[0].bounds()
     assert lo[0] == pytest.approx(-30.0, abs=1e-3)  # teapot x min -3 units, x10 object-space scale
-    assert scene.triangle_count == 32 + 6320
+    assert scene.triangle_count == base_tris + pot_tris
 
 
 @pytest.mark.parametrize(("snippet", "pattern"), [
@@ -161,15 +200,23 @@ scale = 2.0
      r"'dynamic_objects\[0\]\.keys' needs at least one"),
     ('[[meshes]]\npath = "@assets/cornell/cornell_box.obj"\nmaterial = { colour = [1, 0, 0] }\n',
      r"unknown key 'meshes\[1\]\.material\.colour'"),
+    # Finite in float64, infinite on the GPU: an error, not infinite bounds and a NaN lattice.
+    ('[[point_lights]]\nposition = [0, 1e39, 0]\n', r"'point_lights\[1\]\.position'.*overflows 32-bit floats"),
+    ('[sun]\ndirection = [0, 1, 0]\nintensity = 1e39\n', r"'sun\.intensity': 1e\+39 overflows 32-bit floats"),
+    ('[[meshes]]\npath = "@assets/cornell/cornell_box.obj"\nscale = 1e37\n',
+     r"'meshes\[1\]\.scale' on cornell_box\.obj: transformed vertex coordinate .* overflows"),
+    ("".join(f"[[point_lights]]\nposition = [0, {i}, 0]\n" for i in range(4)),
+     r"'point_lights': 5 point lights; at most 4 are supported"),
 ])
-def test_schema_errors(assets_root: Path, tmp_path: Path, snippet: str, pattern: str) -> None:
+def test_schema_errors(schema_assets: Path, tmp_path: Path, snippet: str, pattern: str) -> None:
     # Top-level keys must precede the tables in TOML, so insert the snippet where it parses as intended.
     text = snippet + CORNELL_TOML if not snippet.startswith("[") else CORNELL_TOML + snippet
     with pytest.raises(SceneError, match=pattern):
-        load_scene_file(_toml(tmp_path, text), assets_root)
+        load_scene_file(_toml(tmp_path, text), schema_assets)
 
 
-def test_scene_file_errors(assets_root: Path, tmp_path: Path) -> None:
+def test_scene_file_errors(schema_assets: Path, tmp_path: Path) -> None:
+    assets_root = schema_assets
     with pytest.raises(SceneError, match=r"needs the external asset root.*--assets.*VBCT_ASSETS"):
         load_scene_file(_toml(tmp_path, CORNELL_TOML), None)
     with pytest.raises(SceneError, match=r"s\.toml: not valid TOML"):

@@ -132,7 +132,7 @@ def markdown(report: dict[str, Any]) -> str:
 
 
 def add_bench_parser(sub: Any, scene_default: str) -> None:
-    from vbct.argtypes import image_size, positive_int
+    from vbct.argtypes import add_memory_budget_option, image_size, positive_int
 
     b = sub.add_parser("bench", help="headless benchmark: per-pass ms, memory and code size per structure")
     b.add_argument("--scene", default=scene_default)
@@ -143,6 +143,7 @@ def add_bench_parser(sub: Any, scene_default: str) -> None:
     b.add_argument("--frames", type=positive_int, default=5, metavar="N", help="timed frames after the build frame")
     b.add_argument("--still", action="store_true", help="keep the camera still (default: follow the scene's path)")
     b.add_argument("--out", default="bench/results/bench", metavar="DIR", help="folder for bench.json / bench.md")
+    add_memory_budget_option(b)
     b.set_defaults(func=run_bench)
 
 
@@ -162,6 +163,7 @@ def run_bench(args: argparse.Namespace) -> int:
     if args.frames < 1:
         raise VbctError("--frames must be >= 1")
     scene = load_scene(args.scene, args.assets)
+    budget = args.memory_budget  # AUTO_BUDGET (driver default) is resolved by each Renderer
     built = available_structures()
     follow = not args.still and scene.camera_path is not None
     runs = []
@@ -171,7 +173,7 @@ def run_bench(args: argparse.Namespace) -> int:
         if structure not in built:
             runs.append({"structure": structure, "voxels": n, "absent": "not built in this version"})
             continue
-        run = bench_one(scene, structure, n, tuple(args.size), args.frames, follow, {})
+        run = bench_one(scene, structure, n, tuple(args.size), args.frames, follow, {"memory_budget": budget})
         _progress(f"    build frame {run['first_frame_ms']:.0f} ms, frame {run['frame_ms_median']:.0f} ms, "
                   f"{run['structure_memory_bytes'] / MIB:.1f} MiB")
         runs.append(run)

@@ -9,19 +9,21 @@ interrupted or failed run leaves no half-written image behind.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import importlib.util
 import json
+import logging
 import os
 import sys
 import time
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
 from pathlib import Path
 from typing import Any, NoReturn
 
 from vbct.argtypes import finite_float, image_size, non_negative_int, positive_float, positive_int
 from vbct.errors import VbctError
 from vbct.outputs import save_json, save_npy, save_png
-from vbct.render_options import DEFAULT_SIZE, add_render_options, render_settings
+from vbct.render_options import DEFAULT_SIZE, add_render_options, add_strict_option, render_settings
 
 MIB = 1024 * 1024
 
@@ -53,6 +55,7 @@ def _progress(message: str) -> None:
 # ------------------------------------------------------------------------------------------------ info
 def cmd_info(args: argparse.Namespace) -> int:
     from vbct.gl import Capabilities, PassClock, create_headless_context
+    from vbct.gl_memory import default_budget, format_bytes
     from vbct.paths import asset_root, shader_dir
     from vbct.scenes import scene_names
     from vbct.structures import available_structures
@@ -61,6 +64,7 @@ def cmd_info(args: argparse.Namespace) -> int:
     try:
         caps = Capabilities.query(ctx)
         clock = PassClock(ctx, caps).name
+        budget = default_budget(caps.renderer, set(ctx.extensions))
     finally:
         ctx.release()
     root = asset_root()
@@ -69,12 +73,14 @@ def cmd_info(args: argparse.Namespace) -> int:
         "glsl_version": caps.glsl_version, "clock": clock, "capabilities": caps.as_dict(),
         "missing": caps.missing(), "structures": ["none", *available_structures()],
         "scenes": scene_names(), "asset_root": str(root) if root else None, "shader_dir": str(shader_dir()),
+        "memory_budget": {"bytes": budget.nbytes, "source": budget.source},
     }
     if args.json:
         print(json.dumps(info, indent=2))
         return 0
     rows = [("renderer", caps.renderer), ("vendor", caps.vendor), ("version", caps.version),
             ("GLSL", str(caps.glsl_version)), ("clock", clock),
+            ("memory", f"budget {format_bytes(budget.nbytes)} ({budget.source})"),
             ("structures", ", ".join(info["structures"])), ("scenes", ", ".join(info["scenes"])),
             ("asset root", info["asset_root"] or "not found (--assets DIR or VBCT_ASSETS)"),
             ("missing", "; ".join(info["missing"]) or "nothing")]
@@ -113,7 +119,7 @@ def cmd_render(args: argparse.Namespace) -> int:
 
     settings = render_settings(args)
     t0 = time.perf_counter()
-    scene = load_scene(args.scene, args.assets)
+    scene = load_scene(args.scene, args.assets, strict=args.strict)
     if time.perf_counter() - t0 > 1.0:
         _progress(f"scene {scene.name}: {scene.triangle_count:,} triangles loaded in "
                   f"{time.perf_counter() - t0:.1f} s")
@@ -164,7 +170,7 @@ def cmd_reference(args: argparse.Namespace) -> int:
     out = Path(args.out)
     if out.suffix.lower() not in (".npy", ".exr"):
         raise VbctError(f"--out {out}: use a .npy or .exr file name")
-    scene = load_scene(args.scene, args.assets)
+    scene = load_scene(args.scene, args.assets, strict=args.strict)
     w, h = args.size
     t0 = time.perf_counter()
     img, meta = render_reference_info(scene, w, h, args.spp, args.bounces, seed=args.seed, time=args.time,
@@ -229,6 +235,7 @@ def build_parser() -> argparse.ArgumentParser:
     ref.add_argument("--cache-dir", metavar="DIR", help="reference cache (default $VBCT_CACHE/reference or "
                      "~/.cache/vbct/reference)")
     ref.add_argument("--no-cache", action="store_true", help="always render, do not read or write the cache")
+    add_strict_option(ref)
     ref.set_defaults(func=cmd_reference)
 
     from vbct.bench import add_bench_parser
@@ -243,7 +250,39 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
-def main(argv: Sequence[str] | None = None) -> int:
+class _OneLineFormatter(logging.Formatter):
+    """``vbct: warning: ...`` on one line for warnings and errors; progress (INFO) as it is."""
+
+    def format(self, record: logging.LogRecord) -> str:
+        text = " | ".join(ln.strip() for ln in record.getMessage().splitlines() if ln.strip())
+        if record.levelno >= logging.WARNING:
+            return f"vbct: {record.levelname.lower()}: {text}"
+        return text
+
+
+@contextlib.contextmanager
+def _cli_logging() -> Iterator[None]:
+    """Show library log records (vbct.*, Python warnings) on stderr while the command runs, then restore."""
+    handler = logging.StreamHandler(sys.stderr)
+    handler.setFormatter(_OneLineFormatter())
+    loggers = [logging.getLogger("vbct"), logging.getLogger("py.warnings")]
+    saved = [(lg, lg.level, lg.propagate) for lg in loggers]
+    logging.captureWarnings(True)
+    for lg in loggers:
+        lg.addHandler(handler)
+        lg.setLevel(logging.INFO)
+        lg.propagate = False
+    try:
+        yield
+    finally:
+        logging.captureWarnings(False)
+        for lg, level, propagate in saved:
+            lg.removeHandler(handler)
+            lg.setLevel(level)
+            lg.propagate = propagate
+
+
+def _run(argv: Sequence[str] | None) -> int:
     try:
         args = build_parser().parse_args(argv)
         return int(args.func(args) or 0)
@@ -258,6 +297,20 @@ def main(argv: Sequence[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("vbct: interrupted", file=sys.stderr)
         return 130
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    try:
+        with _cli_logging():
+            rc = _run(argv)
+        sys.stdout.flush()  # inside the try: a closed pipe shows here, not in the interpreter's exit
+        return rc
+    except BrokenPipeError:
+        # The reader went away (`vbct info --json | head -1`): stop quietly. Point stdout at /dev/null so
+        # the interpreter's final flush does not raise a second time.
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+        return 141  # 128 + SIGPIPE, what a shell reports for a command killed by a closed pipe
 
 
 if __name__ == "__main__":

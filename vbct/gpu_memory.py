@@ -11,6 +11,7 @@ from typing import Any
 import moderngl
 
 from vbct.errors import MemoryBudgetError
+from vbct.gl_memory import format_bytes
 
 _BYTES_PER_COMPONENT = {"f1": 1, "u1": 1, "i1": 1, "f2": 2, "u2": 2, "i2": 2, "f4": 4, "u4": 4, "i4": 4}
 MIB = 1024 * 1024
@@ -76,8 +77,8 @@ class GpuMemory:
             total = sum(e.bytes for e in self.entries.values()) - (old.bytes if old else 0)
             if total + nbytes > self.budget:
                 raise MemoryBudgetError(
-                    f"{group}/{name} needs {nbytes / MIB:.1f} MiB, and {total / MIB:.1f} MiB are in use of the "
-                    f"{self.budget / MIB:.0f} MiB GPU memory budget; use smaller sizes or a larger --memory-budget")
+                    f"{group}/{name} needs {format_bytes(nbytes)}, and {format_bytes(total)} are in use of the "
+                    f"{format_bytes(self.budget)} GPU memory budget; use smaller sizes or a larger --memory-budget")
         if old is not None:
             self.entries.pop(key).obj.release()
 

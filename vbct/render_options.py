@@ -6,7 +6,14 @@ from __future__ import annotations
 import argparse
 from typing import Any
 
-from vbct.argtypes import finite_float, image_size, non_negative_int, positive_float, positive_int
+from vbct.argtypes import (
+    add_memory_budget_option,
+    finite_float,
+    image_size,
+    non_negative_int,
+    positive_float,
+    positive_int,
+)
 from vbct.settings import TERMS as TERM_CHOICES
 from vbct.settings import VIEWS as VIEW_CHOICES
 
@@ -72,6 +79,13 @@ def add_render_options(r: argparse.ArgumentParser) -> None:
     r.add_argument("--exposure", type=positive_float, metavar="E", help="exposure before tone mapping (default 1)")
     r.add_argument("--shadow-size", type=positive_int, metavar="N", help="sun shadow map size (default 2048)")
     r.add_argument("--texture-size", type=positive_int, metavar="N", help="texture array layer size (default 512)")
+    add_memory_budget_option(r)
+    add_strict_option(r)
+
+
+def add_strict_option(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--strict", action="store_true",
+                   help="treat a missing texture as an error (default: a warning, and the material's own colour)")
 
 
 def _owners(classes: list[type]) -> str:

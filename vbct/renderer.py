@@ -19,6 +19,7 @@ import numpy as np
 
 from vbct.errors import VbctError
 from vbct.gl import Gpu, current_egl_context, restore_egl_context
+from vbct.gl_memory import budget_for
 from vbct.gpu_scene import GpuScene
 from vbct.graph import RenderGraph
 from vbct.passes.base import Frame, PassContext, RenderPass
@@ -68,7 +69,7 @@ class Renderer:
         self._previous_context = current_egl_context() if gpu is None else None
         self.gpu = gpu or Gpu.create()
         if self.settings.memory_budget is not None:
-            self.gpu.memory.budget = self.settings.memory_budget
+            self.gpu.memory.budget = budget_for(self.settings.memory_budget, self.gpu.ctx)
         self.namespace = f"renderer{next(_renderer_ids)}"
         self.gpu_scene: GpuScene | None = None
         self.structure: Any = None
@@ -111,7 +112,7 @@ class Renderer:
         if new.texture_size != old.texture_size:
             raise VbctError("texture_size cannot change on a live renderer; make a new one")
         if new.memory_budget != old.memory_budget:
-            self.gpu.memory.budget = new.memory_budget
+            self.gpu.memory.budget = budget_for(new.memory_budget, self.gpu.ctx)
         changed = {k for k in vars(new) if getattr(new, k) != getattr(old, k)}
         if changed <= RETUNE_ONLY | {"memory_budget"} or (changed <= RETUNE_ONLY | {"terms", "view"}
                                                           and new.traced_terms == old.traced_terms

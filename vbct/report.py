@@ -41,7 +41,7 @@ from typing import IO, Any
 
 import numpy as np
 
-from vbct.argtypes import image_size, positive_float, positive_int
+from vbct.argtypes import add_memory_budget_option, image_size, positive_float, positive_int
 from vbct.errors import VbctError
 from vbct.outputs import save_rgb8_png, save_text, write_atomic
 
@@ -269,6 +269,7 @@ class Sweep:
     use_cache: bool = True
     progress: Progress | None = None
     gpu: Any = None
+    memory_budget: int | None = None  # --memory-budget: bytes, None (unlimited) or AUTO_BUDGET (driver default)
     warm: set[tuple[str, tuple[tuple[str, Any], ...]]] = field(default_factory=set)
     surfaces: np.ndarray | None = None  # (H, W) non-emitter pixels, from the baseline's G-buffer
 
@@ -279,7 +280,8 @@ class Sweep:
     def _settings(self, **kw: Any) -> Any:
         from vbct.renderer import RenderSettings
 
-        return RenderSettings.create(width=self.width, height=self.height, exposure=self.exposure, **kw)
+        return RenderSettings.create(width=self.width, height=self.height, exposure=self.exposure,
+                                     memory_budget=self.memory_budget, **kw)
 
     def references(self) -> References:
         from vbct.reference import render_reference_info
@@ -531,6 +533,7 @@ def add_report_parser(subparsers: Any) -> argparse.ArgumentParser:
     p.add_argument("--cache-dir", metavar="DIR", help="reference cache (default $VBCT_CACHE/reference)")
     p.add_argument("--no-cache", action="store_true", help="always path-trace the references")
     p.add_argument("--out", required=True, metavar="DIR", help="output folder")
+    add_memory_budget_option(p)
     p.set_defaults(func=run_report)
     return p
 
@@ -543,6 +546,7 @@ def run_report(args: argparse.Namespace) -> int:
                      ("matplotlib", "matplotlib")):
         if importlib.util.find_spec(mod) is None:
             raise VbctError(f"vbct report needs {pkg}, which is not installed: pip install 'vbct[reference]'")
+    from vbct.argtypes import AUTO_BUDGET
     from vbct.gl import Gpu
     from vbct.scenes import load_scene
     from vbct.structures import available_structures
@@ -567,7 +571,8 @@ def run_report(args: argparse.Namespace) -> int:
     try:
         sw = Sweep(scene, w, h, args.spp, frames=args.frames, exposure=args.exposure,
                    cache_dir=Path(args.cache_dir) if getattr(args, "cache_dir", None) else None,
-                   use_cache=not getattr(args, "no_cache", False), progress=progress, gpu=gpu)
+                   use_cache=not getattr(args, "no_cache", False), progress=progress, gpu=gpu,
+                   memory_budget=getattr(args, "memory_budget", AUTO_BUDGET))
         refs = sw.references()
         baselines, base_maps, base_imgs = sw.baseline(refs)
         rows: list[dict[str, Any]] = []

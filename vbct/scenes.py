@@ -55,10 +55,10 @@ def frame_bounds_camera(lo: np.ndarray, hi: np.ndarray, fov_y_deg: float = DEFAU
                   far=(distance + radius) * 1.5)
 
 
-def load_mesh_scene(path: Path) -> Scene:
+def load_mesh_scene(path: Path, strict: bool = False) -> Scene:
     from vbct.scene.loading import load_mesh_file
 
-    parts, materials = load_mesh_file(path)
+    parts, materials = load_mesh_file(path, strict=strict)
     lo = np.min([p.bounds()[0] for p in parts], axis=0).astype(np.float64)
     hi = np.max([p.bounds()[1] for p in parts], axis=0).astype(np.float64)
     if not (np.isfinite(lo).all() and np.isfinite(hi).all()):
@@ -69,25 +69,26 @@ def load_mesh_scene(path: Path) -> Scene:
                  ambient=(0.08, 0.09, 0.1), source=path)
 
 
-def load_scene(name_or_path: str, assets: str | None = None) -> Scene:
-    """A built-in name, a shipped scene name, or a path to a .toml scene file or a mesh file."""
+def load_scene(name_or_path: str, assets: str | None = None, strict: bool = False) -> Scene:
+    """A built-in name, a shipped scene name, or a path to a .toml scene file or a mesh file.
+    ``strict``: a missing texture is an error (default: one warning, the material keeps its colour)."""
     from vbct.scene.scenefile import load_scene_file
 
     if name_or_path in BUILTIN_SCENES:
         return BUILTIN_SCENES[name_or_path]()
     shipped = scene_dir() / f"{name_or_path}.toml"
     if "/" not in name_or_path and shipped.is_file():
-        return load_scene_file(shipped, _assets(assets))
+        return load_scene_file(shipped, _assets(assets), strict=strict)
     path = Path(name_or_path).expanduser()
     suffix = path.suffix.lower()
     if suffix == ".toml":
         if not path.is_file():
             raise SceneError(f"{path}: scene file not found; check the path")
-        return load_scene_file(path, _assets(assets))
+        return load_scene_file(path, _assets(assets), strict=strict)
     if suffix in MESH_FILE_SUFFIXES:
         if not path.is_file():
             raise SceneError(f"{path}: mesh file not found; check the path")
-        return load_mesh_scene(path)
+        return load_mesh_scene(path, strict=strict)
     if path.exists():
         raise SceneError(f"{path}: not a scene file or mesh; use a .toml scene file or one of "
                          f"{', '.join(MESH_FILE_SUFFIXES)}")

@@ -12,6 +12,7 @@ import dataclasses
 from dataclasses import dataclass, field
 from typing import Any
 
+from vbct.argtypes import AUTO_BUDGET
 from vbct.errors import VbctError
 from vbct.options import Options, flag_of, option
 
@@ -56,7 +57,8 @@ class RenderSettings:
     texture_size: int = 512
     exposure: float = 1.0
     check_finite: bool = True
-    memory_budget: int | None = None  # bytes of GPU memory allocations may use (None: unlimited)
+    memory_budget: int | None = None  # bytes of GPU memory allocations may use (None: unlimited;
+    #                                   AUTO_BUDGET = -1: what the driver reports, vbct.gl_memory.budget_for)
 
     @classmethod
     def create(cls, structure: str = "none", **flat: Any) -> RenderSettings:
@@ -108,7 +110,7 @@ class RenderSettings:
                             f"{'|'.join(_registry().names())})")
         if self.view_level < 0:
             raise VbctError(f"--view-level {self.view_level}: must be 0 or more")
-        if self.memory_budget is not None and self.memory_budget <= 0:
+        if self.memory_budget is not None and self.memory_budget <= 0 and self.memory_budget != AUTO_BUDGET:
             raise VbctError(f"--memory-budget {self.memory_budget}: must be a positive number of bytes")
         self.trace.validate()
         if self.voxel is not None:

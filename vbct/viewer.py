@@ -84,7 +84,7 @@ def run_viewer(args: argparse.Namespace) -> int:
     from vbct.scenes import load_scene
 
     settings = render_settings(args)
-    scene = load_scene(args.scene, args.assets)
+    scene = load_scene(args.scene, args.assets, strict=args.strict)
     enable_mesa_gl46()
     window = _create_window(settings.width, settings.height, f"vbct - {scene.name}")
     try:

@@ -17,6 +17,7 @@ import math
 from pathlib import Path
 
 from vbct.errors import SceneError
+from vbct.scene.mesh_checks import FLOAT32_MAX
 from vbct.scene.model import CameraKey, CameraPath
 
 _TOP_KEYS = ("loop", "keys")
@@ -26,6 +27,8 @@ _KEY_KEYS = ("t", "eye", "target", "fov")
 def _number(value: object, where: str) -> float:
     if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value):
         raise SceneError(f"{where}: expected a finite number, got {value!r}")
+    if abs(float(value)) > FLOAT32_MAX:
+        raise SceneError(f"{where}: {float(value):g} overflows 32-bit floats (|x| <= {FLOAT32_MAX:.3g})")
     return float(value)
 
 
@@ -87,6 +90,9 @@ def load_camera_path(path: Path) -> CameraPath:
         raise SceneError(f"{path}: camera path file not found; check the path (relative to the scene file)") from e
     except OSError as e:
         raise SceneError(f"{path}: cannot read camera path ({e})") from e
+    except UnicodeDecodeError as e:
+        raise SceneError(f"{path}: not a text JSON file (invalid UTF-8 at byte {e.start}); the camera path is "
+                         "corrupt") from e
     try:
         data = json.loads(text)
     except json.JSONDecodeError as e:

@@ -35,152 +35,43 @@ normals are computed and every triangle corner whose smooth normal is more than 
 its face normal uses the face normal instead (boxes and walls stay flat, bunnies stay smooth). Output normals
 are always unit length and finite. Degenerate (zero-area) triangles are kept so that triangle counts match
 the published figures (Sponza: 262,267); rasterizers drop them and they carry no area.
+
+Bad and odd files (vbct.scene.mesh_checks): truncated or malformed statements, junk and out-of-range
+coordinates are SceneErrors; NaN/Inf vertices are dropped with a warning. A missing texture is a warning and
+the material keeps its own colour (Kd / baseColorFactor) without that map, or with ``strict`` an error.
 """
 
 from __future__ import annotations
 
+import logging
 import math
 import re
-import sys
 import time
-from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
 from vbct.errors import SceneError
+from vbct.scene import mesh_checks
 from vbct.scene.model import Material, MeshPart, Texture
+from vbct.scene.mtl import (  # noqa: F401  (re-exported: the MTL API is part of the loader's)
+    ROUGHNESS_MIN,
+    SPECULAR_SCALE,
+    MtlMaterial,
+    TextureLookup,
+    _map_file,
+    material_from_mtl,
+    parse_mtl,
+    roughness_from_ns,
+)
 
-SPECULAR_SCALE = 0.04  # Ks = 1 -> specular weight 0.04, the F0 of a common dielectric (glTF's default)
-ROUGHNESS_MIN = 0.05  # below this GGX becomes a near-delta lobe that neither rasterizer nor voxel cones resolve
+log = logging.getLogger(__name__)
+
 CREASE_ANGLE_DEG = 30.0  # for files without normals: sharper edges than this are shaded flat
 MESH_SUFFIXES = (".obj", ".gltf", ".glb", ".ply")
 
-# MTL texture options and how many arguments each takes (-o/-s/-t take 1 to 3 numbers).
-_MAP_OPTIONS = {"-blendu": 1, "-blendv": 1, "-bm": 1, "-boost": 1, "-cc": 1, "-clamp": 1, "-imfchan": 1,
-                "-mm": 2, "-texres": 1, "-type": 1, "-o": 3, "-s": 3, "-t": 3}
-
-
-@dataclass
-class MtlMaterial:
-    """One ``newmtl`` block: lower-cased keys -> the rest of the line (last occurrence wins)."""
-
-    name: str
-    source: Path
-    values: dict[str, str] = field(default_factory=dict)
-
-
-def parse_mtl(path: Path) -> dict[str, MtlMaterial]:
-    """Parse an MTL file into materials by name."""
-    try:
-        text = path.read_text(encoding="utf-8", errors="replace")
-    except OSError as e:
-        raise SceneError(f"{path}: cannot read material library ({e})") from e
-    out: dict[str, MtlMaterial] = {}
-    current: MtlMaterial | None = None
-    for line in text.splitlines():
-        line = line.strip()
-        if not line or line.startswith("#"):
-            continue
-        key, *rest_list = line.split(None, 1)
-        key, rest = key.lower(), (rest_list[0].strip() if rest_list else "")
-        if key == "newmtl":
-            current = out[rest] = MtlMaterial(rest, path)
-        elif current is not None:
-            current.values[key] = rest
-    return out
-
-
-def _map_file(rest: str) -> str:
-    """File name of an MTL ``map_*`` statement, skipping texture options such as ``-bm 0.5``."""
-    tokens = rest.split()
-    i = 0
-    while i < len(tokens) and tokens[i].startswith("-") and tokens[i].lower() in _MAP_OPTIONS:
-        n = _MAP_OPTIONS[tokens[i].lower()]
-        i += 1
-        if n == 3:  # up to three numbers
-            for _ in range(3):
-                if i < len(tokens) and _is_number(tokens[i]) and i < len(tokens) - 1:
-                    i += 1
-        else:
-            i += n
-    return " ".join(tokens[i:]).replace("\\", "/")
-
-
-def _is_number(s: str) -> bool:
-    try:
-        float(s)
-    except ValueError:
-        return False
-    return True
-
-
-def _floats(m: MtlMaterial, key: str, n: int) -> tuple[float, ...] | None:
-    raw = m.values.get(key)
-    if raw is None:
-        return None
-    parts = raw.split()
-    if parts and parts[0] in ("spectral", "xyz"):
-        raise SceneError(f"{m.source}: material {m.name!r}: '{key} {raw}' (spectral/xyz colours) is not supported; "
-                         "give RGB values")
-    try:
-        vals = [float(p) for p in parts]
-    except ValueError as e:
-        raise SceneError(f"{m.source}: material {m.name!r}: cannot read '{key} {raw}' as numbers") from e
-    if not vals:
-        raise SceneError(f"{m.source}: material {m.name!r}: '{key}' has no value")
-    if n == 3 and len(vals) == 1:  # "Kd 0.5" means grey
-        vals = vals * 3
-    return tuple(vals[:n])
-
-
-def _texture(m: MtlMaterial, keys: tuple[str, ...]) -> Texture | None:
-    for key in keys:
-        raw = m.values.get(key)
-        if raw is None:
-            continue
-        name = _map_file(raw)
-        if not name:
-            raise SceneError(f"{m.source}: material {m.name!r}: '{key}' names no file")
-        p = (m.source.parent / name)
-        if not p.is_file():
-            raise SceneError(f"{m.source}: material {m.name!r}: texture {name!r} ({key}) not found at {p}; "
-                             "restore the file or fix the path in the .mtl")
-        return Texture(path=p)
-    return None
-
-
-def roughness_from_ns(ns: float) -> float:
-    """Perceptual roughness of a Phong exponent: alpha = sqrt(2 / (Ns + 2)), roughness = sqrt(alpha)."""
-    a = math.sqrt(2.0 / (max(ns, 0.0) + 2.0))
-    return float(min(max(math.sqrt(a), ROUGHNESS_MIN), 1.0))
-
-
-def material_from_mtl(m: MtlMaterial) -> Material:
-    """Map one MTL material to the model (see the module docstring for the rules)."""
-    kd = _floats(m, "kd", 3) or (0.8, 0.8, 0.8)
-    ks = _floats(m, "ks", 3) or (0.0, 0.0, 0.0)
-    ke = _floats(m, "ke", 3) or (0.0, 0.0, 0.0)
-    ns = _floats(m, "ns", 1)
-    normal = _texture(m, ("norm", "map_bump", "bump"))
-    return Material(
-        name=m.name,
-        base_color=(float(kd[0]), float(kd[1]), float(kd[2])),
-        base_color_texture=_texture(m, ("map_kd",)),
-        alpha_texture=_texture(m, ("map_d",)),
-        normal_texture=normal,
-        normal_green_down=normal is not None and normal.path is not None
-        and normal.path.stem.lower().endswith("_ddn"),
-        roughness=roughness_from_ns(ns[0]) if ns is not None else Material("").roughness,
-        specular=float(min(max(float(np.mean(ks)) * SPECULAR_SCALE, 0.0), 1.0)),
-        specular_texture=_texture(m, ("map_ks",)),
-        emission=(float(ke[0]), float(ke[1]), float(ke[2])),
-    )
-
-
-def _mtllibs(obj_path: Path) -> list[Path]:
+def _mtllibs(obj_path: Path, data: bytes) -> list[Path]:
     """Material libraries named by an OBJ (scanned with a regex: a full parse would double the load time)."""
-    data = obj_path.read_bytes()
     libs: list[Path] = []
     for raw in re.findall(rb"^[ \t]*mtllib[ \t]+([^\r\n]+)", data, flags=re.M):
         name = raw.decode("utf-8", errors="replace").strip().replace("\\", "/")
@@ -351,11 +242,13 @@ def _part_arrays(geom, transform: np.ndarray) -> tuple[np.ndarray, np.ndarray, n
     return positions, normals, uvs, faces
 
 
-def load_mesh_file(path: Path, material_offset: int = 0, quiet: bool = False) -> tuple[list[MeshPart], list[Material]]:
+def load_mesh_file(path: Path, material_offset: int = 0, quiet: bool = False,
+                   strict: bool = False) -> tuple[list[MeshPart], list[Material]]:
     """Load a mesh file into parts (world = file space) and the materials they use.
 
     ``MeshPart.material`` indices start at ``material_offset`` (the caller appends the materials to a
-    scene-wide list). Progress goes to stderr unless ``quiet``.
+    scene-wide list). A missing texture is one warning (the material keeps its colour) unless ``strict``.
+    A load over a second is logged (INFO) unless ``quiet``.
     """
     path = Path(path)
     if not path.is_file():
@@ -363,84 +256,113 @@ def load_mesh_file(path: Path, material_offset: int = 0, quiet: bool = False) ->
     suffix = path.suffix.lower()
     if suffix not in MESH_SUFFIXES:
         raise SceneError(f"{path}: unsupported mesh format {suffix!r}; use one of {', '.join(MESH_SUFFIXES)}")
+    if path.stat().st_size == 0:
+        raise SceneError(f"{path}: the file is empty; re-export the mesh")
     t0 = time.perf_counter()
-    if not quiet:
-        print(f"loading {path.name} …", end="", file=sys.stderr, flush=True)
-    try:
-        parts, materials = _load(path, suffix, material_offset)
-    except SceneError:
-        if not quiet:
-            print(" failed", file=sys.stderr, flush=True)
-        raise
-    if not quiet:
+    lookup = TextureLookup(strict=strict)
+    parts, materials = _load(path, suffix, material_offset, lookup)
+    if lookup.missing:
+        more = f" (and {len(lookup.missing) - 1} more missing)" if len(lookup.missing) > 1 else ""
+        log.warning("%s%s; rendering without it, in the material's own colour (--strict: an error)",
+                    lookup.missing[0], more)
+    seconds = time.perf_counter() - t0
+    if not quiet and seconds > 1.0:
         tris = sum(p.triangle_count for p in parts)
-        plural = "s" if len(materials) != 1 else ""
-        print(f" {tris:,} triangles, {len(materials)} material{plural} ({time.perf_counter() - t0:.1f} s)",
-              file=sys.stderr, flush=True)
+        log.info("loaded %s: %s triangles, %d material%s (%.1f s)", path.name, f"{tris:,}", len(materials),
+                 "s" if len(materials) != 1 else "", seconds)
     return parts, materials
 
 
-def _load(path: Path, suffix: str, material_offset: int) -> tuple[list[MeshPart], list[Material]]:
+def _parse(path: Path, suffix: str, mtl: dict[str, MtlMaterial]):
+    """trimesh's scene of the file, unprocessed (NaN/Inf vertices still in, so they can be counted)."""
+    import trimesh
+
+    try:
+        if suffix == ".obj":
+            return trimesh.load(str(path), force="scene", resolver=_names_only_resolver(path, mtl), process=False)
+        return trimesh.load(str(path), force="scene", process=False)
+    except Exception as e:  # trimesh raises many types (ValueError, KeyError, JSONDecodeError, struct.error ...)
+        message = " ".join(f"{type(e).__name__}: {e}".split())[:200]
+        raise SceneError(f"{path}: cannot parse mesh file ({message}); the file is corrupt or not a valid "
+                         f"{suffix[1:].upper()} file, re-export it") from e
+
+
+class _MaterialTable:
+    """Model materials of one file, one per distinct source material, indexed from ``offset``."""
+
+    def __init__(self, path: Path, suffix: str, mtl: dict[str, MtlMaterial], offset: int,
+                 lookup: TextureLookup) -> None:
+        self.path, self.suffix, self.mtl, self.offset, self.lookup = path, suffix, mtl, offset, lookup
+        self.materials: list[Material] = []
+        self._by_key: dict[object, int] = {}
+
+    def index(self, geom) -> int:
+        tm = getattr(geom.visual, "material", None)
+        key: object = ("default",) if tm is None else ("mtl", tm.name) if self.suffix == ".obj" else ("obj", id(tm))
+        if key not in self._by_key:
+            self._by_key[key] = len(self.materials)
+            self.materials.append(self._convert(tm))
+        return self.offset + self._by_key[key]
+
+    def _convert(self, tm) -> Material:
+        import trimesh
+
+        if tm is None:
+            return Material(name=self.path.stem)
+        if self.suffix == ".obj":
+            if tm.name in self.mtl:
+                return material_from_mtl(self.mtl[tm.name], self.lookup)
+            log.warning("%s: material %r is not defined in any mtllib; using a grey default", self.path, tm.name)
+            return Material(name=str(tm.name))
+        name = tm.name or f"{self.path.stem}_{len(self.materials)}"
+        return _pbr_material(tm if isinstance(tm, trimesh.visual.material.PBRMaterial) else tm.to_pbr(), name)
+
+
+def _load(path: Path, suffix: str, material_offset: int,
+          lookup: TextureLookup) -> tuple[list[MeshPart], list[Material]]:
     import trimesh
 
     mtl: dict[str, MtlMaterial] = {}
     if suffix == ".obj":
-        for lib in _mtllibs(path):
+        data = path.read_bytes()
+        mesh_checks.check_obj_statements(path, data)
+        for lib in _mtllibs(path, data):
             mtl.update(parse_mtl(lib))
-    try:
-        if suffix == ".obj":
-            scene = trimesh.load(str(path), force="scene", resolver=_names_only_resolver(path, mtl))
-        else:
-            scene = trimesh.load(str(path), force="scene")
-    except Exception as e:  # trimesh raises many types (ValueError, KeyError, JSONDecodeError, struct.error ...)
-        raise SceneError(f"{path}: cannot parse mesh file ({type(e).__name__}: {e}); the file is corrupt or not "
-                         f"a valid {suffix[1:].upper()} file, re-export it") from e
-
+    scene = _parse(path, suffix, mtl)
+    table = _MaterialTable(path, suffix, mtl, material_offset, lookup)
     parts: list[MeshPart] = []
-    materials: list[Material] = []
-    by_key: dict[object, int] = {}
-
-    def material_index(geom) -> int:
-        tm = getattr(geom.visual, "material", None)
-        if tm is None:
-            key: object = ("default",)
-        elif suffix == ".obj":
-            key = ("mtl", tm.name)
-        else:
-            key = ("obj", id(tm))
-        if key not in by_key:
-            if tm is None:
-                mat = Material(name=path.stem)
-            elif suffix == ".obj":
-                if tm.name in mtl:
-                    mat = material_from_mtl(mtl[tm.name])
-                else:  # usemtl names a material no library defines
-                    print(f"\nwarning: {path}: material {tm.name!r} is not defined in any mtllib; using a grey "
-                          "default", file=sys.stderr)
-                    mat = Material(name=str(tm.name))
-            elif isinstance(tm, trimesh.visual.material.PBRMaterial):
-                mat = _pbr_material(tm, tm.name or f"{path.stem}_{len(materials)}")
-            else:
-                mat = _pbr_material(tm.to_pbr(), tm.name or f"{path.stem}_{len(materials)}")
-            by_key[key] = len(materials)
-            materials.append(mat)
-        return material_offset + by_key[key]
-
+    dropped = zero_area = 0
     for node in scene.graph.nodes_geometry:
         transform, geom_name = scene.graph[node]
         geom = scene.geometry[geom_name]
         if not isinstance(geom, trimesh.Trimesh) or len(geom.faces) == 0:
             continue  # point clouds, lines
+        mesh_checks.check_arrays(path, str(geom_name), np.asarray(geom.vertices), np.asarray(geom.faces))
+        raw = np.asarray(geom.vertices, dtype=np.float64)
+        mesh_checks.check_range(path, raw)  # before trimesh's vertex merge, which would overflow on them
+        dropped += mesh_checks.count_nonfinite(raw)
+        geom.process()  # what trimesh does at load: drops NaN/Inf vertices (and their faces), merges duplicates
+        if len(geom.faces) == 0:
+            continue
         positions, normals, uvs, faces = _part_arrays(geom, np.asarray(transform, dtype=np.float64))
+        mesh_checks.check_range(path, positions)
+        zero_area += mesh_checks.zero_area_count(positions, faces)
         parts.append(MeshPart(
             positions=np.ascontiguousarray(positions, dtype=np.float32),
             normals=np.ascontiguousarray(normals, dtype=np.float32),
             uvs=np.ascontiguousarray(uvs, dtype=np.float32),
             indices=np.ascontiguousarray(faces, dtype=np.uint32),
-            material=material_index(geom),
+            material=table.index(geom),
             name=f"{path.stem}:{node}",
         ))
     if not parts:
         raise SceneError(f"{path}: no triangles found; the file is empty, corrupt or holds only points/lines — "
                          f"check that it is a valid {suffix[1:].upper()} mesh with faces")
-    return parts, materials
+    triangles = sum(p.triangle_count for p in parts)
+    if zero_area == triangles:
+        lo = np.min([p.positions.min(axis=0) for p in parts], axis=0)
+        hi = np.max([p.positions.max(axis=0) for p in parts], axis=0)
+        raise SceneError(f"{path}: every triangle has zero area (extent {float(np.max(hi - lo)):g}); there is no "
+                         "surface to render — check the file's vertices")
+    mesh_checks.report_mesh_oddities(path, dropped, zero_area, triangles)
+    return parts, table.materials

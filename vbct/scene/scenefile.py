@@ -54,6 +54,11 @@ and the key path, e.g. ``sun.colour`` or ``dynamic_objects[1].keys[0].rotate``):
     rotate_deg = [x, y, z]
     scale = 1.0
 
+Validation is hand-written (``_Table``) rather than pydantic: pydantic's messages drop the list of allowed keys
+("Extra inputs are not permitted") and the domain advice (sort keys by t, zero direction), its lax mode
+coerces strings to numbers and allows NaN unless each field says otherwise, and importing and defining the
+models costs ~0.4 s per run; the checks here are not longer than the models plus an error formatter would be.
+
 ``@assets/`` paths need an asset root: the caller passes ``assets`` (usually ``vbct.paths.asset_root(--assets)``);
 ``None`` means there is none and such paths raise a SceneError telling the user to pass --assets or set
 VBCT_ASSETS.
@@ -70,6 +75,7 @@ import numpy as np
 from vbct.errors import SceneError
 from vbct.scene.camera_path import load_camera_path
 from vbct.scene.loading import load_mesh_file
+from vbct.scene.mesh_checks import FLOAT32_MAX, check_range
 from vbct.scene.model import (
     Animation,
     Camera,
@@ -83,6 +89,7 @@ from vbct.scene.model import (
 )
 
 ASSET_PREFIX = "@assets/"
+MAX_POINT_LIGHTS = 4  # shaders/common/lights.glsl (vbct.passes.shadow.MAX_POINT_LIGHTS)
 
 _TOP = ("name", "camera", "camera_path", "ambient", "emission_is_light_proxy", "sun", "point_lights", "meshes",
         "dynamic_objects")
@@ -134,6 +141,8 @@ class _Table:
         if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v):
             raise self.error(self.path(key), f"expected a number, got {v!r}")
         v = float(v)
+        if abs(v) > FLOAT32_MAX:
+            raise self.error(self.path(key), f"{v:g} overflows 32-bit floats (|x| <= {FLOAT32_MAX:.3g})")
         if lo is not None and (v < lo or (lo_open and v == lo)):
             raise self.error(self.path(key), f"{v} must be {'>' if lo_open else '>='} {lo}")
         if hi is not None and v > hi:
@@ -190,6 +199,8 @@ def _vec3(v: object, error) -> tuple[float, float, float]:  # error: Callable[[s
         raise error(f"expected a list of 3 numbers [x, y, z], got {v!r}")
     if any(isinstance(c, bool) or not isinstance(c, int | float) or not math.isfinite(c) for c in v):
         raise error(f"expected 3 finite numbers, got {v!r}")
+    if any(abs(float(c)) > FLOAT32_MAX for c in v):
+        raise error(f"{v!r} overflows 32-bit floats (|x| <= {FLOAT32_MAX:.3g})")
     return (float(v[0]), float(v[1]), float(v[2]))
 
 
@@ -218,10 +229,12 @@ def transform_matrix(scale: tuple[float, float, float], rotate_deg: tuple[float,
     return m
 
 
-def transform_part(part: MeshPart, m: np.ndarray) -> MeshPart:
-    """A copy of ``part`` with positions and normals (inverse transpose) transformed by the 4x4 ``m``."""
+def transform_part(part: MeshPart, m: np.ndarray, where: str = "transform") -> MeshPart:
+    """A copy of ``part`` with positions and normals (inverse transpose) transformed by the 4x4 ``m``;
+    ``where`` names the transform in the error raised when positions leave float32 range."""
     linear = m[:3, :3]
     pos = part.positions.astype(np.float64) @ linear.T + m[:3, 3]
+    check_range(Path(where), pos, "transformed vertex")
     nrm = part.normals.astype(np.float64) @ np.linalg.inv(linear)  # rows: n' = inv(L).T @ n
     length = np.linalg.norm(nrm, axis=1, keepdims=True)
     nrm = np.where(length > 1e-20, nrm / np.maximum(length, 1e-30), (0.0, 1.0, 0.0))
@@ -250,14 +263,14 @@ def _override_material(t: _Table, default_name: str) -> Material:
 
 
 def _load_mesh(t: _Table, file: Path, assets: Path | None, materials: list[Material],
-               name: str | None = None) -> list[MeshPart]:
+               name: str | None = None, strict: bool = False) -> list[MeshPart]:
     """Load ``path`` (with optional material override and transform), appending its materials."""
     raw = t.string("path")
     mesh_path = resolve_path(raw, file, assets, t.path("path"))
     transform = _read_transform(t)
     override = t.table("material", _MATERIAL)
     try:
-        parts, mats = load_mesh_file(mesh_path, material_offset=len(materials))
+        parts, mats = load_mesh_file(mesh_path, material_offset=len(materials), strict=strict)
     except SceneError as e:
         raise SceneError(f"{e} (referenced by {file}: '{t.path('path')}')") from e
     if override is not None:
@@ -266,28 +279,28 @@ def _load_mesh(t: _Table, file: Path, assets: Path | None, materials: list[Mater
             p.material = len(materials)
     materials.extend(mats)
     if transform is not None:
-        parts = [transform_part(p, transform) for p in parts]
+        parts = [transform_part(p, transform, f"{file}: '{t.path('scale')}' on {mesh_path.name}") for p in parts]
     return parts
 
 
-def load_scene_file(path: Path, assets: Path | None = None) -> Scene:
-    """Load a TOML scene file (schema in the module docstring); ``assets`` is the asset root or None."""
-    file = Path(path)
+def _read_toml(file: Path) -> dict:
     try:
         with file.open("rb") as f:
-            data = tomllib.load(f)
+            return tomllib.load(f)
     except FileNotFoundError as e:
         raise SceneError(f"{file}: scene file not found; check the path or the scene name") from e
     except tomllib.TOMLDecodeError as e:
         raise SceneError(f"{file}: not valid TOML ({e})") from e
+    except UnicodeDecodeError as e:
+        raise SceneError(f"{file}: not a text TOML file (invalid UTF-8 at byte {e.start}); the file is corrupt") from e
     except OSError as e:
         raise SceneError(f"{file}: cannot read scene file ({e})") from e
 
-    top = _Table(file, data, "", _TOP)
-    # Validate every table before loading meshes, so a typo is reported in milliseconds, not after Sponza.
+
+def _camera(top: _Table) -> Camera:
     cam_t = top.table("camera", _CAMERA)
     if cam_t is None:
-        raise SceneError(f"{file}: missing required table [camera] (eye, target, fov, ...)")
+        raise SceneError(f"{top.file}: missing required table [camera] (eye, target, fov, ...)")
     camera = Camera(eye=cam_t.vec3("eye"), target=cam_t.vec3("target"), up=cam_t.vec3("up", [0.0, 1.0, 0.0], unit=True),
                     fov_y_deg=cam_t.number("fov", 60.0, lo=0.0, lo_open=True, hi=179.0),
                     near=cam_t.number("near", 0.1, lo=0.0, lo_open=True), far=cam_t.number("far", 1000.0))
@@ -295,71 +308,97 @@ def load_scene_file(path: Path, assets: Path | None = None) -> Scene:
         raise cam_t.error(cam_t.path("far"), f"far ({camera.far}) must be greater than near ({camera.near})")
     if camera.eye == camera.target:
         raise cam_t.error("camera", "eye and target are the same point")
+    return camera
 
-    sun = None
+
+def _sun(top: _Table) -> SunLight | None:
     sun_t = top.table("sun", _SUN)
-    if sun_t is not None:
-        sun = SunLight(direction=sun_t.vec3("direction", unit=True), color=sun_t.vec3("color", [1.0, 1.0, 1.0]),
-                       intensity=sun_t.number("intensity", 1.0, lo=0.0))
+    if sun_t is None:
+        return None
+    return SunLight(direction=sun_t.vec3("direction", unit=True), color=sun_t.vec3("color", [1.0, 1.0, 1.0]),
+                    intensity=sun_t.number("intensity", 1.0, lo=0.0))
 
-    lights: list[PointLight] = []
-    for lt in top.tables("point_lights", _POINT):
-        profile = lt.string("profile", "isotropic")
-        if profile not in PointLight.PROFILES:
-            raise lt.error(lt.path("profile"), f"{profile!r} is not one of {', '.join(PointLight.PROFILES)}")
-        inner = lt.number("inner_angle", 30.0, lo=0.0, hi=180.0)
-        outer = lt.number("outer_angle", 45.0, lo=0.0, hi=180.0)
-        if profile == "spot" and outer <= inner:
-            raise lt.error(lt.path("outer_angle"), f"outer_angle ({outer}) must exceed inner_angle ({inner})")
-        quad = None
-        if lt.has("area_quad"):
-            raw_quad = lt.data["area_quad"]
-            if not isinstance(raw_quad, list) or len(raw_quad) != 4:
-                raise lt.error(lt.path("area_quad"), f"expected 4 corners [[x,y,z], ...], got {raw_quad!r}")
-            quad_key = lt.path("area_quad")
-            quad = tuple(_vec3(c, lambda what, t=lt, k=quad_key: t.error(k, what)) for c in raw_quad)
-        lights.append(PointLight(position=lt.vec3("position"), color=lt.vec3("color", [1.0, 1.0, 1.0]),
-                                 intensity=lt.number("intensity", 1.0, lo=0.0), profile=profile,
-                                 axis=lt.vec3("axis", [0.0, -1.0, 0.0], unit=True), inner_angle_deg=inner,
-                                 outer_angle_deg=outer, area_quad=quad,  # type: ignore[arg-type]
-                                 area_radiance=lt.vec3("area_radiance") if lt.has("area_radiance") else None))
 
+def _point_light(lt: _Table) -> PointLight:
+    profile = lt.string("profile", "isotropic")
+    if profile not in PointLight.PROFILES:
+        raise lt.error(lt.path("profile"), f"{profile!r} is not one of {', '.join(PointLight.PROFILES)}")
+    inner = lt.number("inner_angle", 30.0, lo=0.0, hi=180.0)
+    outer = lt.number("outer_angle", 45.0, lo=0.0, hi=180.0)
+    if profile == "spot" and outer <= inner:
+        raise lt.error(lt.path("outer_angle"), f"outer_angle ({outer}) must exceed inner_angle ({inner})")
+    quad = None
+    if lt.has("area_quad"):
+        raw_quad = lt.data["area_quad"]
+        if not isinstance(raw_quad, list) or len(raw_quad) != 4:
+            raise lt.error(lt.path("area_quad"), f"expected 4 corners [[x,y,z], ...], got {raw_quad!r}")
+        quad_key = lt.path("area_quad")
+        quad = tuple(_vec3(c, lambda what, t=lt, k=quad_key: t.error(k, what)) for c in raw_quad)
+    return PointLight(position=lt.vec3("position"), color=lt.vec3("color", [1.0, 1.0, 1.0]),
+                      intensity=lt.number("intensity", 1.0, lo=0.0), profile=profile,
+                      axis=lt.vec3("axis", [0.0, -1.0, 0.0], unit=True), inner_angle_deg=inner,
+                      outer_angle_deg=outer, area_quad=quad,  # type: ignore[arg-type]
+                      area_radiance=lt.vec3("area_radiance") if lt.has("area_radiance") else None)
+
+
+def _point_lights(top: _Table) -> list[PointLight]:
+    tables = top.tables("point_lights", _POINT)
+    if len(tables) > MAX_POINT_LIGHTS:
+        raise top.error("point_lights", f"{len(tables)} point lights; at most {MAX_POINT_LIGHTS} are supported "
+                                        "(shaders/common/lights.glsl), remove some")
+    return [_point_light(lt) for lt in tables]
+
+
+def _animation(dt: _Table) -> Animation:
+    keys: list[Keyframe] = []
+    for kt in dt.tables("keys", _KEY):
+        k = Keyframe(time=kt.number("t"), translation=kt.vec3("translate", [0.0, 0.0, 0.0]),
+                     rotation_deg=kt.vec3("rotate_deg", [0.0, 0.0, 0.0]),
+                     scale=kt.number("scale", 1.0, lo=0.0, lo_open=True))
+        if keys and k.time < keys[-1].time:
+            raise kt.error(kt.path("t"), f"{k.time} is before the previous key's {keys[-1].time}; sort keys by t")
+        keys.append(k)
+    if not keys:
+        raise SceneError(f"{dt.file}: '{dt.path('keys')}' needs at least one [[{dt.where.split('[')[0]}.keys]] entry")
+    return Animation(keys, loop=dt.boolean("loop", True))
+
+
+def _geometry(file: Path, assets: Path | None, mesh_tables: list[_Table], dyn_tables: list[_Table],
+              animations: list[Animation], strict: bool) -> tuple[list[Material], list[MeshPart], list[DynamicObject]]:
+    materials: list[Material] = []
+    parts: list[MeshPart] = []
+    for mt in mesh_tables:
+        parts.extend(_load_mesh(mt, file, assets, materials, strict=strict))
+    dynamic: list[DynamicObject] = []
+    for dt, anim in zip(dyn_tables, animations, strict=True):
+        name = dt.string("name", Path(dt.string("path")).stem)
+        obj_parts = _load_mesh(dt, file, assets, materials, name, strict=strict)
+        dynamic.append(DynamicObject(name=name, parts=obj_parts, animation=anim))
+    if not parts and not dynamic:
+        raise SceneError(f"{file}: the scene has no geometry; add at least one [[meshes]] or [[dynamic_objects]]")
+    return materials, parts, dynamic
+
+
+def load_scene_file(path: Path, assets: Path | None = None, strict: bool = False) -> Scene:
+    """Load a TOML scene file (schema in the module docstring); ``assets`` is the asset root or None.
+    ``strict``: a missing texture is an error (default: a warning, the material keeps its colour)."""
+    file = Path(path)
+    top = _Table(file, _read_toml(file), "", _TOP)
+    # Validate every table before loading meshes, so a typo is reported in milliseconds, not after Sponza.
+    camera, sun, lights = _camera(top), _sun(top), _point_lights(top)
     mesh_tables = top.tables("meshes", _MESH)
     dyn_tables = top.tables("dynamic_objects", _DYNAMIC)
     for t in (*mesh_tables, *dyn_tables):  # check nested tables and paths up front too
         t.table("material", _MATERIAL)
         resolve_path(t.string("path"), file, assets, t.path("path"))
-    animations: list[Animation] = []
-    for dt in dyn_tables:
-        keys: list[Keyframe] = []
-        for kt in dt.tables("keys", _KEY):
-            k = Keyframe(time=kt.number("t"), translation=kt.vec3("translate", [0.0, 0.0, 0.0]),
-                         rotation_deg=kt.vec3("rotate_deg", [0.0, 0.0, 0.0]),
-                         scale=kt.number("scale", 1.0, lo=0.0, lo_open=True))
-            if keys and k.time < keys[-1].time:
-                raise kt.error(kt.path("t"), f"{k.time} is before the previous key's {keys[-1].time}; sort keys by t")
-            keys.append(k)
-        if not keys:
-            raise SceneError(f"{file}: '{dt.path('keys')}' needs at least one [[{dt.where.split('[')[0]}.keys]] entry")
-        animations.append(Animation(keys, loop=dt.boolean("loop", True)))
-
+    animations = [_animation(dt) for dt in dyn_tables]
     camera_path = None
     if top.has("camera_path"):
         camera_path = load_camera_path(resolve_path(top.string("camera_path"), file, assets, "camera_path"))
-
-    materials: list[Material] = []
-    parts: list[MeshPart] = []
-    for mt in mesh_tables:
-        parts.extend(_load_mesh(mt, file, assets, materials))
-    dynamic: list[DynamicObject] = []
-    for dt, anim in zip(dyn_tables, animations, strict=True):
-        name = dt.string("name", Path(dt.string("path")).stem)
-        obj_parts = _load_mesh(dt, file, assets, materials, name)
-        dynamic.append(DynamicObject(name=name, parts=obj_parts, animation=anim))
-    if not parts and not dynamic:
-        raise SceneError(f"{file}: the scene has no geometry; add at least one [[meshes]] or [[dynamic_objects]]")
-
-    return Scene(name=top.string("name", file.stem), materials=materials, parts=parts, camera=camera, sun=sun,
-                 point_lights=lights, dynamic_objects=dynamic, camera_path=camera_path,
-                 ambient=top.vec3("ambient", [0.0, 0.0, 0.0]),
-                 emission_is_light_proxy=top.boolean("emission_is_light_proxy", False), source=file)
+    ambient = top.vec3("ambient", [0.0, 0.0, 0.0])
+    proxy = top.boolean("emission_is_light_proxy", False)
+    name = top.string("name", file.stem)
+    materials, parts, dynamic = _geometry(file, assets, mesh_tables, dyn_tables, animations, strict)
+    return Scene(name=name, materials=materials, parts=parts, camera=camera, sun=sun, point_lights=lights,
+                 dynamic_objects=dynamic, camera_path=camera_path, ambient=ambient,
+                 emission_is_light_proxy=proxy, source=file)

@@ -131,6 +131,12 @@ class ClipmapStructure(VoxelStructure):
         self.band = float(cfg.blend_voxels)
         self.bias_voxels = float(cfg.inject_bias_voxels)
         prefix = f"{self.name}{next(_uid)}_"
+        depth = levels * (n + 2)  # the sampling atlas stacks the levels: checked before anything is allocated
+        max_3d = supported_3d_texture_size(gpu.caps.max_3d_texture_size)
+        if depth > max_3d:
+            raise VbctError(f"clipmap {n}^3 x {levels}: the levels' sampling atlas would be {depth} texels deep, over "
+                            f"the 3D texture limit of {max_3d} (vbct/gl_limits.py); use fewer --levels or "
+                            f"a smaller --voxels")
         size = (n, n, n)
         emission = scene_has_injected_emission(scene)
         self.voxelizer = Voxelizer(gpu, scene, cfg.coverage)
@@ -147,12 +153,6 @@ class ClipmapStructure(VoxelStructure):
             self.radiance.append(gpu.memory.texture3d(self.name, f"{p}radiance", size, 4, "f2"))
         # What the cone tracer samples: every level's storage copied with wrap borders into one atlas
         # texture (clipmap_atlas.comp), so one sampler serves all levels.
-        depth = levels * (n + 2)
-        max_3d = supported_3d_texture_size(gpu.caps.max_3d_texture_size)
-        if depth > max_3d:
-            raise VbctError(f"clipmap {n}^3 x {levels}: the levels' sampling atlas would be {depth} texels deep, over "
-                            f"the 3D texture limit of {max_3d} (vbct/gl_limits.py); use fewer --levels or "
-                            f"a smaller --voxels")
         self.atlas = gpu.memory.texture3d(self.name, f"{prefix}radiance_atlas", (n + 2, n + 2, levels * (n + 2)), 4,
                                           "f2")
         self.sampler = gpu.memory.sampler(self.name, filter=(moderngl.LINEAR, moderngl.LINEAR), repeat_x=False,
