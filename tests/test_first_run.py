@@ -26,7 +26,10 @@ def test_readme_install_line_works_with_and_without_sudo() -> None:
     assert "sudo apt-get" not in first  # only through $SUDO: root containers have no sudo
     packages = set(first.split("apt-get install -y ", 1)[1].split(" && ", 1)[0].split())
     # Everything the tests need from the system: EGL/Mesa, the viewer's Xvfb, Mitsuba's LLVM.
-    assert {"libegl1", "libegl-mesa0", "libgl1-mesa-dri", "libopengl0", "xvfb", "xauth", "libllvm19"} <= packages
+    assert {"libegl1", "libegl-mesa0", "libgl1-mesa-dri", "libopengl0", "xvfb", "xauth", "libllvm19",
+            "glslang-tools"} <= packages
+    ci = re.search(r"^PACKAGES=\((.*)\)$", (REPO / ".ci" / "run").read_text(), re.M).group(1).split()
+    assert set(ci) <= packages  # CI installs nothing the README leaves out
     # The SUDO prefix itself: empty for root, sudo otherwise (run with a faked id).
     prefix = first.split(";", 1)[0]
     for uid, expect in (("0", ""), ("1000", "sudo")):
