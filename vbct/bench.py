@@ -76,11 +76,13 @@ def code_size(name: str) -> dict[str, Any]:
             "glsl_lines": sum(a for a, _ in glsl), "glsl_code_lines": sum(b for _, b in glsl)}
 
 
-def bench_one(session: Any, scene: Any, structure: str, voxels: int, size: tuple[int, int], plan: Any) -> dict:
+def bench_one(session: Any, scene: Any, structure: str, voxels: int, size: tuple[int, int], plan: Any,
+              memory_budget: int | None = None) -> dict:
     """One configuration through the harness: its row of bench.json."""
     from vbct.settings import RenderSettings
 
-    settings = RenderSettings.create(structure, width=size[0], height=size[1], voxels=voxels)
+    settings = RenderSettings.create(structure, width=size[0], height=size[1], voxels=voxels,
+                                     memory_budget=memory_budget)
     m = session.run(scene, settings, plan)
     return {"structure": structure, "voxels": voxels, "size": list(size), "measurement": m.as_dict()}
 
@@ -115,7 +117,14 @@ def markdown(report: dict[str, Any]) -> str:
 
 
 def add_bench_parser(sub: Any) -> None:
-    from vbct.argtypes import add_measure_options, add_scene_options, choice_item, int_item, list_type
+    from vbct.argtypes import (
+        add_measure_options,
+        add_memory_budget_option,
+        add_scene_options,
+        choice_item,
+        int_item,
+        list_type,
+    )
 
     b = sub.add_parser("bench", help="headless benchmark: per-pass ms, memory and code size per structure")
     add_scene_options(b, size=(640, 360))
@@ -128,6 +137,7 @@ def add_bench_parser(sub: Any) -> None:
                    help=f"a small sweep in under a minute: {QUICK['size'][0]}x{QUICK['size'][1]}, voxels "
                         f"{QUICK['voxels'][0]}, {QUICK['frames']} frames (options given explicitly still apply)")
     b.add_argument("--out", default="bench/results/bench", metavar="DIR", help="folder for bench.json / bench.md")
+    add_memory_budget_option(b)
     b.set_defaults(func=run_bench, size=None, frames=None, warmup=None)  # resolved by --quick or DEFAULTS
 
 
@@ -163,7 +173,7 @@ def run_bench(args: argparse.Namespace) -> int:
             if structure not in built:
                 runs.append({"structure": structure, "voxels": n, "absent": "not built in this version"})
                 continue
-            run = bench_one(session, scene, structure, n, tuple(args.size), plan)
+            run = bench_one(session, scene, structure, n, tuple(args.size), plan, args.memory_budget)
             m = run["measurement"]
             log.info("%s %d^3: build frame %.0f ms, frame %.0f ms (p95 %.0f), %.1f MiB", structure, n,
                      m["build"]["frame_ms"], m["frame_ms"]["median"], m["frame_ms"]["p95"],

@@ -11,6 +11,7 @@ from __future__ import annotations
 import argparse
 import importlib.util
 import json
+import os
 import sys
 import time
 from collections.abc import Sequence
@@ -26,7 +27,8 @@ from vbct.argtypes import (
 )
 from vbct.errors import VbctError
 from vbct.outputs import save_json, save_npy, save_png, write_atomic_path
-from vbct.render_options import DEFAULT_SIZE, add_render_options, render_settings
+from vbct.progress import cli_logging
+from vbct.render_options import DEFAULT_SIZE, add_render_options, add_strict_option, render_settings
 
 MIB = 1024 * 1024
 
@@ -54,6 +56,7 @@ def _bounces(text: str) -> int | str:
 # ------------------------------------------------------------------------------------------------ info
 def cmd_info(args: argparse.Namespace) -> int:
     from vbct.gl import Capabilities, PassClock, create_headless_context
+    from vbct.gl_memory import default_budget, format_bytes
     from vbct.paths import asset_root, shader_dir
     from vbct.scenes import scene_names
     from vbct.structures import available_structures
@@ -62,6 +65,7 @@ def cmd_info(args: argparse.Namespace) -> int:
     try:
         caps = Capabilities.query(ctx)
         clock = PassClock(ctx, caps).name
+        budget = default_budget(caps.renderer, set(ctx.extensions))
     finally:
         ctx.release()
     root = asset_root()
@@ -70,12 +74,14 @@ def cmd_info(args: argparse.Namespace) -> int:
         "glsl_version": caps.glsl_version, "clock": clock, "capabilities": caps.as_dict(),
         "missing": caps.missing(), "structures": ["none", *available_structures()],
         "scenes": scene_names(), "asset_root": str(root) if root else None, "shader_dir": str(shader_dir()),
+        "memory_budget": {"bytes": budget.nbytes, "source": budget.source},
     }
     if args.json:
         print(json.dumps(info, indent=2))
         return 0
     rows = [("renderer", caps.renderer), ("vendor", caps.vendor), ("version", caps.version),
             ("GLSL", str(caps.glsl_version)), ("clock", clock),
+            ("memory", f"budget {format_bytes(budget.nbytes)} ({budget.source})"),
             ("structures", ", ".join(info["structures"])), ("scenes", ", ".join(info["scenes"])),
             ("asset root", info["asset_root"] or "not found (--assets DIR or VBCT_ASSETS)"),
             ("missing", "; ".join(info["missing"]) or "nothing")]
@@ -119,7 +125,7 @@ def cmd_render(args: argparse.Namespace) -> int:
     from vbct.scenes import load_scene
 
     settings = render_settings(args)
-    scene = load_scene(args.scene, args.assets)
+    scene = load_scene(args.scene, args.assets, strict=args.strict)
     plan = Plan("still", args.frames, warmup=0, time=args.time)
     with Session() as session:
         with session.renderer(scene, settings) as (r, setup_ms, compile_ms):
@@ -159,7 +165,7 @@ def cmd_reference(args: argparse.Namespace) -> int:
     out = Path(args.out)
     if out.suffix.lower() not in (".npy", ".exr"):
         raise VbctError(f"--out {out}: use a .npy or .exr file name")
-    scene = load_scene(args.scene, args.assets)
+    scene = load_scene(args.scene, args.assets, strict=args.strict)
     w, h = args.size
     t0 = time.perf_counter()
     img, meta = render_reference_info(scene, w, h, args.spp, args.bounces, seed=args.seed, time=args.time,
@@ -208,6 +214,7 @@ def build_parser() -> argparse.ArgumentParser:
     ref.add_argument("--cache-dir", metavar="DIR", help="reference cache (default $VBCT_CACHE/reference or "
                      "~/.cache/vbct/reference)")
     ref.add_argument("--no-cache", action="store_true", help="always render, do not read or write the cache")
+    add_strict_option(ref)
     ref.set_defaults(func=cmd_reference)
 
     from vbct.bench import add_bench_parser
@@ -222,10 +229,7 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
-def main(argv: Sequence[str] | None = None) -> int:
-    from vbct.progress import configure_logging
-
-    configure_logging()
+def _run(argv: Sequence[str] | None) -> int:
     try:
         args = build_parser().parse_args(argv)
         return int(args.func(args) or 0)
@@ -240,6 +244,20 @@ def main(argv: Sequence[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("vbct: interrupted", file=sys.stderr)
         return 130
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    try:
+        with cli_logging():
+            rc = _run(argv)
+        sys.stdout.flush()  # inside the try: a closed pipe shows here, not in the interpreter's exit
+        return rc
+    except BrokenPipeError:
+        # The reader went away (`vbct info --json | head -1`): stop quietly. Point stdout at /dev/null so
+        # the interpreter's final flush does not raise a second time.
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+        return 141  # 128 + SIGPIPE, what a shell reports for a command killed by a closed pipe
 
 
 if __name__ == "__main__":

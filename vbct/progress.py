@@ -38,9 +38,12 @@ def task(desc: str) -> Iterator[tqdm]:
 
 
 class _Formatter(logging.Formatter):
+    """One line per record: ``vbct: message``, ``vbct: warning: message`` (multi-line messages joined)."""
+
     def format(self, record: logging.LogRecord) -> str:
         level = "" if record.levelno < logging.WARNING else f"{record.levelname.lower()}: "
-        return f"vbct: {level}{record.getMessage()}"
+        text = " | ".join(ln.strip() for ln in record.getMessage().splitlines() if ln.strip())
+        return f"vbct: {level}{text}"
 
 
 class _TqdmHandler(logging.Handler):
@@ -67,3 +70,32 @@ def configure_logging(level: str | int | None = None) -> None:
     logger.addHandler(handler)
     logger.setLevel(resolved)
     logger.propagate = False
+
+
+def _level(level: str | int | None) -> int:
+    name = level if level is not None else os.environ.get(LOG_LEVEL_ENV, "INFO")
+    resolved: Any = logging.getLevelName(name.upper()) if isinstance(name, str) else name
+    return resolved if isinstance(resolved, int) else logging.INFO
+
+
+@contextmanager
+def cli_logging(level: str | int | None = None) -> Iterator[None]:
+    """While a command runs: the vbct loggers and Python warnings as one line each on stderr (through
+    ``tqdm.write``); afterwards the logging state is as it was (``vbct.cli.main`` is also called in-process)."""
+    handler = _TqdmHandler()
+    handler.setFormatter(_Formatter())
+    loggers = [logging.getLogger("vbct"), logging.getLogger("py.warnings")]
+    saved = [(lg, lg.level, lg.propagate) for lg in loggers]
+    logging.captureWarnings(True)
+    for lg in loggers:
+        lg.addHandler(handler)
+        lg.setLevel(_level(level))
+        lg.propagate = False
+    try:
+        yield
+    finally:
+        logging.captureWarnings(False)
+        for lg, old_level, propagate in saved:
+            lg.removeHandler(handler)
+            lg.setLevel(old_level)
+            lg.propagate = propagate

@@ -7,6 +7,7 @@ import argparse
 from typing import Any
 
 from vbct.argtypes import (
+    add_memory_budget_option,
     add_scene_options,
     choice_item,
     finite_float,
@@ -71,6 +72,13 @@ def add_render_options(r: argparse.ArgumentParser) -> None:
     r.add_argument("--exposure", type=positive_float, metavar="E", help="exposure before tone mapping (default 1)")
     r.add_argument("--shadow-size", type=positive_int, metavar="N", help="sun shadow map size (default 2048)")
     r.add_argument("--texture-size", type=positive_int, metavar="N", help="texture array layer size (default 512)")
+    add_memory_budget_option(r)
+    add_strict_option(r)
+
+
+def add_strict_option(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--strict", action="store_true",
+                   help="treat a missing texture as an error (default: a warning, and the material's own colour)")
 
 
 def _owners(classes: list[type]) -> str:

@@ -34,6 +34,7 @@ import numpy as np
 
 from vbct.argtypes import (
     add_measure_options,
+    add_memory_budget_option,
     add_scene_options,
     choice_item,
     comma_list,
@@ -183,12 +184,14 @@ class Sweep:
     exposure: float = 1.0
     cache_dir: Path | None = None
     use_cache: bool = True
+    memory_budget: int | None = None  # --memory-budget: bytes, None (unlimited) or AUTO_BUDGET (driver default)
     surfaces: np.ndarray | None = None  # (H, W) non-emitter pixels, from the baseline's G-buffer
 
     def _settings(self, **kw: Any) -> Any:
         from vbct.settings import RenderSettings
 
-        return RenderSettings.create(width=self.width, height=self.height, exposure=self.exposure, **kw)
+        return RenderSettings.create(width=self.width, height=self.height, exposure=self.exposure,
+                                     memory_budget=self.memory_budget, **kw)
 
     def references(self) -> References:
         from vbct.reference import render_reference_info
@@ -290,6 +293,7 @@ def add_report_parser(subparsers: Any) -> argparse.ArgumentParser:
     p.add_argument("--cache-dir", metavar="DIR", help="reference cache (default $VBCT_CACHE/reference)")
     p.add_argument("--no-cache", action="store_true", help="always path-trace the references")
     p.add_argument("--out", required=True, metavar="DIR", help="output folder")
+    add_memory_budget_option(p)
     p.set_defaults(func=run_report, size=None, spp=None, frames=None, warmup=None)  # --quick or DEFAULTS
     return p
 
@@ -345,6 +349,7 @@ def _run_configs(sw: Sweep, configs: list[Config], refs: References, available: 
 
 def run_report(args: argparse.Namespace) -> int:
     """Run the sweep and write the report; 0 when every built configuration rendered, 1 if any failed."""
+    from vbct.argtypes import AUTO_BUDGET
     from vbct.harness import Plan, Session, motion
     from vbct.measurement_schema import document
     from vbct.progress import bar
@@ -366,7 +371,8 @@ def run_report(args: argparse.Namespace) -> int:
     with Session() as session, bar(total=2 + runnable, desc="report", unit="step") as steps:
         sw = Sweep(scene, *args.size, args.spp, session, plan, exposure=args.exposure,
                    cache_dir=Path(args.cache_dir) if getattr(args, "cache_dir", None) else None,
-                   use_cache=not getattr(args, "no_cache", False))
+                   use_cache=not getattr(args, "no_cache", False),
+                   memory_budget=getattr(args, "memory_budget", AUTO_BUDGET))
         steps.set_postfix_str("references")
         refs = sw.references()
         steps.update(1)
