@@ -60,12 +60,16 @@ def test_ao_on_an_open_plane(gpu: Gpu) -> None:
     """Nothing but the plane itself can occlude. The tracer caps each sample's diameter at a third of its
     height above the start surface (a quadrilinear fetch reaches 1.5 texels of the coarser level, which is up
     to twice the diameter), so no sample reads the plane's own texels -- except the first, one voxel out,
-    whose footprint is held at the one-voxel minimum: measured AO 0.965 everywhere (0.64 without the cap)."""
+    whose footprint is held at the one-voxel minimum: measured AO 0.965 everywhere (0.64 without the cap).
+    So AO stays below 0.98 (the shader clamps to 1, so "<= 1" would test nothing; a tracer that skipped the
+    cones or lost the first sample would give 1), and it is the same at every pixel of the homogeneous
+    axis-aligned plane (measured spread 0; bound 1e-3)."""
     for falloff in (1.0, 0.01):
         for anisotropic in (False, True):
             ao, _, _ = _ao(gpu, plane(), falloff, anisotropic=anisotropic)
             assert ao.min() >= 0.95, (falloff, anisotropic, float(ao.min()))
-            assert ao.max() <= 1.0
+            assert ao.max() <= 0.98, (falloff, anisotropic, float(ao.max()))
+            assert ao.max() - ao.min() <= 1e-3, (falloff, anisotropic, float(ao.max() - ao.min()))
 
 
 def test_ao_deep_inside_a_closed_box_is_near_zero(gpu: Gpu) -> None:

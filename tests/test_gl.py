@@ -2,12 +2,15 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
+import re
 import subprocess
 import sys
 
 import pytest
 
+from vbct.errors import CapabilityError
 from vbct.gl import Capabilities, PassClock, _gl_get_integer, create_headless_context
 
 GL_CONTEXT_PROFILE_MASK = 0x9126
@@ -31,9 +34,23 @@ def test_capabilities_complete(ctx) -> None:
     caps = Capabilities.query(ctx)
     assert caps.missing() == [], caps.missing()
     caps.require()
-    d = caps.as_dict()
-    assert d["renderer"] == caps.renderer and d["glsl_version"] in (450, 460)
+    # as_dict (what `vbct info` and reports record) against the driver's own strings, and JSON-clean.
+    d = json.loads(json.dumps(caps.as_dict()))
+    assert d["renderer"] == ctx.info["GL_RENDERER"] and d["vendor"] == ctx.info["GL_VENDOR"]
+    major, minor = (int(x) for x in re.match(r"(\d+)\.(\d+)", ctx.info["GL_VERSION"]).groups())
+    assert d["version_code"] == 100 * major + 10 * minor
+    assert (major, minor) == (ctx.info["GL_MAJOR_VERSION"], ctx.info["GL_MINOR_VERSION"])
+    assert d["glsl_version"] == min(d["version_code"], 460)  # GLSL 4.x matches GL 4.x; vbct writes 450 or 460
+    assert d["is_llvmpipe"] == ("llvmpipe" in ctx.info["GL_RENDERER"].lower())
     assert PassClock(ctx, caps).name == ("finish+perf_counter" if caps.is_llvmpipe else "gl_timer")
+
+
+def test_capabilities_name_what_is_missing(ctx) -> None:
+    """A context short of a feature is refused, naming the feature (the check can fail)."""
+    weak = dataclasses.replace(Capabilities.query(ctx), max_image_units=2, version_code=430, version="4.3 test")
+    assert len(weak.missing()) == 2 and "image units" in weak.missing()[1] and "4.5" in weak.missing()[0]
+    with pytest.raises(CapabilityError, match="image units"):
+        weak.require()
 
 
 def test_info_json() -> None:

@@ -335,23 +335,33 @@ def test_render_equals_dense_and_reports_thesis_passes(gpu: Gpu) -> None:
 
 
 def test_light_change_reinjects_only(gpu: Gpu) -> None:
-    """A brighter light re-renders the shadow maps and re-injects the leaves, and rebuilds nothing: the voxel
-    lists and the octree are kept (same pool), and more light reaches the voxels."""
+    """Doubling the light's intensity re-renders the shadow maps and reruns injection, radiance filter and
+    mipmap (pass counters from the frame report), but neither the voxel list nor the octree nor the
+    neighbours: the node pool is the same buffer, opacity is unchanged and radiance doubles. Radiance is
+    stored times a scale fixed at build, so it doubles exactly up to fp16 rounding (2^-11 relative per
+    value, a few roundings along the filter chain: bound 2e-3 relative + 1e-6 absolute)."""
     scene = cornell()
-    settings = RenderSettings.create(width=32, height=32, structure="svo", voxels=16, terms=("direct", "diffuse"))
+    settings = RenderSettings.create(width=32, height=32, structure="svo", voxels=16)
+    ran: list[list[str]] = []
     with Renderer(scene, settings, gpu=gpu) as r:
-        r.render(0.0)
+        ran.append([p for p in r.render(0.0).passes if p.startswith("svo_")])
         svo = r.structure
-        pool = svo.node_child
-        before = svo.read_node_values()
+        pool, before = svo.node_child, svo.read_node_values()
+        still = r.render(0.0)
+        ran.append([p for p in still.passes if p.startswith("svo_")])
         scene.point_lights = [dataclasses.replace(p, intensity=p.intensity * 2.0) for p in scene.point_lights]
-        result = r.render(0.0)
-        ran = [name for name in result.passes if name.startswith("svo_")]
-        assert ran == ["svo_inject", "svo_radiance_filter", "svo_mipmap_insert", "svo_mipmap_filter"]
-        assert svo.node_child is pool
+        changed = r.render(0.0)
+        ran.append([p for p in changed.passes if p.startswith("svo_")])
         after = svo.read_node_values()
-        assert after[..., :3].sum() > before[..., :3].sum() * 1.2  # more light reached the voxels
-        np.testing.assert_array_equal(after[..., 3], before[..., 3])  # same geometry: same opacity
+        assert svo.node_child is pool
+    assert ran[0] == list(THESIS_PASSES)
+    assert ran[1] == [] and "shadow" in still.skipped  # nothing changed: no voxel work at all
+    assert ran[2] == ["svo_inject", "svo_radiance_filter", "svo_mipmap_insert", "svo_mipmap_filter"]
+    assert "shadow" in changed.passes
+    np.testing.assert_array_equal(after[:, 3], before[:, 3])  # opacity: the geometry was not rebuilt
+    lit = before[:, :3] > 1e-4
+    assert lit.sum() > 100
+    np.testing.assert_allclose(after[:, :3], 2.0 * before[:, :3], rtol=2e-3, atol=1e-6)
 
 
 def test_empty_and_bad_inputs(make) -> None:
