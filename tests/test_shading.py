@@ -99,7 +99,7 @@ def test_spot_light_cone_falloff(gpu: Gpu) -> None:
     profile is the image divided by the Lambert term without the cone, albedo/pi * I / r^2 * cos(theta_i):
     1 inside the inner angle, 0 outside the outer one, monotone in between, and equal to the analytic
     smoothstep everywhere. Everything is fp32 at the same pixel-centre points and the floor is unoccluded
-    (PCF visibility 1), so the bound is 1e-3 of the on-axis value (measured: see the assertion message)."""
+    (PCF visibility 1): measured max error 9e-7 of the on-axis value; bound 2e-5 (~300 fp32 ulps)."""
     scene = spot_scene()
     hdr = _render(scene, gpu)
     p = floor_points(scene.camera)
@@ -113,17 +113,17 @@ def test_spot_light_cone_falloff(gpu: Gpu) -> None:
                                     math.cos(math.radians(SPOT.inner_angle_deg)), cos_axis)[..., None]
     peak = lambert.max()
     err = np.abs(hdr - expected).max() / peak
-    assert err < 1e-3, f"max error {err:.2e} of the on-axis value"
+    assert err < 2e-5, f"max error {err:.2e} of the on-axis value"
 
     theta = np.degrees(np.arccos(np.clip(cos_axis, -1.0, 1.0)))
     profile = (hdr / lambert)[..., 0]
     inner, outer = theta < SPOT.inner_angle_deg - 0.5, theta > SPOT.outer_angle_deg + 0.5
     assert inner.sum() > 100 and outer.sum() > 100
-    np.testing.assert_allclose(profile[inner], 1.0, atol=1e-3)
+    np.testing.assert_allclose(profile[inner], 1.0, atol=2e-5)
     assert np.abs(hdr[outer]).max() == 0.0  # no light outside the cone at all
     band = ~inner & ~outer
     order = np.argsort(theta[band])
-    assert band.sum() > 100 and (np.diff(profile[band][order]) <= 1e-3).all()  # monotone, to fp32 noise
+    assert band.sum() > 100 and (np.diff(profile[band][order]) <= 2e-5).all()  # monotone, to fp32 noise
     assert profile[band].max() - profile[band].min() > 0.9  # and it really falls from ~1 to ~0 there
 
 
