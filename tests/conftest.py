@@ -3,9 +3,36 @@ from __future__ import annotations
 from pathlib import Path
 
 import pytest
+from skip_budget import ExpectedSkip, SkipBudget
 
 from vbct.gl import Gpu
 from vbct.paths import asset_root
+
+ASSETS = r"asset root not found|missing|not found"  # the external scenes in ../shared/scenes
+REFERENCE = r"mitsuba|Mitsuba|matplotlib|flip|skimage|scikit-image"  # the '[reference]' extras
+
+# Every skip the suite may take (node-id pattern -> why, how many at most, allowed under CI=true?). A skip not
+# named here, or one more than its count, fails the run (tests/skip_budget.py). CI installs xvfb and the
+# reference extras, so there the viewer, Mitsuba and FLIP/SSIM tests must run.
+SKIP_BUDGET: dict[str, ExpectedSkip] = {
+    # external assets missing (22 tests)
+    "tests/test_loading.py::*": ExpectedSkip(ASSETS, 5),
+    "tests/test_scenefile.py::*": ExpectedSkip(ASSETS, 16),
+    "tests/test_voxelize.py::test_bunny_conservative_and_msaa": ExpectedSkip(ASSETS, 1),
+    # pip install 'vbct[reference]' not done: whole modules skip at import, plus single tests
+    "tests/test_reference.py": ExpectedSkip(REFERENCE, 1, in_ci=False),
+    "tests/test_report.py": ExpectedSkip(REFERENCE, 1, in_ci=False),
+    "tests/test_report_absent.py": ExpectedSkip(REFERENCE, 1, in_ci=False),
+    "tests/test_vct_vs_reference.py": ExpectedSkip(REFERENCE, 1, in_ci=False),
+    "tests/test_cli.py::test_reference_command": ExpectedSkip(REFERENCE, 1, in_ci=False),
+    "tests/test_metrics.py::*": ExpectedSkip(REFERENCE, 3, in_ci=False),
+    # no X server for the windowed viewer (apt-get install xvfb)
+    "tests/test_viewer.py::test_window_shows_the_rendered_image": ExpectedSkip(r"xvfb", 1, in_ci=False),
+}
+
+
+def pytest_configure(config: pytest.Config) -> None:
+    config.pluginmanager.register(SkipBudget(SKIP_BUDGET), "vbct_skip_budget")
 
 
 @pytest.fixture(scope="session")
