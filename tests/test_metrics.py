@@ -88,7 +88,10 @@ def test_tonemap_is_the_documented_curve() -> None:
     np.testing.assert_allclose(metrics.tonemap(x), srgb, atol=1e-6)  # float32 output
     np.testing.assert_allclose(metrics.tonemap(x, exposure=2.0), metrics.tonemap(2 * x), atol=1e-6)
     ramp = metrics.tonemap(np.linspace(0, 50, 200, dtype=np.float32).reshape(1, -1, 1))
-    assert np.all(np.diff(ramp.ravel()) >= 0) and ramp.min() == 0.0 and ramp.max() <= 1.0
+    ramp = ramp.ravel()
+    # Rising until the ACES fit's clip to white (reached: 2.51 / 2.43 > 1 for large values), then flat at 1.
+    assert ramp.min() == 0.0 and ramp.max() == 1.0 and np.all(np.diff(ramp) >= 0)
+    assert np.all(np.diff(ramp[ramp < 1.0]) > 0)
     s8 = metrics.to_srgb8(x)
     assert s8.dtype == np.uint8 and s8.shape == (1, 2, 3) and s8[0, 1, 2] == 255
     with pytest.raises(ValueError, match="non-finite"):
