@@ -143,8 +143,8 @@ def test_spot_light_outside_the_cone_stays_dark_when_narrowed(gpu: Gpu) -> None:
 # --- the specular cone ---------------------------------------------------------------------------------------
 WALL_RED = (0.8, 0.05, 0.05)
 MIRROR_CAMERA = Camera(eye=(0.0, 1.0, 3.0), target=(0.0, 0.3, -2.0), fov_y_deg=60.0, near=0.05, far=30.0)
-# Floor points whose mirror ray from the camera hits the wall (z = -2, 0 <= y <= 3): any floor point with
-# z < 1.6 (the ray rises 1 m per 5 m - z), well inside the image.
+# Floor points whose mirror ray from the camera hits the wall (z = -2, 0 <= y <= 3): the ray from floor point z
+# reaches the wall at height (z + 2) / (3 - z), below 3 m for z < 1.75; all four are well inside the image.
 MIRROR_POINTS = ((0.0, 0.0, -1.0), (0.8, 0.0, -0.3), (-0.8, 0.0, 0.3), (0.0, 0.0, 0.6))
 
 
