@@ -127,6 +127,36 @@ def test_spot_light_cone_falloff(gpu: Gpu) -> None:
     assert profile[band].max() - profile[band].min() > 0.9  # and it really falls from ~1 to ~0 there
 
 
+def test_direct_light_on_a_glossy_floor_is_the_model_brdf(gpu: Gpu) -> None:
+    """The same spot light on a glossy floor (specular 1, roughness 0.5): every pixel's direct light equals
+    the model's BRDF (test_brdf.brdf_model, float64) at wi = towards the light, wo = towards the eye, times
+    I profile / r^2 cos(theta_i) -- so direct.frag passes the directions and material the way the model
+    means them. The light and the eye share the axis, so the highlight is in the centre, 5.95x the Lambert
+    peak. Measured max error 4e-6 of the peak; bound 1e-4 (fp32, plus the GGX lobe's 16 eps / a^2 = 2e-5
+    relative, see test_brdf.tolerance)."""
+    from test_brdf import brdf_model
+
+    scene = spot_scene()
+    scene.materials[0] = Material("glossy", (SPOT_ALBEDO,) * 3, roughness=0.5, specular=1.0)
+    hdr = _render(scene, gpu)
+    p = floor_points(scene.camera).reshape(-1, 3)
+    d = np.asarray(SPOT.position) - p
+    r2 = (d * d).sum(-1)
+    wi = d / np.sqrt(r2)[:, None]
+    wo = np.asarray(scene.camera.eye) - p
+    wo /= np.linalg.norm(wo, axis=1, keepdims=True)
+    n = np.broadcast_to(UP, p.shape)
+    ones = np.ones(len(p))
+    f = brdf_model(np.full((len(p), 3), SPOT_ALBEDO), ones, 0.5 * ones, n, wi, wo)
+    shape = smoothstep(math.cos(math.radians(SPOT.outer_angle_deg)), math.cos(math.radians(SPOT.inner_angle_deg)),
+                       wi @ -np.asarray(SPOT.axis))
+    expected = (f * SPOT.intensity * np.asarray(SPOT.color) * (shape * wi[:, 1] / r2)[:, None]).reshape(hdr.shape)
+    lambert_peak = SPOT_ALBEDO / math.pi * SPOT.intensity / SPOT.position[1] ** 2
+    assert expected.max() > 1.5 * lambert_peak  # the lobe really adds a highlight
+    err = np.abs(hdr - expected).max() / expected.max()
+    assert err < 1e-4, f"max error {err:.2e} of the peak"
+
+
 def test_spot_light_outside_the_cone_stays_dark_when_narrowed(gpu: Gpu) -> None:
     """The same light with both angles halved: pixels between 17.5 and 35 degrees go dark, so the
     profile follows the light's angles rather than a fixed cone."""
