@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import argparse
 import json
+from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
@@ -29,11 +30,20 @@ def _args(*argv: str) -> argparse.Namespace:
 
 
 @pytest.fixture
-def unbuilt_structure(monkeypatch: pytest.MonkeyPatch) -> str:
+def unbuilt_structure(monkeypatch: pytest.MonkeyPatch) -> Iterator[str]:
     """List a structure whose module is missing, as a structure not built in this version would be."""
-    monkeypatch.setitem(structures.STRUCTURES, GHOST, "vbct.structures.ghost_not_built:GhostStructure")
-    assert GHOST not in structures.available_structures()
-    return GHOST
+    target = "vbct.structures.ghost_not_built:GhostStructure"
+    if hasattr(structures, "register"):  # the plug-in registry (vbct/structures/registry.py)
+        dense = structures.spec("dense")
+        structures.register(structures.StructureSpec(GHOST, target, dense.settings, dense.sampler_glsl))
+    else:  # the name -> "module:Class" table it replaces
+        monkeypatch.setitem(structures.STRUCTURES, GHOST, target)
+    try:
+        assert GHOST not in structures.available_structures()
+        yield GHOST
+    finally:
+        if hasattr(structures, "register"):
+            structures.registry.unregister(GHOST)
 
 
 def test_report_lists_an_unbuilt_structure_as_absent(tmp_path: Path, unbuilt_structure: str) -> None:
