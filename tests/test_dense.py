@@ -184,3 +184,29 @@ def test_moving_object_is_subtracted_exactly(gpu: Gpu) -> None:
         back = _accumulators(r)
     diff = back != fresh0
     assert not diff.any(), f"{int(diff.any(axis=0).sum())} voxels differ after returning to t=0"
+
+
+def test_light_change_reinjects_without_revoxelizing(gpu: Gpu) -> None:
+    """A changed light reruns injection and the mips only, read from the GPU's own counters: no fragment
+    emitted, no fragment shader invoked, no voxel resolved, and the whole grid (32^3) injected again. The
+    radiance doubles with the light. Radiance is stored as fp16 times a scale fixed at build: doubling
+    commutes with rounding for normal values, so they double exactly (98.7 % measured); the dimmest voxels
+    are fp16 subnormals, whose grid is absolute (2^-24), so there 2 round(x) and round(2x) differ by up to one
+    step: bound 2^-24 / radiance_scale absolute plus 2^-11 relative."""
+    settings = RenderSettings(width=32, height=32, structure="dense", voxels=32, shadow_size=512)
+    with Renderer(cornell(), settings, gpu=gpu) as r:
+        r.render(0.0)
+        first = r.structure.counters.read().copy()
+        before = r.structure.read_level(0)
+        r.scene.point_lights[0].intensity *= 2.0
+        changed = r.render(0.0)
+        counts = r.structure.counters.read()
+        after = r.structure.read_level(0)
+        scale = r.structure.radiance_scale
+    assert first[0] > 0 and first[4] > 0 and first[6] == 32**3  # frame 0 did all of it
+    assert counts[0] == 0 and counts[1] == 0 and counts[4] == 0, counts
+    assert counts[6] == 32**3, counts[6]
+    assert {"voxelize", "resolve"} <= set(changed.skipped) and "inject" in changed.passes
+    np.testing.assert_array_equal(after[..., 3], before[..., 3])
+    assert (before[..., :3] > 1e-3).sum() > 100
+    np.testing.assert_allclose(after[..., :3], 2.0 * before[..., :3], rtol=2.0**-11, atol=2.0**-24 / scale)

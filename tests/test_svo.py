@@ -338,8 +338,9 @@ def test_light_change_reinjects_only(gpu: Gpu) -> None:
     """Doubling the light's intensity re-renders the shadow maps and reruns injection, radiance filter and
     mipmap (pass counters from the frame report), but neither the voxel list nor the octree nor the
     neighbours: the node pool is the same buffer, opacity is unchanged and radiance doubles. Radiance is
-    stored times a scale fixed at build, so it doubles exactly up to fp16 rounding (2^-11 relative per
-    value, a few roundings along the filter chain: bound 2e-3 relative + 1e-6 absolute)."""
+    stored as fp16 times a scale fixed at build, so it doubles up to fp16 rounding along the filter chain
+    (a few roundings of 2^-11 relative: bound 2e-3) and, for the dimmest values, fp16 subnormals (absolute
+    grid 2^-24 in stored units: bound 2^-23)."""
     scene = cornell()
     settings = RenderSettings.create(width=32, height=32, structure="svo", voxels=16)
     ran: list[list[str]] = []
@@ -361,7 +362,7 @@ def test_light_change_reinjects_only(gpu: Gpu) -> None:
     np.testing.assert_array_equal(after[:, 3], before[:, 3])  # opacity: the geometry was not rebuilt
     lit = before[:, :3] > 1e-4
     assert lit.sum() > 100
-    np.testing.assert_allclose(after[:, :3], 2.0 * before[:, :3], rtol=2e-3, atol=1e-6)
+    np.testing.assert_allclose(after[:, :3], 2.0 * before[:, :3], rtol=2e-3, atol=2.0**-23)
 
 
 def test_empty_and_bad_inputs(make) -> None:
