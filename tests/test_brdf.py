@@ -71,11 +71,11 @@ def _random_rotations(count: int, rng: np.random.Generator) -> np.ndarray:
         np.stack([2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)], -1)], axis=1)
 
 
-def sample_grid(seed: int = 1) -> dict[str, np.ndarray]:
+def sample_grid(seed: int = 1, rotate: bool = True) -> dict[str, np.ndarray]:
     """Every combination of wi (theta 0..85 deg), wo (theta 0..85, phi 0..180), roughness and specular, plus
     exact mirror pairs (h = n: the lobe's peak, where fp32 cancellation is worst) and pairs below the
-    horizon; each in a random frame (normal not along an axis). Inputs are rounded to fp32 first, so both
-    sides see the same numbers."""
+    horizon; each in a random frame (normal not along an axis) unless ``rotate`` is off (then n = +z). Inputs
+    are rounded to fp32 first, so both sides see the same numbers."""
     thetas = np.array([0.0, 10.0, 30.0, 50.0, 70.0, 85.0])
     phis = np.array([0.0, 45.0, 90.0, 135.0, 180.0])
     rough = np.array([0.1, 0.2, 0.35, 0.5, 0.75, 1.0])
@@ -90,7 +90,7 @@ def sample_grid(seed: int = 1) -> dict[str, np.ndarray]:
     r = np.concatenate([r, mirror_r, [0.3, 0.3]])
     s = np.concatenate([s, np.ones_like(mirror_r), [1.0, 1.0]])
     rng = np.random.default_rng(seed)
-    R = _random_rotations(len(r), rng)
+    R = _random_rotations(len(r), rng) if rotate else np.broadcast_to(np.eye(3), (len(r), 3, 3))
     n = R[:, :, 2]
     wi, wo = np.einsum("sij,sj->si", R, wi), np.einsum("sij,sj->si", R, wo)
     albedo = rng.uniform(0.0, 1.0, (len(r), 3))
