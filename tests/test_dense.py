@@ -4,6 +4,7 @@ end-to-end pass report, work skipped on static frames, and exact subtraction of 
 
 from __future__ import annotations
 
+import dataclasses
 import json
 
 import numpy as np
@@ -193,12 +194,12 @@ def test_light_change_reinjects_without_revoxelizing(gpu: Gpu) -> None:
     commutes with rounding for normal values, so they double exactly (98.7 % measured); the dimmest voxels
     are fp16 subnormals, whose grid is absolute (2^-24), so there 2 round(x) and round(2x) differ by up to one
     step: bound 2^-24 / radiance_scale absolute plus 2^-11 relative."""
-    settings = RenderSettings(width=32, height=32, structure="dense", voxels=32, shadow_size=512)
+    settings = RenderSettings.create(width=32, height=32, structure="dense", voxels=32, shadow_size=512)
     with Renderer(cornell(), settings, gpu=gpu) as r:
         r.render(0.0)
         first = r.structure.counters.read().copy()
         before = r.structure.read_level(0)
-        r.scene.point_lights[0].intensity *= 2.0
+        r.scene.point_lights = [dataclasses.replace(p, intensity=p.intensity * 2.0) for p in r.scene.point_lights]
         changed = r.render(0.0)
         counts = r.structure.counters.read()
         after = r.structure.read_level(0)

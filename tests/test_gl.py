@@ -47,9 +47,11 @@ def test_capabilities_complete(ctx) -> None:
 
 def test_capabilities_name_what_is_missing(ctx) -> None:
     """A context short of a feature is refused, naming the feature (the check can fail)."""
-    weak = dataclasses.replace(Capabilities.query(ctx), max_image_units=2, version_code=430, version="4.3 test")
-    assert len(weak.missing()) == 2 and "image units" in weak.missing()[1] and "4.5" in weak.missing()[0]
-    with pytest.raises(CapabilityError, match="image units"):
+    caps = Capabilities.query(ctx)
+    weak = dataclasses.replace(caps, limits={**caps.limits, "MAX_IMAGE_UNITS": 2}, version_code=430,
+                               version="4.3 test")
+    assert weak.missing() == ["OpenGL 4.5 core (have 4.3 test)", "GL_MAX_IMAGE_UNITS >= 8 (have 2)"]
+    with pytest.raises(CapabilityError, match="MAX_IMAGE_UNITS"):
         weak.require()
 
 

@@ -1,7 +1,7 @@
 """``vbct report`` with a structure that is listed but not built in this version: the sweep still runs the
 built ones, and the unbuilt one is reported absent (in report.json and report.md), never with numbers.
-The structure is listed here by the test alone (a registry entry whose module does not exist), so this
-branch runs whatever structures the package ships."""
+The structure is registered here by the test alone (a registry entry whose module does not exist), so
+this branch runs whatever structures the package ships."""
 
 from __future__ import annotations
 
@@ -30,20 +30,16 @@ def _args(*argv: str) -> argparse.Namespace:
 
 
 @pytest.fixture
-def unbuilt_structure(monkeypatch: pytest.MonkeyPatch) -> Iterator[str]:
-    """List a structure whose module is missing, as a structure not built in this version would be."""
-    target = "vbct.structures.ghost_not_built:GhostStructure"
-    if hasattr(structures, "register"):  # the plug-in registry (vbct/structures/registry.py)
-        dense = structures.spec("dense")
-        structures.register(structures.StructureSpec(GHOST, target, dense.settings, dense.sampler_glsl))
-    else:  # the name -> "module:Class" table it replaces
-        monkeypatch.setitem(structures.STRUCTURES, GHOST, target)
+def unbuilt_structure() -> Iterator[str]:
+    """Register a structure whose module is missing, as a structure not built in this version would be."""
+    dense = structures.spec("dense")
+    structures.register(structures.StructureSpec(GHOST, "vbct.structures.ghost_not_built:GhostStructure",
+                                                 dense.settings, dense.sampler_glsl))
     try:
-        assert GHOST not in structures.available_structures()
+        assert GHOST in structures.names() and GHOST not in structures.available()
         yield GHOST
     finally:
-        if hasattr(structures, "register"):
-            structures.registry.unregister(GHOST)
+        structures.registry.unregister(GHOST)
 
 
 def test_report_lists_an_unbuilt_structure_as_absent(tmp_path: Path, unbuilt_structure: str) -> None:

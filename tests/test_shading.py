@@ -33,7 +33,7 @@ def _floor(builder: _Builder, half: float) -> None:
 
 def _render(scene: Scene, gpu: Gpu, **settings) -> np.ndarray:
     """(H, W, 3) HDR, row 0 at the top."""
-    s = RenderSettings(width=SIZE, height=SIZE, shadow_size=512, point_shadow_size=256, **settings)
+    s = RenderSettings.create(width=SIZE, height=SIZE, shadow_size=512, point_shadow_size=256, **settings)
     with Renderer(scene, s, gpu=gpu) as r:
         return r.render(0.0).hdr.astype(np.float64)
 
