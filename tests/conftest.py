@@ -12,8 +12,8 @@ ASSETS = r"asset root not found|missing|not found"  # the external scenes in ../
 REFERENCE = r"mitsuba|Mitsuba|matplotlib|flip|skimage|scikit-image"  # the '[reference]' extras
 
 # Every skip the suite may take (node-id pattern -> why, how many at most, allowed under CI=true?). A skip not
-# named here, or one more than its count, fails the run (tests/skip_budget.py). CI installs xvfb and the
-# reference extras, so there the viewer, Mitsuba and FLIP/SSIM tests must run.
+# named here, or one more than its count, fails the run (tests/skip_budget.py). CI installs xvfb, glslang-tools
+# and the reference extras, so there the viewer, glslang, Mitsuba and FLIP/SSIM tests must run.
 SKIP_BUDGET: dict[str, ExpectedSkip] = {
     # external assets missing (22 tests)
     "tests/test_loading.py::*": ExpectedSkip(ASSETS, 5),
@@ -27,6 +27,8 @@ SKIP_BUDGET: dict[str, ExpectedSkip] = {
     "tests/test_vct_vs_reference.py": ExpectedSkip(REFERENCE, 1, in_ci=False),
     "tests/test_cli.py::test_reference_command": ExpectedSkip(REFERENCE, 1, in_ci=False),
     "tests/test_metrics.py::*": ExpectedSkip(REFERENCE, 3, in_ci=False),
+    # Khronos' GLSL front end not installed (Debian glslang-tools; .ci/run installs it)
+    "tests/test_gl_limits.py::test_glslang_accepts_every_stage": ExpectedSkip(r"glslangValidator", 1, in_ci=False),
     # no X server for the windowed viewer (apt-get install xvfb)
     "tests/test_viewer.py::test_window_shows_the_rendered_image": ExpectedSkip(r"xvfb", 1, in_ci=False),
 }
