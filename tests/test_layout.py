@@ -17,6 +17,7 @@ an edge (Python initialises the parent first, so ``pkg/__init__`` importing its 
 from __future__ import annotations
 
 import ast
+import itertools
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -66,20 +67,50 @@ def _resolve(module: str, is_package: bool, node: ast.ImportFrom) -> str:
     return ".".join([*base, *([node.module] if node.module else [])])
 
 
-def import_graph(modules: dict[str, Path]) -> dict[str, set[str]]:
-    """Module -> the package modules it imports anywhere (see the module docstring)."""
-    graph: dict[str, set[str]] = {m: set() for m in modules}
+def import_edges(modules: dict[str, Path]) -> dict[tuple[str, str], str]:
+    """(importer, imported) -> "file:line" of the first import statement making that edge."""
+    edges: dict[tuple[str, str], str] = {}
     for mod, path in modules.items():
         tree = ast.parse(path.read_text(), filename=str(path))
-        for node in _all_imports(tree):
+        for node in sorted(_all_imports(tree), key=lambda n: n.lineno):
             targets: list[str] = []
             if isinstance(node, ast.Import):
                 targets = [a.name for a in node.names]
             else:
                 base = _resolve(mod, path.name == "__init__.py", node)
                 targets = [f"{base}.{a.name}" if f"{base}.{a.name}" in modules else base for a in node.names]
-            graph[mod].update(t for t in targets if t in modules and t != mod)
+            for t in targets:
+                if t in modules and t != mod:
+                    edges.setdefault((mod, t), f"{_rel(path)}:{node.lineno}")
+    return edges
+
+
+def import_graph(modules: dict[str, Path]) -> dict[str, set[str]]:
+    """Module -> the package modules it imports anywhere (see the module docstring)."""
+    graph: dict[str, set[str]] = {m: set() for m in modules}
+    for a, b in import_edges(modules):
+        graph[a].add(b)
     return graph
+
+
+def shortest_cycle(graph: dict[str, set[str]], start: str) -> list[str]:
+    """The shortest import path from ``start`` back to itself (breadth first), as [start, ..., start]."""
+    parent: dict[str, str] = {}
+    frontier = [start]
+    while frontier:
+        nxt = []
+        for v in frontier:
+            for w in sorted(graph[v]):
+                if w == start:
+                    path = [v]
+                    while path[-1] != start:
+                        path.append(parent[path[-1]])
+                    return [start, *reversed(path[:-1]), start] if len(path) > 1 else [start, start]
+                if w not in parent:
+                    parent[w] = v
+                    nxt.append(w)
+        frontier = nxt
+    return []
 
 
 def find_cycles(graph: dict[str, set[str]]) -> list[list[str]]:
@@ -157,9 +188,14 @@ def test_no_function_over_the_line_limit() -> None:
 
 
 def test_no_import_cycles() -> None:
-    cycles = find_cycles(import_graph(MODULES))
-    listed = "\n".join(" <-> ".join(c) for c in cycles)
-    assert not cycles, f"import cycles (imports inside functions count):\n{listed}"
+    edges = import_edges(MODULES)
+    graph = import_graph(MODULES)
+    lines = []
+    for component in find_cycles(graph):
+        cycle = shortest_cycle(graph, component[0])
+        steps = ", ".join(f"{a} -> {b} ({edges[a, b]})" for a, b in itertools.pairwise(cycle))
+        lines.append(f"{' <-> '.join(component)}\n    e.g. {steps}")
+    assert not lines, "import cycles (imports inside functions count):\n" + "\n".join(lines)
 
 
 # --- the checkers themselves must be able to fail ----------------------------------------------------------
@@ -187,6 +223,8 @@ def test_cycle_checker_finds_cycles_through_deferred_imports(tmp_path: Path) -> 
     graph = import_graph(mods)
     assert graph["pkg"] == {"pkg.a"} and graph["pkg.b"] == {"pkg.c"} and graph["pkg.e"] == {"pkg.d"}
     assert find_cycles(graph) == [["pkg.a", "pkg.b", "pkg.c"], ["pkg.d", "pkg.e"], ["pkg.g", "pkg.h"]]
+    assert shortest_cycle(graph, "pkg.a") == ["pkg.a", "pkg.b", "pkg.c", "pkg.a"]
+    assert import_edges(mods)["pkg.d", "pkg.e"].endswith("d.py:2")
 
 
 def test_size_checkers_flag_what_is_over_the_limit(tmp_path: Path) -> None:

@@ -52,8 +52,8 @@ def test_report_lists_an_unbuilt_structure_as_absent(tmp_path: Path, unbuilt_str
     assert r["absent"] == [unbuilt_structure]
     rows = {c["structure"]: c for c in r["configs"]}
     assert set(rows) == {"dense", unbuilt_structure}
-    assert rows["dense"]["status"] == "ok" and rows["dense"]["frame_ms"] > 0
+    assert rows["dense"]["status"] == "ok" and rows["dense"]["measurement"]["frame_ms"]["median"] > 0
     ghost = rows[unbuilt_structure]
-    assert ghost["status"] == "absent" and "flip" not in ghost and "frame_ms" not in ghost
+    assert ghost["status"] == "absent" and "flip" not in ghost and "measurement" not in ghost
     assert f"| {unbuilt_structure} | absent" in (out / "report.md").read_text()
     assert not list((out / "images").glob(f"{unbuilt_structure}*"))  # nothing rendered for it
