@@ -3,7 +3,7 @@
 //   attributes[leaf] = (albedo rgb + opacity, normal * 0.5 + 0.5 + two-sided fraction, emission rg, b)
 #define SVO_BUILD
 #include "structures/svo.glsl"
-#define MAX_WEIGHT_PER_VOXEL 16843009u
+#include "common/voxel_weight.glsl"
 layout(local_size_x = 256) in;
 layout(std430, binding = 1) coherent buffer Counters { uint counters[]; };  // [4] resolved, [5] overflow
 layout(std430, binding = 6) readonly buffer LeafAlbedo { uvec4 acc_albedo[]; };

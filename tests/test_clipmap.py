@@ -12,6 +12,7 @@ import dataclasses
 import numpy as np
 import pytest
 from drive import StructureFrames
+from voxel_tools import write_channel
 
 from vbct.gl import Gpu, read_texture_level
 from vbct.gpu_scene import GpuScene
@@ -81,7 +82,7 @@ def test_incremental_equals_full_rebuild(world, move) -> None:
     old = [o.copy() for o in a.origins]
     before = {k: (a.read_attribute(k, "albedo"), a.read_attribute(k, "normal")) for k in range(LEVELS)}
     for acc in a.accumulators:  # sentinels: whatever the update does not touch must keep them
-        acc.write_channel(7, np.full(N ** 3, SENTINEL, np.uint32))
+        write_channel(acc, 7, np.full(N ** 3, SENTINEL, np.uint32))
     cam1 = _moved(cam0, np.asarray(move, float) * a.voxel0)
     ran = _step(a, shadow, cam1)
     assert ran["voxelize"] and ran["resolve"]

@@ -11,17 +11,19 @@ from vbct.structures.reference import dilate, mip_chain, quadrilinear, trilinear
 from vbct.structures.svo_reference import (
     MAX_DEPTH,
     NEIGHBOUR_DIRS,
-    brick_texel_positions,
-    brick_texels,
-    brick_texels_from_octree,
-    brick_texels_six_neighbour_passes,
     build_svo_reference,
     dense_from_leaves,
     morton_decode,
     morton_encode,
-    neighbours26_from_octree,
     pack_coords,
     unpack_coords,
+)
+from vbct.structures.svo_reference_bricks import (
+    brick_texel_positions,
+    brick_texels,
+    brick_texels_from_octree,
+    brick_texels_six_neighbour_passes,
+    neighbours26_from_octree,
 )
 
 # Values are sums of a handful of float64 products of dyadic weights: errors stay at rounding level.

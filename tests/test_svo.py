@@ -1,4 +1,4 @@
-"""The GPU sparse voxel octree (vbct/structures/svo.py) against the NumPy contract (svo_reference.py): pool
+"""The GPU sparse voxel octree (vbct/structures/svo/) against the NumPy contract (svo_reference.py): pool
 layout index by index, neighbours, node values and every brick texel, impulse and ramp responses, exact leaf
 averaging under heavy contention, exact pool sizing, sampling and rendering against the dense structure."""
 
@@ -8,9 +8,11 @@ import dataclasses
 import subprocess
 import sys
 import textwrap
+from pathlib import Path
 
 import numpy as np
 import pytest
+import svo_tools as tools
 
 from vbct.errors import VbctError
 from vbct.gl import Gpu
@@ -19,10 +21,11 @@ from vbct.passes.base import Frame
 from vbct.renderer import Renderer, RenderSettings
 from vbct.scene.builtin import cornell, plane
 from vbct.structures import svo_reference as ref
+from vbct.structures import svo_reference_bricks as bref
 from vbct.structures.base import LatticeUpdate
 from vbct.structures.dense import DenseStructure
 from vbct.structures.probe import probe_samples
-from vbct.structures.svo import THESIS_PASSES, SvoStructure, probe_sequence
+from vbct.structures.svo import THESIS_PASSES, SvoStructure
 
 # Bricks are stored as RGBA16F: one float -> fp16 conversion, which llvmpipe rounds toward zero, so up to one
 # ulp = 2^-10 relative (plus the fp16 subnormal spacing near 0). Node values are float32 sums of at most
@@ -65,16 +68,16 @@ def test_pool_neighbours_values_and_bricks_match_reference(make) -> None:
     coords = sparse_shape(n)
     rng = np.random.default_rng(3)
     vals = rng.uniform(0.05, 1.0, (len(coords), 4)).astype(np.float32)
-    s.build_from_leaves(coords, vals)
+    p = tools.build_from_leaves(s, coords, vals)
     r = ref.build_svo_reference(coords, vals.astype(np.float64), D)
-    pool = s.read_pool()
+    pool = tools.read_pool(p)
     # Structure: exact, index by index (GPU allocation is a prefix sum in pool order = Morton order).
-    assert s.node_count == r.node_count
-    assert s.node_child.size == 4 * r.node_count  # the pool is exactly sized
-    np.testing.assert_array_equal(s.occupied_counts, r.occupied_counts)
-    np.testing.assert_array_equal(s.occupied_counts[:D], r.chunk_counts[:D])  # chunks allocated per level
-    np.testing.assert_array_equal(s.level_offset, r.level_offset)
-    np.testing.assert_array_equal(s.level_count, r.level_count)
+    assert p.node_count == r.node_count
+    assert p.node_child.size == 4 * r.node_count  # the pool is exactly sized
+    np.testing.assert_array_equal(p.occupied_counts, r.occupied_counts)
+    np.testing.assert_array_equal(p.occupied_counts[:D], r.chunk_counts[:D])  # chunks allocated per level
+    np.testing.assert_array_equal(p.level_offset, r.level_offset)
+    np.testing.assert_array_equal(p.level_count, r.level_count)
     np.testing.assert_array_equal(pool["occupied"], r.occupied)
     np.testing.assert_array_equal(pool["child"], r.child)
     np.testing.assert_array_equal(pool["parent"], r.parent)
@@ -88,15 +91,15 @@ def test_pool_neighbours_values_and_bricks_match_reference(make) -> None:
         assert (r.node_coord[dst] - r.node_coord[src] == ref.NEIGHBOUR_DIRS[k]).all()
         assert (r.node_depth[dst] == r.node_depth[src]).all()
     occ = np.flatnonzero(r.occupied)
-    values = s.read_node_values()[pool["brick"][occ]]
+    values = tools.read_node_values(p)[pool["brick"][occ]]
     np.testing.assert_allclose(values, r.node_values[occ], rtol=F32_REL, atol=1e-9)
     # Every texel of every brick at every level (shared border texels included) = the brick rule.
-    expect = ref.brick_texels(r)[occ]
-    got = s.read_bricks()[pool["brick"][occ]]
+    expect = bref.brick_texels(r)[occ]
+    got = tools.read_bricks(p)[pool["brick"][occ]]
     np.testing.assert_allclose(got, expect, rtol=FP16_REL, atol=FP16_ABS)
-    np.testing.assert_allclose(expect, ref.brick_texels_from_octree(r)[occ], rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(expect, bref.brick_texels_from_octree(r)[occ], rtol=1e-12, atol=1e-12)
     # ... which the classic 3-pass face exchange does not reach on this shape (why bricks gather 26).
-    six = ref.brick_texels_six_neighbour_passes(r)[occ]
+    six = bref.brick_texels_six_neighbour_passes(r)[occ]
     assert np.abs(six - expect).max() > 0.01
 
 
@@ -105,11 +108,11 @@ def test_single_lit_voxel_gives_documented_response(make) -> None:
     s = make(n)
     P = np.array([5, 10, 3])
     v = np.array([1.0, 0.5, 0.25, 1.0], np.float32)
-    s.build_from_leaves(P[None], v[None])
+    p = tools.build_from_leaves(s, P[None], v[None])
     r = ref.build_svo_reference(P[None], v[None].astype(np.float64), D)
-    pool = s.read_pool()
-    bricks = s.read_bricks()
-    pos = ref.brick_texel_positions(r)
+    pool = tools.read_pool(p)
+    bricks = tools.read_bricks(p)
+    pos = bref.brick_texel_positions(r)
     for d in range(D + 1):
         nodes = r.level_nodes[d].astype(np.int64)
         assert len(nodes) == 1  # one occupied node per level
@@ -136,11 +139,11 @@ def test_linear_ramp_is_preserved(make) -> None:
     vals = np.zeros((len(g), 4), np.float32)
     vals[:, 0] = f(g[:, 0] + 0.5)  # cell centre value
     vals[:, 3] = 1.0
-    s.build_from_leaves(g, vals)
+    sp = tools.build_from_leaves(s, g, vals)
     r = ref.build_svo_reference(g, vals.astype(np.float64), D)
-    pool = s.read_pool()
-    bricks = s.read_bricks()
-    pos = ref.brick_texel_positions(r)
+    pool = tools.read_pool(sp)
+    bricks = tools.read_bricks(sp)
+    pos = bref.brick_texel_positions(r)
     for d in range(D + 1):
         nodes = r.level_nodes[d].astype(np.int64)
         sd = 2.0 ** (D - d)
@@ -158,7 +161,9 @@ def test_linear_ramp_is_preserved(make) -> None:
 
 
 _CONTENTION = textwrap.dedent("""
-    import json, numpy as np
+    import json, sys, numpy as np
+    sys.path.insert(0, TESTS)
+    import svo_tools as tools
     from vbct.gl import Gpu
     from vbct.gpu_scene import GpuScene
     from vbct.renderer import RenderSettings
@@ -172,10 +177,10 @@ _CONTENTION = textwrap.dedent("""
     alb = np.where(np.arange(m) < m // 2, 0, 255).astype(np.uint32)  # ordered: first half 0, then 255
     f[:, 1] = alb | (alb << 8) | (alb << 16) | (1 << 24)          # weight 1, one-sided
     f[:, 2] = 128 | (128 << 8) | (255 << 16)
-    s.build_from_fragments(f)
-    sums = s.read_leaf_sums()
+    p = tools.build_from_fragments(s, f)
+    sums = tools.read_leaf_sums(p)
     att = sums["attributes"]
-    print(json.dumps({"occ": [int(x) for x in s.occupied_counts], "nodes": s.node_count,
+    print(json.dumps({"occ": [int(x) for x in p.occupied_counts], "nodes": p.node_count,
                       "albedo": sums["albedo"].tolist(), "normal": sums["normal"].tolist(),
                       "position": sums["position"].tolist(), "att": att.tolist()}))
 """)
@@ -185,7 +190,8 @@ def test_million_fragments_in_one_voxel_average_exactly() -> None:
     """Heavy contention (10^6 fragments on one leaf: every flag, every atomic on the same words) must finish
     -- in a subprocess with a timeout, since a hung llvmpipe dispatch cannot be interrupted in-process --
     and average exactly (integer sums)."""
-    res = subprocess.run([sys.executable, "-c", _CONTENTION], capture_output=True, text=True, timeout=120)
+    script = _CONTENTION.replace("TESTS", repr(str(Path(__file__).parent)))
+    res = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=120)
     assert res.returncode == 0, res.stderr[-2000:]
     import json
 
@@ -205,15 +211,16 @@ def test_full_grid_fits_an_exactly_sized_pool(make) -> None:
     s = make(n)
     g = np.stack(np.meshgrid(*(np.arange(n),) * 3, indexing="ij"), axis=-1).reshape(-1, 3)
     vals = np.tile(np.array([[0.5, 0.25, 0.125, 1.0]], np.float32), (len(g), 1))
-    s.build_from_leaves(g, vals)
+    p = tools.build_from_leaves(s, g, vals)
     expect_nodes = 1 + 8 * sum(8**d for d in range(D))
-    assert s.node_count == expect_nodes == 299_593
-    np.testing.assert_array_equal(s.occupied_counts, [8**d for d in range(D + 1)])
+    assert p.node_count == expect_nodes == 299_593
+    np.testing.assert_array_equal(p.occupied_counts, [8**d for d in range(D + 1)])
     mem = s.gpu.memory.by_name("svo")
     assert mem["svo_node_child"] == mem["svo_node_parent"] == 4 * expect_nodes
     assert mem["svo_node_values"] == 16 * sum(8**d for d in range(D + 1))
     # A uniform field stays uniform (box filter of equal values) at every level.
-    np.testing.assert_allclose(s.read_node_values(), vals[:1].repeat(len(s.read_node_values()), 0), rtol=F32_REL)
+    values = tools.read_node_values(p)
+    np.testing.assert_allclose(values, vals[:1].repeat(len(values), 0), rtol=F32_REL)
 
 
 def test_split_fragment_lists_build_the_same_octree(gpu: Gpu) -> None:
@@ -223,12 +230,10 @@ def test_split_fragment_lists_build_the_same_octree(gpu: Gpu) -> None:
         gs = GpuScene(gpu, plane())
         opts = {} if cap is None else {"svo_max_list_bytes": cap}
         s = SvoStructure(gpu, gs, RenderSettings.create(structure="svo", voxels=32, **opts))
-        s.build_voxel_lists(0.0)
-        lists = len(s.lists)
-        s.construct()
-        s.accumulate_leaves()
-        sums = s.read_leaf_sums()
-        results.append((lists, s.read_pool()["child_word"], sums["albedo"], sums["normal"], sums["position"]))
+        p = tools.build_octree(s, 0.0)
+        sums = tools.read_leaf_sums(p)
+        results.append((len(s.fragments.lists), tools.read_pool(p)["child_word"], sums["albedo"], sums["normal"],
+                        sums["position"]))
         s.release()
         gs.release()
     assert results[0][0] == 1 and results[1][0] > 1
@@ -244,14 +249,12 @@ def test_leaves_equal_the_dense_voxelization(gpu: Gpu) -> None:
     s = SvoStructure(gpu, gs, settings)
     d = DenseStructure(gpu, gs, RenderSettings.create(structure="dense", voxels=32))
     try:
-        s.build_voxel_lists(0.0)
-        s.construct()
-        s.accumulate_leaves()
+        p = tools.build_octree(s, 0.0)
         d.voxelizer.run(d.lattice, "accumulate", d.counters, accumulators=d.accumulators)
         weight = d.read_accumulator(6)
-        sums = s.read_leaf_sums()
+        sums = tools.read_leaf_sums(p)
         coords = ref.unpack_coords(sums["position"])
-        assert s.leaf_total == int((weight > 0).sum())
+        assert p.leaf_total == int((weight > 0).sum())
         np.testing.assert_array_equal(weight[coords[:, 0], coords[:, 1], coords[:, 2]], sums["albedo"][:, 3])
         for c in range(3):
             np.testing.assert_array_equal(d.read_accumulator(c)[tuple(coords.T)], sums["albedo"][:, c])
@@ -276,7 +279,7 @@ def test_sampling_matches_dense_at_same_leaf_resolution(gpu: Gpu) -> None:
         blob = g[np.linalg.norm(g + 0.5 - np.array([6.0, 8.0, 9.0]), axis=1) < 4.5]
         coords = np.unique(np.concatenate([blob, sparse_shape(n)]), axis=0)
         vals = rng.uniform(0.05, 1.0, (len(coords), 4)).astype(np.float16).astype(np.float32)
-        s.build_from_leaves(coords, vals)
+        tools.build_from_leaves(s, coords, vals)
         grid = ref.dense_from_leaves(coords, vals.astype(np.float64), D)
         d.radiance.write(np.ascontiguousarray(grid.astype(np.float16).transpose(2, 1, 0, 3)).tobytes())
         frame = Frame(time=0.0, camera=gs.scene.camera, size=(8, 8))
@@ -300,9 +303,9 @@ def test_sampling_matches_dense_at_same_leaf_resolution(gpu: Gpu) -> None:
         t = np.linspace(0.0, 1.0, 400)
         ray = s.lattice.origin + s.lattice.voxel_size * (np.array([0.5, 1.0, 0.7]) + t[:, None] * [14.0, 13.0, 14.5])
         dia = s.voxel_size() * (0.5 + 20.0 * t)
-        cached = probe_sequence(gpu, s, ray, dia)
+        cached = tools.probe_sequence(gpu, s, ray, dia)
         s.traversal = "topdown"
-        topdown = probe_sequence(gpu, s, ray, dia)
+        topdown = tools.probe_sequence(gpu, s, ray, dia)
         np.testing.assert_array_equal(cached, topdown)
         assert (cached[:, 3] > 0).sum() > 20
     finally:
@@ -342,26 +345,26 @@ def test_light_change_reinjects_only(gpu: Gpu) -> None:
     with Renderer(scene, settings, gpu=gpu) as r:
         r.render(0.0)
         svo = r.structure
-        pool = svo.node_child
-        before = svo.read_node_values()
+        pool = svo.pool.node_child
+        before = tools.read_node_values(svo.pool)
         scene.point_lights = [dataclasses.replace(p, intensity=p.intensity * 2.0) for p in scene.point_lights]
         result = r.render(0.0)
         ran = [name for name in result.passes if name.startswith("svo_")]
         assert ran == ["svo_inject", "svo_radiance_filter", "svo_mipmap_insert", "svo_mipmap_filter"]
-        assert svo.node_child is pool
-        after = svo.read_node_values()
+        assert svo.pool.node_child is pool
+        after = tools.read_node_values(svo.pool)
         assert after[..., :3].sum() > before[..., :3].sum() * 1.2  # more light reached the voxels
         np.testing.assert_array_equal(after[..., 3], before[..., 3])  # same geometry: same opacity
 
 
 def test_empty_and_bad_inputs(make) -> None:
     s = make(16)
-    s.build_from_leaves(np.zeros((0, 3), np.int64), np.zeros((0, 4), np.float32))
-    assert s.node_count == 1 and not s.read_pool()["occupied"][0]
+    p = tools.build_from_leaves(s, np.zeros((0, 3), np.int64), np.zeros((0, 4), np.float32))
+    assert p.node_count == 1 and not tools.read_pool(p)["occupied"][0]
     out = probe_samples(s.gpu, s, s.lattice.origin[None] + 4 * s.voxel_size(), [s.voxel_size()])
     assert (out == 0).all()
     with pytest.raises(VbctError, match="unique"):
-        s.build_from_leaves(np.array([[1, 1, 1], [1, 1, 1]]), np.ones((2, 4)))
+        tools.build_from_leaves(s, np.array([[1, 1, 1], [1, 1, 1]]), np.ones((2, 4)))
     with pytest.raises(VbctError, match="10 bits"):
         make(2048)
     with pytest.raises(VbctError, match="power of two"):
@@ -378,10 +381,10 @@ def test_moving_object_revoxelizes_only_itself() -> None:
     settings = RenderSettings.create(width=48, height=48, structure="svo", voxels=32)
     with Renderer(atrium(), settings) as r:
         r.render(0.0)
-        static = [f.buffer for f in r.structure.static_lists]
+        static = [f.buffer for f in r.structure.fragments.static_lists]
         moved = r.render(1.0)
-        assert [f.buffer for f in r.structure.static_lists] == static
-        assert r.structure.dynamic_lists and "svo_voxel_list" in moved.passes
+        assert [f.buffer for f in r.structure.fragments.static_lists] == static
+        assert r.structure.fragments.dynamic_lists and "svo_voxel_list" in moved.passes
         back = r.render(0.0)
     with Renderer(atrium(), settings) as fresh:
         expected = fresh.render(0.0)

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from voxel_tools import write_channel
 
 from vbct.gl import Gpu
 from vbct.gpu_scene import GpuScene
@@ -240,6 +241,20 @@ def test_overflow_bound_matches_32_bit_sums() -> None:
         check_accumulator_overflow(flagged, "dense 64^3 voxelization")
 
 
+def test_overflow_bound_is_defined_once_for_the_shaders() -> None:
+    """The GLSL bound (common/voxel_weight.glsl) is the host's number, and no shader defines its own copy."""
+    import re
+
+    from vbct.paths import shader_dir
+
+    root = shader_dir()
+    text = (root / "common" / "voxel_weight.glsl").read_text()
+    assert re.search(r"#define MAX_WEIGHT_PER_VOXEL (\d+)u", text).group(1) == str(MAX_WEIGHT_PER_VOXEL)
+    defining = [p.relative_to(root) for p in root.rglob("*") if p.is_file() and
+                "#define MAX_WEIGHT_PER_VOXEL" in p.read_text()]
+    assert [str(p) for p in defining] == ["common/voxel_weight.glsl"]
+
+
 @pytest.mark.parametrize("weight,flag", [(MAX_WEIGHT_PER_VOXEL, 0), (MAX_WEIGHT_PER_VOXEL + 1, 1),
                                          (2**32 - 1, 1)])
 def test_resolve_flags_a_voxel_past_the_bound(gpu: Gpu, averaging_scene: GpuScene, weight: int, flag: int) -> None:
@@ -251,7 +266,7 @@ def test_resolve_flags_a_voxel_past_the_bound(gpu: Gpu, averaging_scene: GpuScen
     w = np.zeros(dims[::-1], np.uint32)
     w[3, 1, 2] = weight  # voxel x=2, y=1, z=3
     w[0, 0, 0] = 7  # an ordinary voxel elsewhere
-    acc.write_channel(ACC_WEIGHT, w)
+    write_channel(acc, ACC_WEIGHT, w)
     shading = VoxelShading(gpu, averaging_scene, "ovf", dims, "binary", acc)
     shading.resolve(lat, counters, (0, 0, 0), dims)
     c = counters.read()

@@ -24,6 +24,7 @@ MIB = 1024 * 1024
 _PACKAGE = Path(__file__).resolve().parent
 # Files every structure shares (voxelizer, injection, cone tracer) -- counted once, separately.
 SHARED_CODE = ("vbct/passes/voxelize.py", "vbct/passes/conetrace.py", "vbct/structures/base.py",
+               "vbct/structures/lattice.py", "shaders/common/voxel_weight.glsl",
                "shaders/voxelize.geom", "shaders/voxelize.frag", "shaders/voxel_resolve.comp",
                "shaders/voxel_inject.comp", "shaders/voxel_clear.comp", "shaders/conetrace.glsl",
                "shaders/conetrace.frag", "shaders/common/voxel_lattice.glsl",

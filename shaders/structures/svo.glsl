@@ -1,7 +1,7 @@
 // Sparse voxel octree: the node pool layout shared by the build passes (shaders/svo_*.comp, which define
 // SVO_BUILD) and the cone tracer's sampler (TraceState / initTraceState / sampleVoxels below).
 //
-// Node pool (vbct/structures/svo.py; the contract is vbct/structures/svo_reference.py): breadth first,
+// Node pool (vbct/structures/svo/pool.py; the contract is vbct/structures/svo_reference.py): breadth first,
 // Morton order within a level, root at index 0, 8-node chunks (chunk c = nodes 1 + 8c .. 8 + 8c).
 //   node_child[n]  bit 31: occupied; bits 0..30: interior node -> first node of its child chunk (0 = none),
 //                  leaf (depth D) -> its leaf index (the Morton rank of the leaf among occupied leaves).
@@ -13,7 +13,7 @@
 // chain's trilinear field inside the cell exactly (see svo_reference.py, "Brick rule").
 //
 // Storage bindings, all below GL's guaranteed 8 (vbct/gl_limits.py); the pool keeps 3 and 4, the build passes
-// reuse the others (each pass binds its buffers before it runs; vbct/structures/svo.py SSBO_*):
+// reuse the others (each pass binds its buffers before it runs; vbct/structures/svo/kernels.py SSBO_*):
 //   0 leaf emission sums | neighbours X+      1 counters | leaf positions | neighbours X-
 //   2 fragment list | leaf attributes | neighbours Y+      5 fragment -> node | neighbours Y-
 //   6 block sums | leaf albedo sums | node values | neighbours Z+ | probe input

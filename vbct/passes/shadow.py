@@ -21,6 +21,7 @@ from vbct.errors import SceneError
 from vbct.gpu_scene import mat4_bytes, set_uniforms
 from vbct.passes.base import Frame, PassContext, RenderPass
 from vbct.scene.model import PointLight
+from vbct.structures.lattice import transformed_bounds
 from vbct.transforms import (
     CUBE_FACES,
     look_at,
@@ -96,10 +97,7 @@ class ShadowPass(RenderPass):
         d = normalize(np.asarray(sun.direction))
         centre = (self.lo + self.hi) / 2
         view = look_at(centre + d * self.diagonal, centre, (0.0, 1.0, 0.0))
-        corners = np.array([[x, y, z, 1.0] for x in (self.lo[0], self.hi[0]) for y in (self.lo[1], self.hi[1])
-                            for z in (self.lo[2], self.hi[2])])
-        ls = (view @ corners.T).T[:, :3]
-        a, b = ls.min(axis=0), ls.max(axis=0)
+        a, b = transformed_bounds(self.lo, self.hi, view)  # the scene bounds in light space
         pad = 0.01 * self.diagonal
         proj = ortho(a[0] - pad, b[0] + pad, a[1] - pad, b[1] + pad, -b[2] - pad, -a[2] + pad)
         self.sun_view_proj = proj @ view

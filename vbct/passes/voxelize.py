@@ -20,25 +20,25 @@ import numpy as np
 
 from vbct.errors import VbctError
 from vbct.gl import Gpu
-from vbct.gl_limits import SUPPORTED_LIMITS
 from vbct.gpu_scene import GpuScene, set_uniforms
+from vbct.structures.lattice import (  # noqa: F401  (re-exported: the voxel passes' storage)
+    ACC_CHANNELS_BASE,
+    ACC_CHANNELS_EMISSION,
+    COUNTER_WORDS,
+    MAX_FRAGMENTS_PER_VOXEL_MSAA,
+    MAX_WEIGHT_PER_VOXEL,
+    AccumulatorOverflowError,
+    Counters,
+    VoxelAccumulators,
+    check_accumulator_overflow,
+)
 from vbct.transforms import world_to_lattice
 
 COVERAGES = ("binary", "msaa", "conservative")
 OUTPUTS = ("accumulate", "count", "append")
-ACC_CHANNELS_BASE = 8  # shaders/common/voxel_accumulators.glsl
-ACC_CHANNELS_EMISSION = 11
-MAX_WEIGHT_PER_VOXEL = 16_843_009  # 2^32-1 // (255 * 1): 8-bit values times weights must fit a uint32 sum
-MAX_FRAGMENTS_PER_VOXEL_MSAA = MAX_WEIGHT_PER_VOXEL // 4
 MAX_APPEND_LATTICE = 1024  # 10 bits per axis in the packed fragment position
-COUNTER_WORDS = 8  # [0] fragments emitted [1] FS invocations [2] list overflow [3] append index
-#                    [4] voxels resolved [5] accumulator overflow [6] voxels injected [7] spare
 # Image units of voxel_resolve.comp / voxel_inject.comp (the accumulators take 0 and 1): all below GL's 8.
 IMAGE_UNIT_ALBEDO, IMAGE_UNIT_NORMAL, IMAGE_UNIT_EMISSION, IMAGE_UNIT_RADIANCE = 2, 3, 4, 5
-
-
-class AccumulatorOverflowError(VbctError):
-    pass
 
 
 @dataclass
@@ -111,98 +111,6 @@ def snap_index(point: np.ndarray, anchor: np.ndarray, voxel_size: float, multipl
     if not np.all(np.abs(q) < 2.0 ** 62 / max(multiple, 1)):
         raise VbctError(f"point {point} is too far from the voxel grid's anchor for 64-bit voxel indices")
     return q.astype(np.int64) * np.int64(multiple)
-
-
-class Counters:
-    """An SSBO of uint counters the voxel passes increment (fragments, invocations, overflow flags)."""
-
-    def __init__(self, gpu: Gpu, group: str, name: str) -> None:
-        self.buffer = gpu.memory.buffer(group, name, reserve=COUNTER_WORDS * 4)
-        self.reset()
-
-    def reset(self) -> None:
-        self.buffer.write(bytes(COUNTER_WORDS * 4))
-
-    def bind(self) -> None:
-        self.buffer.bind_to_storage_buffer(1)
-
-    def read(self) -> np.ndarray:
-        return np.frombuffer(self.buffer.read(), dtype=np.uint32).copy()
-
-
-class VoxelAccumulators:
-    """r32ui sums, 8 channels (11 when the scene injects emission) as tiles of two 3D images: channel c < 8 at
-    tile (c&1, c>>1&1, c>>2) of a 2x2x2-tiled image, the emission channels along z of a second one
-    (shaders/common/voxel_accumulators.glsl). One or two image uniforms instead of one per channel: GL
-    guarantees 8 per stage (vbct/gl_limits.py); the sums are the same integers, the bytes the same."""
-
-    def __init__(self, gpu: Gpu, group: str, size: tuple[int, int, int], emission: bool, prefix: str = "") -> None:
-        self.gpu = gpu
-        self.size = size
-        self.channels = ACC_CHANNELS_EMISSION if emission else ACC_CHANNELS_BASE
-        sx, sy, sz = (int(v) for v in size)
-        shapes = [(2 * sx, 2 * sy, 2 * sz)] + ([(sx, sy, 3 * sz)] if emission else [])
-        limit = int(SUPPORTED_LIMITS["MAX_3D_TEXTURE_SIZE"])
-        if max(max(s) for s in shapes) > limit:
-            raise VbctError(f"voxel accumulators of {sx}x{sy}x{sz} need a {max(max(s) for s in shapes)}-texel 3D "
-                            f"texture, over the {limit} every supported driver allows; use fewer voxels")
-        # prefix: memory names are global, so a structure holding several sets (clipmap levels) names them apart
-        self.images = [gpu.memory.texture3d(group, f"{prefix}accumulators{i}", shape, 1, "u4")
-                       for i, shape in enumerate(shapes)]
-        self._clear = gpu.shaders.compute("voxel_clear.comp")
-        self.clear()
-
-    def tile(self, channel: int) -> tuple[int, tuple[int, int, int]]:
-        """(image index, texel offset) of a channel's tile."""
-        sx, sy, sz = (int(v) for v in self.size)
-        if channel < ACC_CHANNELS_BASE:
-            return 0, (sx * (channel & 1), sy * ((channel >> 1) & 1), sz * (channel >> 2))
-        return 1, (0, 0, sz * (channel - ACC_CHANNELS_BASE))
-
-    def bind(self) -> None:
-        for unit, img in enumerate(self.images):  # image units 0 and 1 (voxel_accumulators.glsl)
-            img.bind_to_image(unit, read=True, write=True)
-
-    def uniforms(self) -> dict[str, object]:
-        return {"u_acc_tile": tuple(int(v) for v in self.size)}
-
-    def read_channel(self, channel: int) -> np.ndarray:
-        """One channel's sums, (z, y, x) uint32 as GL stores them."""
-        index, (ox, oy, oz) = self.tile(channel)
-        img = self.images[index]
-        w, h, d = img.size
-        data = np.frombuffer(img.read(), dtype=np.uint32).reshape(d, h, w)
-        sx, sy, sz = (int(v) for v in self.size)
-        return data[oz:oz + sz, oy:oy + sy, ox:ox + sx].copy()
-
-    def write_channel(self, channel: int, values: np.ndarray) -> None:
-        """Overwrite one channel's sums with (z, y, x) uint32 ``values`` (tests: sentinels, overflow)."""
-        index, offset = self.tile(channel)
-        sx, sy, sz = (int(v) for v in self.size)
-        data = np.ascontiguousarray(values, dtype=np.uint32).reshape(sz, sy, sx)
-        self.images[index].write(data.tobytes(), viewport=(*offset, sx, sy, sz))
-
-    def clear(self, box_min: tuple[int, int, int] = (0, 0, 0), box_max: tuple[int, int, int] | None = None) -> None:
-        """Zero a box of storage texels in every channel (the whole tiles by default)."""
-        box_max = box_max or self.size
-        extent = [b - a for a, b in zip(box_min, box_max, strict=True)]
-        if min(extent) <= 0:
-            return
-        for c in range(self.channels):
-            index, offset = self.tile(c)
-            self.images[index].bind_to_image(0, read=False, write=True)
-            set_uniforms(self._clear, u_box_min=tuple(box_min), u_box_max=tuple(box_max), u_offset=offset)
-            self._clear.run(*(-(-e // 4) for e in extent))
-        self.gpu.ctx.memory_barrier()
-
-    def clear_lattice_box(self, lattice: Lattice, box_min: tuple[int, int, int],
-                          box_max: tuple[int, int, int]) -> None:
-        """Zero a box given in lattice voxels, through the lattice's toroidal addressing (up to 8 storage boxes)."""
-        for lo, hi in lattice.storage_boxes(box_min, box_max):
-            self.clear(lo, hi)
-
-    def defines(self) -> dict[str, object]:
-        return {"ACC_CHANNELS": self.channels}
 
 
 class Voxelizer:
@@ -374,10 +282,3 @@ def _dispatch(prog: moderngl.ComputeShader, box_min: tuple[int, int, int], box_m
     extent = [int(b) - int(a) for a, b in zip(box_min, box_max, strict=True)]
     if min(extent) > 0:
         prog.run(*(-(-e // 4) for e in extent))
-
-
-def check_accumulator_overflow(counters: np.ndarray, where: str) -> None:
-    if counters[5]:
-        raise AccumulatorOverflowError(
-            f"{where}: a voxel received more than {MAX_WEIGHT_PER_VOXEL:,} units of coverage weight "
-            f"({MAX_FRAGMENTS_PER_VOXEL_MSAA:,} MSAA-4x fragments), past the exact 32-bit sums; use a finer lattice")

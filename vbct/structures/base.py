@@ -26,7 +26,7 @@ import numpy as np
 
 from vbct.gl import Gpu
 from vbct.gpu_scene import GpuScene
-from vbct.passes.base import Frame, RenderPass
+from vbct.passes.base import Frame, GraphError, RenderPass
 from vbct.units import Units
 
 
@@ -121,8 +121,8 @@ def relative_origin(point: Any, origin: np.ndarray | None) -> tuple[float, float
 
 class StructurePass(RenderPass):
     """A structure step as a pass: its name, what it reads and writes, and the method doing it (which returns
-    False when it had nothing to do). A declared output the method did not write itself is published as the
-    structure's state (the step updated it in place)."""
+    False when it had nothing to do). The method writes every declared output itself, every frame, with what
+    it changed (an empty update when nothing); one left unwritten is an error naming the pass."""
 
     def __init__(self, structure: VoxelStructure, name: str, run: Any, reads: tuple[str, ...] = (),
                  writes: tuple[str, ...] = ()) -> None:
@@ -132,9 +132,10 @@ class StructurePass(RenderPass):
 
     def execute(self, frame: Frame) -> bool:
         ran = bool(self._run(frame))
-        for name in self.writes:
-            if name not in frame.resources:
-                frame.write(name, self.structure)
+        missing = [name for name in self.writes if name not in frame.resources]
+        if missing:
+            raise GraphError(f"pass '{self.name}' did not write {', '.join(repr(m) for m in missing)}, which it "
+                             f"declares in its writes")
         return ran
 
 

@@ -15,22 +15,23 @@ from typing import Any
 import moderngl
 import numpy as np
 
-from vbct.gl import Gpu, read_texture_level
+from vbct.gl import Gpu
 from vbct.gpu_scene import GpuScene, set_uniforms
 from vbct.passes.base import Frame, RenderPass
-from vbct.passes.voxelize import (
-    Counters,
-    Lattice,
-    VoxelAccumulators,
-    Voxelizer,
-    VoxelShading,
-    check_accumulator_overflow,
-    scene_has_injected_emission,
-)
+from vbct.passes.voxelize import Lattice, Voxelizer, VoxelShading, scene_has_injected_emission
 from vbct.structures.base import LatticeStructure, LatticeUpdate, StructurePass, relative_origin
+from vbct.structures.lattice import (
+    Box,
+    Counters,
+    VoxelAccumulators,
+    check_accumulator_overflow,
+    lattice_box,
+    object_world_bounds,
+    read_volume,
+    unscaled_radiance,
+    whole,
+)
 from vbct.units import Units
-
-Box = tuple[tuple[int, int, int], tuple[int, int, int]]
 
 
 class DenseStructure(LatticeStructure):
@@ -114,16 +115,8 @@ class DenseStructure(LatticeStructure):
     # --- passes -------------------------------------------------------------------------------------
     def _object_box(self, index: int, time: float) -> Box:
         """Lattice box of a dynamic object at ``time`` (its transformed bounding box, 1 voxel margin)."""
-        obj = self.scene.scene.dynamic_objects[index]
-        lo = np.min([p.bounds()[0] for p in obj.parts], axis=0)
-        hi = np.max([p.bounds()[1] for p in obj.parts], axis=0)
-        corners = np.array([[x, y, z, 1.0] for x in (lo[0], hi[0]) for y in (lo[1], hi[1]) for z in (lo[2], hi[2])])
-        world = (obj.animation.matrix(time) @ corners.T).T[:, :3]
-        a = np.floor((world.min(axis=0) - self.lattice.origin) / self.lattice.voxel_size) - 1
-        b = np.ceil((world.max(axis=0) - self.lattice.origin) / self.lattice.voxel_size) + 1
-        a = np.clip(a, 0, self.n).astype(int)
-        b = np.clip(b, 0, self.n).astype(int)
-        return (tuple(a.tolist()), tuple(b.tolist()))  # type: ignore[return-value]
+        lo, hi = object_world_bounds(self.scene.scene.dynamic_objects[index], time)
+        return lattice_box(self.lattice, lo, hi, self.n)
 
     def voxelize(self, frame: Frame) -> bool:
         """Static geometry once; each moved dynamic object subtracted at its old pose and added at its new one,
@@ -135,7 +128,7 @@ class DenseStructure(LatticeStructure):
             self.voxelizer.run(self.lattice, "accumulate", self.counters, accumulators=self.accumulators,
                                time=frame.time, static=True, dynamic=False)
             self.static_done = True
-            dirty.append(((0, 0, 0), (self.n, self.n, self.n)))
+            dirty.append(whole(self.n))
         for i in range(len(self.scene.scene.dynamic_objects)):
             previous = self.dynamic_state.get(i)
             if previous is not None and i not in motion.moved:
@@ -170,7 +163,7 @@ class DenseStructure(LatticeStructure):
         """Radiance everywhere when the shadow maps changed or attributes did (injection is cheap next to
         knowing which voxels a moved shadow touches)."""
         attributes: LatticeUpdate = frame.read("voxel_attributes")
-        full: Box = ((0, 0, 0), (self.n, self.n, self.n))
+        full = whole(self.n)
         if not (attributes or frame.read("shadows_changed")):
             frame.write("voxel_radiance", LatticeUpdate())
             return False
@@ -209,11 +202,7 @@ class DenseStructure(LatticeStructure):
     def read_level(self, level: int) -> np.ndarray:
         """Radiance mip level as (N, N, N, 4) float32 indexed [x, y, z] (unscaled premultiplied rgb, opacity)."""
         n = self.n >> level
-        data = read_texture_level(self.radiance, level, (n, n, n), 4, "f2").astype(np.float32)
-        arr = data.reshape(n, n, n, 4).transpose(2, 1, 0, 3).copy()  # GL stores x fastest
-        arr[..., :3] /= self.radiance_scale
-        return arr
+        return unscaled_radiance(read_volume(self.radiance, (n, n, n), 4, "f2", level), self.radiance_scale)
 
     def read_accumulator(self, channel: int) -> np.ndarray:
-        return self.accumulators.read_channel(channel).transpose(2, 1, 0).copy()
-
+        return self.accumulators.read_lattice_channel(channel)

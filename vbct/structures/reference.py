@@ -64,22 +64,39 @@ def voxelize_triangles_sat(
     if len(tris) == 0:
         return grid
     g = (tris - np.asarray(origin, dtype=np.float64).reshape(1, 1, 3)) / float(voxel_size)
-    g = g[np.isfinite(g).all(axis=(1, 2))]
-    n_max = np.array([nx, ny, nz]) - 1
+    g, lo, ext = _candidate_boxes(g[np.isfinite(g).all(axis=(1, 2))], np.array([nx, ny, nz]) - 1)
+    if len(g) == 0:
+        return grid
+    starts = np.concatenate([[0], np.cumsum(ext.prod(axis=1))])
+    total = int(starts[-1])
+    tri_axes = _sat_axes(g)
+    flat = grid.reshape(-1)
+    for s in range(0, total, _SAT_BATCH):
+        idx = np.arange(s, min(total, s + _SAT_BATCH), dtype=np.int64)
+        t = np.searchsorted(starts, idx, side="right") - 1
+        local = idx - starts[t]
+        ey_n, ez_n = ext[t, 1], ext[t, 2]
+        i = lo[t, 0] + local // (ey_n * ez_n)
+        j = lo[t, 1] + (local // ez_n) % ey_n
+        k = lo[t, 2] + local % ez_n
+        hit = _sat_overlaps(g, t, np.stack([i, j, k], axis=-1) + 0.5, *tri_axes)
+        flat[((i[hit] * ny + j[hit]) * nz + k[hit])] = True
+    return grid
+
+
+def _candidate_boxes(g: np.ndarray, n_max: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Triangles (grid units) with voxels in their bounding box, that box's first voxel and its extent."""
     # Voxel i spans [i, i+1]; it can touch the triangle iff i+1 >= min and i <= max (closed test).
     lo = np.clip(np.ceil(g.min(axis=1)) - 1, 0, n_max).astype(np.int64)
     hi = np.clip(np.floor(g.max(axis=1)), -1, n_max).astype(np.int64)
     ext = np.maximum(hi - lo + 1, 0)
     ext[(g.max(axis=1) < 0).any(axis=1) | (g.min(axis=1) > n_max + 1).any(axis=1)] = 0
     keep = ext.prod(axis=1) > 0
-    g, lo, ext = g[keep], lo[keep], ext[keep]
-    if len(g) == 0:
-        return grid
-    counts = ext.prod(axis=1)
-    starts = np.concatenate([[0], np.cumsum(counts)])
-    total = int(starts[-1])
+    return g[keep], lo[keep], ext[keep]
 
-    # Per-triangle constants: edges, normal, and the 9 cross-product axes e_i × u_j.
+
+def _sat_axes(g: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Per triangle: normal, the unit box's projection radius on it, the 9 axes e_i x u_j and their radii."""
     e = np.stack([g[:, 1] - g[:, 0], g[:, 2] - g[:, 1], g[:, 0] - g[:, 2]], axis=1)  # (T, 3 edges, 3)
     normal = np.cross(e[:, 0], e[:, 1])
     zero = np.zeros_like(e[..., 0])
@@ -95,39 +112,32 @@ def voxelize_triangles_sat(
     )  # (T, 9, 3)
     axes_r = 0.5 * np.abs(axes).sum(axis=-1)  # box projection radius on each axis (half-size 0.5)
     normal_r = 0.5 * np.abs(normal).sum(axis=-1)
-    flat = grid.reshape(-1)
+    return normal, normal_r, axes, axes_r
 
-    for s in range(0, total, _SAT_BATCH):
-        idx = np.arange(s, min(total, s + _SAT_BATCH), dtype=np.int64)
-        t = np.searchsorted(starts, idx, side="right") - 1
-        local = idx - starts[t]
-        ey_n, ez_n = ext[t, 1], ext[t, 2]
-        i = lo[t, 0] + local // (ey_n * ez_n)
-        j = lo[t, 1] + (local // ez_n) % ey_n
-        k = lo[t, 2] + local % ez_n
-        centre = np.stack([i, j, k], axis=-1) + 0.5
-        gt = g[t]
-        v0, v1, v2 = gt[:, 0] - centre, gt[:, 1] - centre, gt[:, 2] - centre  # (K, 3) each, box at origin
-        # 1) box face normals (explicit min/max of 3: far faster than reductions over a length-3 axis)
-        ok = (np.minimum(np.minimum(v0, v1), v2) <= 0.5).all(axis=1)
-        ok &= (np.maximum(np.maximum(v0, v1), v2) >= -0.5).all(axis=1)
-        # 2) triangle normal (plane/box)
-        nt = normal[t]
-        ok &= np.abs(nt[:, 0] * v0[:, 0] + nt[:, 1] * v0[:, 1] + nt[:, 2] * v0[:, 2]) <= normal_r[t]
-        # most bounding-box candidates of a tilted triangle fail the plane test: compact before the 9 axes
-        sel = np.flatnonzero(ok)
-        t, v0, v1, v2 = t[sel], v0[sel], v1[sel], v2[sel]
-        # 3) edge cross products
-        A = axes[t]  # (K', 9, 3)
-        a0, a1, a2 = A[..., 0], A[..., 1], A[..., 2]
-        p0 = a0 * v0[:, :1] + a1 * v0[:, 1:2] + a2 * v0[:, 2:]
-        p1 = a0 * v1[:, :1] + a1 * v1[:, 1:2] + a2 * v1[:, 2:]
-        p2 = a0 * v2[:, :1] + a1 * v2[:, 1:2] + a2 * v2[:, 2:]
-        r = axes_r[t]
-        ok2 = ((np.minimum(np.minimum(p0, p1), p2) <= r) & (np.maximum(np.maximum(p0, p1), p2) >= -r)).all(axis=1)
-        hit = sel[ok2]
-        flat[((i[hit] * ny + j[hit]) * nz + k[hit])] = True
-    return grid
+
+def _sat_overlaps(g: np.ndarray, t: np.ndarray, centre: np.ndarray, normal: np.ndarray, normal_r: np.ndarray,
+                  axes: np.ndarray, axes_r: np.ndarray) -> np.ndarray:
+    """Indices (into ``t``) of the (triangle t, unit voxel at ``centre``) pairs that overlap."""
+    gt = g[t]
+    v0, v1, v2 = gt[:, 0] - centre, gt[:, 1] - centre, gt[:, 2] - centre  # (K, 3) each, box at origin
+    # 1) box face normals (explicit min/max of 3: far faster than reductions over a length-3 axis)
+    ok = (np.minimum(np.minimum(v0, v1), v2) <= 0.5).all(axis=1)
+    ok &= (np.maximum(np.maximum(v0, v1), v2) >= -0.5).all(axis=1)
+    # 2) triangle normal (plane/box)
+    nt = normal[t]
+    ok &= np.abs(nt[:, 0] * v0[:, 0] + nt[:, 1] * v0[:, 1] + nt[:, 2] * v0[:, 2]) <= normal_r[t]
+    # most bounding-box candidates of a tilted triangle fail the plane test: compact before the 9 axes
+    sel = np.flatnonzero(ok)
+    t, v0, v1, v2 = t[sel], v0[sel], v1[sel], v2[sel]
+    # 3) edge cross products
+    A = axes[t]  # (K', 9, 3)
+    a0, a1, a2 = A[..., 0], A[..., 1], A[..., 2]
+    p0 = a0 * v0[:, :1] + a1 * v0[:, 1:2] + a2 * v0[:, 2:]
+    p1 = a0 * v1[:, :1] + a1 * v1[:, 1:2] + a2 * v1[:, 2:]
+    p2 = a0 * v2[:, :1] + a1 * v2[:, 1:2] + a2 * v2[:, 2:]
+    r = axes_r[t]
+    ok2 = ((np.minimum(np.minimum(p0, p1), p2) <= r) & (np.maximum(np.maximum(p0, p1), p2) >= -r)).all(axis=1)
+    return sel[ok2]
 
 
 def dilate(mask: np.ndarray, radius: int = 1) -> np.ndarray:

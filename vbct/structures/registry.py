@@ -71,7 +71,9 @@ class StructureSpec:
         files = [Path(module.__file__)] if module and module.__file__ else []
         stem = files[0].stem if files else self.name
         package = files[0].parent if files else None
-        if package is not None:  # stage modules beside it: <stem>_*.py or a <stem>/ package
+        if package is not None and package.name == self.name:  # the class lives in a package of its own
+            files += sorted(package.glob("*.py"))
+        elif package is not None:  # stage modules beside it: <stem>_*.py or a <stem>/ package
             files += sorted(p for p in package.glob(f"{stem}_*.py"))
             files += sorted((package / stem).glob("*.py")) if (package / stem).is_dir() else []
         glsl = Path(self.sampler_glsl)

@@ -1,0 +1,129 @@
+"""Clipmap passes ``voxelize`` (clear + re-voxelize the planned boxes), ``resolve`` (sums -> attributes in
+those boxes) and ``inject`` (radiance in those boxes and where voxels left an inner region, or everywhere when
+the shadow maps changed). Geometry is cut to each box without hardware clipping (Voxelizer.run exact_clip):
+every voxel then gets exactly the fragments a whole-level voxelization gives it. A level whose window holds
+no geometry is skipped once it is known to be empty.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from vbct.gpu_scene import GpuScene
+from vbct.passes.base import Frame
+from vbct.passes.voxelize import Voxelizer
+from vbct.structures.clipmap.geometry import LevelGeometry
+from vbct.structures.clipmap.plan import ClipmapUpdate, LevelBoxes, exposed_boxes, inner_exits, object_boxes
+from vbct.structures.clipmap.storage import LevelStorage
+from vbct.structures.lattice import Box, check_accumulator_overflow, object_world_bounds, parts_bounds, whole
+
+Bounds = tuple[np.ndarray, np.ndarray]
+
+
+def _overlaps(lo: np.ndarray, hi: np.ndarray, geo: Bounds) -> bool:
+    return bool(np.all(lo < geo[1]) and np.all(geo[0] < hi))
+
+
+class ClipmapUpdater:
+    def __init__(self, scene: GpuScene, geometry: LevelGeometry, storage: LevelStorage, voxelizer: Voxelizer,
+                 mode: str, bias_voxels: float) -> None:
+        self.scene, self.geo, self.store, self.voxelizer = scene, geometry, storage, voxelizer
+        self.mode, self.bias_voxels = mode, bias_voxels
+        levels = geometry.levels
+        # Geometry bounds: static once, dynamic objects per frame (levels/boxes outside them draw nothing).
+        self.static_box = parts_bounds(scene.scene.parts)
+        self.local_boxes = [parts_bounds(o.parts) for o in scene.scene.dynamic_objects]
+        # State kept between frames.
+        self.empty = [False] * levels  # level known to hold only empty voxels
+        self.dynamic_state: dict[int, tuple[float, np.ndarray, np.ndarray]] = {}  # object -> (time, lo, hi)
+        self.counters_dirty = [True] * levels
+
+    # --- voxelize -----------------------------------------------------------------------------------
+    def voxelize(self, frame: Frame) -> bool:
+        """Move the windows to the eye and re-voxelize what the move exposes and what moving objects touch
+        (the clipmap compares each object's pose with the one it last voxelized, per structure)."""
+        self._reset_counters()
+        full = self.mode == "full" or self.geo.origins[0] is None
+        time = frame.time
+        objects = range(len(self.local_boxes))
+        now = {i: object_world_bounds(self.scene.scene.dynamic_objects[i], time, self.local_boxes[i])
+               for i in objects}
+        moved = [] if full else [i for i in objects if self.dynamic_state.get(i, (None,))[0] != time]
+        geo = (np.min([self.static_box[0], *(b[0] for b in now.values())], axis=0),
+               np.max([self.static_box[1], *(b[1] for b in now.values())], axis=0))
+        old = self.geo.move_to(frame.eye)
+        boxes: list[tuple[Box, ...]] = []
+        skip: list[bool] = []
+        ran = False
+        for k in range(self.geo.levels):
+            level = exposed_boxes(old[k], self.geo.origins[k], self.geo.n, full)  # type: ignore[arg-type]
+            for i in moved:  # old and new place of a moving object, re-voxelized with everything in it
+                _, plo, phi = self.dynamic_state[i]
+                level += object_boxes(self.geo.lattice(k), self.geo.n, (plo, phi), now[i])
+            has_geometry = _overlaps(*self.geo.world_bounds(k), geo)
+            # A level with no geometry whose voxels are already all empty stays so: nothing to do.
+            skip.append(not has_geometry and self.empty[k])
+            if skip[k]:
+                level = []
+            self.empty[k] = not has_geometry  # after this frame's update the level holds exactly this
+            ran |= self._revoxelize(k, level, geo, time)
+            boxes.append(tuple(level))
+            self.counters_dirty[k] |= bool(level)
+        for i in objects:
+            self.dynamic_state[i] = (time, *now[i])
+        reinject = tuple(() if k == 0 or full or skip[k] else
+                         tuple(inner_exits(old[k - 1], self.geo.origins[k - 1], old[k],  # type: ignore[arg-type]
+                                           self.geo.origins[k], self.geo.n))  # type: ignore[arg-type]
+                         for k in range(self.geo.levels))
+        frame.write("voxel_sums", ClipmapUpdate(tuple(boxes), reinject, tuple(skip)))
+        return ran
+
+    def _reset_counters(self) -> None:
+        for k in range(self.geo.levels):
+            if self.counters_dirty[k]:
+                self.store.counters[k].reset()
+                self.counters_dirty[k] = False
+
+    def _revoxelize(self, k: int, boxes: list[Box], geo: Bounds, time: float) -> bool:
+        """Clear each box's sums and voxelize the geometry in it (boxes outside the geometry stay clear)."""
+        lat = self.geo.lattice(k)
+        for box in boxes:
+            self.store.accumulators[k].clear_lattice_box(lat, box[0], box[1])
+            blo = lat.origin + np.asarray(box[0]) * lat.voxel_size
+            bhi = lat.origin + np.asarray(box[1]) * lat.voxel_size
+            if _overlaps(blo, bhi, geo):
+                self.voxelizer.run(lat, "accumulate", self.store.counters[k], accumulators=self.store.accumulators[k],
+                                   time=time, clip_min=box[0], clip_max=box[1], exact_clip=True)
+        return bool(boxes)
+
+    # --- resolve and inject ---------------------------------------------------------------------------
+    def resolve(self, frame: Frame) -> bool:
+        update: ClipmapUpdate = frame.read("voxel_sums")
+        for k, boxes in enumerate(update.levels):
+            for box in boxes:
+                self.store.shading[k].resolve(self.geo.lattice(k), self.store.counters[k], box[0], box[1])
+        if update:
+            for k, boxes in enumerate(update.levels):
+                if boxes:
+                    check_accumulator_overflow(self.store.counters[k].read(),
+                                               f"clipmap level {k} ({self.geo.n}^3) voxelization")
+        frame.write("voxel_attributes", update)
+        return bool(update)
+
+    def inject(self, frame: Frame) -> bool:
+        update: ClipmapUpdate = frame.read("voxel_attributes")
+        if frame.read("shadows_changed"):
+            todo = [[] if skip else [whole(self.geo.n)] for skip in update.skip]
+        else:
+            todo = [list(boxes) + list(extra) for boxes, extra in zip(update.levels, update.reinject, strict=True)]
+        shadows: Any = frame.read("shadow_maps")
+        for k in range(self.geo.levels):
+            for box in todo[k]:
+                self.store.shading[k].inject(self.geo.lattice(k), self.store.counters[k], shadows,
+                                             self.store.radiance[k], box[0], box[1], bias_voxels=self.bias_voxels)
+                self.counters_dirty[k] = True
+        injected = LevelBoxes(tuple(tuple(boxes) for boxes in todo))
+        frame.write("voxel_radiance", injected)
+        return bool(injected)

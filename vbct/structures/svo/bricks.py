@@ -1,0 +1,53 @@
+"""SVO bricks (``svo_brick.comp``): a node's 3x3x3 brick from the node values around it. Bricks gather 26
+neighbours (found exactly by climbing to the lowest common ancestor and descending), so they follow
+svo_reference's brick rule exactly also for sparse shapes where the classic 3-pass face exchange loses
+diagonal contributions. ``svo_radiance_filter`` makes the leaf bricks, ``svo_mipmap_filter`` the interior
+ones (after ``svo_mipmap_insert``, vbct/structures/svo/mipmap.py)."""
+
+from __future__ import annotations
+
+from typing import Any
+
+from vbct.gpu_scene import set_uniforms
+from vbct.passes.base import Frame
+from vbct.structures.svo.kernels import SSBO_NODE_VALUES, SvoKernels
+from vbct.structures.svo.pool import NodePool, PoolUpdate
+
+
+class Bricks:
+    def __init__(self, kernels: SvoKernels, structure: Any) -> None:
+        self.k, self.structure = kernels, structure
+
+    def leaf_pass(self, frame: Frame) -> bool:
+        """``svo_radiance_filter``: the leaf bricks, where the leaves were injected this frame."""
+        radiance: PoolUpdate = frame.read("svo_leaf_radiance")
+        frame.read("svo_neighbours")  # the bricks' gather walks the neighbour pointers found there
+        if radiance:
+            self.filter_level(radiance.pool, radiance.pool.depth)
+        frame.write("svo_leaf_bricks", PoolUpdate(radiance.pool, bool(radiance)))
+        return bool(radiance)
+
+    def interior_pass(self, frame: Frame) -> bool:
+        """``svo_mipmap_filter``: the interior bricks, bottom-up, where the node values changed; the SVO is
+        then complete and published as ``voxels``."""
+        values: PoolUpdate = frame.read("svo_node_values")
+        frame.read("svo_leaf_bricks")
+        if values:
+            for d in range(values.pool.depth - 1, -1, -1):
+                self.filter_level(values.pool, d)
+        frame.write("voxels", self.structure)
+        return bool(values)
+
+    def filter_level(self, pool: NodePool, d: int) -> None:
+        """Bricks of depth d from the node values (radiance filter at d = D, mipmap filter above)."""
+        cnt = int(pool.level_count[d])
+        if not cnt or not pool.leaf_total or pool.bricks is None:
+            return
+        assert pool.node_values is not None
+        prog = self.k.prog("svo_brick.comp")
+        pool.bind()
+        pool.node_values.bind_to_storage_buffer(SSBO_NODE_VALUES)
+        pool.bricks.bind_to_image(0, read=False, write=True)
+        set_uniforms(prog, **pool.uniforms(), u_offset=int(pool.level_offset[d]), u_count=cnt, u_level=d)
+        self.k.run(prog, cnt, 64)
+        self.k.barrier()

@@ -1,0 +1,107 @@
+"""SVO leaves: exact integer sums per leaf from the fragments (the dense grid's scheme,
+``svo_leaf_accumulate.comp``), their resolve to albedo / normal / emission (``svo_leaf_resolve.comp``), and
+``svo_inject``: light into the leaves (``svo_inject.comp``: the shared injection's formulas at each leaf
+centre, shadow maps), rerun alone when the lights change -- the octree stays.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+from vbct.gpu_scene import set_uniforms
+from vbct.passes.base import Frame
+from vbct.passes.voxelize import Lattice
+from vbct.structures.lattice import Counters, check_accumulator_overflow
+from vbct.structures.svo.fragments import FragmentList
+from vbct.structures.svo.kernels import (
+    SSBO_FRAGMENT_NODES,
+    SSBO_FRAGMENTS,
+    SSBO_LEAF_ALBEDO,
+    SSBO_LEAF_ATTRIBUTES,
+    SSBO_LEAF_EMISSION,
+    SSBO_LEAF_NORMAL,
+    SSBO_LEAF_POSITION,
+    SSBO_NODE_VALUES,
+    SvoKernels,
+)
+from vbct.structures.svo.pool import NodePool, PoolUpdate
+
+
+class Leaves:
+    def __init__(self, kernels: SvoKernels, counters: Counters, emission: bool, fractional: bool) -> None:
+        self.k, self.counters, self.emission, self.fractional = kernels, counters, emission, fractional
+        self.work: dict[str, int] = {}
+
+    def accumulate(self, pool: NodePool, lists: list[FragmentList] | tuple[FragmentList, ...]) -> None:
+        """Exact integer sums per leaf from the fragments, then the resolve to attributes."""
+        L = pool.leaf_total
+        if not L:
+            return
+        assert pool.leaf_position is not None and pool.leaf_attributes is not None
+        defines = {"HAS_EMISSION": 1} if self.emission else {}
+        acc = self.k.prog("svo_leaf_accumulate.comp", **defines)
+        pool.bind()
+        self._bind_sums(pool)
+        pool.leaf_position.bind_to_storage_buffer(SSBO_LEAF_POSITION)
+        for f in lists:
+            if not f.count:
+                continue
+            f.buffer.bind_to_storage_buffer(SSBO_FRAGMENTS)
+            assert f.nodes is not None
+            f.nodes.bind_to_storage_buffer(SSBO_FRAGMENT_NODES)
+            set_uniforms(acc, **pool.uniforms(), u_count=f.count)
+            self.k.run(acc, f.count, 256)
+        self.k.barrier()
+        res = self.k.prog("svo_leaf_resolve.comp", **defines)
+        self.counters.reset()
+        self._bind_sums(pool)
+        self.counters.bind()  # binding 1, where the accumulation had the leaf positions
+        pool.leaf_attributes.bind_to_storage_buffer(SSBO_LEAF_ATTRIBUTES)
+        set_uniforms(res, **pool.uniforms(), u_count=L, u_fractional=int(self.fractional))
+        self.k.run(res, L, 256)
+        self.k.barrier()
+        c = self.counters.read()
+        check_accumulator_overflow(c, f"SVO {self.k.n}^3 leaves")
+        self.work["leaves_resolved"] = int(c[4])
+
+    @staticmethod
+    def _bind_sums(pool: NodePool) -> None:
+        assert pool.leaf_albedo is not None and pool.leaf_normal is not None
+        pool.leaf_albedo.bind_to_storage_buffer(SSBO_LEAF_ALBEDO)
+        pool.leaf_normal.bind_to_storage_buffer(SSBO_LEAF_NORMAL)
+        if pool.leaf_emission is not None:
+            pool.leaf_emission.bind_to_storage_buffer(SSBO_LEAF_EMISSION)
+
+
+class Injection:
+    """``svo_inject``: leaf radiance from the lights, when the octree was rebuilt or the shadow maps changed."""
+
+    def __init__(self, kernels: SvoKernels, lattice: Lattice, radiance_scale: float,
+                 emission_scale: tuple[float, float, float], bias_voxels: float) -> None:
+        self.k, self.lattice = kernels, lattice
+        self.radiance_scale, self.emission_scale, self.bias_voxels = radiance_scale, emission_scale, bias_voxels
+
+    def execute(self, frame: Frame) -> bool:
+        nodes: PoolUpdate = frame.read("svo_nodes")
+        run = bool(nodes) or bool(frame.read("shadows_changed"))
+        if run:
+            self.inject(nodes.pool, frame.read("shadow_maps"))
+        frame.write("svo_leaf_radiance", PoolUpdate(nodes.pool, run))
+        return run
+
+    def inject(self, pool: NodePool, shadows: Any) -> None:
+        L = pool.leaf_total
+        if not L:
+            return
+        assert pool.leaf_position is not None and pool.leaf_attributes is not None and pool.node_values is not None
+        prog = self.k.prog("svo_inject.comp")
+        pool.bind()
+        pool.leaf_position.bind_to_storage_buffer(SSBO_LEAF_POSITION)
+        pool.leaf_attributes.bind_to_storage_buffer(SSBO_LEAF_ATTRIBUTES)
+        pool.node_values.bind_to_storage_buffer(SSBO_NODE_VALUES)
+        shadows.bind_lights(prog, origin=self.lattice.origin)  # leaf positions relative to the lattice origin
+        set_uniforms(prog, **pool.uniforms(), u_count=L, u_lattice_origin=(0.0, 0.0, 0.0),
+                     u_voxel_size=float(self.lattice.voxel_size), u_radiance_scale=float(self.radiance_scale),
+                     u_emission_scale=tuple(float(x) for x in self.emission_scale), u_bias_voxels=self.bias_voxels)
+        self.k.run(prog, L, 64)
+        self.k.barrier()

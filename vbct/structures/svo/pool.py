@@ -1,0 +1,86 @@
+"""The node pool: the octree's layout per level, its node arrays and the per-brick and per-leaf arrays, and
+``PoolUpdate``, what an SVO stage publishes in the frame (the pool, and whether the stage changed it).
+
+Node layout (structure of arrays, one SSBO each so that every binding stays under 128 MiB):
+``node_child`` (bit 31 occupied, bits 0..30 child chunk's first node -- or, for a leaf, its leaf index),
+``node_parent``, six ``node_neighbour_*`` arrays (X+ X- Y+ Y- Z+ Z-), ``levels`` (per depth: offset,
+count, occupied, first chunk). Node values (premultiplied radiance * radiance_scale, opacity; float32) and
+bricks are per occupied node, indexed by brick index = owned chunk index (interior) or chunk count + leaf
+index (leaves). Brick pool: RGBA16F 3D texture of 3x3x3 bricks, texel (a,b,c) of a node at the cell point
+q + (a,b,c)/2, so hardware trilinear filtering reproduces the dense mip chain's trilinear field inside
+occupied cells.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import moderngl
+import numpy as np
+
+from vbct.structures.svo.kernels import SSBO_NODE_CHILD, SSBO_NODE_PARENT, SvoKernels
+
+
+@dataclass
+class NodePool:
+    depth: int
+    node_child: moderngl.Buffer
+    occupied_counts: np.ndarray  # per depth: occupied nodes
+    level_offset: np.ndarray  # per depth: first node
+    level_count: np.ndarray  # per depth: nodes
+    node_parent: moderngl.Buffer | None = None
+    neighbours: list[moderngl.Buffer] = field(default_factory=list)
+    node_values: moderngl.Buffer | None = None
+    leaf_albedo: moderngl.Buffer | None = None
+    leaf_normal: moderngl.Buffer | None = None
+    leaf_emission: moderngl.Buffer | None = None
+    leaf_position: moderngl.Buffer | None = None
+    leaf_attributes: moderngl.Buffer | None = None
+    bricks: moderngl.Texture3D | None = None
+    brick_cols: tuple[int, int, int] = (1, 1, 1)
+
+    @classmethod
+    def empty(cls, kernels: SvoKernels, depth: int) -> NodePool:
+        """The root alone, unoccupied."""
+        count = np.zeros(depth + 1, np.int64)
+        count[0] = 1
+        offset = np.zeros(depth + 1, np.int64)
+        offset[1:] = 1
+        return cls(depth, kernels.buffer("node_child", 4, zero=True), np.zeros(depth + 1, np.int64), offset, count)
+
+    @property
+    def chunk_total(self) -> int:
+        return int(self.occupied_counts[:self.depth].sum())
+
+    @property
+    def leaf_total(self) -> int:
+        return int(self.occupied_counts[self.depth])
+
+    @property
+    def node_count(self) -> int:
+        return int(self.level_offset[self.depth] + self.level_count[self.depth])
+
+    @property
+    def brick_total(self) -> int:
+        return self.chunk_total + self.leaf_total
+
+    def uniforms(self) -> dict[str, object]:
+        return {"u_svo_depth": self.depth, "u_svo_leaf_brick_base": self.chunk_total,
+                "u_svo_brick_cols": (int(self.brick_cols[0]), int(self.brick_cols[1]))}
+
+    def bind(self) -> None:
+        self.node_child.bind_to_storage_buffer(SSBO_NODE_CHILD)
+        if self.node_parent is not None:
+            self.node_parent.bind_to_storage_buffer(SSBO_NODE_PARENT)
+
+
+@dataclass(frozen=True)
+class PoolUpdate:
+    """A stage's output in the frame: the pool it worked on, and whether it changed it this frame (false: the
+    stage had nothing to do, and what it keeps in the pool is last frame's)."""
+
+    pool: NodePool
+    changed: bool = False
+
+    def __bool__(self) -> bool:
+        return self.changed

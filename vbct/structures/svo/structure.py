@@ -1,0 +1,152 @@
+"""The SVO structure: its stages wired into passes (names = Table 5.2 of the thesis), its sampler binding
+and its statistics. Each pass takes what the one before produced this frame from the frame's resources
+(``FragmentSet``, then ``PoolUpdate`` s: the pool, and whether the stage changed it) and does nothing when
+that did not change; what persists between frames is the stages' GPU data (lists, pool, bricks).
+
+Tracing (shaders/structures/svo.glsl): descend to the depth of the cone diameter, quadrilinear between it and
+its parent; ``cached`` restarts from the previous sample's node via parent pointers, ``topdown`` descends
+from the root every sample (SvoSettings.traversal).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import moderngl
+import numpy as np
+
+from vbct.errors import VbctError
+from vbct.gl import Gpu, _gl_get_integer
+from vbct.gl_limits import supported_ssbo_bytes
+from vbct.gpu_scene import GpuScene, set_uniforms
+from vbct.passes.base import Frame, RenderPass
+from vbct.passes.voxelize import (
+    MAX_APPEND_LATTICE,
+    Lattice,
+    Voxelizer,
+    emission_scale,
+    radiance_scale,
+    scene_has_injected_emission,
+)
+from vbct.structures.base import LatticeStructure, StructurePass, relative_origin
+from vbct.structures.lattice import Counters
+from vbct.structures.svo.bricks import Bricks
+from vbct.structures.svo.fragments import FragmentLists, FragmentSet
+from vbct.structures.svo.kernels import MEM_PREFIX, SSBO_NODE_CHILD, SSBO_NODE_PARENT, SvoKernels
+from vbct.structures.svo.leaves import Injection, Leaves
+from vbct.structures.svo.mipmap import MipmapInsert
+from vbct.structures.svo.neighbours import Neighbours
+from vbct.structures.svo.nodes import NodeBuilder
+from vbct.structures.svo.pool import NodePool, PoolUpdate
+from vbct.units import Units
+
+GL_MAX_SHADER_STORAGE_BLOCK_SIZE = 0x90DE
+# Pass name -> the thesis' Table 5.2 row.
+THESIS_PASSES = {"svo_voxel_list": "Voxel list construction", "svo_octree": "Octree construction",
+                 "svo_neighbours": "Neighbor finding", "svo_inject": "Radiance injection",
+                 "svo_radiance_filter": "Radiance filter", "svo_mipmap_insert": "Mipmap insert",
+                 "svo_mipmap_filter": "Mipmap filter"}
+
+
+class SvoStructure(LatticeStructure):
+    name = "svo"
+    sampler_glsl = "structures/svo.glsl"
+
+    def __init__(self, gpu: Gpu, scene: GpuScene, settings: Any) -> None:
+        super().__init__(gpu, scene, settings)
+        # SvoSettings: a power of two from 8 to 1024 leaves per axis (positions pack 10 bits per axis)
+        n = int(self.config.voxels)
+        assert n <= MAX_APPEND_LATTICE
+        self.traversal = str(self.config.traversal)
+        self.n, self.depth = n, int(math.log2(n))
+        lo, hi = scene.scene.bounds()
+        self.lattice = Lattice.cube_around(lo, hi, n)
+        self.radiance_scale = radiance_scale(scene)
+        limit = int(supported_ssbo_bytes(_gl_get_integer(GL_MAX_SHADER_STORAGE_BLOCK_SIZE)))  # 128 MiB everywhere
+        # One fragment list's cap (the binding limit; tests force a small one to exercise the x slabs).
+        cap = self.config.max_list_bytes
+        max_list_bytes = min(int(cap if cap is not None else limit), limit)
+        self.kernels = SvoKernels(gpu, self.name, n, limit)
+        counters = Counters(gpu, self.name, "svo_counters")
+        emission = scene_has_injected_emission(scene)
+        self.sampler = gpu.memory.sampler(self.name, filter=(moderngl.LINEAR, moderngl.LINEAR), repeat_x=False,
+                                          repeat_y=False, repeat_z=False)
+        self.fragments = FragmentLists(self.kernels, Voxelizer(gpu, scene, self.config.coverage), self.lattice,
+                                       counters, max_list_bytes, bool(scene.scene.dynamic_objects))
+        self.nodes = NodeBuilder(self.kernels, self.depth, emission)
+        self.leaves = Leaves(self.kernels, counters, emission, self.config.coverage == "msaa")
+        self.neighbours = Neighbours(self.kernels)
+        self.injection = Injection(self.kernels, self.lattice, self.radiance_scale, emission_scale(scene),
+                                   float(self.config.inject_bias_voxels))
+        self.mipmap = MipmapInsert(self.kernels)
+        self.bricks = Bricks(self.kernels, self)
+
+    @property
+    def pool(self) -> NodePool:
+        """The current node pool (the last build's)."""
+        return self.nodes.pool
+
+    # --- interface ------------------------------------------------------------------------------------
+    def passes(self) -> list[RenderPass]:
+        return [StructurePass(self, "svo_voxel_list", self.fragments.execute, reads=("scene_motion",),
+                              writes=("svo_fragments",)),
+                StructurePass(self, "svo_octree", self.octree_pass, reads=("svo_fragments",), writes=("svo_nodes",)),
+                StructurePass(self, "svo_neighbours", self.neighbours.execute, reads=("svo_nodes",),
+                              writes=("svo_neighbours",)),
+                StructurePass(self, "svo_inject", self.injection.execute,
+                              reads=("svo_nodes", "shadow_maps", "shadows_changed"), writes=("svo_leaf_radiance",)),
+                StructurePass(self, "svo_radiance_filter", self.bricks.leaf_pass,
+                              reads=("svo_leaf_radiance", "svo_neighbours"), writes=("svo_leaf_bricks",)),
+                StructurePass(self, "svo_mipmap_insert", self.mipmap.execute, reads=("svo_leaf_radiance",),
+                              writes=("svo_node_values",)),
+                StructurePass(self, "svo_mipmap_filter", self.bricks.interior_pass,
+                              reads=("svo_node_values", "svo_leaf_bricks"), writes=("voxels",))]
+
+    def octree_pass(self, frame: Frame) -> bool:
+        """``svo_octree``: the node build and the leaves' sums, when the fragment lists were rebuilt."""
+        fragments: FragmentSet = frame.read("svo_fragments")
+        if fragments:
+            pool = self.nodes.construct(fragments.lists)
+            self.leaves.accumulate(pool, fragments.lists)
+        frame.write("svo_nodes", PoolUpdate(self.pool, bool(fragments)))
+        return bool(fragments)
+
+    def glsl_defines(self) -> dict[str, object]:
+        return {"SVO_TOPDOWN": 1} if self.traversal == "topdown" else {}
+
+    def bind(self, program: moderngl.Program | moderngl.ComputeShader, units: Units,
+             origin: np.ndarray | None = None) -> None:
+        pool = self.pool
+        if pool.bricks is None or pool.node_parent is None:
+            raise VbctError("the SVO is sampled before it was built (run its passes first)")
+        unit = units.texture()
+        pool.bricks.use(unit)
+        self.sampler.use(unit)
+        units.ssbo(SSBO_NODE_CHILD), units.ssbo(SSBO_NODE_PARENT)  # shaders/structures/svo.glsl
+        pool.bind()
+        set_uniforms(program, u_svo_bricks=unit, u_svo_origin=relative_origin(self.lattice.origin, origin),
+                     u_svo_voxel=float(self.lattice.voxel_size),
+                     u_svo_pool_size=tuple(float(x) for x in pool.bricks.size), **pool.uniforms())
+
+    def stats(self) -> dict[str, Any]:
+        mem = {k[len(MEM_PREFIX):]: v for k, v in self.gpu.memory.by_name(self.name).items()}
+        node_pool = sum(v for k, v in mem.items() if k.startswith(("node_child", "node_parent", "node_neighbour",
+                                                                    "levels")))
+        fragments = sum(v for k, v in mem.items() if k.startswith(("fragments", "fragment_nodes")))
+        bricks = mem.get("bricks", 0)
+        pool, lists = self.pool, self.fragments.lists
+        return {"voxels": self.n, "depth": self.depth, "voxel_size": self.voxel_size(),
+                "coverage": self.config.coverage, "traversal": self.traversal,
+                "occupied_per_level": [int(x) for x in pool.occupied_counts],
+                "nodes_per_level": [int(x) for x in pool.level_count], "node_count": pool.node_count,
+                "chunks": pool.chunk_total, "leaves": pool.leaf_total, "bricks": pool.brick_total,
+                "fragments": int(sum(f.count for f in lists)), "fragment_lists": len(lists),
+                "memory_bytes": {"node_pool": node_pool, "brick_pool": bricks, "fragment_list": fragments,
+                                 "other": sum(mem.values()) - node_pool - bricks - fragments},
+                "thesis_passes": dict(THESIS_PASSES),
+                "work": {**self.fragments.work, **self.leaves.work}}
+
+    def release(self) -> None:
+        self.fragments.static_lists, self.fragments.dynamic_lists = [], []
+        super().release()
