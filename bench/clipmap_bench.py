@@ -19,7 +19,7 @@ from typing import Any
 
 import numpy as np
 
-from vbct.argtypes import add_scene_options
+from vbct.command_options import add_scene_options
 from vbct.harness import Plan, Pose, Session, measure
 from vbct.scenes import load_scene
 from vbct.settings import RenderSettings

@@ -20,7 +20,8 @@ from typing import Any
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from vbct.argtypes import add_scene_options, int_item, list_type, positive_int  # noqa: E402
+from vbct.argtypes import int_item, list_type, positive_int  # noqa: E402
+from vbct.command_options import add_scene_options  # noqa: E402
 from vbct.harness import Plan, Session  # noqa: E402
 from vbct.measurement_schema import document  # noqa: E402
 from vbct.outputs import save_json, save_text  # noqa: E402

@@ -9,7 +9,8 @@ import ctypes
 import moderngl
 import pytest
 
-from vbct.gl import Gpu, raw_gl
+from vbct.gl import Gpu
+from vbct.gl_raw import raw_gl
 from vbct.renderer import Renderer, RenderSettings
 from vbct.scene.builtin import closed_box
 

@@ -121,30 +121,6 @@ def list_type(label: str, item: Callable[[str], T]) -> Callable[[str], list[T]]:
     return parse
 
 
-# ------------------------------------------------------------------------------------------ shared options
-def add_scene_options(parser: argparse.ArgumentParser, size: tuple[int, int] = (960, 540)) -> None:
-    """``--scene``, ``--assets`` and ``--size``, the same for every command and bench script."""
-    from vbct.scene.builtin import DEFAULT_SCENE
-
-    parser.add_argument("--scene", default=DEFAULT_SCENE,
-                        help=f"built-in or shipped scene name (default {DEFAULT_SCENE}), a .toml scene file, "
-                             "or a mesh file (.obj/.gltf/.glb/.ply)")
-    parser.add_argument("--assets", metavar="DIR",
-                        help="external asset root (default $VBCT_ASSETS, else ../shared/scenes)")
-    parser.add_argument("--size", type=image_size, default=size, metavar="WxH",
-                        help=f"image size (default {size[0]}x{size[1]})")
-
-
-def add_measure_options(parser: argparse.ArgumentParser, frames: int, warmup: int, scenario: str) -> None:
-    """``--scenario``, ``--frames`` and ``--warmup`` of the measurement harness (vbct.harness)."""
-    from vbct.harness import SCENARIOS
-
-    parser.add_argument("--scenario", choices=SCENARIOS, default=scenario,
-                        help=f"what moves while timing (default {scenario}; see vbct.harness)")
-    parser.add_argument("--frames", type=positive_int, default=frames, metavar="N",
-                        help=f"timed frames after the build frame and the warm-up frames (default {frames})")
-    parser.add_argument("--warmup", type=non_negative_int, default=warmup, metavar="W",
-                        help=f"frames rendered and discarded after the build frame (default {warmup})")
 _BYTE_UNITS = {"": 1, "K": 1 << 10, "M": 1 << 20, "G": 1 << 30, "T": 1 << 40}
 
 

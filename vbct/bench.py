@@ -119,13 +119,12 @@ def markdown(report: dict[str, Any]) -> str:
 
 def add_bench_parser(sub: Any) -> None:
     from vbct.argtypes import (
-        add_measure_options,
         add_memory_budget_option,
-        add_scene_options,
         choice_item,
         int_item,
         list_type,
     )
+    from vbct.command_options import add_measure_options, add_scene_options
 
     b = sub.add_parser("bench", help="headless benchmark: per-pass ms, memory and code size per structure")
     add_scene_options(b, size=(640, 360))

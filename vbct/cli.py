@@ -19,12 +19,12 @@ from pathlib import Path
 from typing import Any, NoReturn
 
 from vbct.argtypes import (
-    add_scene_options,
     finite_float,
     non_negative_int,
     positive_float,
     positive_int,
 )
+from vbct.command_options import add_scene_options
 from vbct.errors import VbctError
 from vbct.outputs import save_json, save_npy, save_png, write_atomic_path
 from vbct.progress import cli_logging

@@ -15,6 +15,7 @@ import moderngl
 
 from vbct.errors import CapabilityError
 from vbct.gl_limits import SUPPORTED_LIMITS, driver_limits
+from vbct.gl_raw import raw_gl
 from vbct.gpu_memory import GpuMemory
 from vbct.shaders import ShaderLibrary, glsl_version
 
@@ -148,19 +149,6 @@ class Capabilities:
 
     def as_dict(self) -> dict[str, Any]:
         return dict(self.__dict__)
-
-
-# --- raw GL entry points moderngl does not expose (64-bit timer queries, integer queries) ---------------
-_libgl: ctypes.CDLL | None = None
-
-
-def raw_gl() -> ctypes.CDLL:
-    """libOpenGL (glvnd) for the few calls moderngl lacks; they act on the current context."""
-    global _libgl
-    if _libgl is None:
-        name = ctypes.util.find_library("OpenGL") or "libOpenGL.so.0"
-        _libgl = ctypes.CDLL(name)
-    return _libgl
 
 
 def _gl_get_integer(pname: int) -> int:

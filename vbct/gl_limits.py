@@ -126,7 +126,7 @@ class ProgramResources:
 
 
 def _gl() -> ctypes.CDLL:
-    from vbct.gl import raw_gl
+    from vbct.gl_raw import raw_gl
 
     return raw_gl()
 

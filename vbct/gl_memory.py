@@ -41,7 +41,7 @@ def mem_available(meminfo: Path = Path("/proc/meminfo")) -> int | None:
 
 def _get_kib(pname: int, count: int) -> int | None:
     """glGetIntegerv of ``count`` ints on the current context; the first value in bytes, None on GL error."""
-    from vbct.gl import raw_gl
+    from vbct.gl_raw import raw_gl
 
     gl = raw_gl()
     values = (ctypes.c_int * count)()

@@ -8,7 +8,6 @@ from typing import Any
 
 from vbct.argtypes import (
     add_memory_budget_option,
-    add_scene_options,
     choice_item,
     finite_float,
     list_type,
@@ -16,6 +15,7 @@ from vbct.argtypes import (
     positive_float,
     positive_int,
 )
+from vbct.command_options import add_scene_options
 from vbct.settings import TERMS as TERM_CHOICES
 from vbct.settings import VIEWS as VIEW_CHOICES
 

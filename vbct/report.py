@@ -33,15 +33,14 @@ from typing import Any
 import numpy as np
 
 from vbct.argtypes import (
-    add_measure_options,
     add_memory_budget_option,
-    add_scene_options,
     choice_item,
     comma_list,
     int_item,
     positive_float,
     positive_int,
 )
+from vbct.command_options import add_measure_options, add_scene_options
 from vbct.errors import VbctError
 
 log = logging.getLogger(__name__)

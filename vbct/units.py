@@ -69,6 +69,6 @@ class Units:
 def _unbind_sampler(unit: int) -> None:
     import ctypes
 
-    from vbct.gl import raw_gl
+    from vbct.gl_raw import raw_gl
 
     raw_gl().glBindSampler(ctypes.c_uint(unit), ctypes.c_uint(0))
