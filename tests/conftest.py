@@ -15,9 +15,9 @@ REFERENCE = r"mitsuba|Mitsuba|matplotlib|flip|skimage|scikit-image"  # the '[ref
 # named here, or one more than its count, fails the run (tests/skip_budget.py). CI installs xvfb, glslang-tools
 # and the reference extras, so there the viewer, glslang, Mitsuba and FLIP/SSIM tests must run.
 SKIP_BUDGET: dict[str, ExpectedSkip] = {
-    # external assets missing (22 tests)
+    # external assets missing (9 tests: Sponza, bunny and teapot loads; the scene-file schema tests need none)
     "tests/test_loading.py::*": ExpectedSkip(ASSETS, 5),
-    "tests/test_scenefile.py::*": ExpectedSkip(ASSETS, 16),
+    "tests/test_scenefile.py::*": ExpectedSkip(ASSETS, 3),
     "tests/test_voxelize.py::test_bunny_conservative_and_msaa": ExpectedSkip(ASSETS, 1),
     # pip install 'vbct[reference]' not done: whole modules skip at import, plus single tests
     "tests/test_reference.py": ExpectedSkip(REFERENCE, 1, in_ci=False),
