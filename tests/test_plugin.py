@@ -38,7 +38,12 @@ class ConstantStructure(VoxelStructure):
     sampler_glsl = ""  # set at registration: a file outside shaders/
 
     def passes(self) -> list:
-        return [StructurePass(self, "constant_field", lambda frame: False, writes=("voxels",))]
+        return [StructurePass(self, "constant_field", self.publish, writes=("voxels",))]
+
+    def publish(self, frame) -> bool:
+        """Nothing to build: the field is the uniform. The pass still publishes the structure as 'voxels'."""
+        frame.write("voxels", self)
+        return False
 
     def bind(self, program, units, origin=None) -> None:
         set_uniforms(program, u_const_radiance=(self.config.radiance,) * 3)
