@@ -6,10 +6,17 @@ driver has (vbct/gl_limits.py), so numbers are reused by passes that never run t
 
 from __future__ import annotations
 
+from collections.abc import Iterable
+from typing import TYPE_CHECKING, Any
+
 import moderngl
 
 from vbct.errors import VbctError
 from vbct.gl import Gpu
+from vbct.gpu_scene import set_uniforms
+
+if TYPE_CHECKING:
+    from vbct.structures.svo.fragments import FragmentList
 
 FRAGMENT_BYTES = 16
 NEIGHBOUR_NAMES = ("xp", "xm", "yp", "ym", "zp", "zm")
@@ -43,6 +50,18 @@ class SvoKernels:
             return
         gx = min(groups, 32768)  # GL guarantees 65535 groups per dimension; svo_thread_index linearises
         prog.run(gx, -(-groups // gx), 1)
+
+    def run_per_fragment(self, prog: moderngl.ComputeShader, lists: Iterable[FragmentList], **uniforms: Any) -> None:
+        """``prog`` over every fragment of each non-empty list (one thread each), with the list and its fragments'
+        node indices bound and ``u_count`` set per list."""
+        for f in lists:
+            if not f.count:
+                continue
+            f.buffer.bind_to_storage_buffer(SSBO_FRAGMENTS)
+            assert f.nodes is not None
+            f.nodes.bind_to_storage_buffer(SSBO_FRAGMENT_NODES)
+            set_uniforms(prog, **uniforms, u_count=f.count)
+            self.run(prog, f.count, 256)
 
     def buffer(self, name: str, nbytes: int, zero: bool = False) -> moderngl.Buffer:
         nbytes = max(int(nbytes), 16)

@@ -14,8 +14,6 @@ from vbct.passes.voxelize import Lattice
 from vbct.structures.lattice import Counters, check_accumulator_overflow
 from vbct.structures.svo.fragments import FragmentList
 from vbct.structures.svo.kernels import (
-    SSBO_FRAGMENT_NODES,
-    SSBO_FRAGMENTS,
     SSBO_LEAF_ALBEDO,
     SSBO_LEAF_ATTRIBUTES,
     SSBO_LEAF_EMISSION,
@@ -43,14 +41,7 @@ class Leaves:
         pool.bind()
         self._bind_sums(pool)
         pool.leaf_position.bind_to_storage_buffer(SSBO_LEAF_POSITION)
-        for f in lists:
-            if not f.count:
-                continue
-            f.buffer.bind_to_storage_buffer(SSBO_FRAGMENTS)
-            assert f.nodes is not None
-            f.nodes.bind_to_storage_buffer(SSBO_FRAGMENT_NODES)
-            set_uniforms(acc, **pool.uniforms(), u_count=f.count)
-            self.k.run(acc, f.count, 256)
+        self.k.run_per_fragment(acc, lists, **pool.uniforms())
         self.k.barrier()
         res = self.k.prog("svo_leaf_resolve.comp", **defines)
         self.counters.reset()

@@ -29,8 +29,6 @@ from vbct.structures.svo.kernels import (
     NEIGHBOUR_NAMES,
     SCAN_BLOCK,
     SSBO_BLOCK_SUMS,
-    SSBO_FRAGMENT_NODES,
-    SSBO_FRAGMENTS,
     SSBO_LEVEL_OCCUPIED,
     SSBO_NODE_CHILD,
     SvoKernels,
@@ -111,14 +109,7 @@ class NodeBuilder:
         """Each fragment marks its cell's node at depth d occupied."""
         flag = self.k.prog("svo_flag.comp")
         scratch.bind_to_storage_buffer(SSBO_NODE_CHILD)
-        for f in lists:
-            if not f.count:
-                continue
-            f.buffer.bind_to_storage_buffer(SSBO_FRAGMENTS)
-            assert f.nodes is not None
-            f.nodes.bind_to_storage_buffer(SSBO_FRAGMENT_NODES)
-            set_uniforms(flag, **_build_uniforms(self.depth), u_count=f.count, u_level=d)
-            self.k.run(flag, f.count, 256)
+        self.k.run_per_fragment(flag, lists, **_build_uniforms(self.depth), u_level=d)
         self.k.barrier()
 
     def _scan(self, lv: _Levels, d: int, block_sums: moderngl.Buffer, result: moderngl.Buffer,
