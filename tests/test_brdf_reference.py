@@ -7,14 +7,13 @@ from __future__ import annotations
 import math
 
 import numpy as np
-import pytest
-
-pytest.importorskip("mitsuba")
-
+from optional_deps import require_mitsuba
 from test_brdf import brdf_model, sample_grid, tolerance
 
 from vbct.reference import _mi, material_bsdf_dict
 from vbct.scene.model import Material
+
+require_mitsuba()  # after the imports: none of them imports Mitsuba itself
 
 ALBEDO = (0.3, 0.5, 0.7)
 

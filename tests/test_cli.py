@@ -8,7 +8,7 @@ import sys
 from pathlib import Path
 
 import numpy as np
-import pytest
+from optional_deps import require_mitsuba
 from PIL import Image
 
 from vbct.cli import main
@@ -115,7 +115,7 @@ def test_reference_needs_out() -> None:
 
 
 def test_reference_command(tmp_path: Path) -> None:
-    pytest.importorskip("mitsuba")
+    require_mitsuba()
     out = vbct("reference", "--scene", "cornell", "--size", "16x16", "--spp", "4", "--bounces", "0",
                "--out", str(tmp_path / "r.npy"), "--png", str(tmp_path / "r.png"), "--cache-dir", str(tmp_path / "c"))
     assert out.returncode == 0, out.stderr

@@ -26,8 +26,9 @@ def test_readme_install_line_works_with_and_without_sudo() -> None:
     assert "sudo apt-get" not in first  # only through $SUDO: root containers have no sudo
     packages = set(first.split("apt-get install -y ", 1)[1].split(" && ", 1)[0].split())
     # Everything the tests need from the system: EGL/Mesa, the viewer's Xvfb, Mitsuba's LLVM.
+    # (libatomic1: Dr.Jit's wheel loads it, and a minimal Debian 12 such as debootstrap's or docker's lacks it)
     assert {"libegl1", "libegl-mesa0", "libgl1-mesa-dri", "libopengl0", "xvfb", "xauth", "libllvm19",
-            "glslang-tools"} <= packages
+            "libatomic1", "glslang-tools"} <= packages
     ci = re.search(r"^PACKAGES=\((.*)\)$", (REPO / ".ci" / "run").read_text(), re.M).group(1).split()
     assert set(ci) <= packages  # CI installs nothing the README leaves out
     # The SUDO prefix itself: empty for root, sudo otherwise (run with a faked id).
@@ -36,6 +37,36 @@ def test_readme_install_line_works_with_and_without_sudo() -> None:
         out = subprocess.run(["bash", "-c", f'id() {{ echo {uid}; }}; {prefix}; printf %s "$SUDO"'],
                              capture_output=True, text=True, check=True).stdout
         assert out == expect
+
+
+# What Dr.Jit 1.5 does when a shared library its extension needs is missing: its ImportError handler itself
+# fails with a NameError (seen on a fresh debootstrap Debian 12 without libatomic1).
+BROKEN_DRJIT = """
+try:
+    raise ImportError("libatomic.so.1: cannot open shared object file: No such file or directory")
+except ImportError:
+    filename = _drjit_ext.__file__
+"""
+
+
+def test_mitsuba_that_does_not_import_gives_one_line(tmp_path: Path) -> None:
+    """A Mitsuba whose import raises something other than ImportError: `vbct reference` says what to install in
+    one line and exits 2 (no traceback), and the tests' guard skips with the same reason."""
+    for name in ("mitsuba", "drjit"):
+        (tmp_path / name).mkdir()
+        (tmp_path / name / "__init__.py").write_text("import drjit\n" if name == "mitsuba" else BROKEN_DRJIT)
+    env = {**ENV, "PYTHONPATH": f"{tmp_path}{os.pathsep}{REPO}"}
+    probe = subprocess.run([sys.executable, "-c", "from vbct.mitsuba_probe import import_failure as f; print(f())"],
+                           env=env, capture_output=True, text=True, check=True).stdout.strip()
+    assert probe.startswith("Mitsuba 3 is installed but does not import (libatomic.so.1: cannot open")
+    assert probe.endswith("apt-get install libatomic1")
+    out = tmp_path / "ref.npy"
+    done = subprocess.run([sys.executable, "-m", "vbct.cli", "reference", "--scene", "cornell", "--size", "8x8",
+                           "--spp", "1", "--out", str(out)], env=env, capture_output=True, text=True, cwd=tmp_path)
+    assert done.returncode == 2, done.stderr
+    lines = done.stderr.strip().splitlines()
+    assert len(lines) == 1 and "libatomic1" in lines[0] and "Traceback" not in done.stderr
+    assert not out.exists()
 
 
 @pytest.mark.parametrize(("path", "ignored"), [

@@ -12,8 +12,9 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from optional_deps import require_mitsuba
 
-mi = pytest.importorskip("mitsuba", reason="Mitsuba 3 not installed (pip install 'vbct[reference]')")
+mi = require_mitsuba()
 
 from vbct import reference  # noqa: E402
 from vbct.metrics import srgb_to_linear  # noqa: E402

@@ -9,8 +9,8 @@ import math
 from pathlib import Path
 
 import pytest
+from optional_deps import require_mitsuba
 
-pytest.importorskip("mitsuba")
 pytest.importorskip("matplotlib")
 pytest.importorskip("flip_evaluator")
 pytest.importorskip("skimage")
@@ -19,6 +19,8 @@ from vbct.errors import VbctError
 from vbct.measurement_schema import validate
 from vbct.report import add_report_parser, default_sweep, parse_sweep, run_report, structure_of
 from vbct.structures import available_structures
+
+require_mitsuba()  # after the imports: none of them imports Mitsuba itself
 
 SWEEP_NAMES = default_sweep()["structures"]  # the structure registry's report variants
 

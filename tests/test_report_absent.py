@@ -11,14 +11,16 @@ from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
+from optional_deps import require_mitsuba
 
-pytest.importorskip("mitsuba")
 pytest.importorskip("matplotlib")
 pytest.importorskip("flip_evaluator")
 pytest.importorskip("skimage")
 
 import vbct.structures as structures
 from vbct.report import add_report_parser, run_report
+
+require_mitsuba()  # after the imports: none of them imports Mitsuba itself
 
 GHOST = "ghost"
 

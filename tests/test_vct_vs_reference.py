@@ -15,14 +15,15 @@ import dataclasses
 
 import numpy as np
 import pytest
-
-pytest.importorskip("mitsuba")
+from optional_deps import require_mitsuba
 
 from vbct.metrics import fit_constant_ambient, indirect_error
 from vbct.reference import render_reference
 from vbct.renderer import Renderer, RenderSettings
 from vbct.report import read_gbuffer, surface_mask
 from vbct.scene.builtin import CORNELL_LIGHT_QUAD, cornell, plane
+
+require_mitsuba()  # after the imports: none of them imports Mitsuba itself
 
 SIZE = 64
 SPP = 64  # direct-only checks: two seeds of 64 spp, ~0.3 s each at 64x64

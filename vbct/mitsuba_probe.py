@@ -146,14 +146,39 @@ def choose_variant(available: list[str]) -> str:
     return SCALAR_VARIANT
 
 
+# System libraries Mitsuba's and Dr.Jit's wheels load that a minimal Debian lacks (docker's debian:12 has no
+# libatomic1): the name in the loader's message -> the package to install.
+_SYSTEM_LIBRARIES = {"libatomic.so": "libatomic1", "libstdc++.so": "libstdc++6", "libgomp.so": "libgomp1"}
+
+
+def import_failure() -> str | None:
+    """None when Mitsuba 3 imports, else one line saying why and what to do. Any exception counts, not only
+    ImportError: Dr.Jit 1.5 turns a missing shared library into a NameError from its own error handler, so the
+    root cause is taken from the exception chain."""
+    try:
+        import mitsuba  # noqa: F401
+    except Exception as e:
+        chain = [e]
+        while chain[-1].__context__ is not None and len(chain) < 8:
+            chain.append(chain[-1].__context__)
+        root = next((c for c in reversed(chain) if isinstance(c, ImportError | OSError)), chain[-1])
+        text = str(root).splitlines()[0] if str(root) else type(root).__name__
+        if isinstance(root, ModuleNotFoundError) and root.name in ("mitsuba", "drjit"):
+            return f"Mitsuba 3 is not installed ({text}): pip install 'vbct[reference]'"
+        package = next((pkg for lib, pkg in _SYSTEM_LIBRARIES.items() if lib in text), None)
+        fix = f"apt-get install {package}" if package else "reinstall it: pip install --force-reinstall mitsuba drjit"
+        return f"Mitsuba 3 is installed but does not import ({text}); {fix}"
+    return None
+
+
 def mitsuba() -> Any:
     """Import Mitsuba and select the variant once (llvm_ad_rgb when its backend loads, else scalar_rgb)."""
     global _variant
-    try:
-        import mitsuba as mi
-    except ImportError as e:
-        raise VbctError(f"the path-traced reference needs Mitsuba 3 ({e}); install it: pip install 'vbct[reference]'"
-                        ) from None
+    why = import_failure() if _variant is None else None
+    if why:
+        raise VbctError(f"the path-traced reference needs Mitsuba 3: {why}")
+    import mitsuba as mi
+
     if _variant is None:
         wanted = os.environ.get("VBCT_MITSUBA_VARIANT")
         if wanted:
