@@ -29,6 +29,8 @@ SKIP_BUDGET: dict[str, ExpectedSkip] = {
     "tests/test_metrics.py::*": ExpectedSkip(REFERENCE, 3, in_ci=False),
     # Khronos' GLSL front end not installed (Debian glslang-tools; .ci/run installs it)
     "tests/test_gl_limits.py::test_glslang_accepts_every_stage": ExpectedSkip(r"glslangValidator", 1, in_ci=False),
+    # a source archive, or no git binary: nothing can say what git ignores
+    "tests/test_first_run.py::test_outputs_in_the_checkout_are_git_ignored*": ExpectedSkip(r"git", 8, in_ci=False),
     # no X server for the windowed viewer (apt-get install xvfb)
     "tests/test_viewer.py::test_window_shows_the_rendered_image": ExpectedSkip(r"xvfb", 1, in_ci=False),
 }

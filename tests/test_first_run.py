@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import os
 import re
+import shutil
 import subprocess
 import sys
 from pathlib import Path
@@ -28,7 +29,7 @@ def test_readme_install_line_works_with_and_without_sudo() -> None:
     # Everything the tests need from the system: EGL/Mesa, the viewer's Xvfb, Mitsuba's LLVM.
     # (libatomic1: Dr.Jit's wheel loads it, and a minimal Debian 12 such as debootstrap's or docker's lacks it)
     assert {"libegl1", "libegl-mesa0", "libgl1-mesa-dri", "libopengl0", "xvfb", "xauth", "libllvm19",
-            "libatomic1", "glslang-tools"} <= packages
+            "libatomic1", "glslang-tools", "git"} <= packages
     ci = re.search(r"^PACKAGES=\((.*)\)$", (REPO / ".ci" / "run").read_text(), re.M).group(1).split()
     assert set(ci) <= packages  # CI installs nothing the README leaves out
     # The SUDO prefix itself: empty for root, sudo otherwise (run with a faked id).
@@ -76,7 +77,9 @@ def test_mitsuba_that_does_not_import_gives_one_line(tmp_path: Path) -> None:
 ])
 def test_outputs_in_the_checkout_are_git_ignored(path: str, ignored: bool) -> None:
     if not (REPO / ".git").exists():
-        pytest.skip("not a git checkout")
+        pytest.skip("not a git checkout (a source archive): nothing to ignore")
+    if shutil.which("git") is None:
+        pytest.skip("git not installed (the README install line installs it)")
     done = subprocess.run(["git", "-C", str(REPO), "check-ignore", "-q", "--no-index", path], check=False)
     assert (done.returncode == 0) == ignored
 
