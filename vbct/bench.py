@@ -78,14 +78,15 @@ def code_size(name: str) -> dict[str, Any]:
 
 
 def bench_one(session: Any, scene: Any, structure: str, voxels: int, size: tuple[int, int], plan: Any,
-              memory_budget: int | None = None) -> dict:
-    """One configuration through the harness: its row of bench.json."""
+              memory_budget: int | None = None, **changes: Any) -> dict:
+    """One configuration through the harness: its row of bench.json (``changes``: further RenderSettings,
+    e.g. ``materials``, ``ssaa``)."""
     from vbct.settings import RenderSettings
 
     settings = RenderSettings.create(structure, width=size[0], height=size[1], voxels=voxels,
-                                     memory_budget=memory_budget)
+                                     memory_budget=memory_budget, **changes)
     m = session.run(scene, settings, plan)
-    return {"structure": structure, "voxels": voxels, "size": list(size), "measurement": m.as_dict()}
+    return {"structure": structure, "voxels": voxels, "size": list(size), **changes, "measurement": m.as_dict()}
 
 
 def _pass_cell(passes: dict[str, dict[str, float]]) -> str:
@@ -138,6 +139,9 @@ def add_bench_parser(sub: Any) -> None:
                         f"{QUICK['voxels'][0]}, {QUICK['frames']} frames (options given explicitly still apply)")
     b.add_argument("--out", default="bench/results/bench", metavar="DIR", help="folder for bench.json / bench.md")
     add_memory_budget_option(b)
+    from vbct.render_options import add_settings_options
+
+    add_settings_options(b)  # --materials, --ssaa: what a faithful comparison renders, timed here too
     b.set_defaults(func=run_bench, size=None, frames=None, warmup=None)  # resolved by --quick or DEFAULTS
 
 
@@ -167,13 +171,18 @@ def run_bench(args: argparse.Namespace) -> int:
     plan = Plan(args.scenario, args.frames, args.warmup)
     motion(scene, plan.scenario)  # a scenario the scene cannot play is an error before any work
     configs = [(s, n) for s in structures for n in args.voxels]
+    from vbct.options import given
+    from vbct.settings import RenderSettings
+
+    changes = given(args, [RenderSettings], only=("materials", "ssaa"))
+    RenderSettings.create(width=args.size[0], height=args.size[1], **changes)  # refused before any work
     runs = []
     with Session() as session:
         for structure, n in bar(configs, desc="bench", unit="config"):
             if structure not in built:
                 runs.append({"structure": structure, "voxels": n, "absent": "not built in this version"})
                 continue
-            run = bench_one(session, scene, structure, n, tuple(args.size), plan, args.memory_budget)
+            run = bench_one(session, scene, structure, n, tuple(args.size), plan, args.memory_budget, **changes)
             m = run["measurement"]
             log.info("%s %d^3: build frame %.0f ms, frame %.0f ms (p95 %.0f), %.1f MiB", structure, n,
                      m["build"]["frame_ms"], m["frame_ms"]["median"], m["frame_ms"]["p95"],

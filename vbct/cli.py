@@ -28,7 +28,13 @@ from vbct.command_options import add_scene_options
 from vbct.errors import VbctError
 from vbct.outputs import save_json, save_npy, save_png, write_atomic_path
 from vbct.progress import cli_logging
-from vbct.render_options import DEFAULT_SIZE, add_render_options, add_strict_option, render_settings
+from vbct.render_options import (
+    DEFAULT_SIZE,
+    add_render_options,
+    add_settings_options,
+    add_strict_option,
+    render_settings,
+)
 
 MIB = 1024 * 1024
 
@@ -170,7 +176,7 @@ def cmd_reference(args: argparse.Namespace) -> int:
     t0 = time.perf_counter()
     img, meta = render_reference_info(scene, w, h, args.spp, args.bounces, seed=args.seed, time=args.time,
                                       cache_dir=Path(args.cache_dir) if args.cache_dir else None,
-                                      use_cache=not args.no_cache)
+                                      use_cache=not args.no_cache, materials=args.materials or "full")
     seconds = time.perf_counter() - t0
     write_atomic_path(out, lambda tmp: save_hdr(tmp, img))
     outputs = [str(out)]
@@ -214,6 +220,7 @@ def build_parser() -> argparse.ArgumentParser:
     ref.add_argument("--cache-dir", metavar="DIR", help="reference cache (default $VBCT_CACHE/reference or "
                      "~/.cache/vbct/reference)")
     ref.add_argument("--no-cache", action="store_true", help="always render, do not read or write the cache")
+    add_settings_options(ref, only=("materials",))  # the same materials as `vbct render --materials`
     add_strict_option(ref)
     ref.set_defaults(func=cmd_reference)
 

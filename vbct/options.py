@@ -102,20 +102,23 @@ def _parser_for(f: dataclasses.Field) -> Callable[[str], Any]:
     return kind
 
 
-def cli_fields(classes: Iterable[type]) -> list[tuple[dataclasses.Field, list[type]]]:
-    """Each CLI field once (by name) with the settings classes that declare it, in declaration order."""
+def cli_fields(classes: Iterable[type],
+               only: Iterable[str] | None = None) -> list[tuple[dataclasses.Field, list[type]]]:
+    """Each CLI field once (by name) with the settings classes that declare it, in declaration order (``only``:
+    just these field names, for a command that takes a few of a class's options)."""
+    keep = set(only) if only is not None else None
     out: dict[str, tuple[dataclasses.Field, list[type]]] = {}
     for cls in classes:
         for f in dataclasses.fields(cls):
-            if _meta(f).get("cli"):
+            if _meta(f).get("cli") and (keep is None or f.name in keep):
                 out.setdefault(f.name, (f, []))[1].append(cls)
     return list(out.values())
 
 
 def add_arguments(parser: argparse.ArgumentParser | Any, classes: Iterable[type],
-                  owners: Callable[[list[type]], str] | None = None) -> None:
+                  owners: Callable[[list[type]], str] | None = None, only: Iterable[str] | None = None) -> None:
     """argparse flags for the CLI fields of ``classes`` (a flag shared by several classes is added once)."""
-    for f, declared_by in cli_fields(classes):
+    for f, declared_by in cli_fields(classes, only):
         meta = _meta(f)
         help_text = meta["help"]
         if owners is not None:
@@ -133,10 +136,10 @@ def add_arguments(parser: argparse.ArgumentParser | Any, classes: Iterable[type]
                                 metavar=f.name.split("_")[-1].upper(), help=help_text)
 
 
-def given(args: argparse.Namespace, classes: Iterable[type]) -> dict[str, Any]:
+def given(args: argparse.Namespace, classes: Iterable[type], only: Iterable[str] | None = None) -> dict[str, Any]:
     """The CLI fields of ``classes`` the user gave (not None)."""
     out = {}
-    for f, _ in cli_fields(classes):
+    for f, _ in cli_fields(classes, only):
         value = getattr(args, f.name, None)
         if value is not None:
             out[f.name] = value

@@ -23,6 +23,9 @@ Translation of the scene model (see vbct/scene/model.py):
   bitmaps (base_color * texture / (1 - w)), bilinear, repeat, at full resolution.
 - Normal maps: Mitsuba's ``normalmap`` BSDF (tangent frame s = dp/du, t = n x s: OpenGL convention,
   green = +v); DirectX maps (normal_green_down) get G inverted first.
+- ``materials="diffuse"`` (``--materials diffuse``, vbct.scene.materials) renders the scene with specular weights
+  and maps and normal maps dropped, as the rasterizer does: plain ``diffuse`` (with texture), ``twosided`` and
+  ``mask`` only, no ``blendbsdf``/``roughconductor``/``normalmap``.
 - Cut-outs: ``mask`` BSDF with the alpha (base colour alpha, or alpha_texture channel 0) as opacity.
   two_sided -> ``twosided``. Nesting: mask(twosided(normalmap(blend))).
 - Emission: an area emitter per emissive part (radiance = emission). A PointLight with ``area_quad`` is
@@ -84,6 +87,7 @@ from vbct.reference_scene import (
     max_depth_for,
     model_alpha,
 )
+from vbct.scene.materials import with_materials
 from vbct.scene.model import Camera, MeshPart, Scene, Texture
 
 REFERENCE_VERSION = 1  # bump when the translation changes: invalidates cached references
@@ -149,11 +153,12 @@ def reference_cache_key(scene: Scene, width: int, height: int, spp: int, bounces
 # ------------------------------------------------------------------------------------------------ render
 def render_reference_info(scene: Scene, width: int, height: int, spp: int, bounces: int | str, seed: int = 0,
                           time: float = 0.0, cache_dir: Path | None = None, use_cache: bool = True,
-                          camera: Camera | None = None) -> tuple[np.ndarray, dict]:
+                          camera: Camera | None = None, materials: str = "full") -> tuple[np.ndarray, dict]:
     """``render_reference`` plus its metadata (variant, integrator, timings, cache hit, notes)."""
     global render_count
     if width < 1 or height < 1 or spp < 1:
         raise VbctError(f"reference size {width}x{height} / spp {spp}: all must be >= 1")
+    scene = with_materials(scene, materials)  # the key hashes the materials rendered: no full/diffuse collision
     key = reference_cache_key(scene, width, height, spp, bounces, seed, time, camera)
     cdir = Path(cache_dir) if cache_dir is not None else _default_cache_dir()
     npy, meta_path = cdir / f"{key}.npy", cdir / f"{key}.json"
@@ -198,7 +203,7 @@ def render_reference_info(scene: Scene, width: int, height: int, spp: int, bounc
             "max_depth": max_depth_for(bounces), "seed": seed, "time": time, "variant": mitsuba_variant(),
             "mitsuba_version": mi.__version__, "integrator": info["integrator"], "notes": info["notes"],
             "build_s": round(t_build, 3), "render_s": round(t_render, 3), "passes": len(passes),
-            "reference_version": REFERENCE_VERSION, "cache_hit": False}
+            "reference_version": REFERENCE_VERSION, "materials": materials, "cache_hit": False}
     if use_cache:
         _store(npy, meta_path, out, meta)
     return out, meta
@@ -216,10 +221,12 @@ def _store(npy: Path, meta_path: Path, image: np.ndarray, meta: dict) -> None:
 
 def render_reference(scene: Scene, width: int, height: int, spp: int, bounces: int | str, seed: int = 0,
                      time: float = 0.0, cache_dir: Path | None = None, use_cache: bool = True,
-                     camera: Camera | None = None) -> np.ndarray:
+                     camera: Camera | None = None, materials: str = "full") -> np.ndarray:
     """Path-traced (H, W, 3) float32 linear radiance, row 0 = top. Cached by ``reference_cache_key`` as
-    <key>.npy + <key>.json in ``cache_dir`` (default $VBCT_CACHE/reference or ~/.cache/vbct/reference)."""
-    return render_reference_info(scene, width, height, spp, bounces, seed, time, cache_dir, use_cache, camera)[0]
+    <key>.npy + <key>.json in ``cache_dir`` (default $VBCT_CACHE/reference or ~/.cache/vbct/reference).
+    ``materials`` as the rasterizer's ``--materials`` (vbct.scene.materials)."""
+    return render_reference_info(scene, width, height, spp, bounces, seed, time, cache_dir, use_cache, camera,
+                                 materials)[0]
 
 
 # ------------------------------------------------------------------------------------------------ HDR files

@@ -9,6 +9,7 @@ import numpy as np
 from vbct.errors import VbctError
 from vbct.metrics import srgb_to_linear
 from vbct.mitsuba_probe import mitsuba as _mi
+from vbct.scene.materials import with_materials
 from vbct.scene.model import Camera, Material, MeshPart, PointLight, Scene, Texture
 
 
@@ -205,9 +206,14 @@ def _match_area_lights(scene: Scene, parts: list, diag: float) -> dict[int, Poin
     return part_light
 
 
+def bsdf_dicts(mi: Any, scene: Scene) -> list[dict]:
+    """The Mitsuba BSDF dict of every material, in material order: what ``build_mitsuba_scene`` loads."""
+    return [material_bsdf_dict(mi, m) for m in scene.materials]
+
+
 def _mesh_entries(mi: Any, scene: Scene, parts: list, part_light: dict[int, PointLight],
                   notes: list[str]) -> dict[str, Any]:
-    bsdfs = [mi.load_dict(material_bsdf_dict(mi, m)) for m in scene.materials]
+    bsdfs = [mi.load_dict(d) for d in bsdf_dicts(mi, scene)]
     out: dict[str, Any] = {}
     for i, (name, part, P, N) in enumerate(parts):
         mat = scene.materials[part.material]
@@ -269,9 +275,11 @@ def _sensor(mi: Any, cam: Camera, width: int, height: int) -> dict[str, Any]:
 
 
 def build_mitsuba_scene(scene: Scene, width: int, height: int, bounces: int | str, time: float = 0.0,
-                        camera: Camera | None = None) -> tuple[Any, dict]:
-    """The mi.Scene for ``scene`` at ``time`` and a dict of facts about the translation (notes, integrator)."""
+                        camera: Camera | None = None, materials: str = "full") -> tuple[Any, dict]:
+    """The mi.Scene for ``scene`` at ``time`` and a dict of facts about the translation (notes, integrator);
+    ``materials`` as the rasterizer's ``--materials`` (vbct.scene.materials)."""
     mi = _mi()
+    scene = with_materials(scene, materials)
     lo, hi = scene.bounds(time)
     diag = float(np.linalg.norm(hi - lo)) if np.all(np.isfinite([lo, hi])) else 1.0
     notes: list[str] = []

@@ -45,7 +45,7 @@ def render_settings(args: argparse.Namespace) -> Any:
               "shadow_size": args.shadow_size, "texture_size": args.texture_size,
               "memory_budget": getattr(args, "memory_budget", None)}
     flat = {k: v for k, v in shared.items() if v is not None}
-    flat.update(given(args, [TraceSettings]))
+    flat.update(given(args, [RenderSettings, TraceSettings]))
     flat.update(given(args, registry.settings_classes()))
     return RenderSettings.create(args.structure or default_structure(), width=w, height=h, **flat)
 
@@ -58,12 +58,12 @@ def add_render_options(r: argparse.ArgumentParser) -> None:
                    help="render: timed frames after the build frame, the image is the last (default 1); "
                         "view: frames to show, then exit")
     from vbct.options import add_arguments
-    from vbct.settings import TraceSettings
+    from vbct.settings import RenderSettings, TraceSettings
     from vbct.structures import registry
 
     r.add_argument("--structure", choices=registry.choices(), default=None,
                    help="voxel structure for indirect light (default: dense when built, else none)")
-    add_arguments(r, [TraceSettings])
+    add_arguments(r, [RenderSettings, TraceSettings])
     add_arguments(r, registry.settings_classes(), owners=lambda classes: _owners(classes))
     r.add_argument("--terms", type=_terms, metavar="LIST", help="comma list of direct,diffuse,specular,ao "
                    "(default all)")
@@ -89,3 +89,12 @@ def _owners(classes: list[type]) -> str:
     return "" if len(names) == len(registry.names()) else f" [{', '.join(names)}]"
 
 
+
+
+def add_settings_options(p: argparse.ArgumentParser, only: tuple[str, ...] = ("materials", "ssaa")) -> None:
+    """RenderSettings' own flags (``--materials``, ``--ssaa``) for the commands that build settings themselves
+    (reference, report, bench), generated from the fields' option() metadata as `vbct render`'s are."""
+    from vbct.options import add_arguments
+    from vbct.settings import RenderSettings
+
+    add_arguments(p, [RenderSettings], only=only)

@@ -63,7 +63,10 @@ class Renderer:
     def __init__(self, scene: Scene, settings: RenderSettings | None = None, gpu: Gpu | None = None) -> None:
         self.settings = settings or RenderSettings()
         self.settings.validate()
-        self.scene = scene
+        from vbct.scene.materials import with_materials
+
+        self.loaded_scene = scene  # as given; ``scene`` is what is rendered (``--materials``)
+        self.scene = with_materials(scene, self.settings.materials)
         self._own_gpu = gpu is None
         # A context of our own becomes current; whoever's context was current gets it back at release.
         self._previous_context = current_egl_context() if gpu is None else None
@@ -78,7 +81,7 @@ class Renderer:
         self.frames = 0
         try:
             with self.gpu.memory.scope(self.namespace):
-                self.gpu_scene = GpuScene(self.gpu, scene, texture_size=self.settings.texture_size)
+                self.gpu_scene = GpuScene(self.gpu, self.scene, texture_size=self.settings.texture_size)
                 self._build()
         except BaseException:
             self.release()
@@ -109,8 +112,10 @@ class Renderer:
         resources are rebuilt, the rest retuned, and nothing is traced for a term that is off."""
         new = self.settings.replace(**changes)
         old, self.settings = self.settings, new
-        if new.texture_size != old.texture_size:
-            raise VbctError("texture_size cannot change on a live renderer; make a new one")
+        for name in ("texture_size", "materials"):  # both are baked into the uploaded scene
+            if getattr(new, name) != getattr(old, name):
+                self.settings = old
+                raise VbctError(f"{name} cannot change on a live renderer; make a new one")
         if new.memory_budget != old.memory_budget:
             self.gpu.memory.budget = budget_for(new.memory_budget, self.gpu.ctx)
         changed = {k for k in vars(new) if getattr(new, k) != getattr(old, k)}
@@ -139,7 +144,7 @@ class Renderer:
 
     def _render(self, time: float, camera: Camera | None, readback: bool) -> FrameResult:
         t0 = _time.perf_counter()
-        frame = Frame(time=time, camera=camera or self.scene.camera, size=(self.settings.width, self.settings.height))
+        frame = Frame(time=time, camera=camera or self.scene.camera, size=self.settings.render_size)
         clock = self.gpu.clock
         clock.reset()
         ran = self.graph.run(frame, self._section) if self.graph is not None else {}
@@ -172,9 +177,10 @@ class Renderer:
         return self.resources[name]
 
     def read_hdr(self) -> np.ndarray:
-        composite = self.pass_named("composite")
-        assert composite is not None
-        return composite.read_hdr()  # type: ignore[attr-defined]
+        """The output image: the composite's, or with ``ssaa`` > 1 its box-filtered downsample."""
+        final = self.pass_named("downsample") or self.pass_named("composite")
+        assert final is not None
+        return final.read_hdr()  # type: ignore[attr-defined]
 
     # --- lifetime ---------------------------------------------------------------------------------------
     def _release_structure(self) -> None:

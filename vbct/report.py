@@ -42,6 +42,7 @@ from vbct.argtypes import (
 )
 from vbct.command_options import add_measure_options, add_scene_options
 from vbct.errors import VbctError
+from vbct.render_options import add_settings_options
 
 log = logging.getLogger(__name__)
 SWEEP_KEYS = ("structures", "voxels", "cones")
@@ -134,6 +135,15 @@ def read_gbuffer(renderer: Any, name: str) -> np.ndarray:
     return np.ascontiguousarray(np.flipud(data))
 
 
+def block_max(image: np.ndarray, k: int) -> np.ndarray:
+    """(H*k, W*k, C) -> (H, W, C), the maximum of each k x k block: a supersampled G-buffer read at the image
+    size, where a pixel any of whose samples is an emitter counts as an emitter pixel."""
+    if k == 1:
+        return image
+    h, w = image.shape[0] // k, image.shape[1] // k
+    return image.reshape(h, k, w, k, -1).max(axis=(1, 3))
+
+
 def surface_mask(emission: np.ndarray, dilate: int = 1) -> np.ndarray:
     """(H, W) bool: pixels that are not emitters, nor within ``dilate`` pixels of one (the reference
     antialiases an emitter's edge over its pixels, the rasterizer does not: those pixels differ by ~L)."""
@@ -185,12 +195,15 @@ class Sweep:
     use_cache: bool = True
     memory_budget: int | None = None  # --memory-budget: bytes, None (unlimited) or AUTO_BUDGET (driver default)
     surfaces: np.ndarray | None = None  # (H, W) non-emitter pixels, from the baseline's G-buffer
+    materials: str = "full"  # --materials: the rasterizer's and the references' (vbct.scene.materials)
+    ssaa: int = 1  # --ssaa: the rasterizer's supersampling (the references are box-filtered already)
 
     def _settings(self, **kw: Any) -> Any:
         from vbct.settings import RenderSettings
 
         return RenderSettings.create(width=self.width, height=self.height, exposure=self.exposure,
-                                     memory_budget=self.memory_budget, **kw)
+                                     memory_budget=self.memory_budget, materials=self.materials, ssaa=self.ssaa,
+                                     **kw)
 
     def references(self) -> References:
         from vbct.reference import render_reference_info
@@ -200,7 +213,8 @@ class Sweep:
             key = "many" if b == "many" else f"b{b}"
             t0 = _time.perf_counter()
             img, m = render_reference_info(self.scene, self.width, self.height, self.spp, b,
-                                           cache_dir=self.cache_dir, use_cache=self.use_cache)
+                                           cache_dir=self.cache_dir, use_cache=self.use_cache,
+                                           materials=self.materials)
             images[key] = img
             meta[key] = {"bounces": b, "spp": self.spp, "variant": m.get("variant"),
                          "integrator": m.get("integrator"), "cache_hit": bool(m.get("cache_hit")),
@@ -231,7 +245,7 @@ class Sweep:
         with self.session.renderer(self.scene, self._settings(structure="none")) as (r, setup_ms, compile_ms):
             m, direct = self._measure(r, setup_ms, compile_ms)
             albedo = self._render_with(r, view="albedo")  # the composite's albedo view: G-buffer albedo, linear
-            self.surfaces = surface_mask(read_gbuffer(r, "g_emission"))
+            self.surfaces = surface_mask(block_max(read_gbuffer(r, "g_emission"), self.ssaa))
         # Fit on surfaces only: emitter pixels (and their antialiased edges) carry no ambient and would
         # dominate the least squares with radiance differences of ~10 in the Cornell box.
         c1 = fit_constant_ambient(refs.images["b1"], direct, albedo, self.surfaces)
@@ -293,6 +307,7 @@ def add_report_parser(subparsers: Any) -> argparse.ArgumentParser:
     p.add_argument("--no-cache", action="store_true", help="always path-trace the references")
     p.add_argument("--out", required=True, metavar="DIR", help="output folder")
     add_memory_budget_option(p)
+    add_settings_options(p)  # --materials (rasterizer and references), --ssaa (rasterizer)
     p.set_defaults(func=run_report, size=None, spp=None, frames=None, warmup=None)  # --quick or DEFAULTS
     return p
 
@@ -319,6 +334,11 @@ def _check_request(args: argparse.Namespace) -> dict[str, list[Any]]:
     w, h = args.size
     if min(w, h) < 16:
         raise VbctError(f"--size {w}x{h}: the report needs at least 16x16 pixels (SSIM's window, FLIP's filters)")
+    from vbct.settings import RenderSettings
+
+    # --ssaa/--materials refused now, not after the references have been path-traced.
+    RenderSettings.create(width=w, height=h, materials=getattr(args, "materials", None) or "full",
+                          ssaa=getattr(args, "ssaa", None) or 1)
     return sweep
 
 
@@ -371,7 +391,8 @@ def run_report(args: argparse.Namespace) -> int:
         sw = Sweep(scene, *args.size, args.spp, session, plan, exposure=args.exposure,
                    cache_dir=Path(args.cache_dir) if getattr(args, "cache_dir", None) else None,
                    use_cache=not getattr(args, "no_cache", False),
-                   memory_budget=getattr(args, "memory_budget", AUTO_BUDGET))
+                   memory_budget=getattr(args, "memory_budget", AUTO_BUDGET),
+                   materials=getattr(args, "materials", None) or "full", ssaa=getattr(args, "ssaa", None) or 1)
         steps.set_postfix_str("references")
         refs = sw.references()
         steps.update(1)
@@ -380,8 +401,9 @@ def run_report(args: argparse.Namespace) -> int:
         steps.update(1)
         rows, images, failed = _run_configs(sw, configs, refs, available, steps)
         report = document("report", scene.name, session.gl, session.clock, size=list(args.size), spp=args.spp,
-                          exposure=args.exposure, plan={"scenario": plan.scenario, "frames": plan.frames,
-                                                        "warmup": plan.warmup}, sweep=sweep, reference=refs.meta,
+                          exposure=args.exposure, materials=sw.materials, ssaa=sw.ssaa,
+                          plan={"scenario": plan.scenario, "frames": plan.frames, "warmup": plan.warmup},
+                          sweep=sweep, reference=refs.meta,
                           baselines=baselines, configs=rows, absent=absent, available_structures=sorted(available),
                           seconds=round(_time.perf_counter() - t_start, 2),
                           files=["report.json", "report.md", "pareto.png", "images.png"])

@@ -110,7 +110,9 @@ def markdown(report: dict[str, Any]) -> str:
              "marked 'many' (unlimited bounces). Indirect RMSE: (image - the same render without its bounce "
              "terms; direct light and the AO-occluded sky stay) vs (ref 1 bounce - ref 0 bounces). RMSE surfaces: "
              "linear RMSE without emitter pixels (and a 1-pixel "
-             "border around them), where the reference's antialiased light edges would dominate.", "",
+             "border around them), where the reference's antialiased light edges would dominate. "
+             f"Materials: {r.get('materials', 'full')} (rasterizer and references); rasterizer supersampling: "
+             f"{r.get('ssaa', 1)}x{r.get('ssaa', 1)} samples a pixel, box-filtered.", "",
              "| configuration | frame ms | build ms | per-pass ms | memory MiB (structure / total) | FLIP | "
              "HDR-FLIP | RMSE | RMSE surfaces | SSIM | indirect RMSE | FLIP many | RMSE many |",
              "|---|---:|---:|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|"]

@@ -15,9 +15,12 @@ from typing import Any
 from vbct.argtypes import AUTO_BUDGET
 from vbct.errors import VbctError
 from vbct.options import Options, flag_of, option
+from vbct.scene.materials import MATERIAL_MODES
 
 TERMS = ("direct", "diffuse", "specular", "ao")
 VIEWS = ("composite", "direct", "diffuse", "specular", "ao", "albedo", "voxels")
+MAX_SSAA = 4  # 16 samples a pixel: past it the K^2 cost buys little against a reference's own noise
+MAX_IMAGE_SIDE = 8192
 TRACED_TERMS = ("diffuse", "specular", "ao")  # the terms the cone tracer computes
 VOXEL_VIEWS = ("diffuse", "specular", "ao", "voxels")  # views that show traced data
 
@@ -43,7 +46,7 @@ def _aliases(cls: type) -> dict[str, str]:
 
 
 @dataclass
-class RenderSettings:
+class RenderSettings(Options):
     width: int = 960
     height: int = 540
     structure: str = "none"  # a registered structure name, or "none"
@@ -59,6 +62,12 @@ class RenderSettings:
     check_finite: bool = True
     memory_budget: int | None = None  # bytes of GPU memory allocations may use (None: unlimited;
     #                                   AUTO_BUDGET = -1: what the driver reports, vbct.gl_memory.budget_for)
+    # Faithful comparisons against the path-traced reference (render and reference alike: vbct.scene.materials).
+    materials: str = option("full", "materials rendered: full, or diffuse (textures and cut-out masks kept, "
+                            "specular and normal maps dropped; the reference follows)", choices=MATERIAL_MODES)
+    ssaa: int = option(1, "supersampling: render K x K samples a pixel and box-filter the linear HDR image "
+                       "down, as the reference's box pixel filter does", lo=1, hi=MAX_SSAA,
+                       why="K^2 cost per pixel pass")
 
     @classmethod
     def create(cls, structure: str = "none", **flat: Any) -> RenderSettings:
@@ -97,9 +106,21 @@ class RenderSettings:
             return (self.view,) if self.view != "voxels" else ("voxels",)
         return tuple(t for t in self.terms if t in TRACED_TERMS)
 
+    @property
+    def render_size(self) -> tuple[int, int]:
+        """The size the pixel passes (G-buffer, direct, cone trace, composite) render at: ssaa x the image."""
+        return self.width * self.ssaa, self.height * self.ssaa
+
     def validate(self) -> None:
-        if not (8 <= self.width <= 8192 and 8 <= self.height <= 8192):
-            raise VbctError(f"image size {self.width}x{self.height} out of range (8..8192 per side)")
+        if not (8 <= self.width <= MAX_IMAGE_SIDE and 8 <= self.height <= MAX_IMAGE_SIDE):
+            raise VbctError(f"image size {self.width}x{self.height} out of range (8..{MAX_IMAGE_SIDE} per side)")
+        if isinstance(self.ssaa, bool) or not isinstance(self.ssaa, int):
+            raise VbctError(f"--ssaa {self.ssaa!r}: must be a whole number from 1 to {MAX_SSAA}")
+        Options.validate(self)  # the option() fields: materials, ssaa
+        if max(self.render_size) > MAX_IMAGE_SIDE:
+            w, h = self.render_size
+            raise VbctError(f"--ssaa {self.ssaa} at {self.width}x{self.height} renders {w}x{h}, over "
+                            f"{MAX_IMAGE_SIDE} per side; use a smaller --ssaa or --size")
         unknown = [t for t in self.terms if t not in TERMS]
         if unknown:
             raise VbctError(f"unknown term(s) {', '.join(unknown)} (choose from {', '.join(TERMS)})")

@@ -128,3 +128,10 @@ class Fullscreen:
 
     def draw(self) -> None:
         self.vao.render(moderngl.TRIANGLES, vertices=3)
+
+
+def read_rgb(texture: moderngl.Texture, size: tuple[int, int]) -> np.ndarray:
+    """An RGBA float32 target as (H, W, 3) float32, row 0 at the top (GL's row 0 is the bottom)."""
+    w, h = size
+    data = np.frombuffer(texture.read(), dtype="f4").reshape(h, w, 4)
+    return np.ascontiguousarray(np.flipud(data[..., :3]))

@@ -41,7 +41,7 @@ class ConeTracePass(RenderPass):
     def __init__(self, ctx: PassContext) -> None:
         super().__init__(ctx.gpu, ctx.scene)
         s = ctx.settings
-        size = (s.width, s.height)
+        size = s.render_size
         mem = ctx.gpu.memory
         self.indirect = mem.texture("lighting", "indirect", size, 4, "f4")
         self.specular = mem.texture("lighting", "specular_indirect", size, 4, "f4")

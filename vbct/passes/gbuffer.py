@@ -58,7 +58,7 @@ class GBufferPass(RenderPass):
     def __init__(self, ctx: PassContext) -> None:
         super().__init__(ctx.gpu, ctx.scene)
         gpu = ctx.gpu
-        self.gbuffer = GBuffer(gpu, (ctx.settings.width, ctx.settings.height))
+        self.gbuffer = GBuffer(gpu, ctx.settings.render_size)
         self.program = gpu.shaders.program("common/scene.vert", "gbuffer.frag")
 
     def execute(self, frame: Frame) -> bool:

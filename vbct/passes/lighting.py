@@ -9,7 +9,8 @@ import moderngl
 import numpy as np
 
 from vbct.gpu_scene import set_uniforms
-from vbct.passes.base import Frame, Fullscreen, PassContext, RenderPass
+from vbct.passes.base import Frame, Fullscreen, PassContext, RenderPass, read_rgb
+from vbct.passes.downsample import SUPERSAMPLED
 from vbct.settings import TERMS, VIEWS
 from vbct.units import Units
 
@@ -23,7 +24,7 @@ class DirectLightingPass(RenderPass):
 
     def __init__(self, ctx: PassContext) -> None:
         super().__init__(ctx.gpu, ctx.scene)
-        size = (ctx.settings.width, ctx.settings.height)
+        size = ctx.settings.render_size
         self.target = ctx.gpu.memory.texture("lighting", "direct", size, 4, "f4")
         self.target.filter = (moderngl.NEAREST, moderngl.NEAREST)
         self.fbo = ctx.gpu.memory.framebuffer("lighting", [self.target])
@@ -48,10 +49,12 @@ class CompositePass(RenderPass):
     def __init__(self, ctx: PassContext) -> None:
         super().__init__(ctx.gpu, ctx.scene)
         s = ctx.settings
-        self.size = (s.width, s.height)
+        self.size = s.render_size
         self.traced = bool(s.traced_terms)
         self.reads = ("gbuffer", "direct", "indirect", "specular") if self.traced else ("gbuffer", "direct")
-        self.target = ctx.gpu.memory.texture("lighting", "hdr", self.size, 4, "f4")
+        # Supersampled (ssaa > 1): the downsample pass (vbct/passes/downsample.py) makes ``hdr`` from this.
+        self.writes = ("hdr",) if s.ssaa == 1 else (SUPERSAMPLED,)
+        self.target = ctx.gpu.memory.texture("lighting", self.writes[0], self.size, 4, "f4")
         self.fbo = ctx.gpu.memory.framebuffer("lighting", [self.target])
         self.quad = Fullscreen(ctx.gpu, "composite.frag")
         self.black = ctx.gpu.memory.texture("lighting", "black", (1, 1), 4, "f4", data=np.zeros(4, "f4").tobytes())
@@ -77,11 +80,9 @@ class CompositePass(RenderPass):
                      u_terms=tuple(float(t in self.terms) for t in TERMS), u_has_indirect=int(indirect is not None),
                      u_view=VIEW_IDS[self.view])
         self.quad.draw()
-        frame.write("hdr", self.target)
+        frame.write(self.writes[0], self.target)
         return True
 
     def read_hdr(self) -> np.ndarray:
-        """The linear HDR image, (H, W, 3) float32, row 0 at the top."""
-        w, h = self.size
-        data = np.frombuffer(self.target.read(), dtype="f4").reshape(h, w, 4)
-        return np.ascontiguousarray(np.flipud(data[..., :3]))
+        """The linear HDR image at the render size, (H, W, 3) float32, row 0 at the top."""
+        return read_rgb(self.target, self.size)

@@ -8,6 +8,7 @@ PassContext, plus one line in SHARED_PASSES.
 from __future__ import annotations
 
 from vbct.passes.conetrace import ConeTracePass
+from vbct.passes.downsample import DownsamplePass
 from vbct.passes.gbuffer import GBufferPass
 from vbct.passes.lighting import CompositePass, DirectLightingPass
 from vbct.passes.motion import MotionPass
@@ -20,4 +21,5 @@ SHARED_PASSES: list[type] = [
     DirectLightingPass,
     ConeTracePass,
     CompositePass,
+    DownsamplePass,
 ]
