@@ -24,6 +24,7 @@ SKIP_BUDGET: dict[str, ExpectedSkip] = {
     "tests/test_report.py": ExpectedSkip(REFERENCE, 1, in_ci=False),
     "tests/test_report_absent.py": ExpectedSkip(REFERENCE, 1, in_ci=False),
     "tests/test_brdf_reference.py": ExpectedSkip(REFERENCE, 1, in_ci=False),
+    "tests/test_materials_reference.py": ExpectedSkip(REFERENCE, 1, in_ci=False),
     "tests/test_vct_vs_reference.py": ExpectedSkip(REFERENCE, 1, in_ci=False),
     "tests/test_cli.py::test_reference_command": ExpectedSkip(REFERENCE, 1, in_ci=False),
     "tests/test_metrics.py::*": ExpectedSkip(REFERENCE, 3, in_ci=False),
