@@ -76,7 +76,7 @@ def test_ssaa_edge_error_against_the_analytic_coverage_drops(gpu: Gpu) -> None:
     of at most 1/K of the band, so the pixel's error is at most about 1/K: bounds 0.5x (K = 2) and 0.25x (K = 4)
     of the K = 1 error; measured 0.29x and 0.094x (RMSE 0.074, 0.024). Away from the edge every pixel is exactly
     0 or 1 at every K (the resolve adds no error). A half-pixel offset in the resolve (or in this analytic model)
-    leaves K = 4 near 0.5 of a pixel's error and fails."""
+    fails: the K = 4 image against the coverage shifted by half a pixel has RMSE 0.35."""
     exact = analytic_coverage(EDGE_SIZE)
     edge = (exact > 1e-3) & (exact < 1.0 - 1e-3)
     assert edge.sum() >= EDGE_SIZE  # at least one per row
@@ -101,3 +101,27 @@ def test_ssaa_is_validated(gpu: Gpu) -> None:
     with pytest.raises(VbctError, match="--ssaa 4 at 4096x64 renders 16384x256, over 8192 per side"):
         RenderSettings.create(ssaa=4, width=4096, height=64)
     assert RenderSettings.create(ssaa=3, width=40, height=20).render_size == (120, 60)
+
+
+def test_ssaa_and_materials_on_the_command_line(tmp_path, capsys) -> None:
+    """`vbct render --ssaa 2 --materials diffuse` writes the image at the requested size and records both
+    settings; a bad K is one line and exit 2 in render and bench (before any work), as is a bad material mode."""
+    import json
+
+    from vbct.cli import main
+
+    out = tmp_path / "r.json"
+    rc = main(["render", "--scene", "plane", "--size", "24x16", "--out", "", "--hdr", str(tmp_path / "r.npy"),
+               "--json", str(out), "--ssaa", "2", "--materials", "diffuse", "--structure", "none"])
+    assert rc == 0
+    assert np.load(tmp_path / "r.npy").shape == (16, 24, 3)
+    settings = json.loads(out.read_text())["settings"]
+    assert (settings["ssaa"], settings["materials"]) == (2, "diffuse")
+    capsys.readouterr()
+    for argv in (["render", "--scene", "plane", "--size", "16x16", "--out", "", "--ssaa", "5"],
+                 ["bench", "--scene", "plane", "--quick", "--out", str(tmp_path / "b"), "--ssaa", "0"]):
+        assert main(argv) == 2
+        err = capsys.readouterr().err.strip().splitlines()
+        assert len(err) == 1 and "--ssaa" in err[0] and "use 1 to 4" in err[0], err
+    assert main(["render", "--scene", "plane", "--materials", "shiny"]) == 2
+    assert "invalid choice: 'shiny'" in capsys.readouterr().err
