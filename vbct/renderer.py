@@ -24,6 +24,7 @@ from vbct.gpu_scene import GpuScene
 from vbct.graph import RenderGraph
 from vbct.passes.base import Frame, PassContext, RenderPass
 from vbct.passes.pipeline import SHARED_PASSES
+from vbct.scene.materials import with_materials
 from vbct.scene.model import Camera, Scene
 from vbct.settings import RenderSettings
 
@@ -63,10 +64,7 @@ class Renderer:
     def __init__(self, scene: Scene, settings: RenderSettings | None = None, gpu: Gpu | None = None) -> None:
         self.settings = settings or RenderSettings()
         self.settings.validate()
-        from vbct.scene.materials import with_materials
-
-        self.loaded_scene = scene  # as given; ``scene`` is what is rendered (``--materials``)
-        self.scene = with_materials(scene, self.settings.materials)
+        self.scene = with_materials(scene, self.settings.materials)  # what is rendered (``--materials``)
         self._own_gpu = gpu is None
         # A context of our own becomes current; whoever's context was current gets it back at release.
         self._previous_context = current_egl_context() if gpu is None else None
