@@ -105,7 +105,9 @@ def test_ssaa_is_validated(gpu: Gpu) -> None:
 
 def test_ssaa_and_materials_on_the_command_line(tmp_path, capsys) -> None:
     """`vbct render --ssaa 2 --materials diffuse` writes the image at the requested size and records both
-    settings; a bad K is one line and exit 2 in render and bench (before any work), as is a bad material mode."""
+    settings; a bad K (0 included) is one line and exit 2 in render, bench and report (before any work), as is a
+    bad material mode."""
+    import importlib.util
     import json
 
     from vbct.cli import main
@@ -118,8 +120,11 @@ def test_ssaa_and_materials_on_the_command_line(tmp_path, capsys) -> None:
     settings = json.loads(out.read_text())["settings"]
     assert (settings["ssaa"], settings["materials"]) == (2, "diffuse")
     capsys.readouterr()
-    for argv in (["render", "--scene", "plane", "--size", "16x16", "--out", "", "--ssaa", "5"],
-                 ["bench", "--scene", "plane", "--quick", "--out", str(tmp_path / "b"), "--ssaa", "0"]):
+    commands = [["render", "--scene", "plane", "--size", "16x16", "--out", "", "--ssaa", "5"],
+                ["bench", "--scene", "plane", "--quick", "--out", str(tmp_path / "b"), "--ssaa", "0"]]
+    if all(importlib.util.find_spec(m) for m in ("mitsuba", "flip_evaluator", "skimage", "matplotlib")):
+        commands.append(["report", "--scene", "plane", "--quick", "--out", str(tmp_path / "q"), "--ssaa", "0"])
+    for argv in commands:
         assert main(argv) == 2
         err = capsys.readouterr().err.strip().splitlines()
         assert len(err) == 1 and "--ssaa" in err[0] and "use 1 to 4" in err[0], err

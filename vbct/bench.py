@@ -171,10 +171,10 @@ def run_bench(args: argparse.Namespace) -> int:
     plan = Plan(args.scenario, args.frames, args.warmup)
     motion(scene, plan.scenario)  # a scenario the scene cannot play is an error before any work
     configs = [(s, n) for s in structures for n in args.voxels]
-    from vbct.options import given
+    from vbct.render_options import settings_given
     from vbct.settings import RenderSettings
 
-    changes = given(args, [RenderSettings], only=("materials", "ssaa"))
+    changes = settings_given(args)
     RenderSettings.create(width=args.size[0], height=args.size[1], **changes)  # refused before any work
     runs = []
     with Session() as session:

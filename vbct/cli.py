@@ -34,6 +34,7 @@ from vbct.render_options import (
     add_settings_options,
     add_strict_option,
     render_settings,
+    settings_given,
 )
 
 MIB = 1024 * 1024
@@ -176,7 +177,7 @@ def cmd_reference(args: argparse.Namespace) -> int:
     t0 = time.perf_counter()
     img, meta = render_reference_info(scene, w, h, args.spp, args.bounces, seed=args.seed, time=args.time,
                                       cache_dir=Path(args.cache_dir) if args.cache_dir else None,
-                                      use_cache=not args.no_cache, materials=args.materials or "full")
+                                      use_cache=not args.no_cache, **settings_given(args, only=("materials",)))
     seconds = time.perf_counter() - t0
     write_atomic_path(out, lambda tmp: save_hdr(tmp, img))
     outputs = [str(out)]

@@ -98,3 +98,11 @@ def add_settings_options(p: argparse.ArgumentParser, only: tuple[str, ...] = ("m
     from vbct.settings import RenderSettings
 
     add_arguments(p, [RenderSettings], only=only)
+
+
+def settings_given(args: argparse.Namespace, only: tuple[str, ...] = ("materials", "ssaa")) -> dict[str, Any]:
+    """The RenderSettings flags of ``add_settings_options`` that the user gave (absent: the field's default)."""
+    from vbct.options import given
+    from vbct.settings import RenderSettings
+
+    return given(args, [RenderSettings], only=only)

@@ -42,7 +42,7 @@ from vbct.argtypes import (
 )
 from vbct.command_options import add_measure_options, add_scene_options
 from vbct.errors import VbctError
-from vbct.render_options import add_settings_options
+from vbct.render_options import add_settings_options, settings_given
 
 log = logging.getLogger(__name__)
 SWEEP_KEYS = ("structures", "voxels", "cones")
@@ -337,8 +337,7 @@ def _check_request(args: argparse.Namespace) -> dict[str, list[Any]]:
     from vbct.settings import RenderSettings
 
     # --ssaa/--materials refused now, not after the references have been path-traced.
-    RenderSettings.create(width=w, height=h, materials=getattr(args, "materials", None) or "full",
-                          ssaa=getattr(args, "ssaa", None) or 1)
+    RenderSettings.create(width=w, height=h, **settings_given(args))
     return sweep
 
 
@@ -391,8 +390,7 @@ def run_report(args: argparse.Namespace) -> int:
         sw = Sweep(scene, *args.size, args.spp, session, plan, exposure=args.exposure,
                    cache_dir=Path(args.cache_dir) if getattr(args, "cache_dir", None) else None,
                    use_cache=not getattr(args, "no_cache", False),
-                   memory_budget=getattr(args, "memory_budget", AUTO_BUDGET),
-                   materials=getattr(args, "materials", None) or "full", ssaa=getattr(args, "ssaa", None) or 1)
+                   memory_budget=getattr(args, "memory_budget", AUTO_BUDGET), **settings_given(args))
         steps.set_postfix_str("references")
         refs = sw.references()
         steps.update(1)
