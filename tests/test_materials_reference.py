@@ -7,9 +7,9 @@ from __future__ import annotations
 import re
 
 import numpy as np
-import pytest
+from optional_deps import require_mitsuba
 
-mi = pytest.importorskip("mitsuba", reason="Mitsuba 3 not installed (pip install 'vbct[reference]')")
+mi = require_mitsuba()
 
 from material_scenes import lambert_floor, strip_masks, strips_scene  # noqa: E402
 from test_shading import SIZE, floor_points  # noqa: E402
