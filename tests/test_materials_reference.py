@@ -7,6 +7,7 @@ from __future__ import annotations
 import re
 
 import numpy as np
+import pytest
 from optional_deps import require_mitsuba
 
 mi = require_mitsuba()
@@ -73,3 +74,33 @@ def test_diffuse_reference_is_the_lambert_floor_and_keeps_the_hole(tmp_path) -> 
     diffuse_scene = with_materials(scene, "diffuse")
     assert reference.reference_cache_key(scene, SIZE, SIZE, 4, 0) != \
         reference.reference_cache_key(diffuse_scene, SIZE, SIZE, 4, 0)
+
+
+def test_report_with_diffuse_materials_and_ssaa(tmp_path) -> None:
+    """`vbct report --materials diffuse --ssaa 2` on a tiny Cornell sweep: the references are path-traced with
+    diffuse materials (their cache sidecars say so), every row renders, both settings are recorded, and the
+    emitter mask taken from the supersampled G-buffer still removes the light (RMSE surfaces < RMSE)."""
+    import argparse
+    import glob
+    import json
+
+    for extra in ("matplotlib", "flip_evaluator", "skimage"):  # the report's other '[reference]' extras
+        pytest.importorskip(extra)
+    from vbct.report import add_report_parser, run_report
+
+    p = argparse.ArgumentParser(prog="vbct")
+    add_report_parser(p.add_subparsers(dest="command"))
+    out = tmp_path / "rep"
+    args = p.parse_args(["report", "--scene", "cornell", "--size", "32x32", "--spp", "4", "--frames", "1",
+                         "--warmup", "0", "--sweep", "structures=dense", "voxels=16", "cones=4", "--materials",
+                         "diffuse", "--ssaa", "2", "--cache-dir", str(tmp_path / "cache"), "--out", str(out)])
+    assert run_report(args) == 0
+    report = json.loads((out / "report.json").read_text())
+    assert (report["materials"], report["ssaa"]) == ("diffuse", 2)
+    sidecars = [json.loads(open(f).read()) for f in glob.glob(str(tmp_path / "cache" / "*.json"))]
+    assert len(sidecars) == 3 and all(m["materials"] == "diffuse" for m in sidecars)
+    rows = [*report["baselines"].values(), *report["configs"]]
+    assert all(r.get("status", "ok") == "ok" for r in rows)
+    for r in rows:
+        assert 0.0 < r["rmse_surfaces"] < r["rmse"], r["name"]
+    assert "supersampling: 2x2" in (out / "report.md").read_text()
