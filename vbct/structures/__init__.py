@@ -17,7 +17,7 @@ from vbct.structures.settings import ClipmapSettings, DenseSettings, SvoSettings
 
 register(StructureSpec("dense", "vbct.structures.dense:DenseStructure", DenseSettings, "structures/dense.glsl",
                        "one N^3 RGBA16F 3D texture over the scene bounds with a mip chain", "tab:blue",
-                       (Variant("dense-aniso", "dense", {"anisotropic": True}, "tab:cyan"),)))
+                       (Variant("dense-aniso", "dense", {"voxel_model": "crassin"}, "tab:cyan"),)))
 register(StructureSpec("clipmap", "vbct.structures.clipmap:ClipmapStructure", ClipmapSettings,
                        "structures/clipmap.glsl", "L nested N^3 levels centred on the camera, toroidally updated",
                        "tab:orange"))

@@ -46,10 +46,12 @@ class DenseStructure(LatticeStructure):
         self.n = n
         self.levels = int(math.log2(n)) + 1
         size = (n, n, n)
-        self.voxelizer = Voxelizer(gpu, scene, self.config.coverage)
+        self.model = self.config.model()
+        self.coverage = self.config.coverage_used()
+        self.voxelizer = Voxelizer(gpu, scene, self.coverage)
         self.counters = Counters(gpu, self.name, "counters")
         self.accumulators = VoxelAccumulators(gpu, self.name, size, scene_has_injected_emission(scene))
-        self.shading = VoxelShading(gpu, scene, self.name, size, self.config.coverage, self.accumulators)
+        self.shading = VoxelShading(gpu, scene, self.name, size, self.coverage, self.accumulators)
         self.radiance = gpu.memory.texture3d(self.name, "radiance", size, 4, "f2", mipmap_levels=self.levels)
         self.radiance.filter = (moderngl.LINEAR_MIPMAP_LINEAR, moderngl.LINEAR)
         self.sampler = gpu.memory.sampler(self.name, filter=(moderngl.LINEAR_MIPMAP_LINEAR, moderngl.LINEAR),
@@ -61,7 +63,7 @@ class DenseStructure(LatticeStructure):
                                                repeat_x=False, repeat_y=False, repeat_z=False)
         self.mipmap_program = gpu.shaders.compute("dense_mipmap.comp")
         # Optional 6-direction anisotropic mips (levels >= 1 per travel direction), see dense_mipmap.comp.
-        self.anisotropic = bool(self.config.anisotropic)
+        self.anisotropic = self.model == "crassin"
         self.directional: list[moderngl.Texture3D] = []
         if self.anisotropic and n >= 2:
             half = (n // 2, n // 2, n // 2)
@@ -109,8 +111,8 @@ class DenseStructure(LatticeStructure):
 
     def stats(self) -> dict[str, Any]:
         return {"voxels": self.n, "levels": self.levels, "voxel_size": self.voxel_size(),
-                "anisotropic": bool(self.directional),
-                "coverage": self.config.coverage, "work": dict(self.work)}
+                "anisotropic": bool(self.directional), "voxel_model": self.model,
+                "coverage": self.coverage, "work": dict(self.work)}
 
     # --- passes -------------------------------------------------------------------------------------
     def _object_box(self, index: int, time: float) -> Box:

@@ -7,9 +7,14 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from vbct.errors import VbctError
 from vbct.options import Options, option
 
 COVERAGES = ("binary", "msaa", "conservative")
+# isotropic: the thesis (one radiance per voxel, box-filtered mips); crassin: Crassin 2011, directions only above
+# the leaves (six mip chains from an isotropic level 0); directional: VXGI / Panteleev 2014, six faces from
+# level 0 up (face f holds the radiance leaving the voxel towards e_f).
+VOXEL_MODELS = ("isotropic", "crassin", "directional")
 
 
 def _anchor(text: str) -> tuple[float, float, float]:
@@ -39,7 +44,28 @@ class LatticeSettings(Options):
 class DenseSettings(LatticeSettings):
     voxels: int = option(128, "lattice resolution N (N^3 voxels; the SVO's leaves, one clipmap level)",
                          lo=8, hi=512, power_of_two=True, why="the dense grid's mip chain")
-    anisotropic: bool = option(False, "dense: 6-direction anisotropic mips (walls stay opaque at coarse levels)")
+    coverage: str | None = option(None, "voxel coverage of the voxelizer (default: conservative for --voxel-model "
+                                  "directional, msaa otherwise)", choices=COVERAGES)
+    voxel_model: str = option("isotropic", "dense: what a voxel stores -- one radiance (isotropic, the thesis), "
+                              "six directions above level 0 (crassin) or six faces from level 0 (directional)",
+                              choices=VOXEL_MODELS)
+    anisotropic: bool = option(False, "deprecated: the same as --voxel-model crassin")
+
+    def validate(self) -> None:
+        super().validate()
+        if self.anisotropic and self.voxel_model not in ("isotropic", "crassin"):
+            raise VbctError(f"--anisotropic is --voxel-model crassin; it contradicts --voxel-model {self.voxel_model}")
+
+    def model(self) -> str:
+        """The voxel model in effect (the deprecated ``anisotropic`` flag means crassin)."""
+        return "crassin" if self.anisotropic else self.voxel_model
+
+    def coverage_used(self) -> str:
+        """The coverage in effect: directional voxels default to conservative coverage, since msaa leaves 48 %
+        holes on a 45-degree plane and cones slip between diagonal voxels however the faces are stored."""
+        if self.coverage is not None:
+            return self.coverage
+        return "conservative" if self.model() == "directional" else "msaa"
 
 
 @dataclass
