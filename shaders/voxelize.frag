@@ -35,6 +35,26 @@ uniform uint u_capacity;
 layout(std430, binding = 2) writeonly buffer FragmentList { uvec4 fragments[]; };
 #endif
 
+#if defined(VOXELIZE_ACCUMULATE) && defined(ACC_DIRECTIONAL)
+vec3 frag_normal;  // the fragment's unit normal (the directional sums need it unquantised, see face_sums)
+
+// Per face f facing n (c = n . e_f > 0): the face's weight and the normal's two other components, times c
+// (common/voxel_accumulators.glsl). A fragment feeds at most three faces; the two sides of a two-sided
+// material are two calls (n and -n).
+void face_sums(ivec3 t, vec3 n, uint weight) {
+    for (int a = 0; a < 3; ++a) {
+        float c = abs(n[a]);
+        uint q = uint(round(255.0 * c));
+        if (q == 0u) continue;
+        int f = 2 * a + (n[a] < 0.0 ? 1 : 0);
+        int t1 = int(round(255.0 * c * n[(a + 1) % 3])), t2 = int(round(255.0 * c * n[(a + 2) % 3]));
+        acc_add(ACC_FACE(f, 0), t, amount(q * weight));
+        acc_add(ACC_FACE(f, 1), t, amount(uint(t1) * weight));
+        acc_add(ACC_FACE(f, 2), t, amount(uint(t2) * weight));
+    }
+}
+#endif
+
 ivec3 from_projection(ivec3 q, int axis) {
     return axis == 0 ? q.zxy : (axis == 1 ? q.yzx : q);
 }
@@ -45,7 +65,20 @@ void emit(ivec3 voxel, uvec3 albedo, uvec3 normal, uvec3 emission, uint weight, 
     if (any(lessThan(vec3(voxel) + 1.0, u_clip_min + 1e-4)) || any(greaterThan(vec3(voxel), u_clip_max - 1e-4)))
         return;
     atomicAdd(counters[0], 1u);
-#if defined(VOXELIZE_ACCUMULATE)
+#if defined(VOXELIZE_ACCUMULATE) && defined(ACC_DIRECTIONAL)
+    ivec3 t = storage_texel(voxel);
+    acc_add(ACC_ALBEDO_R, t, amount(albedo.r * weight));
+    acc_add(ACC_ALBEDO_G, t, amount(albedo.g * weight));
+    acc_add(ACC_ALBEDO_B, t, amount(albedo.b * weight));
+    acc_add(ACC_WEIGHT, t, amount(weight));
+    face_sums(t, frag_normal, weight);
+    if (two_sided != 0u) face_sums(t, -frag_normal, weight);  // a two-sided material faces both ways
+#if ACC_CHANNELS > ACC_EMISSION_FIRST
+    acc_add(ACC_EMISSION_R, t, amount(emission.r * weight));
+    acc_add(ACC_EMISSION_G, t, amount(emission.g * weight));
+    acc_add(ACC_EMISSION_B, t, amount(emission.b * weight));
+#endif
+#elif defined(VOXELIZE_ACCUMULATE)
     ivec3 t = storage_texel(voxel);
     acc_add(ACC_ALBEDO_R, t, amount(albedo.r * weight));
     acc_add(ACC_ALBEDO_G, t, amount(albedo.g * weight));
@@ -94,6 +127,9 @@ void main() {
         len = length(n);
     }
     n /= len;
+#if defined(VOXELIZE_ACCUMULATE) && defined(ACC_DIRECTIONAL)
+    frag_normal = n;
+#endif
     uvec3 qa = uvec3(round(clamp(albedo.rgb, 0.0, 1.0) * 255.0));
     uvec3 qn = uvec3(round((n * 0.5 + 0.5) * 255.0));
     uvec3 qe = uvec3(round(clamp(material_injected_emission(g_material) / u_emission_scale, 0.0, 1.0) * 255.0));

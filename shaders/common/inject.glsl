@@ -4,6 +4,24 @@
 // take light from both sides), Lambert reflection of the voxel's albedo, plus emission. Returns premultiplied
 // radiance * radiance_scale (fp16 keeps full precision for any light level; clamped below fp16's maximum,
 // never Inf) and the opacity. Needs common/brdf.glsl and common/lights.glsl.
+// The one shadowed light lookup of injection: light i at P on a surface of normal N, the shadow lookup offset
+// along N by `offset` world units; E is the irradiance on a surface facing the light (the caller applies
+// max(dot(N, L), 0)). Every injection (isotropic voxels, directional faces, SVO leaves) goes through here.
+void inject_light(int i, vec3 P, vec3 N, float offset, out vec3 L, out vec3 E) {
+    light_incident(i, P + N * offset, N, 0.0, L, E);
+}
+
+// Irradiance of every light on a one-sided surface of unit normal n at P (a directional voxel face).
+vec3 inject_irradiance(vec3 P, vec3 n, float offset) {
+    vec3 E_total = vec3(0.0);
+    for (int i = 0; i < light_count(); ++i) {
+        vec3 L, E;
+        inject_light(i, P, n, offset, L, E);
+        E_total += E * max(dot(n, L), 0.0);
+    }
+    return E_total;
+}
+
 vec4 inject_voxel(vec3 P, vec4 albedo_opacity, vec4 normal_two_sided, vec3 emission, float voxel_size,
                   float bias_voxels, float radiance_scale) {
     vec3 n = normal_two_sided.xyz * 2.0 - 1.0;
@@ -15,7 +33,7 @@ vec4 inject_voxel(vec3 P, vec4 albedo_opacity, vec4 normal_two_sided, vec3 emiss
         vec3 L, E;
         vec3 Nl = n;
         if (two_sided && dot(Nl, i < u_has_sun ? u_sun_dir : u_point_position[i - u_has_sun].xyz - P) < 0.0) Nl = -Nl;
-        light_incident(i, P + Nl * (bias_voxels * voxel_size), Nl, 0.0, L, E);
+        inject_light(i, P, Nl, bias_voxels * voxel_size, L, E);
         E_total += E * max(dot(Nl, L), 0.0);
     }
     vec3 radiance = albedo_opacity.rgb / PI * E_total + emission;

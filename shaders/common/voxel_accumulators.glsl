@@ -4,6 +4,28 @@
 // between runs, and subtractable (a moving object's old contribution is removed with the same values).
 // Overflow bound: MAX_WEIGHT_PER_VOXEL (common/voxel_weight.glsl).
 #include "common/voxel_weight.glsl"
+#ifdef ACC_DIRECTIONAL
+// Directional voxels (VXGI): shared coverage-weighted albedo and coverage, then per face f (+x -x +y -y +z -z)
+// three sums over the fragments facing it, each fragment weighted by w * c with c = max(0, n . e_f):
+//   ACC_FACE(f, 0) = sum round(255 c) w               (the face's weight)
+//   ACC_FACE(f, 1) = sum round(255 c n_b) w, ACC_FACE(f, 2) = sum round(255 c n_c) w   (b, c = the next axes)
+// (signed, modular: the host and the shaders read them as int). The face's mean normal is
+// (sqrt(W^2 - T1^2 - T2^2), T1, T2) in (a, b, c) order: exact for a voxel holding one plane, three channels
+// per face instead of four. 22 channels (25 with emission) in four images: channels 0..15 in two 2x2x2-tiled
+// images, 16..21 in a 2x3x1-tiled one, emission along z of a fourth (vbct/structures/lattice.py).
+#define ACC_ALBEDO_R 0
+#define ACC_ALBEDO_G 1
+#define ACC_ALBEDO_B 2
+#define ACC_WEIGHT 3
+#define ACC_FACE(f, k) (4 + 3 * (f) + (k))
+#define ACC_EMISSION_R 22
+#define ACC_EMISSION_G 23
+#define ACC_EMISSION_B 24
+#define ACC_EMISSION_FIRST 22
+#ifndef ACC_CHANNELS
+#define ACC_CHANNELS 22
+#endif
+#else
 #define ACC_ALBEDO_R 0
 #define ACC_ALBEDO_G 1
 #define ACC_ALBEDO_B 2
@@ -16,8 +38,11 @@
 #define ACC_EMISSION_G 9
 #define ACC_EMISSION_B 10
 
+#define ACC_EMISSION_FIRST 8
 #ifndef ACC_CHANNELS
 #define ACC_CHANNELS 8
+#endif
+
 #endif
 
 #ifdef ACC_WRITE
@@ -30,26 +55,46 @@
 // c>>2) (2x2x2 tiles), the emission channels 8..10 in u_acc_emission at t + u_acc_tile * (0, 0, c-8).
 // Image units 0 and 1 (vbct/passes/voxelize.py).
 layout(r32ui, binding = 0) uniform ACC_QUALIFIER uimage3D u_acc;
-#if ACC_CHANNELS > 8
+#ifdef ACC_DIRECTIONAL
+layout(r32ui, binding = 1) uniform ACC_QUALIFIER uimage3D u_acc_faces;
+layout(r32ui, binding = 2) uniform ACC_QUALIFIER uimage3D u_acc_faces2;
+#if ACC_CHANNELS > ACC_EMISSION_FIRST
+layout(r32ui, binding = 3) uniform ACC_QUALIFIER uimage3D u_acc_emission;
+#endif
+#elif ACC_CHANNELS > 8
 layout(r32ui, binding = 1) uniform ACC_QUALIFIER uimage3D u_acc_emission;
 #endif
 uniform ivec3 u_acc_tile;  // one channel's tile: the storage size
 
 ivec3 acc_texel(int c, ivec3 t) {
+#ifdef ACC_DIRECTIONAL
+    if (c >= ACC_EMISSION_FIRST) return t + ivec3(0, 0, u_acc_tile.z * (c - ACC_EMISSION_FIRST));
+    if (c >= 16) return t + u_acc_tile * ivec3((c - 16) & 1, (c - 16) >> 1, 0);
+    return t + u_acc_tile * ivec3(c & 1, (c >> 1) & 1, (c >> 2) & 1);
+#else
     return c < 8 ? t + u_acc_tile * ivec3(c & 1, (c >> 1) & 1, c >> 2) : t + ivec3(0, 0, u_acc_tile.z * (c - 8));
+#endif
 }
 
 #ifdef ACC_WRITE
 void acc_add(int c, ivec3 t, uint value) {
-#if ACC_CHANNELS > 8
-    if (c >= 8) { imageAtomicAdd(u_acc_emission, acc_texel(c, t), value); return; }
+#if ACC_CHANNELS > ACC_EMISSION_FIRST
+    if (c >= ACC_EMISSION_FIRST) { imageAtomicAdd(u_acc_emission, acc_texel(c, t), value); return; }
+#endif
+#ifdef ACC_DIRECTIONAL
+    if (c >= 16) { imageAtomicAdd(u_acc_faces2, acc_texel(c, t), value); return; }
+    if (c >= 8) { imageAtomicAdd(u_acc_faces, acc_texel(c, t), value); return; }
 #endif
     imageAtomicAdd(u_acc, acc_texel(c, t), value);
 }
 #else
 uint acc_load(int c, ivec3 t) {
-#if ACC_CHANNELS > 8
-    if (c >= 8) return imageLoad(u_acc_emission, acc_texel(c, t)).r;
+#if ACC_CHANNELS > ACC_EMISSION_FIRST
+    if (c >= ACC_EMISSION_FIRST) return imageLoad(u_acc_emission, acc_texel(c, t)).r;
+#endif
+#ifdef ACC_DIRECTIONAL
+    if (c >= 16) return imageLoad(u_acc_faces2, acc_texel(c, t)).r;
+    if (c >= 8) return imageLoad(u_acc_faces, acc_texel(c, t)).r;
 #endif
     return imageLoad(u_acc, acc_texel(c, t)).r;
 }

@@ -4,6 +4,10 @@
 // DENSE_ANISOTROPIC: levels >= 1 also exist per travel direction (u_dense_dir[0..5] = +x -x +y -y +z -z,
 // whose level 0 is the global level 1); a sample blends the three faces the cone looks through, weighted by
 // the squared direction components, and fades from the isotropic level 0 to them between lod 0 and 1.
+// DENSE_FACES: directional voxels (common/voxel_faces.glsl). u_dense_radiance is the face atlas (3N x 2N x N);
+// a sample reads the three faces the cone looks at, weighted by d_x^2, d_y^2, d_z^2, each clamped half a
+// texel (of the coarser of the two mip levels it blends) inside its face block so no face bleeds into
+// another. The face triple and weights are fixed per cone (initTraceState).
 uniform sampler3D u_dense_radiance;
 uniform vec3 u_dense_origin;
 uniform float u_dense_extent;
@@ -13,15 +17,48 @@ uniform float u_dense_max_lod;
 uniform sampler3D u_dense_dir[6];
 #endif
 
+#ifdef DENSE_FACES
+#include "common/voxel_faces.glsl"
+struct TraceState { vec3 direction; vec3 weights; vec2 block_x; vec2 block_y; vec2 block_z; };
+
+void initTraceState(inout TraceState s, vec3 origin, vec3 direction) {
+    s.direction = direction;
+    vec3 w = direction * direction;
+    s.weights = w / max(w.x + w.y + w.z, 1e-12);
+    s.block_x = vec2(face_block(face_seen(0, direction.x)).xy);
+    s.block_y = vec2(face_block(face_seen(1, direction.y)).xy);
+    s.block_z = vec2(face_block(face_seen(2, direction.z)).xy);
+}
+
+vec4 sampleFaces(TraceState s, vec3 uvw, float lod) {
+    float coarse = min(floor(lod) + 1.0, u_dense_max_lod);
+    float half_texel = 0.5 * exp2(coarse) * u_dense_voxel / u_dense_extent;
+    vec3 c = clamp(uvw, vec3(half_texel), vec3(1.0 - half_texel));
+    vec4 x = textureLod(u_dense_radiance, vec3((s.block_x + c.xy) / FACE_ATLAS_BLOCKS, c.z), lod);
+    vec4 y = textureLod(u_dense_radiance, vec3((s.block_y + c.xy) / FACE_ATLAS_BLOCKS, c.z), lod);
+    vec4 z = textureLod(u_dense_radiance, vec3((s.block_z + c.xy) / FACE_ATLAS_BLOCKS, c.z), lod);
+    // Outside the volume the faces fade to zero within one texel of the sampled level (a zero border, as the
+    // isotropic texture's border colour gives; a clamped edge showed a whole coarse face to cones that had
+    // already left the volume).
+    float fine_half = 0.5 * exp2(floor(lod)) * u_dense_voxel / u_dense_extent;
+    vec3 outside = max(max(fine_half - uvw, uvw - (1.0 - fine_half)), 0.0);
+    vec3 fade = clamp(1.0 - outside / (2.0 * fine_half), 0.0, 1.0);
+    return (fade.x * fade.y * fade.z) * (s.weights.x * x + s.weights.y * y + s.weights.z * z);
+}
+#else
 struct TraceState { vec3 direction; };
 
 void initTraceState(inout TraceState s, vec3 origin, vec3 direction) { s.direction = direction; }
+#endif
 
 float voxelSizeAt(vec3 worldPos) { return u_dense_voxel; }  // the same everywhere
 
 vec4 sampleVoxels(inout TraceState s, vec3 worldPos, float diameter) {
     vec3 uvw = (worldPos - u_dense_origin) / u_dense_extent;
     float lod = clamp(log2(max(diameter / u_dense_voxel, 1.0)), 0.0, u_dense_max_lod);
+#ifdef DENSE_FACES
+    return sampleFaces(s, uvw, floor(lod));
+#endif
 #ifdef DENSE_ANISOTROPIC
     if (lod > 0.0) {
         vec3 d = s.direction, w = d * d;

@@ -23,6 +23,8 @@ from vbct.gl import Gpu
 from vbct.gpu_scene import GpuScene, set_uniforms
 from vbct.structures.lattice import (  # noqa: F401  (re-exported: the voxel passes' storage)
     ACC_CHANNELS_BASE,
+    ACC_CHANNELS_DIRECTIONAL,
+    ACC_CHANNELS_DIRECTIONAL_EMISSION,
     ACC_CHANNELS_EMISSION,
     COUNTER_WORDS,
     MAX_FRAGMENTS_PER_VOXEL_MSAA,
@@ -116,7 +118,7 @@ def snap_index(point: np.ndarray, anchor: np.ndarray, voxel_size: float, multipl
 class Voxelizer:
     """Rasterizes triangles onto a lattice. One GLSL path; the output and coverage are defines."""
 
-    def __init__(self, gpu: Gpu, scene: GpuScene, coverage: str = "msaa") -> None:
+    def __init__(self, gpu: Gpu, scene: GpuScene, coverage: str = "msaa", directional: bool = False) -> None:
         if coverage not in COVERAGES:
             raise VbctError(f"unknown coverage '{coverage}' (choose from {', '.join(COVERAGES)})")
         self.gpu = gpu
@@ -124,6 +126,7 @@ class Voxelizer:
         self.coverage = coverage
         self.emission = scene_has_injected_emission(scene)
         self.emission_scale = emission_scale(scene)
+        self.directional = directional  # accumulate per-face sums (directional voxels)
         self._fbos: dict[int, moderngl.Framebuffer] = {}
 
     def program(self, output: str) -> moderngl.Program:
@@ -131,6 +134,9 @@ class Voxelizer:
             raise ValueError(output)
         defines: dict[str, object] = {f"VOXELIZE_{output.upper()}": 1, f"COVERAGE_{self.coverage.upper()}": 1,
                                       "ACC_CHANNELS": ACC_CHANNELS_EMISSION if self.emission else ACC_CHANNELS_BASE}
+        if self.directional and output == "accumulate":
+            defines.update(ACC_DIRECTIONAL=1, ACC_CHANNELS=ACC_CHANNELS_DIRECTIONAL_EMISSION if self.emission
+                           else ACC_CHANNELS_DIRECTIONAL)
         return self.gpu.shaders.program("common/scene.vert", "voxelize.frag", "voxelize.geom", defines=defines)
 
     def _framebuffer(self, raster: int) -> moderngl.Framebuffer:
@@ -255,7 +261,7 @@ class VoxelShading:
             self.emission.bind_to_image(IMAGE_UNIT_EMISSION, read=False, write=True)
         set_uniforms(prog, **lattice.uniforms(), u_box_min=tuple(box_min), u_box_max=tuple(box_max),
                      u_fractional=int(self.fractional), **self.accumulators.uniforms())
-        _dispatch(prog, box_min, box_max)
+        dispatch_box(prog, box_min, box_max)
         self.gpu.ctx.memory_barrier()
 
     def inject(self, lattice: Lattice, counters: Counters, shadows: object, radiance: moderngl.Texture3D,
@@ -274,11 +280,11 @@ class VoxelShading:
                      u_box_max=tuple(box_max), u_out_offset=tuple(out_offset),
                      u_radiance_scale=float(self.radiance_scale),
                      u_emission_scale=tuple(self.emission_scale), u_bias_voxels=float(bias_voxels))
-        _dispatch(prog, box_min, box_max)
+        dispatch_box(prog, box_min, box_max)
         self.gpu.ctx.memory_barrier()
 
 
-def _dispatch(prog: moderngl.ComputeShader, box_min: tuple[int, int, int], box_max: tuple[int, int, int]) -> None:
+def dispatch_box(prog: moderngl.ComputeShader, box_min: tuple[int, int, int], box_max: tuple[int, int, int]) -> None:
     extent = [int(b) - int(a) for a, b in zip(box_min, box_max, strict=True)]
     if min(extent) > 0:
         prog.run(*(-(-e // 4) for e in extent))

@@ -18,6 +18,7 @@ import numpy as np
 from vbct.gl import Gpu
 from vbct.gpu_scene import GpuScene, set_uniforms
 from vbct.passes.base import Frame, RenderPass
+from vbct.passes.voxel_faces import FACE_BLOCKS, FaceShading, face_block
 from vbct.passes.voxelize import Lattice, Voxelizer, VoxelShading, scene_has_injected_emission
 from vbct.structures.base import LatticeStructure, LatticeUpdate, StructurePass, relative_origin
 from vbct.structures.lattice import (
@@ -48,20 +49,31 @@ class DenseStructure(LatticeStructure):
         size = (n, n, n)
         self.model = self.config.model()
         self.coverage = self.config.coverage_used()
-        self.voxelizer = Voxelizer(gpu, scene, self.coverage)
+        faces = self.model == "directional"
+        self.voxelizer = Voxelizer(gpu, scene, self.coverage, directional=faces)
         self.counters = Counters(gpu, self.name, "counters")
-        self.accumulators = VoxelAccumulators(gpu, self.name, size, scene_has_injected_emission(scene))
-        self.shading = VoxelShading(gpu, scene, self.name, size, self.coverage, self.accumulators)
-        self.radiance = gpu.memory.texture3d(self.name, "radiance", size, 4, "f2", mipmap_levels=self.levels)
+        self.accumulators = VoxelAccumulators(gpu, self.name, size, scene_has_injected_emission(scene),
+                                              directional=faces)
+        self.shading: VoxelShading | FaceShading
+        self.faces = faces
+        if faces:  # six faces in one atlas from level 0 up (vbct/passes/voxel_faces.py)
+            self.shading = FaceShading(gpu, scene, self.coverage, self.accumulators)
+            atlas = tuple(n * b for b in FACE_BLOCKS)
+            self.radiance = gpu.memory.texture3d(self.name, "radiance_faces", atlas, 4, "f2",  # type: ignore
+                                                 mipmap_levels=self.levels)
+        else:
+            self.shading = VoxelShading(gpu, scene, self.name, size, self.coverage, self.accumulators)
+            self.radiance = gpu.memory.texture3d(self.name, "radiance", size, 4, "f2", mipmap_levels=self.levels)
         self.radiance.filter = (moderngl.LINEAR_MIPMAP_LINEAR, moderngl.LINEAR)
+        # Faces clamp to the edge (and half a texel inside each face block, shaders/structures/dense.glsl).
         self.sampler = gpu.memory.sampler(self.name, filter=(moderngl.LINEAR_MIPMAP_LINEAR, moderngl.LINEAR),
                                           repeat_x=False, repeat_y=False, repeat_z=False,
-                                          border_color=(0.0, 0.0, 0.0, 0.0))
+                                          **({} if faces else {"border_color": (0.0, 0.0, 0.0, 0.0)}))
         # Directional mips clamp to the edge: a wall on the scene bounds fills the outermost coarse texels, and
         # interpolating those with a zero border let cones leak through it (AO 0.10 -> see test_conetrace).
         self.edge_sampler = gpu.memory.sampler(self.name, filter=(moderngl.LINEAR_MIPMAP_LINEAR, moderngl.LINEAR),
                                                repeat_x=False, repeat_y=False, repeat_z=False)
-        self.mipmap_program = gpu.shaders.compute("dense_mipmap.comp")
+        self.mipmap_program = gpu.shaders.compute("dense_mipmap.comp", {"FACES": 1} if faces else None)
         # Optional 6-direction anisotropic mips (levels >= 1 per travel direction), see dense_mipmap.comp.
         self.anisotropic = self.model == "crassin"
         self.directional: list[moderngl.Texture3D] = []
@@ -89,6 +101,8 @@ class DenseStructure(LatticeStructure):
                 StructurePass(self, "mipmap", self.mipmap, reads=("voxel_radiance",), writes=("voxels",))]
 
     def glsl_defines(self) -> dict[str, object]:
+        if self.faces:
+            return {"DENSE_FACES": 1}
         return {"DENSE_ANISOTROPIC": 1} if self.directional else {}
 
     def bind(self, program: moderngl.Program | moderngl.ComputeShader, units: Units,
@@ -169,8 +183,13 @@ class DenseStructure(LatticeStructure):
         if not (attributes or frame.read("shadows_changed")):
             frame.write("voxel_radiance", LatticeUpdate())
             return False
-        self.shading.inject(self.lattice, self.counters, frame.read("shadow_maps"), self.radiance,
-                            full[0], full[1], bias_voxels=float(self.config.inject_bias_voxels))
+        bias = float(self.config.inject_bias_voxels)
+        if isinstance(self.shading, FaceShading):
+            self.shading.inject(self.lattice, self.counters, frame.read("shadow_maps"), self.radiance,
+                                full[0], full[1], face_stride=self.n, bias_voxels=bias)
+        else:
+            self.shading.inject(self.lattice, self.counters, frame.read("shadow_maps"), self.radiance,
+                                full[0], full[1], bias_voxels=bias)
         frame.write("voxel_radiance", LatticeUpdate((full,)))
         return True
 
@@ -182,10 +201,11 @@ class DenseStructure(LatticeStructure):
         prog = self.mipmap_program
         for level in range(1, self.levels):
             size = self.n >> level
+            box = tuple(size * b for b in FACE_BLOCKS) if self.faces else (size, size, size)
             self.radiance.bind_to_image(0, read=True, write=False, level=level - 1)
             self.radiance.bind_to_image(1, read=False, write=True, level=level)
-            set_uniforms(prog, u_box_min=(0, 0, 0), u_box_max=(size, size, size))
-            prog.run(*((max(size, 4) + 3) // 4,) * 3)
+            set_uniforms(prog, u_box_min=(0, 0, 0), u_box_max=box, u_face_size=size)
+            prog.run(*((max(b, 4) + 3) // 4 for b in box))
             self.gpu.ctx.memory_barrier()
         for index, tex in enumerate(self.directional):
             axis, positive = index // 2, int(index % 2 == 0)
@@ -202,9 +222,19 @@ class DenseStructure(LatticeStructure):
 
     # --- read-back for tests and tools ------------------------------------------------------------------
     def read_level(self, level: int) -> np.ndarray:
-        """Radiance mip level as (N, N, N, 4) float32 indexed [x, y, z] (unscaled premultiplied rgb, opacity)."""
+        """Radiance mip level as (N, N, N, 4) float32 indexed [x, y, z] (unscaled premultiplied rgb, opacity);
+        directional voxels: the mean of the six faces (read_faces has each)."""
+        if self.faces:
+            return self.read_faces(level).mean(axis=0)
         n = self.n >> level
         return unscaled_radiance(read_volume(self.radiance, (n, n, n), 4, "f2", level), self.radiance_scale)
+
+    def read_faces(self, level: int) -> np.ndarray:
+        """Directional voxels: mip level as (6, N, N, N, 4) float32, face f = +x -x +y -y +z -z."""
+        n = self.n >> level
+        atlas = unscaled_radiance(read_volume(self.radiance, (3 * n, 2 * n, n), 4, "f2", level),
+                                  self.radiance_scale)
+        return np.stack([atlas[bx * n:(bx + 1) * n, by * n:(by + 1) * n] for bx, by, _ in map(face_block, range(6))])
 
     def read_accumulator(self, channel: int) -> np.ndarray:
         return self.accumulators.read_lattice_channel(channel)

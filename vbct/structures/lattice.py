@@ -25,6 +25,9 @@ Box = tuple[tuple[int, int, int], tuple[int, int, int]]  # [min, max) in lattice
 
 ACC_CHANNELS_BASE = 8  # shaders/common/voxel_accumulators.glsl
 ACC_CHANNELS_EMISSION = 11
+# Directional voxels (ACC_DIRECTIONAL in the shaders): albedo rgb, coverage, then 3 sums per face, + emission.
+ACC_CHANNELS_DIRECTIONAL = 22
+ACC_CHANNELS_DIRECTIONAL_EMISSION = 25
 # 8-bit values times weights must fit a uint32 sum: (2^32 - 1) // 255. The shaders' copy is the one define
 # in shaders/common/voxel_weight.glsl (tests/test_voxelize.py checks the two agree).
 MAX_WEIGHT_PER_VOXEL = (2**32 - 1) // 255
@@ -179,12 +182,18 @@ class VoxelAccumulators:
     (shaders/common/voxel_accumulators.glsl). One or two image uniforms instead of one per channel: GL
     guarantees 8 per stage (vbct/gl_limits.py); the sums are the same integers, the bytes the same."""
 
-    def __init__(self, gpu: Gpu, group: str, size: tuple[int, int, int], emission: bool, prefix: str = "") -> None:
+    def __init__(self, gpu: Gpu, group: str, size: tuple[int, int, int], emission: bool, prefix: str = "",
+                 directional: bool = False) -> None:
         self.gpu = gpu
         self.size = size
-        self.channels = ACC_CHANNELS_EMISSION if emission else ACC_CHANNELS_BASE
+        self.directional = directional
         sx, sy, sz = (int(v) for v in size)
-        shapes = [(2 * sx, 2 * sy, 2 * sz)] + ([(sx, sy, 3 * sz)] if emission else [])
+        if directional:  # 0..15 in two 2x2x2-tiled images, 16..21 in a 2x3x1-tiled one, emission along z
+            self.channels = ACC_CHANNELS_DIRECTIONAL_EMISSION if emission else ACC_CHANNELS_DIRECTIONAL
+            shapes = [(2 * sx, 2 * sy, 2 * sz)] * 2 + [(2 * sx, 3 * sy, sz)] + ([(sx, sy, 3 * sz)] if emission else [])
+        else:
+            self.channels = ACC_CHANNELS_EMISSION if emission else ACC_CHANNELS_BASE
+            shapes = [(2 * sx, 2 * sy, 2 * sz)] + ([(sx, sy, 3 * sz)] if emission else [])
         limit = int(SUPPORTED_LIMITS["MAX_3D_TEXTURE_SIZE"])
         if max(max(s) for s in shapes) > limit:
             raise VbctError(f"voxel accumulators of {sx}x{sy}x{sz} need a {max(max(s) for s in shapes)}-texel 3D "
@@ -196,14 +205,21 @@ class VoxelAccumulators:
         self.clear()
 
     def tile(self, channel: int) -> tuple[int, tuple[int, int, int]]:
-        """(image index, texel offset) of a channel's tile."""
+        """(image index, texel offset) of a channel's tile (shaders/common/voxel_accumulators.glsl)."""
         sx, sy, sz = (int(v) for v in self.size)
+        if self.directional:
+            if channel >= ACC_CHANNELS_DIRECTIONAL:
+                return 3, (0, 0, sz * (channel - ACC_CHANNELS_DIRECTIONAL))
+            if channel >= 16:
+                i = channel - 16
+                return 2, (sx * (i & 1), sy * (i >> 1), 0)
+            return channel >> 3, (sx * (channel & 1), sy * ((channel >> 1) & 1), sz * ((channel >> 2) & 1))
         if channel < ACC_CHANNELS_BASE:
             return 0, (sx * (channel & 1), sy * ((channel >> 1) & 1), sz * (channel >> 2))
         return 1, (0, 0, sz * (channel - ACC_CHANNELS_BASE))
 
     def bind(self) -> None:
-        for unit, img in enumerate(self.images):  # image units 0 and 1 (voxel_accumulators.glsl)
+        for unit, img in enumerate(self.images):  # image units 0.. (voxel_accumulators.glsl)
             img.bind_to_image(unit, read=True, write=True)
 
     def uniforms(self) -> dict[str, object]:
@@ -242,4 +258,4 @@ class VoxelAccumulators:
             self.clear(lo, hi)
 
     def defines(self) -> dict[str, object]:
-        return {"ACC_CHANNELS": self.channels}
+        return {"ACC_CHANNELS": self.channels, **({"ACC_DIRECTIONAL": 1} if self.directional else {})}

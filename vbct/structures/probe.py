@@ -14,10 +14,12 @@ from vbct.units import Units
 
 
 def probe_samples(gpu: Gpu, structure: object, positions: np.ndarray, diameters: np.ndarray,
-                  origin: np.ndarray | None = None) -> np.ndarray:
+                  origin: np.ndarray | None = None, direction: tuple[float, float, float] = (0.0, 0.0, 1.0)
+                  ) -> np.ndarray:
     """(M, 4) float32: sampleVoxels(position, diameter) = premultiplied (radiance * radiance_scale, opacity);
     divide rgb by ``structure.radiance_scale`` for true radiance. ``positions`` (M, 3) world, ``diameters`` (M,).
-    ``origin`` (float64 world): the sampler works relative to it, as the cone tracer does relative to the eye."""
+    ``origin`` (float64 world): the sampler works relative to it, as the cone tracer does relative to the eye.
+    ``direction``: the travel direction of the cone the samples belong to (directional voxels depend on it)."""
     o = np.zeros(3) if origin is None else np.asarray(origin, np.float64)
     pos = (np.asarray(positions, dtype=np.float64).reshape(-1, 3) - o).astype(np.float32)
     dia = np.broadcast_to(np.asarray(diameters, dtype=np.float32), (len(pos),))
@@ -32,7 +34,8 @@ def probe_samples(gpu: Gpu, structure: object, positions: np.ndarray, diameters:
         structure.bind(prog, Units.for_program("probe"), origin=o)  # type: ignore[attr-defined]
         src.bind_to_storage_buffer(6)
         dst.bind_to_storage_buffer(7)
-        set_uniforms(prog, u_probe_count=len(pos))
+        d = np.asarray(direction, np.float64)
+        set_uniforms(prog, u_probe_count=len(pos), u_probe_direction=tuple(float(x) for x in d / np.linalg.norm(d)))
         prog.run(-(-len(pos) // 64))
         gpu.ctx.memory_barrier()
         return np.frombuffer(dst.read(), dtype=np.float32).reshape(-1, 4).copy()

@@ -1,0 +1,70 @@
+// Directional injection over the box u_box_min..u_box_max, straight from the exact sums
+// (common/voxel_accumulators.glsl, ACC_DIRECTIONAL): each of the six faces is lit with its own mean normal and
+// its own shadow lookup, offset along that normal, so the dark face of a wall thinner than a voxel is looked
+// up behind the wall and stays dark. A face no fragment faces carries no radiance. Opacity is the voxel's
+// coverage on all six faces: a surface blocks rays from either side, a one-sided quad is not transparent from
+// behind. Output: premultiplied radiance * u_radiance_scale and opacity, face f at atlas texel
+// t + face_block(f) * u_face_stride + u_out_offset (common/voxel_faces.glsl).
+#include "common/brdf.glsl"
+#include "common/lights.glsl"
+#include "common/voxel_lattice.glsl"
+#include "common/voxel_accumulators.glsl"
+#include "common/voxel_faces.glsl"
+#include "common/inject.glsl"
+layout(local_size_x = 4, local_size_y = 4, local_size_z = 4) in;
+layout(rgba16f, binding = 5) uniform writeonly image3D u_radiance_out;
+layout(std430, binding = 1) coherent buffer Counters { uint counters[]; };  // [6] voxels injected
+uniform ivec3 u_box_min;
+uniform ivec3 u_box_max;
+uniform ivec3 u_out_offset;
+uniform int u_face_stride;       // one face block's size at level 0 (N)
+uniform float u_radiance_scale;
+uniform vec3 u_emission_scale;
+uniform float u_bias_voxels;     // shadow lookup offset along each face's normal, in voxels
+uniform int u_fractional;        // 1: opacity from MSAA coverage; 0: binary / conservative
+
+// The mean normal of face f from its sums (W, T1, T2): (sqrt(W^2 - T1^2 - T2^2), T1, T2) in the face's axis
+// order, exact for one plane; w.x = 0 when nothing faces it.
+vec4 face_normal(int f, ivec3 t) {
+    float W = float(acc_load(ACC_FACE(f, 0), t));
+    if (W == 0.0) return vec4(0.0);
+    float t1 = float(int(acc_load(ACC_FACE(f, 1), t))), t2 = float(int(acc_load(ACC_FACE(f, 2), t)));
+    float along = sqrt(max(W * W - t1 * t1 - t2 * t2, 0.0));
+    int a = face_axis(f);
+    vec3 n;
+    n[a] = face_sign(f) * along;
+    n[(a + 1) % 3] = t1;
+    n[(a + 2) % 3] = t2;
+    float len = length(n);
+    return len > 0.0 ? vec4(n / len, 1.0) : vec4(0.0);
+}
+
+void main() {
+    ivec3 v = u_box_min + ivec3(gl_GlobalInvocationID);
+    if (any(greaterThanEqual(v, u_box_max))) return;
+    ivec3 t = storage_texel(v);
+    atomicAdd(counters[6], 1u);
+    uint w = acc_load(ACC_WEIGHT, t);
+    ivec3 out_t = t + u_out_offset;
+    if (w == 0u) {
+        for (int f = 0; f < 6; ++f) imageStore(u_radiance_out, out_t + face_block(f) * u_face_stride, vec4(0.0));
+        return;
+    }
+    float inv = 1.0 / (255.0 * float(w));
+    vec3 albedo = vec3(acc_load(ACC_ALBEDO_R, t), acc_load(ACC_ALBEDO_G, t), acc_load(ACC_ALBEDO_B, t)) * inv;
+    float opacity = u_fractional != 0 ? min(1.0, float(w) / 4.0) : 1.0;
+    vec3 emission = vec3(0.0);
+#if ACC_CHANNELS > ACC_EMISSION_FIRST
+    emission = vec3(acc_load(ACC_EMISSION_R, t), acc_load(ACC_EMISSION_G, t), acc_load(ACC_EMISSION_B, t)) * inv
+               * u_emission_scale;
+#endif
+    vec3 P = u_lattice_origin + (vec3(v) + 0.5) * u_voxel_size;
+    for (int f = 0; f < 6; ++f) {
+        vec4 n = face_normal(f, t);
+        vec3 radiance = vec3(0.0);
+        if (n.w > 0.0)
+            radiance = albedo / PI * inject_irradiance(P, n.xyz, u_bias_voxels * u_voxel_size) + emission;
+        vec3 stored = min(radiance * u_radiance_scale, vec3(65504.0));
+        imageStore(u_radiance_out, out_t + face_block(f) * u_face_stride, vec4(stored * opacity, opacity));
+    }
+}

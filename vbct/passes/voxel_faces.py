@@ -1,0 +1,66 @@
+"""Resolve and injection of directional voxels (VXGI / Panteleev 2014) over a box of a lattice.
+
+The voxelizer's directional sums (shaders/common/voxel_accumulators.glsl, ACC_DIRECTIONAL) are read straight
+by the injection (shaders/voxel_inject_faces.comp), which lights each of the six faces with its own mean normal
+and shadow lookup and writes them into a face atlas (shaders/common/voxel_faces.glsl: 3 x 2 blocks of N^3).
+No attribute images in between: the per-face attributes would be 6x, the sums are what must be kept anyway
+(exact subtraction of moving objects). Resolve is only the overflow check and the count.
+"""
+
+from __future__ import annotations
+
+import moderngl
+
+from vbct.gl import Gpu
+from vbct.gpu_scene import GpuScene, set_uniforms
+from vbct.passes.voxelize import Lattice, dispatch_box, emission_scale, radiance_scale
+from vbct.structures.lattice import Counters, VoxelAccumulators
+
+IMAGE_UNIT_RADIANCE = 5  # voxel_inject_faces.comp (the accumulators take 0..3)
+FACE_BLOCKS = (3, 2, 1)  # the face atlas: face f at block (f % 3, f // 3, 0)
+FACES = ("px", "nx", "py", "ny", "pz", "nz")
+
+
+def face_block(face: int) -> tuple[int, int, int]:
+    return (face % 3, face // 3, 0)
+
+
+class FaceShading:
+    """Resolve (overflow check) and directional injection of one lattice's sums into a face atlas."""
+
+    def __init__(self, gpu: Gpu, scene: GpuScene, coverage: str, accumulators: VoxelAccumulators) -> None:
+        self.gpu = gpu
+        self.accumulators = accumulators
+        self.fractional = coverage == "msaa"
+        defines = accumulators.defines()
+        self._resolve = gpu.shaders.compute("voxel_resolve.comp", defines)
+        self._inject = gpu.shaders.compute("voxel_inject_faces.comp", defines)
+        self.radiance_scale = radiance_scale(scene)
+        self.emission_scale = emission_scale(scene)
+
+    def resolve(self, lattice: Lattice, counters: Counters, box_min: tuple[int, int, int],
+                box_max: tuple[int, int, int]) -> None:
+        self.accumulators.bind()
+        counters.bind()
+        set_uniforms(self._resolve, **lattice.uniforms(), u_box_min=tuple(box_min), u_box_max=tuple(box_max),
+                     **self.accumulators.uniforms())
+        dispatch_box(self._resolve, box_min, box_max)
+        self.gpu.ctx.memory_barrier()
+
+    def inject(self, lattice: Lattice, counters: Counters, shadows: object, atlas: moderngl.Texture3D,
+               box_min: tuple[int, int, int], box_max: tuple[int, int, int], face_stride: int,
+               out_offset: tuple[int, int, int] = (0, 0, 0), bias_voxels: float = 1.0) -> None:
+        """Six faces of the voxels in the box into level 0 of ``atlas`` (face blocks ``face_stride`` apart)."""
+        prog = self._inject
+        counters.bind()
+        self.accumulators.bind()
+        atlas.bind_to_image(IMAGE_UNIT_RADIANCE, read=False, write=True, level=0)
+        shadows.bind_lights(prog, origin=lattice.origin)  # type: ignore[attr-defined]
+        set_uniforms(prog, **lattice.uniforms(relative_to=lattice.origin), **self.accumulators.uniforms(),
+                     u_box_min=tuple(box_min), u_box_max=tuple(box_max), u_out_offset=tuple(out_offset),
+                     u_face_stride=int(face_stride), u_radiance_scale=float(self.radiance_scale),
+                     u_emission_scale=tuple(self.emission_scale), u_bias_voxels=float(bias_voxels),
+                     u_fractional=int(self.fractional))
+        dispatch_box(prog, box_min, box_max)
+        self.gpu.ctx.memory_barrier()
+
