@@ -43,7 +43,14 @@ ConeResult traceCone(vec3 origin, vec3 dir, float tan_half, float start, float s
         vec4 s = sampleVoxels(state, p, diameter);
         // The sample stands for a slab `diameter` thick; the step may cover more or less of it.
         float a = 1.0 - pow(max(1.0 - s.a, 0.0), step_len / diameter);
+#ifdef DENSE_FACES
+        // Directional faces may emit in front of their surface where nothing absorbs (structures/dense.glsl):
+        // the limit of a / s.a for small opacity, k (1 - (k - 1) s.a / 2) with k = step / diameter.
+        float k = step_len / diameter;
+        vec3 c = s.rgb * (s.a > 1e-3 ? a / s.a : k * (1.0 - 0.5 * (k - 1.0) * s.a));
+#else
         vec3 c = s.a > 0.0 ? s.rgb * (a / s.a) : vec3(0.0);
+#endif
         color += (1.0 - alpha) * c;
         occlusion += (1.0 - alpha) * a / (1.0 + u_ao_lambda * t);
         alpha += (1.0 - alpha) * a;

@@ -24,11 +24,15 @@ uniform float u_bias_voxels;     // shadow lookup offset along each face's norma
 uniform int u_fractional;        // 1: opacity from MSAA coverage; 0: binary / conservative
 
 // The mean normal of face f from its sums (W, T1, T2): (sqrt(W^2 - T1^2 - T2^2), T1, T2) in the face's axis
-// order, exact for one plane; w.x = 0 when nothing faces it.
-vec4 face_normal(int f, ivec3 t) {
+// order, exact for one plane; w = 0 when nothing faces it. Past ACC_LANE_LIMIT units of albedo weight the
+// packed lanes may have overflowed: the face's axis stands in for its normal.
+vec4 face_normal(int f, ivec3 t, uint albedo_weight) {
     float W = float(acc_load(ACC_FACE(f, 0), t));
     if (W == 0.0) return vec4(0.0);
-    float t1 = float(int(acc_load(ACC_FACE(f, 1), t))), t2 = float(int(acc_load(ACC_FACE(f, 2), t)));
+    uint packed_sums = acc_load(ACC_FACE(f, 1), t);
+    int low = int(packed_sums << 16) >> 16;  // sign-extended low lane
+    float t1 = float(low), t2 = float((int(packed_sums) - low) >> 16);
+    if (albedo_weight > ACC_LANE_LIMIT) t1 = t2 = 0.0;
     float along = sqrt(max(W * W - t1 * t1 - t2 * t2, 0.0));
     int a = face_axis(f);
     vec3 n;
@@ -44,15 +48,19 @@ void main() {
     if (any(greaterThanEqual(v, u_box_max))) return;
     ivec3 t = storage_texel(v);
     atomicAdd(counters[6], 1u);
-    uint w = acc_load(ACC_WEIGHT, t);
+    uint w = acc_load(ACC_WEIGHT, t), wa = acc_load(ACC_ALBEDO_WEIGHT, t);
     ivec3 out_t = t + u_out_offset;
-    if (w == 0u) {
+    if (w == 0u && wa == 0u) {
         for (int f = 0; f < 6; ++f) imageStore(u_radiance_out, out_t + face_block(f) * u_face_stride, vec4(0.0));
         return;
     }
-    float inv = 1.0 / (255.0 * float(w));
+    // Opacity from this voxel's own coverage; the faces' radiance from the fragments whose faces it holds,
+    // which may cover the voxel behind it (voxelize.frag face_sums): stored premultiplied by their coverage,
+    // so a face in front of its surface emits without absorbing.
+    float opacity = u_fractional != 0 ? min(1.0, float(w) / 4.0) : min(float(w), 1.0);
+    float emitting = u_fractional != 0 ? min(1.0, float(wa) / 4.0) : min(float(wa), 1.0);
+    float inv = 1.0 / (255.0 * max(float(wa), 1.0));
     vec3 albedo = vec3(acc_load(ACC_ALBEDO_R, t), acc_load(ACC_ALBEDO_G, t), acc_load(ACC_ALBEDO_B, t)) * inv;
-    float opacity = u_fractional != 0 ? min(1.0, float(w) / 4.0) : 1.0;
     vec3 emission = vec3(0.0);
 #if ACC_CHANNELS > ACC_EMISSION_FIRST
     emission = vec3(acc_load(ACC_EMISSION_R, t), acc_load(ACC_EMISSION_G, t), acc_load(ACC_EMISSION_B, t)) * inv
@@ -60,11 +68,11 @@ void main() {
 #endif
     vec3 P = u_lattice_origin + (vec3(v) + 0.5) * u_voxel_size;
     for (int f = 0; f < 6; ++f) {
-        vec4 n = face_normal(f, t);
+        vec4 n = face_normal(f, t, wa);
         vec3 radiance = vec3(0.0);
         if (n.w > 0.0)
             radiance = albedo / PI * inject_irradiance(P, n.xyz, u_bias_voxels * u_voxel_size) + emission;
         vec3 stored = min(radiance * u_radiance_scale, vec3(65504.0));
-        imageStore(u_radiance_out, out_t + face_block(f) * u_face_stride, vec4(stored * opacity, opacity));
+        imageStore(u_radiance_out, out_t + face_block(f) * u_face_stride, vec4(stored * emitting, opacity));
     }
 }

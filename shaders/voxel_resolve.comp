@@ -25,7 +25,9 @@ void main() {
     uint w = acc_load(ACC_WEIGHT, t);
     atomicAdd(counters[4], 1u);
     if (w > MAX_WEIGHT_PER_VOXEL) atomicOr(counters[5], 1u);
-#ifndef ACC_DIRECTIONAL  // directional injection reads the sums itself (voxel_inject_faces.comp)
+#ifdef ACC_DIRECTIONAL
+    if (acc_load(ACC_ALBEDO_WEIGHT, t) > MAX_WEIGHT_PER_VOXEL) atomicOr(counters[5], 1u);
+#else  // directional injection reads the sums itself (voxel_inject_faces.comp)
     if (w == 0u) {
         imageStore(u_albedo_out, t, vec4(0.0));
         imageStore(u_normal_out, t, vec4(0.5, 0.5, 0.5, 0.0));

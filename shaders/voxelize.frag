@@ -38,10 +38,30 @@ layout(std430, binding = 2) writeonly buffer FragmentList { uvec4 fragments[]; }
 #if defined(VOXELIZE_ACCUMULATE) && defined(ACC_DIRECTIONAL)
 vec3 frag_normal;  // the fragment's unit normal (the directional sums need it unquantised, see face_sums)
 
-// Per face f facing n (c = n . e_f > 0): the face's weight and the normal's two other components, times c
-// (common/voxel_accumulators.glsl). A fragment feeds at most three faces; the two sides of a two-sided
-// material are two calls (n and -n).
-void face_sums(ivec3 t, vec3 n, uint weight) {
+// The faces of the side of normal n, for the fragment covering `voxel`: per face f facing n (c = n . e_f > 0),
+// the face's weight and the normal's two other components, times c (common/voxel_accumulators.glsl). They go
+// to a voxel whose centre lies in front of the surface: `voxel` itself, or -- when its centre is behind -- the
+// neighbour one step along every axis n leans on (|n_a| >= 0.38: one axis for a wall, two at 45 degrees, three
+// on a cube diagonal; each step moves the centre >= 0.38 voxel along n, enough past the plane). So the lit side
+// of a wall thinner than a voxel is never stored in a voxel reaching through to the dark side, where a cone
+// there would read it. The neighbour gets the albedo (its own weight) but no coverage: the opacity stays the
+// covered voxels' (the light is emitted in front of the surface, absorbed at it).
+void face_sums(ivec3 voxel, vec3 point, vec3 n, uint weight, uvec3 albedo, uvec3 emission) {
+    ivec3 target = voxel;
+    if (dot(n, vec3(voxel) + 0.5 - point) < 0.0) {
+        target += ivec3(sign(n) * vec3(greaterThanEqual(abs(n), vec3(0.38))));
+        if (any(lessThan(target, ivec3(0))) || any(greaterThanEqual(target, u_lattice_dims))) target = voxel;
+    }
+    ivec3 t = storage_texel(target);
+    acc_add(ACC_ALBEDO_R, t, amount(albedo.r * weight));
+    acc_add(ACC_ALBEDO_G, t, amount(albedo.g * weight));
+    acc_add(ACC_ALBEDO_B, t, amount(albedo.b * weight));
+    acc_add(ACC_ALBEDO_WEIGHT, t, amount(weight));
+#if ACC_CHANNELS > ACC_EMISSION_FIRST
+    acc_add(ACC_EMISSION_R, t, amount(emission.r * weight));
+    acc_add(ACC_EMISSION_G, t, amount(emission.g * weight));
+    acc_add(ACC_EMISSION_B, t, amount(emission.b * weight));
+#endif
     for (int a = 0; a < 3; ++a) {
         float c = abs(n[a]);
         uint q = uint(round(255.0 * c));
@@ -49,8 +69,7 @@ void face_sums(ivec3 t, vec3 n, uint weight) {
         int f = 2 * a + (n[a] < 0.0 ? 1 : 0);
         int t1 = int(round(255.0 * c * n[(a + 1) % 3])), t2 = int(round(255.0 * c * n[(a + 2) % 3]));
         acc_add(ACC_FACE(f, 0), t, amount(q * weight));
-        acc_add(ACC_FACE(f, 1), t, amount(uint(t1) * weight));
-        acc_add(ACC_FACE(f, 2), t, amount(uint(t2) * weight));
+        acc_add(ACC_FACE(f, 1), t, amount((uint(t1) + (uint(t2) << 16)) * weight));  // two 16-bit lanes
     }
 }
 #endif
@@ -67,17 +86,9 @@ void emit(ivec3 voxel, uvec3 albedo, uvec3 normal, uvec3 emission, uint weight, 
     atomicAdd(counters[0], 1u);
 #if defined(VOXELIZE_ACCUMULATE) && defined(ACC_DIRECTIONAL)
     ivec3 t = storage_texel(voxel);
-    acc_add(ACC_ALBEDO_R, t, amount(albedo.r * weight));
-    acc_add(ACC_ALBEDO_G, t, amount(albedo.g * weight));
-    acc_add(ACC_ALBEDO_B, t, amount(albedo.b * weight));
     acc_add(ACC_WEIGHT, t, amount(weight));
-    face_sums(t, frag_normal, weight);
-    if (two_sided != 0u) face_sums(t, -frag_normal, weight);  // a two-sided material faces both ways
-#if ACC_CHANNELS > ACC_EMISSION_FIRST
-    acc_add(ACC_EMISSION_R, t, amount(emission.r * weight));
-    acc_add(ACC_EMISSION_G, t, amount(emission.g * weight));
-    acc_add(ACC_EMISSION_B, t, amount(emission.b * weight));
-#endif
+    face_sums(voxel, g_lattice, frag_normal, weight, albedo, emission);
+    if (two_sided != 0u) face_sums(voxel, g_lattice, -frag_normal, weight, albedo, emission);  // both ways
 #elif defined(VOXELIZE_ACCUMULATE)
     ivec3 t = storage_texel(voxel);
     acc_add(ACC_ALBEDO_R, t, amount(albedo.r * weight));

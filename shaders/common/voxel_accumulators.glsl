@@ -5,25 +5,32 @@
 // Overflow bound: MAX_WEIGHT_PER_VOXEL (common/voxel_weight.glsl).
 #include "common/voxel_weight.glsl"
 #ifdef ACC_DIRECTIONAL
-// Directional voxels (VXGI): shared coverage-weighted albedo and coverage, then per face f (+x -x +y -y +z -z)
-// three sums over the fragments facing it, each fragment weighted by w * c with c = max(0, n . e_f):
-//   ACC_FACE(f, 0) = sum round(255 c) w               (the face's weight)
-//   ACC_FACE(f, 1) = sum round(255 c n_b) w, ACC_FACE(f, 2) = sum round(255 c n_c) w   (b, c = the next axes)
-// (signed, modular: the host and the shaders read them as int). The face's mean normal is
-// (sqrt(W^2 - T1^2 - T2^2), T1, T2) in (a, b, c) order: exact for a voxel holding one plane, three channels
-// per face instead of four. 22 channels (25 with emission) in four images: channels 0..15 in two 2x2x2-tiled
-// images, 16..21 in a 2x3x1-tiled one, emission along z of a fourth (vbct/structures/lattice.py).
+// Directional voxels (VXGI): shared albedo and coverage, then per face f (+x -x +y -y +z -z) two sums over the
+// fragments facing it, each fragment weighted by w * c with c = max(0, n . e_f):
+//   ACC_FACE(f, 0) = sum round(255 c) w                                   (the face's weight W)
+//   ACC_FACE(f, 1) = sum (round(255 c n_b) + 2^16 round(255 c n_c)) w     (b, c = the next axes)
+// The second packs two signed sums T1, T2 in 16-bit lanes of one modular 32-bit sum: exact and subtractable
+// like the others, and decodable while |T| < 2^15 (a lane gains at most 128 w per fragment: up to 255 units of
+// albedo weight; past that the face falls back to its axis as normal, see voxel_inject_faces.comp). The face's
+// mean normal is (sqrt(W^2 - T1^2 - T2^2), T1, T2) in (a, b, c) order: exact for a voxel holding one plane.
+// A side's faces live in a voxel whose centre is in front of the surface (voxelize.frag face_sums), which may
+// be the covered voxel's neighbour: so albedo has its own weight (ACC_ALBEDO_WEIGHT, every voxel holding faces
+// of the fragment) apart from the coverage (ACC_WEIGHT, the voxels the fragment covers: the opacity).
+// 17 channels (20 with emission) = 68 bytes per voxel: channels 0..15 in two 2x2x2-tiled images, 16 in a third
+// of one tile, emission along z of a fourth (vbct/structures/lattice.py).
 #define ACC_ALBEDO_R 0
 #define ACC_ALBEDO_G 1
 #define ACC_ALBEDO_B 2
 #define ACC_WEIGHT 3
-#define ACC_FACE(f, k) (4 + 3 * (f) + (k))
-#define ACC_EMISSION_R 22
-#define ACC_EMISSION_G 23
-#define ACC_EMISSION_B 24
-#define ACC_EMISSION_FIRST 22
+#define ACC_FACE(f, k) (4 + 2 * (f) + (k))
+#define ACC_ALBEDO_WEIGHT 16
+#define ACC_EMISSION_R 17
+#define ACC_EMISSION_G 18
+#define ACC_EMISSION_B 19
+#define ACC_EMISSION_FIRST 17
+#define ACC_LANE_LIMIT 255u  // albedo weight up to which the 16-bit lanes cannot overflow (128 * 255 < 2^15)
 #ifndef ACC_CHANNELS
-#define ACC_CHANNELS 22
+#define ACC_CHANNELS 17
 #endif
 #else
 #define ACC_ALBEDO_R 0
@@ -69,7 +76,7 @@ uniform ivec3 u_acc_tile;  // one channel's tile: the storage size
 ivec3 acc_texel(int c, ivec3 t) {
 #ifdef ACC_DIRECTIONAL
     if (c >= ACC_EMISSION_FIRST) return t + ivec3(0, 0, u_acc_tile.z * (c - ACC_EMISSION_FIRST));
-    if (c >= 16) return t + u_acc_tile * ivec3((c - 16) & 1, (c - 16) >> 1, 0);
+    if (c == ACC_ALBEDO_WEIGHT) return t;
     return t + u_acc_tile * ivec3(c & 1, (c >> 1) & 1, (c >> 2) & 1);
 #else
     return c < 8 ? t + u_acc_tile * ivec3(c & 1, (c >> 1) & 1, c >> 2) : t + ivec3(0, 0, u_acc_tile.z * (c - 8));

@@ -37,12 +37,12 @@ vec4 sampleFaces(TraceState s, vec3 uvw, float lod) {
     vec4 x = textureLod(u_dense_radiance, vec3((s.block_x + c.xy) / FACE_ATLAS_BLOCKS, c.z), lod);
     vec4 y = textureLod(u_dense_radiance, vec3((s.block_y + c.xy) / FACE_ATLAS_BLOCKS, c.z), lod);
     vec4 z = textureLod(u_dense_radiance, vec3((s.block_z + c.xy) / FACE_ATLAS_BLOCKS, c.z), lod);
-    // Outside the volume the faces fade to zero within one texel of the sampled level (a zero border, as the
-    // isotropic texture's border colour gives; a clamped edge showed a whole coarse face to cones that had
-    // already left the volume).
-    float fine_half = 0.5 * exp2(floor(lod)) * u_dense_voxel / u_dense_extent;
-    vec3 outside = max(max(fine_half - uvw, uvw - (1.0 - fine_half)), 0.0);
-    vec3 fade = clamp(1.0 - outside / (2.0 * fine_half), 0.0, 1.0);
+    // Zero outside the volume (the isotropic texture's border colour). Inside, the face blocks clamp to their
+    // edge like Crassin's mips (a wall on the bounds keeps filling the outermost coarse texels), but past the
+    // bounds a clamped edge showed a whole coarse face to cones that had already left the volume: the far side
+    // of a thin two-sided quad read its lit side in the whole-volume texel (9.7 % of the lit side's indirect
+    // before the faces moved in front of their surfaces, 6.3 % after it, 2.1 % with this).
+    vec3 fade = step(max(max(-uvw, uvw - 1.0), 0.0), vec3(0.0));
     return (fade.x * fade.y * fade.z) * (s.weights.x * x + s.weights.y * y + s.weights.z * z);
 }
 #else
@@ -57,7 +57,7 @@ vec4 sampleVoxels(inout TraceState s, vec3 worldPos, float diameter) {
     vec3 uvw = (worldPos - u_dense_origin) / u_dense_extent;
     float lod = clamp(log2(max(diameter / u_dense_voxel, 1.0)), 0.0, u_dense_max_lod);
 #ifdef DENSE_FACES
-    return sampleFaces(s, uvw, floor(lod));
+    return sampleFaces(s, uvw, lod);
 #endif
 #ifdef DENSE_ANISOTROPIC
     if (lod > 0.0) {

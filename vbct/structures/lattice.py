@@ -25,9 +25,10 @@ Box = tuple[tuple[int, int, int], tuple[int, int, int]]  # [min, max) in lattice
 
 ACC_CHANNELS_BASE = 8  # shaders/common/voxel_accumulators.glsl
 ACC_CHANNELS_EMISSION = 11
-# Directional voxels (ACC_DIRECTIONAL in the shaders): albedo rgb, coverage, then 3 sums per face, + emission.
-ACC_CHANNELS_DIRECTIONAL = 22
-ACC_CHANNELS_DIRECTIONAL_EMISSION = 25
+# Directional voxels (ACC_DIRECTIONAL in the shaders): albedo rgb, coverage, 2 sums per face, albedo weight,
+# + emission.
+ACC_CHANNELS_DIRECTIONAL = 17
+ACC_CHANNELS_DIRECTIONAL_EMISSION = 20
 # 8-bit values times weights must fit a uint32 sum: (2^32 - 1) // 255. The shaders' copy is the one define
 # in shaders/common/voxel_weight.glsl (tests/test_voxelize.py checks the two agree).
 MAX_WEIGHT_PER_VOXEL = (2**32 - 1) // 255
@@ -188,9 +189,9 @@ class VoxelAccumulators:
         self.size = size
         self.directional = directional
         sx, sy, sz = (int(v) for v in size)
-        if directional:  # 0..15 in two 2x2x2-tiled images, 16..21 in a 2x3x1-tiled one, emission along z
+        if directional:  # 0..15 in two 2x2x2-tiled images, 16 in a third, emission along z of a fourth
             self.channels = ACC_CHANNELS_DIRECTIONAL_EMISSION if emission else ACC_CHANNELS_DIRECTIONAL
-            shapes = [(2 * sx, 2 * sy, 2 * sz)] * 2 + [(2 * sx, 3 * sy, sz)] + ([(sx, sy, 3 * sz)] if emission else [])
+            shapes = [(2 * sx, 2 * sy, 2 * sz)] * 2 + [(sx, sy, sz)] + ([(sx, sy, 3 * sz)] if emission else [])
         else:
             self.channels = ACC_CHANNELS_EMISSION if emission else ACC_CHANNELS_BASE
             shapes = [(2 * sx, 2 * sy, 2 * sz)] + ([(sx, sy, 3 * sz)] if emission else [])
@@ -210,9 +211,8 @@ class VoxelAccumulators:
         if self.directional:
             if channel >= ACC_CHANNELS_DIRECTIONAL:
                 return 3, (0, 0, sz * (channel - ACC_CHANNELS_DIRECTIONAL))
-            if channel >= 16:
-                i = channel - 16
-                return 2, (sx * (i & 1), sy * (i >> 1), 0)
+            if channel == ACC_CHANNELS_DIRECTIONAL - 1:
+                return 2, (0, 0, 0)
             return channel >> 3, (sx * (channel & 1), sy * ((channel >> 1) & 1), sz * ((channel >> 2) & 1))
         if channel < ACC_CHANNELS_BASE:
             return 0, (sx * (channel & 1), sy * ((channel >> 1) & 1), sz * (channel >> 2))
