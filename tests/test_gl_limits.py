@@ -26,6 +26,8 @@ RENDER_CONFIGS: list[dict[str, object]] = [
     {"structure": "dense", "voxels": 16}, {"structure": "dense", "voxels": 16, "coverage": "binary"},
     {"structure": "dense", "voxels": 16, "coverage": "conservative"},
     {"structure": "dense", "voxels": 16, "anisotropic": True},
+    {"structure": "dense", "voxels": 16, "voxel_model": "directional"},
+    {"structure": "dense", "voxels": 16, "voxel_model": "directional", "coverage": "msaa"},
     {"structure": "dense", "voxels": 16, "view": "voxels"},
     {"structure": "clipmap", "voxels": 16, "levels": 2}, {"structure": "clipmap", "voxels": 16, "levels": 2,
                                                           "clipmap_update": "full"},

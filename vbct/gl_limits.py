@@ -321,7 +321,7 @@ def _v(stages: tuple[str, ...], aliases: dict[str, str] | None = None, **defines
 
 # Structure name -> (sampler GLSL, the define sets its glsl_defines() can return).
 _STRUCTURE_SAMPLERS: dict[str, tuple[str, list[dict[str, object]]]] = {
-    "dense": ("structures/dense.glsl", [{}, {"DENSE_ANISOTROPIC": 1}]),
+    "dense": ("structures/dense.glsl", [{}, {"DENSE_ANISOTROPIC": 1}, {"DENSE_FACES": 1}]),
     "clipmap": ("structures/clipmap.glsl", [{"CLIP_LEVELS": n} for n in range(1, 9)]),  # clipmap.MAX_LEVELS
     "svo": ("structures/svo.glsl", [{}, {"SVO_TOPDOWN": 1}]),
 }
@@ -340,9 +340,17 @@ def _variants() -> Iterator[Variant]:
                 yield _v((scene, "voxelize.frag", "voxelize.geom"), **{f"VOXELIZE_{output}": 1,
                                                                        f"COVERAGE_{coverage}": 1,
                                                                        "ACC_CHANNELS": channels})
+    for coverage in ("BINARY", "MSAA", "CONSERVATIVE"):
+        for channels in (17, 20):  # directional voxels (vbct/structures/lattice.py ACC_CHANNELS_DIRECTIONAL*)
+            yield _v((scene, "voxelize.frag", "voxelize.geom"), VOXELIZE_ACCUMULATE=1, ACC_DIRECTIONAL=1,
+                     ACC_CHANNELS=channels, **{f"COVERAGE_{coverage}": 1})
     yield _v(("voxel_clear.comp",))
     for channels in (8, 11):
         yield _v(("voxel_resolve.comp",), ACC_CHANNELS=channels)
+    for channels in (17, 20):
+        yield _v(("voxel_resolve.comp",), ACC_CHANNELS=channels, ACC_DIRECTIONAL=1)
+        yield _v(("voxel_inject_faces.comp",), ACC_CHANNELS=channels, ACC_DIRECTIONAL=1)
+    yield _v(("dense_mipmap.comp",), FACES=1)
     yield _v(("voxel_inject.comp",))
     yield _v(("voxel_inject.comp",), HAS_EMISSION=1)
     yield _v(("dense_mipmap.comp",))

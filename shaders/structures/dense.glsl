@@ -40,8 +40,8 @@ vec4 sampleFaces(TraceState s, vec3 uvw, float lod) {
     // Zero outside the volume (the isotropic texture's border colour). Inside, the face blocks clamp to their
     // edge like Crassin's mips (a wall on the bounds keeps filling the outermost coarse texels), but past the
     // bounds a clamped edge showed a whole coarse face to cones that had already left the volume: the far side
-    // of a thin two-sided quad read its lit side in the whole-volume texel (9.7 % of the lit side's indirect
-    // before the faces moved in front of their surfaces, 6.3 % after it, 2.1 % with this).
+    // of a thin two-sided quad read its lit side in the whole-volume texel (measured before the faces moved in
+    // front of their surfaces: 9.7 % of the lit side's indirect, 2.1 % with this).
     vec3 fade = step(max(max(-uvw, uvw - 1.0), 0.0), vec3(0.0));
     return (fade.x * fade.y * fade.z) * (s.weights.x * x + s.weights.y * y + s.weights.z * z);
 }

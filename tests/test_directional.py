@@ -1,0 +1,162 @@
+"""Directional voxels (dense --voxel-model directional, VXGI / Panteleev 2014) on the real GL: the face
+convention, the per-face mip rule against NumPy, and light staying on its side of thin geometry.
+
+Leak measure (tests/leak_scenes.py): the cone tracer's indirect diffuse term (mean diffuse-cone radiance) read
+back per pixel with the G-buffer's world positions. Thin wall: the mean over floor pixels at least 2 voxels
+from the wall on its far side, over the same on the lit side (both away from the floor's ends, |z| <= 3 m).
+The reference is 0 on the far side: it is in the wall's shadow and sees only the wall's dark face and the open
+sky (no ambient). Sealed room: the mean over every pixel of a camera inside (all interior surfaces), over the
+sunlit ground's direct term E cos(45) / pi (the same quantity: what a white surface receives, / pi); the
+reference is 0. Bounds from issue 11: 2 % axis-aligned, 5 % turned 45 degrees for the wall (a 45-degree wall
+is a staircase of voxels whose faces the trilinear filter of a cone leaving the wall still reaches), 2 % for
+the room at both angles. Measured at 64^3: wall slab 0.07 % / 4.0 %, quad 0.14 % / 4.8 %, room 1.1 % / 1.6 %
+(isotropic voxels: 21 % / 14 %, 77 % / 66 %, 8.2 % / 5.5 %).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from leak_scenes import SUN_IRRADIANCE, sealed_room, thin_wall, yaw_matrix
+
+from vbct.gl import Gpu
+from vbct.passes.base import Frame
+from vbct.renderer import Renderer, RenderSettings
+from vbct.scene.builtin import _Builder, plane
+from vbct.scene.model import Camera, Material, Scene, SunLight
+from vbct.structures.base import LatticeUpdate
+from vbct.structures.probe import probe_samples
+
+N = 64
+SIZE = 48
+FACES = ("+x", "-x", "+y", "-y", "+z", "-z")
+
+
+def _raw(tex) -> np.ndarray:
+    w, h = tex.size
+    return np.frombuffer(tex.read(), np.float32).reshape(h, w, 4).copy()
+
+
+def _indirect(gpu: Gpu, scene: Scene, model: str) -> tuple[np.ndarray, np.ndarray, float]:
+    """(indirect diffuse rgb mean per pixel, world positions (xyz, drawn), voxel size), GL row order."""
+    s = RenderSettings.create(width=SIZE, height=SIZE, structure="dense", voxels=N, voxel_model=model,
+                              terms=("diffuse",))
+    with Renderer(scene, s, gpu=gpu) as r:
+        r.render(0.0)
+        conetrace = next(p for p in r.passes if p.name == "conetrace")
+        gbuffer = next(p for p in r.passes if p.name == "gbuffer")
+        return (_raw(conetrace.indirect)[..., :3].mean(axis=-1), gbuffer.gbuffer.world_positions(),
+                r.structure.voxel_size())
+
+
+def wall_leak(gpu: Gpu, kind: str, yaw: float, model: str = "directional") -> float:
+    e, pos, voxel = _indirect(gpu, thin_wall(N, kind, yaw), model)
+    local = pos[..., :3] @ yaw_matrix(yaw)  # back to the unturned frame
+    floor = (pos[..., 3] > 0) & (np.abs(local[..., 1]) < 1e-3) & (np.abs(local[..., 2]) <= 3.0)
+    x = local[..., 0]
+    lit, far = floor & (x < -2 * voxel) & (x > -3.8), floor & (x > 2 * voxel) & (x < 3.8)
+    assert lit.sum() > 300 and far.sum() > 300  # the camera sees both sides' floors
+    assert e[lit].mean() > 0.02  # and the lit side does receive indirect light (from the wall and the side wall)
+    return float(e[far].mean() / e[lit].mean())
+
+
+def room_leak(gpu: Gpu, yaw: float, model: str = "directional") -> float:
+    e, pos, _ = _indirect(gpu, sealed_room(yaw), model)
+    drawn = pos[..., 3] > 0
+    assert drawn.all()  # every pixel sees an interior surface
+    return float(e[drawn].mean() / (SUN_IRRADIANCE * np.sqrt(0.5) / np.pi))
+
+
+@pytest.mark.parametrize("yaw", [0.0, 45.0])
+@pytest.mark.parametrize("kind", ["slab", "quad"])
+def test_thin_wall_keeps_the_far_side_dark(gpu: Gpu, kind: str, yaw: float) -> None:
+    leak = wall_leak(gpu, kind, yaw)
+    assert leak <= (0.02 if yaw == 0.0 else 0.05), (kind, yaw, leak)
+
+
+@pytest.mark.parametrize("yaw", [0.0, 45.0])
+def test_sealed_room_stays_dark_inside(gpu: Gpu, yaw: float) -> None:
+    leak = room_leak(gpu, yaw)
+    assert leak <= 0.02, (yaw, leak)
+
+
+def test_isotropic_voxels_leak_through_the_same_quad(gpu: Gpu) -> None:
+    """The measure can fail: the thesis's isotropic voxels show the lit side's light on the far side (77 %)."""
+    assert wall_leak(gpu, "quad", 0.0, model="isotropic") > 0.3
+
+
+def _lit_quad() -> Scene:
+    """One one-sided quad facing +x (x = 0.05), lit by a sun straight along +x."""
+    b = _Builder()
+    x0 = 0.05
+    b.quad((x0, -1, -1), (x0, 1, -1), (x0, 1, 1), (x0, -1, 1), hint=np.array([1.0, 0.0, 0.0]))
+    return Scene(name="lit_quad", materials=[Material("white", (0.8, 0.8, 0.8), roughness=1.0, two_sided=False)],
+                 parts=[b.part(0, "quad")], camera=Camera(eye=(3.0, 0.0, 0.0), target=(0.0, 0.0, 0.0)),
+                 sun=SunLight((1.0, 0.0, 0.0), intensity=2.0), ambient=(0.0, 0.0, 0.0))
+
+
+def test_face_convention(gpu: Gpu) -> None:
+    """Face +x holds the radiance leaving towards +x: a voxel lit on its +x face only is seen by a cone
+    travelling -x (at the Lambert value albedo E / pi = 0.509, within 1 %: 8-bit albedo and fp16) and not by one
+    travelling +x, nor along z; it is opaque to all of them (coverage on all six faces)."""
+    s = RenderSettings.create(width=16, height=16, structure="dense", voxels=16, voxel_model="directional",
+                              terms=("diffuse",))
+    with Renderer(_lit_quad(), s, gpu=gpu) as r:
+        r.render(0.0)
+        st = r.structure
+        faces = st.read_faces(0)
+        lit = faces[..., :3].mean(axis=-1) > 0
+        assert lit[0].sum() >= 64 and not lit[1:].any(), [int(lit[f].sum()) for f in range(6)]  # +x face only
+        voxel = np.argwhere(lit[0])[len(np.argwhere(lit[0])) // 2]
+        centre = st.lattice.origin + (voxel + 0.5) * st.voxel_size()
+        want = 0.8 * 2.0 / np.pi
+        for direction, expected in (((-1, 0, 0), want), ((1, 0, 0), 0.0), ((0, 0, 1), 0.0), ((0, 0, -1), 0.0)):
+            got = probe_samples(gpu, st, centre[None], np.array([st.voxel_size()]), direction=direction)[0]
+            radiance = got[:3] / st.radiance_scale
+            assert abs(got[3] - 1.0) < 1e-3, (direction, got)
+            assert np.allclose(radiance, expected, rtol=0.01, atol=1e-6), (direction, radiance, expected)
+
+
+def _mip_faces(level0: np.ndarray) -> np.ndarray:
+    """NumPy face mips one level up: per face, front to back along its axis (face +x: larger x in front),
+    then the mean of the four pairs across. ``level0``: (6, n, n, n, 4) premultiplied."""
+    out = []
+    for f in range(6):
+        axis, positive = f // 2, f % 2 == 0
+        lo = np.take(level0[f], np.arange(0, level0.shape[1], 2), axis=axis)
+        hi = np.take(level0[f], np.arange(1, level0.shape[1], 2), axis=axis)
+        front, back = (hi, lo) if positive else (lo, hi)
+        comp = front + (1.0 - front[..., 3:]) * back
+        pairs = comp
+        for a in range(3):
+            if a != axis:
+                pairs = 0.5 * (np.take(pairs, np.arange(0, pairs.shape[a], 2), axis=a)
+                               + np.take(pairs, np.arange(1, pairs.shape[a], 2), axis=a))
+        out.append(pairs)
+    return np.stack(out)
+
+
+def test_face_mips_compose_front_to_back(gpu: Gpu) -> None:
+    """Random premultiplied faces (opacity in [0, 1], rgb <= opacity) at level 0: every face's levels 1..3 equal
+    the NumPy rule within fp16 rounding (2^-10 relative per stored level, 3 levels: 0.5 % plus 1e-4)."""
+    s = RenderSettings.create(width=8, height=8, structure="dense", voxels=16, voxel_model="directional")
+    with Renderer(plane(), s, gpu=gpu) as r:
+        st = r.structure
+        rng = np.random.default_rng(3)
+        n = st.n
+        a = rng.random((6, n, n, n, 1)) * (rng.random((6, n, n, n, 1)) < 0.4)
+        level0 = np.concatenate([rng.random((6, n, n, n, 3)) * a, a], axis=-1).astype(np.float16)
+        atlas = np.zeros((3 * n, 2 * n, n, 4), np.float16)
+        for f in range(6):
+            bx, by = f % 3, f // 3
+            atlas[bx * n:(bx + 1) * n, by * n:(by + 1) * n] = level0[f]
+        st.radiance.write(np.ascontiguousarray(atlas.transpose(2, 1, 0, 3)).tobytes())
+        frame = Frame(time=0.0, camera=st.scene.scene.camera, size=(8, 8))
+        frame.resources["voxel_radiance"] = LatticeUpdate((((0, 0, 0), (n,) * 3),))
+        assert st.mipmap(frame)
+        want = level0.astype(np.float64)
+        scale = np.array([st.radiance_scale] * 3 + [1.0])
+        for level in range(1, 4):
+            want = _mip_faces(want)
+            got = st.read_faces(level).astype(np.float64) * scale
+            assert np.allclose(got, want, rtol=5e-3, atol=1e-4), (level, float(np.abs(got - want).max()))
