@@ -11,14 +11,18 @@ TIMES = (0.0, 0.5)
 SCENES = ("cornell", "atrium")
 
 # name -> RenderSettings keyword arguments (beyond size)
+# The dense entries before directional voxels became the default name their model: their images are the ones
+# recorded before, bit for bit. "dense_directional" (the default) was recorded when it became the default.
+ISO = {"structure": "dense", "voxels": 32, "voxel_model": "isotropic"}
 CONFIGS: dict[str, dict[str, Any]] = {
     "none": {"structure": "none"},
-    "dense": {"structure": "dense", "voxels": 32},
-    "dense_binary": {"structure": "dense", "voxels": 32, "coverage": "binary"},
-    "dense_conservative": {"structure": "dense", "voxels": 32, "coverage": "conservative"},
+    "dense": ISO,
+    "dense_binary": {**ISO, "coverage": "binary"},
+    "dense_conservative": {**ISO, "coverage": "conservative"},
     "dense_aniso": {"structure": "dense", "voxels": 32, "anisotropic": True},
-    "dense_ao_view": {"structure": "dense", "voxels": 32, "view": "ao"},
-    "dense_direct_diffuse": {"structure": "dense", "voxels": 32, "terms": ("direct", "diffuse")},
+    "dense_ao_view": {**ISO, "view": "ao"},
+    "dense_direct_diffuse": {**ISO, "terms": ("direct", "diffuse")},
+    "dense_directional": {"structure": "dense", "voxels": 32},
     "clipmap": {"structure": "clipmap", "voxels": 32, "levels": 4},
     "clipmap_full": {"structure": "clipmap", "voxels": 32, "levels": 4, "clipmap_update": "full"},
     "svo": {"structure": "svo", "voxels": 32},

@@ -187,7 +187,8 @@ def test_levels_agree_where_they_overlap(world) -> None:
 def _aligned_pair(gpu, gscene, shadow, scene):
     """Dense 128^3 and a 3 x 32^3 clipmap on the same voxel grid (anchor = the dense origin, voxel0 = the dense
     voxel), camera beside a block on the court floor, at a dense voxel's centre (away from the snapping lines)."""
-    dense = DenseStructure(gpu, gscene, RenderSettings.create(structure="dense", voxels=128, coverage="msaa"))
+    dense = DenseStructure(gpu, gscene, RenderSettings.create(structure="dense", voxels=128, coverage="msaa",
+                                                                 voxel_model="isotropic"))
     origin, v = dense.lattice.origin, dense.lattice.voxel_size
     opts = {"clipmap_anchor": tuple(origin), "clipmap_extent": v * N}
     clip = ClipmapStructure(gpu, gscene, _settings(**opts))
@@ -280,6 +281,8 @@ def test_render_matches_dense_near_camera(world) -> None:
     images = {}
     for name in ("dense", "clipmap"):
         opts: dict = {"max_distance": 1.0}
+        if name == "dense":  # the clipmap's levels are isotropic: compare with isotropic dense voxels
+            opts["voxel_model"] = "isotropic"
         if name == "clipmap":
             opts |= {"clipmap_anchor": tuple(dense.lattice.origin), "clipmap_extent": v * N}
         for view in ("diffuse", "ao"):

@@ -41,7 +41,8 @@ def _centre(a: np.ndarray) -> np.ndarray:
 
 
 def _ao(gpu: Gpu, scene, falloff: float, anisotropic: bool = False) -> tuple[np.ndarray, float, float]:
-    ind, _, diagonal, voxel = render_indirect(gpu, scene, ao_falloff=falloff, anisotropic=anisotropic)
+    ind, _, diagonal, voxel = render_indirect(gpu, scene, ao_falloff=falloff,
+                                              voxel_model="crassin" if anisotropic else "isotropic")
     return _centre(ind[..., 3]), diagonal, voxel
 
 

@@ -30,7 +30,7 @@ FP16_SUBNORMAL = 2.0**-24  # absolute spacing below 2^-14
 def dense(gpu: Gpu):  # per test: GPU memory names are global, a later Renderer on this Gpu would replace it
     scene = plane()
     gs = GpuScene(gpu, scene)
-    d = DenseStructure(gpu, gs, RenderSettings.create(structure="dense", voxels=N))
+    d = DenseStructure(gpu, gs, RenderSettings.create(structure="dense", voxels=N, voxel_model="isotropic"))
     yield d
     d.release()
     gs.release()

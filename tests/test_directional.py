@@ -9,7 +9,7 @@ sky (no ambient). Sealed room: the mean over every pixel of a camera inside (all
 sunlit ground's direct term E cos(45) / pi (the same quantity: what a white surface receives, / pi); the
 reference is 0. Bounds from issue 11: 2 % axis-aligned, 5 % turned 45 degrees for the wall (a 45-degree wall
 is a staircase of voxels whose faces the trilinear filter of a cone leaving the wall still reaches), 2 % for
-the room at both angles. Measured at 64^3: wall slab 0.07 % / 4.0 %, quad 0.14 % / 4.8 %, room 1.1 % / 1.6 %
+the room at both angles. Measured at 64^3: wall slab 0.04 % / 3.7 %, quad 0.10 % / 4.5 %, room 1.05 % / 1.6 %
 (isotropic voxels: 21 % / 14 %, 77 % / 66 %, 8.2 % / 5.5 %).
 """
 
@@ -160,3 +160,27 @@ def test_face_mips_compose_front_to_back(gpu: Gpu) -> None:
             want = _mip_faces(want)
             got = st.read_faces(level).astype(np.float64) * scale
             assert np.allclose(got, want, rtol=5e-3, atol=1e-4), (level, float(np.abs(got - want).max()))
+
+
+def _ao(gpu: Gpu, scene: Scene) -> np.ndarray:
+    s = RenderSettings.create(width=SIZE, height=SIZE, structure="dense", voxels=32, voxel_model="directional",
+                              shadow_size=256, ao_falloff=0.01, terms=("ao",))
+    with Renderer(scene, s, gpu=gpu) as r:
+        r.render(0.0)
+        ao = _raw(next(p for p in r.passes if p.name == "conetrace").indirect)[..., 3]
+    q = SIZE // 4
+    return ao[q:-q, q:-q]
+
+
+def test_directional_ao_open_plane_and_closed_box(gpu: Gpu) -> None:
+    """The AO bounds of tests/test_conetrace.py for directional voxels: an open plane is not occluded by itself
+    (AO >= 0.95; the first sample, one voxel out, still reads it: < 0.98), and the closed box is opaque from
+    inside: a cone that turns opaque leaves at most 0.020 (falloff 0.01), cones reaching the box's edges see
+    two walls in one coarse texel and leak more: measured mean 0.043, max 0.126 (Crassin's mips: 0.039, 0.064).
+    Bound 0.05 mean, 0.15 max."""
+    plane_ao = _ao(gpu, plane())
+    assert 0.95 <= plane_ao.min() and plane_ao.max() <= 0.98, (float(plane_ao.min()), float(plane_ao.max()))
+    from vbct.scene.builtin import closed_box
+
+    box_ao = _ao(gpu, closed_box())
+    assert box_ao.mean() <= 0.05 and box_ao.max() <= 0.15, (float(box_ao.mean()), float(box_ao.max()))

@@ -247,7 +247,7 @@ def test_leaves_equal_the_dense_voxelization(gpu: Gpu) -> None:
     gs = GpuScene(gpu, cornell())
     settings = RenderSettings.create(structure="svo", voxels=32)
     s = SvoStructure(gpu, gs, settings)
-    d = DenseStructure(gpu, gs, RenderSettings.create(structure="dense", voxels=32))
+    d = DenseStructure(gpu, gs, RenderSettings.create(structure="dense", voxels=32, voxel_model="isotropic"))
     try:
         p = tools.build_octree(s, 0.0)
         d.voxelizer.run(d.lattice, "accumulate", d.counters, accumulators=d.accumulators)
@@ -272,7 +272,7 @@ def test_sampling_matches_dense_at_same_leaf_resolution(gpu: Gpu) -> None:
     n, D = 16, 4
     gs = GpuScene(gpu, plane())
     s = SvoStructure(gpu, gs, RenderSettings.create(structure="svo", voxels=n))
-    d = DenseStructure(gpu, gs, RenderSettings.create(structure="dense", voxels=n))
+    d = DenseStructure(gpu, gs, RenderSettings.create(structure="dense", voxels=n, voxel_model="isotropic"))
     try:
         rng = np.random.default_rng(11)
         g = np.stack(np.meshgrid(*(np.arange(n),) * 3, indexing="ij"), axis=-1).reshape(-1, 3)
@@ -318,7 +318,8 @@ def test_render_equals_dense_and_reports_thesis_passes(gpu: Gpu) -> None:
     images = {}
     reports = {}
     for structure in ("dense", "svo"):
-        settings = RenderSettings.create(width=96, height=64, structure=structure, voxels=32)
+        model = {"voxel_model": "isotropic"} if structure == "dense" else {}  # the SVO's bricks are isotropic
+        settings = RenderSettings.create(width=96, height=64, structure=structure, voxels=32, **model)
         with Renderer(cornell(), settings, gpu=gpu) as r:
             first = r.render(0.0)
             second = r.render(0.0)

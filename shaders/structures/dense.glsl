@@ -5,9 +5,9 @@
 // whose level 0 is the global level 1); a sample blends the three faces the cone looks through, weighted by
 // the squared direction components, and fades from the isotropic level 0 to them between lod 0 and 1.
 // DENSE_FACES: directional voxels (common/voxel_faces.glsl). u_dense_radiance is the face atlas (3N x 2N x N);
-// a sample reads the three faces the cone looks at, weighted by d_x^2, d_y^2, d_z^2, each clamped half a
-// texel (of the coarser of the two mip levels it blends) inside its face block so no face bleeds into
-// another. The face triple and weights are fixed per cone (initTraceState).
+// a sample reads the three faces the cone looks at, weighted by d_x^2, d_y^2, d_z^2, at the nearest mip level,
+// each clamped half a texel inside its face block so no face bleeds into another. The face triple and
+// weights are fixed per cone (initTraceState).
 uniform sampler3D u_dense_radiance;
 uniform vec3 u_dense_origin;
 uniform float u_dense_extent;
@@ -31,19 +31,23 @@ void initTraceState(inout TraceState s, vec3 origin, vec3 direction) {
 }
 
 vec4 sampleFaces(TraceState s, vec3 uvw, float lod) {
-    float coarse = min(floor(lod) + 1.0, u_dense_max_lod);
-    float half_texel = 0.5 * exp2(coarse) * u_dense_voxel / u_dense_extent;
+    // One mip level per sample, the nearest: the half-texel clamp is then exact for the level read (with two
+    // levels blended it must be the coarser one's, which pulled samples near the bounds off the walls there:
+    // closed-box AO 0.066 against 0.043), and the hardware fetches one level instead of two.
+    lod = round(lod);
+    float half_texel = 0.5 * exp2(lod) * u_dense_voxel / u_dense_extent;
     vec3 c = clamp(uvw, vec3(half_texel), vec3(1.0 - half_texel));
     vec4 x = textureLod(u_dense_radiance, vec3((s.block_x + c.xy) / FACE_ATLAS_BLOCKS, c.z), lod);
     vec4 y = textureLod(u_dense_radiance, vec3((s.block_y + c.xy) / FACE_ATLAS_BLOCKS, c.z), lod);
     vec4 z = textureLod(u_dense_radiance, vec3((s.block_z + c.xy) / FACE_ATLAS_BLOCKS, c.z), lod);
-    // Zero outside the volume (the isotropic texture's border colour). Inside, the face blocks clamp to their
-    // edge like Crassin's mips (a wall on the bounds keeps filling the outermost coarse texels), but past the
-    // bounds a clamped edge showed a whole coarse face to cones that had already left the volume: the far side
-    // of a thin two-sided quad read its lit side in the whole-volume texel (measured before the faces moved in
-    // front of their surfaces: 9.7 % of the lit side's indirect, 2.1 % with this).
-    vec3 fade = step(max(max(-uvw, uvw - 1.0), 0.0), vec3(0.0));
-    return (fade.x * fade.y * fade.z) * (s.weights.x * x + s.weights.y * y + s.weights.z * z);
+    // Outside the volume there is no light: the radiance is zero there. The opacity keeps the clamped edge
+    // (as Crassin's mips do: a wall on the bounds fills the outermost coarse texels, and a cone stepping past
+    // it must still stop: closed-box AO 0.24 with a zero border, 0.04 with the edge). A clamped edge's light
+    // showed a whole coarse face to cones that had already left the volume: the far side of a thin two-sided
+    // quad read its lit side in the whole-volume texel (9.7 % of the lit side's indirect, 2.1 % without).
+    vec4 v = s.weights.x * x + s.weights.y * y + s.weights.z * z;
+    bool inside = all(greaterThanEqual(uvw, vec3(0.0))) && all(lessThanEqual(uvw, vec3(1.0)));
+    return vec4(inside ? v.rgb : vec3(0.0), v.a);
 }
 #else
 struct TraceState { vec3 direction; };

@@ -1,5 +1,7 @@
 """Dense structure: one mipmapped RGBA16F N^3 texture over the scene bounds (cubic voxels) -- the naive
-baseline and the oracle the clipmap and the SVO are checked against.
+baseline and the oracle the clipmap and the SVO are checked against. ``--voxel-model`` (DenseSettings):
+isotropic (the thesis), crassin (six directional mip chains above an isotropic level 0) or directional (the
+default: six faces from level 0 up in one 3N x 2N x N atlas, vbct/passes/voxel_faces.py).
 
 Frame work, and only what the scene needs: the static geometry is voxelized once; each dynamic object's
 old contribution is subtracted exactly (integer sums) and its new one added, inside its bounding box only;
@@ -54,27 +56,10 @@ class DenseStructure(LatticeStructure):
         self.counters = Counters(gpu, self.name, "counters")
         self.accumulators = VoxelAccumulators(gpu, self.name, size, scene_has_injected_emission(scene),
                                               directional=faces)
-        self.shading: VoxelShading | FaceShading
         self.faces = faces
-        if faces:  # six faces in one atlas from level 0 up (vbct/passes/voxel_faces.py)
-            self.shading = FaceShading(gpu, scene, self.coverage, self.accumulators)
-            atlas = tuple(n * b for b in FACE_BLOCKS)
-            self.radiance = gpu.memory.texture3d(self.name, "radiance_faces", atlas, 4, "f2",  # type: ignore
-                                                 mipmap_levels=self.levels)
-        else:
-            self.shading = VoxelShading(gpu, scene, self.name, size, self.coverage, self.accumulators)
-            self.radiance = gpu.memory.texture3d(self.name, "radiance", size, 4, "f2", mipmap_levels=self.levels)
-        self.radiance.filter = (moderngl.LINEAR_MIPMAP_LINEAR, moderngl.LINEAR)
-        # Faces clamp to the edge (and half a texel inside each face block, shaders/structures/dense.glsl).
-        self.sampler = gpu.memory.sampler(self.name, filter=(moderngl.LINEAR_MIPMAP_LINEAR, moderngl.LINEAR),
-                                          repeat_x=False, repeat_y=False, repeat_z=False,
-                                          **({} if faces else {"border_color": (0.0, 0.0, 0.0, 0.0)}))
-        # Directional mips clamp to the edge: a wall on the scene bounds fills the outermost coarse texels, and
-        # interpolating those with a zero border let cones leak through it (AO 0.10 -> see test_conetrace).
-        self.edge_sampler = gpu.memory.sampler(self.name, filter=(moderngl.LINEAR_MIPMAP_LINEAR, moderngl.LINEAR),
-                                               repeat_x=False, repeat_y=False, repeat_z=False)
+        self._radiance_storage(size)
         self.mipmap_program = gpu.shaders.compute("dense_mipmap.comp", {"FACES": 1} if faces else None)
-        # Optional 6-direction anisotropic mips (levels >= 1 per travel direction), see dense_mipmap.comp.
+        # Crassin's 6-direction mips (levels >= 1 per travel direction), see dense_mipmap.comp.
         self.anisotropic = self.model == "crassin"
         self.directional: list[moderngl.Texture3D] = []
         if self.anisotropic and n >= 2:
@@ -91,6 +76,27 @@ class DenseStructure(LatticeStructure):
         self.dynamic_state: dict[int, tuple[float, Box]] = {}  # object -> (time voxelized at, clip box)
         self.last_counters = np.zeros(8, np.uint32)
         self.work: dict[str, int] = {}
+
+    def _radiance_storage(self, size: tuple[int, int, int]) -> None:
+        """Shading (resolve + injection), the radiance texture and its samplers for the voxel model."""
+        gpu, mem, n = self.gpu, self.gpu.memory, self.n
+        self.shading: VoxelShading | FaceShading
+        if self.faces:  # six faces in one atlas from level 0 up (vbct/passes/voxel_faces.py)
+            self.shading = FaceShading(gpu, self.scene, self.coverage, self.accumulators)
+            atlas = (n * FACE_BLOCKS[0], n * FACE_BLOCKS[1], n * FACE_BLOCKS[2])
+            self.radiance = mem.texture3d(self.name, "radiance_faces", atlas, 4, "f2", mipmap_levels=self.levels)
+        else:
+            self.shading = VoxelShading(gpu, self.scene, self.name, size, self.coverage, self.accumulators)
+            self.radiance = mem.texture3d(self.name, "radiance", size, 4, "f2", mipmap_levels=self.levels)
+        self.radiance.filter = (moderngl.LINEAR_MIPMAP_LINEAR, moderngl.LINEAR)
+        # Faces clamp to the edge (and half a texel inside each face block, shaders/structures/dense.glsl).
+        self.sampler = mem.sampler(self.name, filter=(moderngl.LINEAR_MIPMAP_LINEAR, moderngl.LINEAR),
+                                   repeat_x=False, repeat_y=False, repeat_z=False,
+                                   **({} if self.faces else {"border_color": (0.0, 0.0, 0.0, 0.0)}))
+        # Directional mips clamp to the edge: a wall on the scene bounds fills the outermost coarse texels, and
+        # interpolating those with a zero border let cones leak through it (AO 0.10 -> see test_conetrace).
+        self.edge_sampler = mem.sampler(self.name, filter=(moderngl.LINEAR_MIPMAP_LINEAR, moderngl.LINEAR),
+                                        repeat_x=False, repeat_y=False, repeat_z=False)
 
     # --- interface ----------------------------------------------------------------------------------
     def passes(self) -> list[RenderPass]:

@@ -7,7 +7,6 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from vbct.errors import VbctError
 from vbct.options import Options, option
 
 COVERAGES = ("binary", "msaa", "conservative")
@@ -46,15 +45,10 @@ class DenseSettings(LatticeSettings):
                          lo=8, hi=512, power_of_two=True, why="the dense grid's mip chain")
     coverage: str | None = option(None, "voxel coverage of the voxelizer (default: conservative for --voxel-model "
                                   "directional, msaa otherwise)", choices=COVERAGES)
-    voxel_model: str = option("isotropic", "dense: what a voxel stores -- one radiance (isotropic, the thesis), "
+    voxel_model: str = option("directional", "dense: what a voxel stores -- one radiance (isotropic, the thesis), "
                               "six directions above level 0 (crassin) or six faces from level 0 (directional)",
                               choices=VOXEL_MODELS)
-    anisotropic: bool = option(False, "deprecated: the same as --voxel-model crassin")
-
-    def validate(self) -> None:
-        super().validate()
-        if self.anisotropic and self.voxel_model not in ("isotropic", "crassin"):
-            raise VbctError(f"--anisotropic is --voxel-model crassin; it contradicts --voxel-model {self.voxel_model}")
+    anisotropic: bool = option(False, "deprecated: the same as --voxel-model crassin (and wins over it)")
 
     def model(self) -> str:
         """The voxel model in effect (the deprecated ``anisotropic`` flag means crassin)."""

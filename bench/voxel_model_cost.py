@@ -1,0 +1,50 @@
+"""Cone-trace cost of the dense voxel models (issue 11: directional / isotropic <= 1.6 at the same N): Sponza
+640x360, dense 128^3, the same tracer settings (step, LOD rule, cones) for every model, still camera; the
+models are timed in turn, ``--rounds`` times over, so load on a shared machine hits all of them alike.
+
+    python bench/voxel_model_cost.py [--scene sponza] [--voxels 128] [--size 640x360] [--rounds 2]
+
+Prints, per model, the median conetrace pass ms of each round and the ratio to isotropic (the harness:
+compile frame, build frame, one warm-up frame, then the timed frames; the clock is the Gpu's).
+"""
+
+from __future__ import annotations
+
+import argparse
+import statistics
+
+from vbct.harness import Plan, Session
+from vbct.scenes import load_scene
+from vbct.settings import RenderSettings
+
+MODELS = ("isotropic", "crassin", "directional")
+
+
+def main() -> None:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--scene", default="sponza")
+    p.add_argument("--voxels", type=int, default=128)
+    p.add_argument("--size", default="640x360")
+    p.add_argument("--rounds", type=int, default=2)
+    p.add_argument("--frames", type=int, default=3)
+    args = p.parse_args()
+    width, height = (int(v) for v in args.size.split("x"))
+    scene = load_scene(args.scene)
+    session = Session()
+    times: dict[str, list[float]] = {m: [] for m in MODELS}
+    for _ in range(args.rounds):
+        for model in MODELS:
+            s = RenderSettings.create("dense", width=width, height=height, voxels=args.voxels, voxel_model=model)
+            m = session.run(scene, s, Plan(scenario="still", frames=args.frames, warmup=1))
+            times[model].append(m.timed.passes()["conetrace"]["median"])
+            print(f"{model:12s} conetrace {times[model][-1]:9.1f} ms  frame {m.frame_ms:9.1f} ms", flush=True)
+    base = statistics.median(times["isotropic"])
+    print(f"{args.scene} {width}x{height} dense {args.voxels}^3 on {session.gl['renderer']}, clock {session.clock}")
+    for model in MODELS:
+        t = statistics.median(times[model])
+        print(f"  {model:12s} conetrace median {t:9.1f} ms  ratio to isotropic {t / base:5.2f}")
+    session.release()
+
+
+if __name__ == "__main__":
+    main()
