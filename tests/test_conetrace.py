@@ -119,10 +119,12 @@ def _at(img: np.ndarray, p, scene) -> np.ndarray:
 
 
 def test_cornell_floor_next_to_the_red_wall_is_reddened(gpu: Gpu) -> None:
-    """Indirect R/G on the floor 32 mm from the red wall vs mid-floor: measured 2.94 vs 1.42 (ratio 2.07;
-    1.48 at 64^3, where the wall's voxels are thinner); next to the green wall 0.94 (G bleeding)."""
+    """Indirect R/G on the floor 32 mm from the red wall vs mid-floor, isotropic voxels: measured 2.94 vs 1.42
+    (ratio 2.07; 1.48 at 64^3, where the wall's voxels are thinner); next to the green wall 0.94 (G bleeding).
+    (Directional voxels keep the red wall opaque at coarse levels, so the red reaches mid-floor too: 3.54 vs
+    2.90, green 0.69.)"""
     scene = cornell()
-    ind, hdr, _, _ = render_indirect(gpu, scene)
+    ind, hdr, _, _ = render_indirect(gpu, scene, voxel_model="isotropic")
     rg = {name: (lambda c: c[0] / c[1])(_at(ind, p, scene))
           for name, p in (("red", NEAR_RED), ("mid", MID_FLOOR), ("green", NEAR_GREEN))}
     assert rg["red"] > 1.3 * rg["mid"], rg
