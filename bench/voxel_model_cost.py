@@ -27,20 +27,22 @@ def main() -> None:
     p.add_argument("--size", default="640x360")
     p.add_argument("--rounds", type=int, default=2)
     p.add_argument("--frames", type=int, default=3)
+    p.add_argument("--models", default=",".join(MODELS), help="comma list (crassin is ~6x slower)")
     args = p.parse_args()
     width, height = (int(v) for v in args.size.split("x"))
     scene = load_scene(args.scene)
     session = Session()
-    times: dict[str, list[float]] = {m: [] for m in MODELS}
+    models = args.models.split(",")
+    times: dict[str, list[float]] = {m: [] for m in models}
     for _ in range(args.rounds):
-        for model in MODELS:
+        for model in models:
             s = RenderSettings.create("dense", width=width, height=height, voxels=args.voxels, voxel_model=model)
             m = session.run(scene, s, Plan(scenario="still", frames=args.frames, warmup=1))
             times[model].append(m.timed.passes()["conetrace"]["median"])
             print(f"{model:12s} conetrace {times[model][-1]:9.1f} ms  frame {m.frame_ms:9.1f} ms", flush=True)
-    base = statistics.median(times["isotropic"])
+    base = statistics.median(times["isotropic"]) if "isotropic" in times else float("nan")
     print(f"{args.scene} {width}x{height} dense {args.voxels}^3 on {session.gl['renderer']}, clock {session.clock}")
-    for model in MODELS:
+    for model in models:
         t = statistics.median(times[model])
         print(f"  {model:12s} conetrace median {t:9.1f} ms  ratio to isotropic {t / base:5.2f}")
     session.release()
