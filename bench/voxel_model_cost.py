@@ -6,11 +6,15 @@ models are timed in turn, ``--rounds`` times over, so load on a shared machine h
 
 Prints, per model, the median conetrace pass ms of each round and the ratio to isotropic (the harness:
 compile frame, build frame, one warm-up frame, then the timed frames; the clock is the Gpu's).
+``--interleave``: all models' renderers built side by side on one Gpu (each compiled and built first), then
+``--frames`` still frames rendered model after model, so each frame's ratio compares timings seconds apart:
+the median of the per-frame ratios (a shared machine's load changes by 2x within minutes).
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
 import statistics
 
 from vbct.harness import Plan, Session
@@ -28,11 +32,15 @@ def main() -> None:
     p.add_argument("--rounds", type=int, default=2)
     p.add_argument("--frames", type=int, default=3)
     p.add_argument("--models", default=",".join(MODELS), help="comma list (crassin is ~6x slower)")
+    p.add_argument("--interleave", action="store_true")
     args = p.parse_args()
     width, height = (int(v) for v in args.size.split("x"))
     scene = load_scene(args.scene)
     session = Session()
     models = args.models.split(",")
+    if args.interleave:
+        interleaved(session, scene, models, width, height, args.voxels, args.frames)
+        return
     times: dict[str, list[float]] = {m: [] for m in models}
     for _ in range(args.rounds):
         for model in models:
@@ -45,6 +53,30 @@ def main() -> None:
     for model in models:
         t = statistics.median(times[model])
         print(f"  {model:12s} conetrace median {t:9.1f} ms  ratio to isotropic {t / base:5.2f}")
+    session.release()
+
+
+
+def interleaved(session: Session, scene: object, models: list[str], width: int, height: int, voxels: int,
+                frames: int) -> None:
+    with contextlib.ExitStack() as stack:
+        renderers = {}
+        for model in models:
+            s = RenderSettings.create("dense", width=width, height=height, voxels=voxels, voxel_model=model)
+            r, _, _ = stack.enter_context(session.renderer(scene, s))
+            r.render(0.0)  # build frame
+            r.render(0.0)  # warm-up
+            renderers[model] = r
+        times: dict[str, list[float]] = {m: [] for m in models}
+        for _ in range(frames):
+            for model, r in renderers.items():
+                times[model].append(r.render(0.0).passes["conetrace"])
+            print("  ".join(f"{m} {times[m][-1]:8.1f} ms" for m in models), flush=True)
+        for model in models:
+            ratios = [t / b for t, b in zip(times[model], times[models[0]], strict=True)]
+            print(f"  {model:12s} conetrace median {statistics.median(times[model]):9.1f} ms  per-frame ratio to "
+                  f"{models[0]}: median {statistics.median(ratios):5.2f} "
+                  f"(min {min(ratios):.2f}, max {max(ratios):.2f})")
     session.release()
 
 
