@@ -1,5 +1,7 @@
 """Dense structure: one mipmapped RGBA16F N^3 texture over the scene bounds (cubic voxels) -- the naive
-baseline and the oracle the clipmap and the SVO are checked against.
+baseline and the oracle the clipmap and the SVO are checked against. ``--voxel-model`` (DenseSettings):
+isotropic (the thesis), crassin (six directional mip chains above an isotropic level 0) or directional (the
+default: six faces from level 0 up in one 3N x 2N x N atlas, vbct/passes/voxel_faces.py).
 
 Frame work, and only what the scene needs: the static geometry is voxelized once; each dynamic object's
 old contribution is subtracted exactly (integer sums) and its new one added, inside its bounding box only;
@@ -18,6 +20,7 @@ import numpy as np
 from vbct.gl import Gpu
 from vbct.gpu_scene import GpuScene, set_uniforms
 from vbct.passes.base import Frame, RenderPass
+from vbct.passes.voxel_faces import FACE_BLOCKS, FaceShading, face_block
 from vbct.passes.voxelize import Lattice, Voxelizer, VoxelShading, scene_has_injected_emission
 from vbct.structures.base import LatticeStructure, LatticeUpdate, StructurePass, relative_origin
 from vbct.structures.lattice import (
@@ -46,22 +49,18 @@ class DenseStructure(LatticeStructure):
         self.n = n
         self.levels = int(math.log2(n)) + 1
         size = (n, n, n)
-        self.voxelizer = Voxelizer(gpu, scene, self.config.coverage)
+        self.model = self.config.model()
+        self.coverage = self.config.coverage_used()
+        faces = self.model == "directional"
+        self.voxelizer = Voxelizer(gpu, scene, self.coverage, directional=faces)
         self.counters = Counters(gpu, self.name, "counters")
-        self.accumulators = VoxelAccumulators(gpu, self.name, size, scene_has_injected_emission(scene))
-        self.shading = VoxelShading(gpu, scene, self.name, size, self.config.coverage, self.accumulators)
-        self.radiance = gpu.memory.texture3d(self.name, "radiance", size, 4, "f2", mipmap_levels=self.levels)
-        self.radiance.filter = (moderngl.LINEAR_MIPMAP_LINEAR, moderngl.LINEAR)
-        self.sampler = gpu.memory.sampler(self.name, filter=(moderngl.LINEAR_MIPMAP_LINEAR, moderngl.LINEAR),
-                                          repeat_x=False, repeat_y=False, repeat_z=False,
-                                          border_color=(0.0, 0.0, 0.0, 0.0))
-        # Directional mips clamp to the edge: a wall on the scene bounds fills the outermost coarse texels, and
-        # interpolating those with a zero border let cones leak through it (AO 0.10 -> see test_conetrace).
-        self.edge_sampler = gpu.memory.sampler(self.name, filter=(moderngl.LINEAR_MIPMAP_LINEAR, moderngl.LINEAR),
-                                               repeat_x=False, repeat_y=False, repeat_z=False)
-        self.mipmap_program = gpu.shaders.compute("dense_mipmap.comp")
-        # Optional 6-direction anisotropic mips (levels >= 1 per travel direction), see dense_mipmap.comp.
-        self.anisotropic = bool(self.config.anisotropic)
+        self.accumulators = VoxelAccumulators(gpu, self.name, size, scene_has_injected_emission(scene),
+                                              directional=faces)
+        self.faces = faces
+        self._radiance_storage(size)
+        self.mipmap_program = gpu.shaders.compute("dense_mipmap.comp", {"FACES": 1} if faces else None)
+        # Crassin's 6-direction mips (levels >= 1 per travel direction), see dense_mipmap.comp.
+        self.anisotropic = self.model == "crassin"
         self.directional: list[moderngl.Texture3D] = []
         if self.anisotropic and n >= 2:
             half = (n // 2, n // 2, n // 2)
@@ -78,6 +77,27 @@ class DenseStructure(LatticeStructure):
         self.last_counters = np.zeros(8, np.uint32)
         self.work: dict[str, int] = {}
 
+    def _radiance_storage(self, size: tuple[int, int, int]) -> None:
+        """Shading (resolve + injection), the radiance texture and its samplers for the voxel model."""
+        gpu, mem, n = self.gpu, self.gpu.memory, self.n
+        self.shading: VoxelShading | FaceShading
+        if self.faces:  # six faces in one atlas from level 0 up (vbct/passes/voxel_faces.py)
+            self.shading = FaceShading(gpu, self.scene, self.coverage, self.accumulators)
+            atlas = (n * FACE_BLOCKS[0], n * FACE_BLOCKS[1], n * FACE_BLOCKS[2])
+            self.radiance = mem.texture3d(self.name, "radiance_faces", atlas, 4, "f2", mipmap_levels=self.levels)
+        else:
+            self.shading = VoxelShading(gpu, self.scene, self.name, size, self.coverage, self.accumulators)
+            self.radiance = mem.texture3d(self.name, "radiance", size, 4, "f2", mipmap_levels=self.levels)
+        self.radiance.filter = (moderngl.LINEAR_MIPMAP_LINEAR, moderngl.LINEAR)
+        # Faces clamp to the edge (and half a texel inside each face block, shaders/structures/dense.glsl).
+        self.sampler = mem.sampler(self.name, filter=(moderngl.LINEAR_MIPMAP_LINEAR, moderngl.LINEAR),
+                                   repeat_x=False, repeat_y=False, repeat_z=False,
+                                   **({} if self.faces else {"border_color": (0.0, 0.0, 0.0, 0.0)}))
+        # Directional mips clamp to the edge: a wall on the scene bounds fills the outermost coarse texels, and
+        # interpolating those with a zero border let cones leak through it (AO 0.10 -> see test_conetrace).
+        self.edge_sampler = mem.sampler(self.name, filter=(moderngl.LINEAR_MIPMAP_LINEAR, moderngl.LINEAR),
+                                        repeat_x=False, repeat_y=False, repeat_z=False)
+
     # --- interface ----------------------------------------------------------------------------------
     def passes(self) -> list[RenderPass]:
         return [StructurePass(self, "voxelize", self.voxelize, reads=("scene_motion",), writes=("voxel_sums",)),
@@ -87,6 +107,8 @@ class DenseStructure(LatticeStructure):
                 StructurePass(self, "mipmap", self.mipmap, reads=("voxel_radiance",), writes=("voxels",))]
 
     def glsl_defines(self) -> dict[str, object]:
+        if self.faces:
+            return {"DENSE_FACES": 1}
         return {"DENSE_ANISOTROPIC": 1} if self.directional else {}
 
     def bind(self, program: moderngl.Program | moderngl.ComputeShader, units: Units,
@@ -109,8 +131,8 @@ class DenseStructure(LatticeStructure):
 
     def stats(self) -> dict[str, Any]:
         return {"voxels": self.n, "levels": self.levels, "voxel_size": self.voxel_size(),
-                "anisotropic": bool(self.directional),
-                "coverage": self.config.coverage, "work": dict(self.work)}
+                "anisotropic": bool(self.directional), "voxel_model": self.model,
+                "coverage": self.coverage, "work": dict(self.work)}
 
     # --- passes -------------------------------------------------------------------------------------
     def _object_box(self, index: int, time: float) -> Box:
@@ -167,8 +189,13 @@ class DenseStructure(LatticeStructure):
         if not (attributes or frame.read("shadows_changed")):
             frame.write("voxel_radiance", LatticeUpdate())
             return False
-        self.shading.inject(self.lattice, self.counters, frame.read("shadow_maps"), self.radiance,
-                            full[0], full[1], bias_voxels=float(self.config.inject_bias_voxels))
+        bias = float(self.config.inject_bias_voxels)
+        if isinstance(self.shading, FaceShading):
+            self.shading.inject(self.lattice, self.counters, frame.read("shadow_maps"), self.radiance,
+                                full[0], full[1], face_stride=self.n, bias_voxels=bias)
+        else:
+            self.shading.inject(self.lattice, self.counters, frame.read("shadow_maps"), self.radiance,
+                                full[0], full[1], bias_voxels=bias)
         frame.write("voxel_radiance", LatticeUpdate((full,)))
         return True
 
@@ -180,10 +207,11 @@ class DenseStructure(LatticeStructure):
         prog = self.mipmap_program
         for level in range(1, self.levels):
             size = self.n >> level
+            box = tuple(size * b for b in FACE_BLOCKS) if self.faces else (size, size, size)
             self.radiance.bind_to_image(0, read=True, write=False, level=level - 1)
             self.radiance.bind_to_image(1, read=False, write=True, level=level)
-            set_uniforms(prog, u_box_min=(0, 0, 0), u_box_max=(size, size, size))
-            prog.run(*((max(size, 4) + 3) // 4,) * 3)
+            set_uniforms(prog, u_box_min=(0, 0, 0), u_box_max=box, u_face_size=size)
+            prog.run(*((max(b, 4) + 3) // 4 for b in box))
             self.gpu.ctx.memory_barrier()
         for index, tex in enumerate(self.directional):
             axis, positive = index // 2, int(index % 2 == 0)
@@ -200,9 +228,19 @@ class DenseStructure(LatticeStructure):
 
     # --- read-back for tests and tools ------------------------------------------------------------------
     def read_level(self, level: int) -> np.ndarray:
-        """Radiance mip level as (N, N, N, 4) float32 indexed [x, y, z] (unscaled premultiplied rgb, opacity)."""
+        """Radiance mip level as (N, N, N, 4) float32 indexed [x, y, z] (unscaled premultiplied rgb, opacity);
+        directional voxels: the mean of the six faces (read_faces has each)."""
+        if self.faces:
+            return self.read_faces(level).mean(axis=0)
         n = self.n >> level
         return unscaled_radiance(read_volume(self.radiance, (n, n, n), 4, "f2", level), self.radiance_scale)
+
+    def read_faces(self, level: int) -> np.ndarray:
+        """Directional voxels: mip level as (6, N, N, N, 4) float32, face f = +x -x +y -y +z -z."""
+        n = self.n >> level
+        atlas = unscaled_radiance(read_volume(self.radiance, (3 * n, 2 * n, n), 4, "f2", level),
+                                  self.radiance_scale)
+        return np.stack([atlas[bx * n:(bx + 1) * n, by * n:(by + 1) * n] for bx, by, _ in map(face_block, range(6))])
 
     def read_accumulator(self, channel: int) -> np.ndarray:
         return self.accumulators.read_lattice_channel(channel)
