@@ -332,7 +332,8 @@ def _variants() -> Iterator[Variant]:
     scene = "common/scene.vert"
     yield _v((scene, "shadow.frag"))
     yield _v((scene, "gbuffer.frag"))
-    for frag in ("direct.frag", "composite.frag", "box_downsample.frag", "present.frag"):
+    for frag in ("direct.frag", "composite.frag", "box_downsample.frag", "present.frag", "gi/downsample.frag",
+                 "gi/upsample.frag"):
         yield _v((fullscreen, frag))
     for output in ("ACCUMULATE", "COUNT", "APPEND"):  # vbct/passes/voxelize.py Voxelizer.program
         for coverage in ("BINARY", "MSAA", "CONSERVATIVE"):

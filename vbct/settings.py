@@ -34,6 +34,10 @@ class TraceSettings(Options):
     specular_step: float = option(0.5, "specular cone step, in cone diameters", cli=False, lo=0.05)
     max_distance: float | None = option(None, "cone length in world units (default: the scene diagonal)",
                                         cli=False, lo=0.0)
+    gi_scale: int = option(1, "diffuse cones traced at 1/S resolution (1, 2 or 4), bilaterally upsampled",
+                           lo=1, hi=4, power_of_two=True)
+    temporal: str = option("off", "temporal accumulation of the diffuse cones (rotated cones, jittered samples)",
+                           choices=("on", "off"))
 
 
 def _aliases(cls: type) -> dict[str, str]:
@@ -60,6 +64,7 @@ class RenderSettings(Options):
     texture_size: int = 512
     exposure: float = 1.0
     check_finite: bool = True
+    preset: str = "reference"  # the vbct.presets bundle these settings started from (recorded in the JSON)
     memory_budget: int | None = None  # bytes of GPU memory allocations may use (None: unlimited;
     #                                   AUTO_BUDGET = -1: what the driver reports, vbct.gl_memory.budget_for)
     # Faithful comparisons against the path-traced reference (render and reference alike: vbct.scene.materials).
@@ -77,6 +82,10 @@ class RenderSettings(Options):
         """A validated copy with ``flat`` changes routed to this, the trace or the structure settings. A new
         ``structure`` keeps the shared structure settings (voxels, coverage) that the new one also has."""
         s = dataclasses.replace(self)
+        if "preset" in flat:  # the bundle first; keys given beside it win
+            from vbct.presets import preset_settings
+
+            flat = {**preset_settings(flat["preset"]), **flat}
         if "structure" in flat and flat["structure"] != self.structure:
             s.structure = flat.pop("structure")
             s.voxel = _carry_over(self.voxel, _structure_settings(s.structure))
@@ -129,6 +138,10 @@ class RenderSettings(Options):
         if self.view in VOXEL_VIEWS and self.structure == "none":
             raise VbctError(f"--view {self.view} needs a voxel structure (--structure "
                             f"{'|'.join(_registry().names())})")
+        from vbct.presets import PRESET_NAMES
+
+        if self.preset not in PRESET_NAMES:
+            raise VbctError(f"--preset {self.preset}: choose from {', '.join(PRESET_NAMES)}")
         if self.view_level < 0:
             raise VbctError(f"--view-level {self.view_level}: must be 0 or more")
         if self.memory_budget is not None and self.memory_budget <= 0 and self.memory_budget != AUTO_BUDGET:

@@ -1,6 +1,10 @@
 """The cone-trace pass: reads ``gbuffer`` and ``voxels`` (whatever structure the frame hands it); writes
 ``indirect`` (mean diffuse cone radiance = E/pi, AO in alpha) and ``specular``. The GLSL tracer is
-shaders/conetrace.glsl; the structure plugs in through its ``sampler_glsl`` file, included as "structure.glsl"."""
+shaders/conetrace.glsl; the structure plugs in through its ``sampler_glsl`` file, included as "structure.glsl".
+
+When the diffuse cones are split off (vbct.passes.gi_lowres: ``--gi-scale 2|4`` or ``--temporal on``) this pass
+traces only the specular cone, at full rate, and ``LowResConeTracePass`` the diffuse ones on the low-res
+G-buffer (``indirect_lowres``), rotated about the normal by a per-frame angle under temporal accumulation."""
 
 from __future__ import annotations
 
@@ -12,6 +16,7 @@ import numpy as np
 
 from vbct.gpu_scene import mat4_bytes, set_uniforms
 from vbct.passes.base import Frame, PassContext, RenderPass
+from vbct.passes.gi_lowres import lowres_size, splits_diffuse
 from vbct.units import Units
 
 MAX_CONES = 32
@@ -41,13 +46,7 @@ class ConeTracePass(RenderPass):
     def __init__(self, ctx: PassContext) -> None:
         super().__init__(ctx.gpu, ctx.scene)
         s = ctx.settings
-        size = s.render_size
-        mem = ctx.gpu.memory
-        self.indirect = mem.texture("lighting", "indirect", size, 4, "f4")
-        self.specular = mem.texture("lighting", "specular_indirect", size, 4, "f4")
-        for t in (self.indirect, self.specular):
-            t.filter = (moderngl.NEAREST, moderngl.NEAREST)
-        self.fbo = mem.framebuffer("lighting", [self.indirect, self.specular])
+        self._targets(ctx)
         self.view_voxels = s.view == "voxels"
         self.trace = s.trace
         self.view_level = s.view_level
@@ -56,6 +55,9 @@ class ConeTracePass(RenderPass):
             traced = {t for t in s.terms if t in ("diffuse", "specular", "ao")}
         self.trace_diffuse = bool(traced & {"diffuse", "ao"})
         self.trace_specular = "specular" in traced
+        if splits_diffuse(s):  # the diffuse cones are LowResConeTracePass's
+            self.trace_diffuse = False
+            self.writes = ("specular",)
         self.dirs = diffuse_cone_directions(s.trace.cones)
         lo, hi = ctx.scene.scene.bounds()
         self.diagonal = float(np.linalg.norm(hi - lo))
@@ -66,6 +68,17 @@ class ConeTracePass(RenderPass):
     def wanted(cls, settings: Any) -> bool:
         return bool(settings.traced_terms)
 
+    def _targets(self, ctx: PassContext) -> None:
+        """Full-res indirect (diffuse, AO) and specular targets; with the diffuse cones split off the first is
+        only where the tracer's unused first output goes."""
+        size = (ctx.settings.width, ctx.settings.height)
+        mem = ctx.gpu.memory
+        self.indirect = mem.texture("lighting", "indirect", size, 4, "f4")
+        self.specular = mem.texture("lighting", "specular_indirect", size, 4, "f4")
+        for t in (self.indirect, self.specular):
+            t.filter = (moderngl.NEAREST, moderngl.NEAREST)
+        self.fbo = mem.framebuffer("lighting", [self.indirect, self.specular])
+
     def _program(self, voxels: Any) -> moderngl.Program:
         """The tracer compiled with the structure's sampler (cached by the shader library)."""
         defines = dict(voxels.glsl_defines())
@@ -75,19 +88,27 @@ class ConeTracePass(RenderPass):
                                         aliases={"structure.glsl": voxels.sampler_glsl})
 
     def execute(self, frame: Frame) -> bool:
+        self._trace(frame, frame.read("gbuffer"), self.dirs)
+        outputs = {"indirect": self.indirect, "specular": self.specular}
+        for name in self.writes:  # "specular" alone when the diffuse cones are traced at low res
+            frame.write(name, outputs[name])
+        return True
+
+    def _trace(self, frame: Frame, gbuffer: Any, cone_dirs: np.ndarray) -> None:
+        """Draw the tracer over ``gbuffer`` into this pass's framebuffer, with the given diffuse cone set."""
         voxels = frame.read("voxels")
         prog = self._program(voxels)
         self.fbo.use()
         self.gpu.ctx.disable(moderngl.DEPTH_TEST)
         units = Units.for_program(self.name)
-        frame.read("gbuffer").bind(prog, units)
+        gbuffer.bind(prog, units)
         voxels.bind(prog, units, origin=frame.eye)  # camera-relative, as the G-buffer
         dirs = np.zeros((MAX_CONES, 3), "f4")
-        dirs[: len(self.dirs)] = self.dirs
+        dirs[: len(cone_dirs)] = cone_dirs
         voxel = float(voxels.voxel_size())
         lo, hi = (np.asarray(b, np.float64) - frame.eye for b in voxels.trace_bounds())
         t = self.trace
-        set_uniforms(prog, u_cone_count=len(self.dirs), u_cone_dirs=dirs,
+        set_uniforms(prog, u_cone_count=len(cone_dirs), u_cone_dirs=dirs,
                      u_diffuse_tan_half=math.tan(math.radians(t.aperture_deg) / 2.0), u_voxel=voxel,
                      u_min_step=0.5 * voxel,
                      u_max_distance=float(t.max_distance if t.max_distance is not None else self.diagonal),
@@ -101,9 +122,6 @@ class ConeTracePass(RenderPass):
             inv = np.linalg.inv(frame.relative_view_proj)  # clip -> camera-relative world
             prog["u_inv_view_proj"].write(mat4_bytes(inv))  # type: ignore[union-attr]
         self._draw(prog)
-        frame.write("indirect", self.indirect)
-        frame.write("specular", self.specular)
-        return True
 
     def _draw(self, prog: moderngl.Program) -> None:
         """One full-viewport triangle; the vertex array is made once per program variant."""
@@ -111,3 +129,44 @@ class ConeTracePass(RenderPass):
         if id(prog) not in vaos:
             vaos[id(prog)] = self.gpu.memory.vertex_array("passes", prog, [])
         vaos[id(prog)].render(moderngl.TRIANGLES, vertices=3)
+
+
+def rotated_about_normal(dirs: np.ndarray, angle: float) -> np.ndarray:
+    """Tangent-space cone directions turned by ``angle`` about z (the normal): the same cosine-weighted set,
+    other directions; equal weights stay equal."""
+    c, s = math.cos(angle), math.sin(angle)
+    rot = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+    return dirs @ rot.T
+
+
+class LowResConeTracePass(ConeTracePass):
+    """The diffuse cones (and AO) on the low-res G-buffer, into ``indirect_lowres``; no specular cone. Frame k
+    of temporal accumulation turns the cone set by k x the golden angle, so a still view integrates ever new
+    directions."""
+
+    name = "conetrace_lowres"
+    reads = ("gbuffer_lowres", "voxels")
+    writes = ("indirect_lowres",)
+
+    def __init__(self, ctx: PassContext) -> None:
+        super().__init__(ctx)
+        self.writes = ("indirect_lowres",)
+        self.trace_diffuse, self.trace_specular = True, False
+
+    def _targets(self, ctx: PassContext) -> None:
+        s = ctx.settings
+        size = lowres_size((s.width, s.height), int(s.trace.gi_scale))
+        self.indirect = ctx.gpu.memory.texture("lighting", "indirect_lowres", size, 4, "f4")
+        self.indirect.filter = (moderngl.NEAREST, moderngl.NEAREST)
+        self.fbo = ctx.gpu.memory.framebuffer("lighting", [self.indirect])
+
+    @classmethod
+    def wanted(cls, settings: Any) -> bool:
+        return splits_diffuse(settings)
+
+    def execute(self, frame: Frame) -> bool:
+        lowres = frame.read("gbuffer_lowres")
+        dirs = rotated_about_normal(self.dirs, lowres.rotation * GOLDEN_ANGLE) if lowres.rotation else self.dirs
+        self._trace(frame, lowres, dirs)
+        frame.write("indirect_lowres", self.indirect)
+        return True

@@ -7,9 +7,10 @@ PassContext, plus one line in SHARED_PASSES.
 
 from __future__ import annotations
 
-from vbct.passes.conetrace import ConeTracePass
+from vbct.passes.conetrace import ConeTracePass, LowResConeTracePass
 from vbct.passes.downsample import DownsamplePass
 from vbct.passes.gbuffer import GBufferPass
+from vbct.passes.gi_lowres import GiDownsamplePass, GiUpsamplePass
 from vbct.passes.lighting import CompositePass, DirectLightingPass
 from vbct.passes.motion import MotionPass
 from vbct.passes.shadow import ShadowPass
@@ -20,6 +21,9 @@ SHARED_PASSES: list[type] = [
     GBufferPass,
     DirectLightingPass,
     ConeTracePass,
+    GiDownsamplePass,
+    LowResConeTracePass,
+    GiUpsamplePass,
     CompositePass,
     DownsamplePass,
 ]

@@ -1,0 +1,43 @@
+// Joint bilateral upsampling of a low-res term to one full-res pixel (Kopf et al. 2007): the four low-res
+// taps around the pixel, each weighted by
+//   bilinear (taps at their block centres) x depth (the tap's distance from the pixel's tangent plane,
+//   relative to the view depth: 1 on the pixel's own plane, 0 from u_depth_tolerance on) x max(0, n.n_i)^p.
+// The depth term is measured against the tangent plane rather than along the view ray so that a slanted
+// floor, whose samples S pixels apart differ in depth by several per cent at grazing angles, keeps its
+// weights, while a tap on another surface in front of or behind it gets none. Where every weight is ~0
+// (a pixel whose own surface no tap sampled) the tap nearest to the plane is taken as it is: never black,
+// and never a blend across a depth edge.
+uniform sampler2D lr_position;
+uniform sampler2D lr_normal;
+uniform int u_scale;
+uniform float u_depth_tolerance;  // relative plane distance at which a tap's weight reaches 0
+uniform float u_normal_power;     // p of max(0, n.n_i)^p
+uniform vec3 u_forward;           // camera forward (view depth)
+
+vec4 bilateralUpsample(sampler2D lowres, ivec2 px, vec3 pos, vec3 n, vec3 ng) {
+    ivec2 lsize = textureSize(lr_position, 0);
+    vec2 f = (vec2(px) + 0.5) / float(u_scale) - 0.5;
+    ivec2 b = ivec2(floor(f));
+    vec2 t = f - vec2(b);
+    float z = max(dot(pos, u_forward), 1e-30);
+    vec4 sum = vec4(0.0);
+    float wsum = 0.0;
+    vec4 nearest = vec4(0.0, 0.0, 0.0, 1.0);
+    float nearest_d = 3.0e38;
+    for (int k = 0; k < 4; ++k) {
+        ivec2 o = ivec2(k & 1, k >> 1);
+        ivec2 q = clamp(b + o, ivec2(0), lsize - 1);
+        vec4 lp = texelFetch(lr_position, q, 0);
+        if (lp.w == 0.0) continue;  // no geometry sampled there
+        float d = abs(dot(lp.xyz - pos, ng)) / z;
+        vec4 c = texelFetch(lowres, q, 0);
+        if (d < nearest_d) { nearest_d = d; nearest = c; }
+        float wb = (o.x == 1 ? t.x : 1.0 - t.x) * (o.y == 1 ? t.y : 1.0 - t.y);
+        float wz = max(0.0, 1.0 - d / u_depth_tolerance);
+        float wn = pow(max(0.0, dot(n, texelFetch(lr_normal, q, 0).xyz)), u_normal_power);
+        float w = wb * wz * wn;
+        sum += w * c;
+        wsum += w;
+    }
+    return wsum > 1e-3 ? sum / wsum : nearest;
+}

@@ -1,0 +1,59 @@
+"""Quality presets: ``--preset interactive|quality|reference`` bundle the settings that trade image quality for
+frame time (GI resolution, temporal accumulation, cone count; the voxel model and shadow mode once those
+settings exist). ``reference`` is the full-rate trace every image test pins; ``interactive`` is the default on
+a software renderer (llvmpipe), ``quality`` on a GPU.
+
+A preset only fills in defaults: a setting given beside it (``--preset interactive --cones 9``) wins, and the
+settings record the preset's name (``RenderSettings.preset``) so the render and bench JSON say what ran.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+from vbct.errors import VbctError
+
+
+@dataclass(frozen=True)
+class Preset:
+    description: str
+    gi_scale: int
+    temporal: str
+    cones: int
+    # Hooks for the directional-voxels and shadow work: a preset names a voxel model / shadow mode once
+    # RenderSettings has those keys. None = not part of the bundle (the settings' own default applies).
+    voxel_model: str | None = None
+    shadow_mode: str | None = None
+
+    def settings(self) -> dict[str, Any]:
+        out: dict[str, Any] = {"gi_scale": self.gi_scale, "temporal": self.temporal, "cones": self.cones}
+        for key in ("voxel_model", "shadow_mode"):
+            if getattr(self, key) is not None:
+                out[key] = getattr(self, key)
+        return out
+
+
+PRESETS: dict[str, Preset] = {
+    # Diffuse cones at half resolution, accumulated over frames with rotated cones and jittered samples.
+    "interactive": Preset("half-resolution diffuse cones, temporally accumulated", gi_scale=2, temporal="on",
+                          cones=6),
+    # Full resolution with temporal accumulation: each frame's cones rotated, so a still view integrates many
+    # more directions than the reference's fixed set.
+    "quality": Preset("full-resolution diffuse cones, temporally accumulated", gi_scale=1, temporal="on", cones=6),
+    # Today's full-rate trace: one fixed cone set per pixel per frame, no history (the golden images).
+    "reference": Preset("full-rate trace, no history (the golden images)", gi_scale=1, temporal="off", cones=6),
+}
+PRESET_NAMES = tuple(PRESETS)
+
+
+def preset_settings(name: str) -> dict[str, Any]:
+    """The RenderSettings keywords of a preset, and ``preset`` itself."""
+    if name not in PRESETS:
+        raise VbctError(f"--preset {name}: choose from {', '.join(PRESET_NAMES)}")
+    return {**PRESETS[name].settings(), "preset": name}
+
+
+def default_preset(caps: Any) -> str:
+    """``interactive`` on a software renderer (vbct.gl.Capabilities.is_llvmpipe), ``quality`` on a GPU."""
+    return "interactive" if caps.is_llvmpipe else "quality"
