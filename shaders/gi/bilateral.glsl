@@ -5,14 +5,30 @@
 // The depth term is measured against the tangent plane rather than along the view ray so that a slanted
 // floor, whose samples S pixels apart differ in depth by several per cent at grazing angles, keeps its
 // weights, while a tap on another surface in front of or behind it gets none. Where every weight is ~0
-// (a pixel whose own surface no tap sampled) the tap nearest to the plane is taken as it is: never black,
-// and never a blend across a depth edge.
+// (a pixel whose own surface no bilinear tap sampled) the tap nearest to its plane among the 4 x 4 around
+// it is taken as it is: never black, and never a blend across a depth edge.
 uniform sampler2D lr_position;
 uniform sampler2D lr_normal;
 uniform int u_scale;
 uniform float u_depth_tolerance;  // relative plane distance at which a tap's weight reaches 0
 uniform float u_normal_power;     // p of max(0, n.n_i)^p
 uniform vec3 u_forward;           // camera forward (view depth)
+
+// The tap of the 4 x 4 low-res texels around the pixel (its bilinear footprint and one ring more) closest to
+// the pixel's tangent plane: the fallback where the bilinear taps all sampled other surfaces (at S = 4 the
+// nearest-depth pick of every block around a background pixel next to a foreground edge can be foreground).
+vec4 nearestTap(sampler2D lowres, ivec2 b, vec3 pos, vec3 ng, float z) {
+    ivec2 lsize = textureSize(lr_position, 0);
+    vec4 nearest = vec4(0.0, 0.0, 0.0, 1.0);
+    float nearest_d = 3.0e38;
+    for (int k = 0; k < 16; ++k) {
+        ivec2 q = clamp(b + ivec2(k & 3, k >> 2) - 1, ivec2(0), lsize - 1);
+        vec4 lp = texelFetch(lr_position, q, 0);
+        float d = abs(dot(lp.xyz - pos, ng)) / z;
+        if (lp.w != 0.0 && d < nearest_d) { nearest_d = d; nearest = texelFetch(lowres, q, 0); }
+    }
+    return nearest;
+}
 
 vec4 bilateralUpsample(sampler2D lowres, ivec2 px, vec3 pos, vec3 n, vec3 ng) {
     ivec2 lsize = textureSize(lr_position, 0);
@@ -22,22 +38,17 @@ vec4 bilateralUpsample(sampler2D lowres, ivec2 px, vec3 pos, vec3 n, vec3 ng) {
     float z = max(dot(pos, u_forward), 1e-30);
     vec4 sum = vec4(0.0);
     float wsum = 0.0;
-    vec4 nearest = vec4(0.0, 0.0, 0.0, 1.0);
-    float nearest_d = 3.0e38;
     for (int k = 0; k < 4; ++k) {
         ivec2 o = ivec2(k & 1, k >> 1);
         ivec2 q = clamp(b + o, ivec2(0), lsize - 1);
         vec4 lp = texelFetch(lr_position, q, 0);
         if (lp.w == 0.0) continue;  // no geometry sampled there
-        float d = abs(dot(lp.xyz - pos, ng)) / z;
-        vec4 c = texelFetch(lowres, q, 0);
-        if (d < nearest_d) { nearest_d = d; nearest = c; }
         float wb = (o.x == 1 ? t.x : 1.0 - t.x) * (o.y == 1 ? t.y : 1.0 - t.y);
-        float wz = max(0.0, 1.0 - d / u_depth_tolerance);
+        float wz = max(0.0, 1.0 - abs(dot(lp.xyz - pos, ng)) / z / u_depth_tolerance);
         float wn = pow(max(0.0, dot(n, texelFetch(lr_normal, q, 0).xyz)), u_normal_power);
         float w = wb * wz * wn;
-        sum += w * c;
+        sum += w * texelFetch(lowres, q, 0);
         wsum += w;
     }
-    return wsum > 1e-3 ? sum / wsum : nearest;
+    return wsum > 1e-3 ? sum / wsum : nearestTap(lowres, b, pos, ng, z);
 }

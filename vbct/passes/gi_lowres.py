@@ -162,6 +162,6 @@ class GiUpsamplePass(RenderPass):
 
 
 def read_rgba(tex: moderngl.Texture) -> np.ndarray:
-    """(H, W, 4) float32 of a float texture, GL order (row 0 at the bottom)."""
+    """(H, W, 4) float32 of a 4-channel float texture (f2 or f4), GL order (row 0 at the bottom)."""
     w, h = tex.size
-    return np.frombuffer(tex.read(), np.float32).reshape(h, w, 4).copy()
+    return np.frombuffer(tex.read(), tex.dtype).reshape(h, w, 4).astype(np.float32)
