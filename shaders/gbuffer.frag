@@ -13,6 +13,13 @@ layout(location = 1) out vec4 g_normal;    // xyz shading normal (world, facing 
 layout(location = 2) out vec4 g_position;  // xyz world position - eye, w = 1 where geometry was drawn
 layout(location = 3) out vec4 g_emission;  // rgb emitted radiance
 layout(location = 4) out vec4 g_geometric; // xyz geometric normal facing the viewer
+#ifdef GBUFFER_MOTION
+in vec4 v_clip;
+in vec4 v_prev_clip;
+uniform int u_object_id;                   // 0 static geometry, i + 1 dynamic object i
+layout(location = 5) out vec4 g_motion;    // xy this point's uv in the previous frame, z object ID, w its
+                                           // previous view depth (clip w): what history taps must match
+#endif
 
 void main() {
     vec4 albedo = material_albedo(v_material, v_uv, -1.0);
@@ -38,4 +45,7 @@ void main() {
     g_position = vec4(v_world, 1.0);
     g_emission = vec4(material_emission(v_material), 0.0);
     g_geometric = vec4(Ng, 0.0);
+#ifdef GBUFFER_MOTION
+    g_motion = vec4(v_prev_clip.xy / v_prev_clip.w * 0.5 + 0.5, float(u_object_id), v_prev_clip.w);
+#endif
 }

@@ -332,8 +332,9 @@ def _variants() -> Iterator[Variant]:
     scene = "common/scene.vert"
     yield _v((scene, "shadow.frag"))
     yield _v((scene, "gbuffer.frag"))
+    yield _v((scene, "gbuffer.frag"), GBUFFER_MOTION=1)
     for frag in ("direct.frag", "composite.frag", "box_downsample.frag", "present.frag", "gi/downsample.frag",
-                 "gi/upsample.frag"):
+                 "gi/upsample.frag", "gi/temporal.frag"):
         yield _v((fullscreen, frag))
     for output in ("ACCUMULATE", "COUNT", "APPEND"):  # vbct/passes/voxelize.py Voxelizer.program
         for coverage in ("BINARY", "MSAA", "CONSERVATIVE"):

@@ -13,6 +13,7 @@ buffer coordinates straight into the pass's small coordinates: no large number e
 from __future__ import annotations
 
 import struct
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import moderngl
@@ -240,19 +241,32 @@ class GpuScene:
 
     def draw(self, program: moderngl.Program, time: float = 0.0, static: bool = True, dynamic: bool = True,
              mode: int = moderngl.TRIANGLES, only_dynamic: int | None = None,
-             world_to_frame: np.ndarray | None = None) -> None:
+             world_to_frame: np.ndarray | None = None,
+             previous: tuple[np.ndarray, Sequence[np.ndarray]] | None = None) -> None:
         """Draw the static geometry and/or the dynamic objects at ``time`` with ``program``. ``u_model`` maps
-        buffer coordinates into the pass's frame: ``world_to_frame`` (float64; default identity = world)."""
+        buffer coordinates into the pass's frame: ``world_to_frame`` (float64; default identity = world).
+        ``previous`` = (world -> the previous frame's clip, each dynamic object's previous transform) also sets
+        ``u_prev_model_clip`` and ``u_object_id`` per draw (the G-buffer's motion vectors)."""
         frame = np.eye(4) if world_to_frame is None else np.asarray(world_to_frame, np.float64)
         if static and only_dynamic is None and self.static.index_count:
             self._set_model(program, frame @ translation(self.static.origin))
+            if previous is not None:
+                self._set_previous(program, previous[0] @ translation(self.static.origin), 0)
             self._vao(program, self.static).render(mode, vertices=self.static.index_count)
         if dynamic or only_dynamic is not None:
             for i, (buffers, m) in enumerate(zip(self.dynamic, self.model_matrices(time), strict=True)):
                 if only_dynamic is not None and i != only_dynamic:
                     continue
                 self._set_model(program, frame @ m @ translation(buffers.origin))
+                if previous is not None:
+                    self._set_previous(program, previous[0] @ previous[1][i] @ translation(buffers.origin), i + 1)
                 self._vao(program, buffers).render(mode, vertices=buffers.index_count)
+
+    @staticmethod
+    def _set_previous(program: moderngl.Program, buffer_to_clip: np.ndarray, object_id: int) -> None:
+        """Motion vectors: the draw's buffer -> previous frame's clip matrix and its object ID (0 = static)."""
+        program["u_prev_model_clip"].write(mat4_bytes(buffer_to_clip))  # type: ignore[union-attr]
+        program["u_object_id"].value = object_id  # type: ignore[union-attr]
 
     @staticmethod
     def _set_model(program: moderngl.Program, model: np.ndarray) -> None:

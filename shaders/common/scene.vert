@@ -14,6 +14,13 @@ out vec3 v_world;          // position in the pass's frame (camera-relative worl
 out vec3 v_normal;
 out vec2 v_uv;
 flat out int v_material;
+#ifdef GBUFFER_MOTION
+// Motion vectors (G-buffer with --temporal on): the same vertex in the previous frame's clip space, through
+// the draw's previous transform and the previous camera, composed in float64 on the CPU.
+uniform mat4 u_prev_model_clip;
+out vec4 v_clip;
+out vec4 v_prev_clip;
+#endif
 
 void main() {
     vec4 world = u_model * vec4(in_position, 1.0);
@@ -25,4 +32,8 @@ void main() {
     v_uv = in_uv;
     v_material = in_material;
     gl_Position = u_view_proj * world;
+#ifdef GBUFFER_MOTION
+    v_clip = gl_Position;
+    v_prev_clip = u_prev_model_clip * vec4(in_position, 1.0);
+#endif
 }

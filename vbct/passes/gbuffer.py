@@ -4,6 +4,8 @@ Reads the scene; writes ``gbuffer``."""
 
 from __future__ import annotations
 
+from typing import Any
+
 import moderngl
 import numpy as np
 
@@ -22,12 +24,17 @@ GBUFFER_TARGETS = {
 }
 
 
+# With temporal accumulation: previous-frame uv, object ID and previous view depth (shaders/gbuffer.frag).
+MOTION_TARGET = ("g_motion", (4, "f4"))
+
+
 class GBuffer:
-    def __init__(self, gpu: Gpu, size: tuple[int, int]) -> None:
+    def __init__(self, gpu: Gpu, size: tuple[int, int], motion: bool = False) -> None:
         mem = gpu.memory
         self.size = size
+        targets = dict(GBUFFER_TARGETS, **dict([MOTION_TARGET])) if motion else GBUFFER_TARGETS
         self.textures = {name: mem.texture("gbuffer", name, size, c, dtype) for name, (c, dtype) in
-                         GBUFFER_TARGETS.items()}
+                         targets.items()}
         for tex in self.textures.values():
             tex.filter = (moderngl.NEAREST, moderngl.NEAREST)
         self.depth = mem.depth_texture("gbuffer", "g_depth", size)
@@ -53,13 +60,17 @@ class GBuffer:
 
 class GBufferPass(RenderPass):
     name = "gbuffer"
+    reads = ("scene_motion",)
     writes = ("gbuffer",)
 
     def __init__(self, ctx: PassContext) -> None:
         super().__init__(ctx.gpu, ctx.scene)
         gpu = ctx.gpu
-        self.gbuffer = GBuffer(gpu, ctx.settings.render_size)
-        self.program = gpu.shaders.program("common/scene.vert", "gbuffer.frag")
+        self.motion = ctx.settings.trace.temporal == "on"  # a motion-vector target for the history reprojection
+        self.gbuffer = GBuffer(gpu, ctx.settings.render_size, motion=self.motion)
+        self.program = gpu.shaders.program("common/scene.vert", "gbuffer.frag",
+                                           defines={"GBUFFER_MOTION": 1} if self.motion else None)
+        self._previous_clip: np.ndarray | None = None  # world -> the previous frame's clip (float64)
 
     def execute(self, frame: Frame) -> bool:
         ctx = self.gpu.ctx
@@ -71,7 +82,15 @@ class GBufferPass(RenderPass):
         self.scene.bind_materials()
         set_uniforms(self.program, **self.scene.material_uniforms())
         self.program["u_view_proj"].write(mat4_bytes(frame.relative_view_proj))  # type: ignore[union-attr]
-        self.scene.draw(self.program, frame.time, world_to_frame=frame.world_to_camera_relative)
+        previous = self._previous(frame, frame.read("scene_motion")) if self.motion else None
+        self.scene.draw(self.program, frame.time, world_to_frame=frame.world_to_camera_relative, previous=previous)
         self.gbuffer.eye = frame.eye
         frame.write("gbuffer", self.gbuffer)
         return True
+
+    def _previous(self, frame: Frame, motion: Any) -> tuple[np.ndarray, tuple[np.ndarray, ...]]:
+        """(world -> previous clip, previous object transforms); the first frame is its own previous one."""
+        clip = frame.view_proj
+        previous = self._previous_clip if self._previous_clip is not None else clip
+        self._previous_clip = clip
+        return previous, motion.previous

@@ -15,6 +15,9 @@ class SceneMotion:
     moved: tuple[int, ...]  # dynamic objects whose transform differs from the previous frame's (all, at first)
     lights_changed: bool  # sun or point lights differ from the previous frame's (True at first)
     first: bool  # the first frame of this graph
+    # Every dynamic object's transform of the previous frame (this frame's at first): the G-buffer's motion
+    # vectors reproject with them.
+    previous: tuple[np.ndarray, ...] = ()
 
 
 class MotionPass(RenderPass):
@@ -36,7 +39,8 @@ class MotionPass(RenderPass):
         else:
             moved = tuple(i for i, (a, b) in enumerate(zip(matrices, self._matrices, strict=True))
                           if not np.array_equal(a, b))
-        motion = SceneMotion(moved, first or lights != self._lights, first)
+        previous = tuple(matrices if self._matrices is None else self._matrices)
+        motion = SceneMotion(moved, first or lights != self._lights, first, previous)
         self._matrices, self._lights = matrices, lights
         frame.write("scene_motion", motion)
         frame.stats["moved_objects"] = len(moved)

@@ -14,6 +14,7 @@ from vbct.passes.gi_lowres import GiDownsamplePass, GiUpsamplePass
 from vbct.passes.lighting import CompositePass, DirectLightingPass
 from vbct.passes.motion import MotionPass
 from vbct.passes.shadow import ShadowPass
+from vbct.passes.temporal import TemporalPass
 
 SHARED_PASSES: list[type] = [
     MotionPass,
@@ -24,6 +25,7 @@ SHARED_PASSES: list[type] = [
     GiDownsamplePass,
     LowResConeTracePass,
     GiUpsamplePass,
+    TemporalPass,
     CompositePass,
     DownsamplePass,
 ]

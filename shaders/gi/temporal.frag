@@ -1,0 +1,112 @@
+// Temporal accumulation of the low-res diffuse cones (indirect rgb, AO in alpha) at full resolution.
+// - current: the joint bilateral upsample of this frame's low-res trace (gi/bilateral.glsl); where this
+//   frame's jittered low-res sample IS this pixel (bit-equal position), that sample itself ("exact");
+// - history: the previous frame's result at the pixel's previous uv (G-buffer motion vectors), fetched
+//   bilinearly from the taps that are valid: the same object ID, the previous view depth within
+//   u_history_depth of the tap's, the normal within acos(u_history_normal_cos) of the tap's;
+// - the history is clamped to the current 3 x 3 low-res neighbourhood (mean +- u_gamma sigma, rgb in YCoCg,
+//   AO on its own), so lighting that changed (a moving shadow) cannot ghost;
+// - n counts the exact samples in the history: an exact pixel blends with weight 1 / min(n + 1, N_max);
+//   any other pixel keeps its clamped history (n >= 1) or shows the upsampled estimate (n = 0).
+#include "gi/bilateral.glsl"
+in vec2 v_texcoord;
+uniform sampler2D g_position;
+uniform sampler2D g_normal;
+uniform sampler2D g_geometric;
+uniform sampler2D g_motion;
+uniform sampler2D t_lowres;
+uniform sampler2D h_color;     // previous frame's outputs
+uniform sampler2D h_geo;
+uniform sampler2D h_normal;
+uniform int u_history_valid;   // 0 on the first frame
+uniform float u_max_history;   // N_max
+uniform float u_gamma;
+uniform float u_history_depth;       // relative
+uniform float u_history_normal_cos;
+layout(location = 0) out vec4 o_color;   // rgb indirect (E / pi), a AO: the frame's `indirect`
+layout(location = 1) out vec4 o_geo;     // x view depth, y object ID (-1: background), z history length n
+layout(location = 2) out vec4 o_normal;  // xyz shading normal
+
+vec3 toYCoCg(vec3 c) {
+    return vec3(0.25 * c.r + 0.5 * c.g + 0.25 * c.b, 0.5 * c.r - 0.5 * c.b, -0.25 * c.r + 0.5 * c.g - 0.25 * c.b);
+}
+vec3 fromYCoCg(vec3 c) { return vec3(c.x + c.y - c.z, c.x + c.z, c.x - c.y - c.z); }
+
+// History at uv with per-tap validity; w = summed bilinear weight of the valid taps, n their history length.
+vec4 fetchHistory(vec2 uv, float object_id, float prev_depth, vec3 n, out float w, out float len) {
+    vec2 hsize = vec2(textureSize(h_color, 0));
+    vec2 f = uv * hsize - 0.5;
+    ivec2 b = ivec2(floor(f));
+    vec2 t = f - vec2(b);
+    vec4 sum = vec4(0.0);
+    w = 0.0;
+    len = 0.0;
+    for (int k = 0; k < 4; ++k) {
+        ivec2 o = ivec2(k & 1, k >> 1);
+        ivec2 q = b + o;
+        if (any(lessThan(q, ivec2(0))) || any(greaterThanEqual(q, ivec2(hsize)))) continue;
+        vec4 g = texelFetch(h_geo, q, 0);
+        bool valid = g.y == object_id && abs(g.x - prev_depth) <= u_history_depth * prev_depth
+                     && dot(texelFetch(h_normal, q, 0).xyz, n) >= u_history_normal_cos;
+        if (!valid) continue;
+        float wb = (o.x == 1 ? t.x : 1.0 - t.x) * (o.y == 1 ? t.y : 1.0 - t.y);
+        sum += wb * texelFetch(h_color, q, 0);
+        len += wb * g.z;
+        w += wb;
+    }
+    if (w > 0.0) { sum /= w; len /= w; }
+    return sum;
+}
+
+// Clamp to mean +- gamma sigma of the current low-res 3 x 3 around the pixel's block.
+vec4 clampToNeighbourhood(vec4 h, ivec2 q) {
+    ivec2 lsize = textureSize(lr_position, 0);
+    vec4 m1 = vec4(0.0), m2 = vec4(0.0);
+    float count = 0.0;
+    for (int k = 0; k < 9; ++k) {
+        ivec2 p = clamp(q + ivec2(k % 3, k / 3) - 1, ivec2(0), lsize - 1);
+        if (texelFetch(lr_position, p, 0).w == 0.0) continue;
+        vec4 c = texelFetch(t_lowres, p, 0);
+        vec4 y = vec4(toYCoCg(c.rgb), c.a);
+        m1 += y;
+        m2 += y * y;
+        count += 1.0;
+    }
+    m1 /= count;
+    vec4 sigma = sqrt(max(m2 / count - m1 * m1, 0.0));
+    vec4 y = clamp(vec4(toYCoCg(h.rgb), h.a), m1 - u_gamma * sigma, m1 + u_gamma * sigma);
+    return vec4(max(fromYCoCg(y.xyz), 0.0), clamp(y.w, 0.0, 1.0));
+}
+
+void main() {
+    ivec2 px = ivec2(gl_FragCoord.xy);
+    vec4 pos = texelFetch(g_position, px, 0);
+    if (pos.w == 0.0) {
+        o_color = vec4(0.0, 0.0, 0.0, 1.0);
+        o_geo = vec4(0.0, -1.0, 0.0, 0.0);
+        o_normal = vec4(0.0);
+        return;
+    }
+    vec3 n = texelFetch(g_normal, px, 0).xyz;
+    vec3 ng = texelFetch(g_geometric, px, 0).xyz;
+    vec4 motion = texelFetch(g_motion, px, 0);
+    ivec2 q = px / u_scale;
+    bool exact = texelFetch(lr_position, q, 0) == pos;
+    vec4 current = exact ? texelFetch(t_lowres, q, 0) : bilateralUpsample(t_lowres, px, pos.xyz, n, ng);
+
+    float hw = 0.0, len = 0.0;
+    vec4 history = vec4(0.0);
+    if (u_history_valid != 0 && all(greaterThanEqual(motion.xy, vec2(0.0))) && all(lessThanEqual(motion.xy, vec2(1.0))))
+        history = fetchHistory(motion.xy, motion.z, motion.w, n, hw, len);
+    float n_hist = hw > 0.5 ? floor(len + 0.5) : 0.0;  // under half a valid tap: disocclusion, start over
+    vec4 result = current;
+    float n_new = exact ? 1.0 : 0.0;
+    if (n_hist >= 1.0) {
+        history = clampToNeighbourhood(history, q);
+        result = exact ? mix(history, current, 1.0 / min(n_hist + 1.0, u_max_history)) : history;
+        n_new = exact ? min(n_hist + 1.0, u_max_history) : n_hist;
+    }
+    o_color = result;
+    o_geo = vec4(dot(pos.xyz, u_forward), motion.z, n_new, 0.0);
+    o_normal = vec4(n, 0.0);
+}

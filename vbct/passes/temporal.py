@@ -1,0 +1,74 @@
+"""Temporal accumulation of the diffuse cones (``--temporal on``; shaders/gi/temporal.frag).
+
+``gi_temporal`` reads ``gbuffer`` (with its motion-vector target), ``gbuffer_lowres`` (this frame's jittered
+samples) and ``indirect_lowres`` (their cones, rotated this frame), and writes ``indirect``: the upsampled
+current frame blended with the reprojected, validated and clamped history. The history (colour, view depth +
+object ID + history length, normal) is two sets of full-res textures made through GpuMemory, written and read
+in turn; the set written this frame is next frame's history.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import moderngl
+import numpy as np
+
+from vbct.gpu_scene import set_uniforms
+from vbct.passes.base import Frame, Fullscreen, PassContext, RenderPass
+from vbct.passes.gi_lowres import bind_upsampling, read_rgba, splits_diffuse
+from vbct.units import Units
+
+HISTORY_TARGETS = {"h_color": "f4", "h_geo": "f4", "h_normal": "f2"}  # shaders/gi/temporal.frag outputs
+MAX_HISTORY = 8  # N_max exact samples: at gi-scale 2 a still pixel averages its last 8 visits (32 frames)
+GAMMA = 1.5  # clamp to mean +- 1.5 sigma of the current 3 x 3 neighbourhood (YCoCg)
+HISTORY_DEPTH = 0.03  # a history tap whose view depth is off by > 3 % of the expected one is another surface
+HISTORY_NORMAL_COS = 0.9  # ... or whose normal is > 25.8 degrees off
+
+
+class TemporalPass(RenderPass):
+    name = "gi_temporal"
+    reads = ("gbuffer", "gbuffer_lowres", "indirect_lowres")
+    writes = ("indirect",)
+
+    def __init__(self, ctx: PassContext) -> None:
+        super().__init__(ctx.gpu, ctx.scene)
+        size = (ctx.settings.width, ctx.settings.height)
+        mem = ctx.gpu.memory
+        self.sets: list[dict[str, moderngl.Texture]] = []
+        for i in range(2):
+            textures = {name: mem.texture("lighting", f"history{i}_{name}", size, 4, dtype)
+                        for name, dtype in HISTORY_TARGETS.items()}
+            for tex in textures.values():
+                tex.filter = (moderngl.NEAREST, moderngl.NEAREST)
+            self.sets.append(textures)
+        self.fbos = [mem.framebuffer("lighting", list(t.values())) for t in self.sets]
+        self.quad = Fullscreen(ctx.gpu, "gi/temporal.frag")
+        self.frames = 0
+
+    @classmethod
+    def wanted(cls, settings: Any) -> bool:
+        return splits_diffuse(settings) and settings.trace.temporal == "on"
+
+    def execute(self, frame: Frame) -> bool:
+        prog = self.quad.program
+        write, read = self.frames % 2, (self.frames + 1) % 2
+        self.fbos[write].use()
+        self.gpu.ctx.disable(moderngl.DEPTH_TEST)
+        units = Units.for_program(self.name)
+        bind_upsampling(prog, units, frame.read("gbuffer"), frame.read("gbuffer_lowres"),
+                        frame.read("indirect_lowres"), frame)
+        for name, tex in self.sets[read].items():
+            unit = units.texture()
+            tex.use(unit)
+            set_uniforms(prog, **{name: unit})
+        set_uniforms(prog, u_history_valid=int(self.frames > 0), u_max_history=float(MAX_HISTORY),
+                     u_gamma=GAMMA, u_history_depth=HISTORY_DEPTH, u_history_normal_cos=HISTORY_NORMAL_COS)
+        self.quad.draw()
+        self.frames += 1
+        frame.write("indirect", self.sets[write]["h_color"])
+        return True
+
+    def history_length(self) -> np.ndarray:
+        """(H, W) exact samples in each pixel's history after the last frame (GL order), for tests/reports."""
+        return read_rgba(self.sets[(self.frames + 1) % 2]["h_geo"])[..., 2]
