@@ -69,6 +69,11 @@ class TemporalPass(RenderPass):
         frame.write("indirect", self.sets[write]["h_color"])
         return True
 
+    def reset(self) -> None:
+        """Forget the history (a camera cut): the next frame is the upsampled current one; the jitter and
+        cone rotation sequence goes on."""
+        self.frames = 0
+
     def history_length(self) -> np.ndarray:
         """(H, W) exact samples in each pixel's history after the last frame (GL order), for tests/reports."""
         return read_rgba(self.sets[(self.frames + 1) % 2]["h_geo"])[..., 2]
