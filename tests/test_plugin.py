@@ -70,7 +70,7 @@ def constant_structure(tmp_path: Path):
 def test_registered_structure_renders_through_the_cli(constant_structure, tmp_path: Path) -> None:
     hdr, js = tmp_path / "c.npy", tmp_path / "c.json"
     rc = main(["render", "--scene", "plane", "--size", "32x32", "--out", "", "--hdr", str(hdr), "--json", str(js),
-               "--structure", "constant", "--constant-radiance", "0.25", "--view", "diffuse"])
+               "--structure", "constant", "--constant-radiance", "0.25", "--view", "diffuse", "--preset", "reference"])
     assert rc == 0
     img = np.load(hdr)
     report = json.loads(js.read_text())

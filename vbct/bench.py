@@ -78,15 +78,17 @@ def code_size(name: str) -> dict[str, Any]:
 
 
 def bench_one(session: Any, scene: Any, structure: str, voxels: int, size: tuple[int, int], plan: Any,
-              memory_budget: int | None = None, **changes: Any) -> dict:
+              memory_budget: int | None = None, preset: str = "reference", **changes: Any) -> dict:
     """One configuration through the harness: its row of bench.json (``changes``: further RenderSettings,
     e.g. ``materials``, ``ssaa``)."""
     from vbct.settings import RenderSettings
 
     settings = RenderSettings.create(structure, width=size[0], height=size[1], voxels=voxels,
-                                     memory_budget=memory_budget, **changes)
+                                     memory_budget=memory_budget, preset=preset, **changes)
     m = session.run(scene, settings, plan)
-    return {"structure": structure, "voxels": voxels, "size": list(size), **changes, "measurement": m.as_dict()}
+    return {"structure": structure, "voxels": voxels, "size": list(size), **changes, "preset": preset,
+            "settings": {"gi_scale": settings.trace.gi_scale, "temporal": settings.trace.temporal,
+                         "cones": settings.trace.cones}, "measurement": m.as_dict()}
 
 
 def _pass_cell(passes: dict[str, dict[str, float]]) -> str:
@@ -100,14 +102,14 @@ def markdown(report: dict[str, Any]) -> str:
            "warm-up frame(s)" if m0 else "no configuration ran")
     out = [f"# vbct bench: {report['scene']} ({report['gl']['renderer']})", "",
            f"Clock: `{report['clock']}`. {how} (vbct.harness). Frame and pass times: median / p95 ms.", "",
-           "| structure | voxels | build frame ms | frame ms (median / p95) | structure MiB | total MiB | "
-           "passes (median / p95 ms) |", "|---|---|---|---|---|---|---|"]
+           "| structure | voxels | preset | build frame ms | frame ms (median / p95) | structure MiB | total MiB | "
+           "passes (median / p95 ms) |", "|---|---|---|---|---|---|---|---|"]
     for r in report["runs"]:
         if "measurement" not in r:
-            out.append(f"| {r['structure']} | {r['voxels']} | absent | | | | {r['absent']} |")
+            out.append(f"| {r['structure']} | {r['voxels']} | | absent | | | | {r['absent']} |")
             continue
         m = r["measurement"]
-        out.append(f"| {r['structure']} | {r['voxels']} | {m['build']['frame_ms']:.1f} | "
+        out.append(f"| {r['structure']} | {r['voxels']} | {r.get('preset', '')} | {m['build']['frame_ms']:.1f} | "
                    f"{m['frame_ms']['median']:.1f} / {m['frame_ms']['p95']:.1f} | {m['structure_bytes'] / MIB:.1f} | "
                    f"{m['memory_total_bytes'] / MIB:.1f} | {_pass_cell(m['passes'])} |")
     out += ["", "## Code size (lines; code lines exclude blanks and comments)", "",
@@ -125,7 +127,7 @@ def add_bench_parser(sub: Any) -> None:
         int_item,
         list_type,
     )
-    from vbct.command_options import add_measure_options, add_scene_options
+    from vbct.command_options import add_measure_options, add_preset_option, add_scene_options
 
     b = sub.add_parser("bench", help="headless benchmark: per-pass ms, memory and code size per structure")
     add_scene_options(b, size=(640, 360))
@@ -142,6 +144,7 @@ def add_bench_parser(sub: Any) -> None:
     from vbct.render_options import add_settings_options
 
     add_settings_options(b)  # --materials, --ssaa: what a faithful comparison renders, timed here too
+    add_preset_option(b)
     b.set_defaults(func=run_bench, size=None, frames=None, warmup=None)  # resolved by --quick or DEFAULTS
 
 
@@ -158,6 +161,7 @@ def _apply_quick(args: argparse.Namespace) -> None:
 def run_bench(args: argparse.Namespace) -> int:
     from vbct.harness import Plan, Session, motion
     from vbct.measurement_schema import document
+    from vbct.presets import default_preset
     from vbct.progress import bar
     from vbct.scenes import load_scene
     from vbct.structures import available_structures
@@ -178,11 +182,13 @@ def run_bench(args: argparse.Namespace) -> int:
     RenderSettings.create(width=args.size[0], height=args.size[1], **changes)  # refused before any work
     runs = []
     with Session() as session:
+        preset = args.preset or default_preset(session.gpu.caps)
         for structure, n in bar(configs, desc="bench", unit="config"):
             if structure not in built:
                 runs.append({"structure": structure, "voxels": n, "absent": "not built in this version"})
                 continue
-            run = bench_one(session, scene, structure, n, tuple(args.size), plan, args.memory_budget, **changes)
+            run = bench_one(session, scene, structure, n, tuple(args.size), plan, args.memory_budget, preset,
+                            **changes)
             m = run["measurement"]
             log.info("%s %d^3: build frame %.0f ms, frame %.0f ms (p95 %.0f), %.1f MiB", structure, n,
                      m["build"]["frame_ms"], m["frame_ms"]["median"], m["frame_ms"]["p95"],

@@ -131,10 +131,11 @@ def cmd_render(args: argparse.Namespace) -> int:
     from vbct.measurement_schema import document
     from vbct.scenes import load_scene
 
-    settings = render_settings(args)
+    render_settings(args)  # bad options fail before any GL work
     scene = load_scene(args.scene, args.assets, strict=args.strict)
     plan = Plan("still", args.frames, warmup=0, time=args.time)
     with Session() as session:
+        settings = render_settings(args, session.gpu.caps)  # the default preset depends on the renderer
         with session.renderer(scene, settings) as (r, setup_ms, compile_ms):
             m = measure(r, plan, setup_ms=setup_ms, compile_ms=compile_ms)
         block = m.as_dict()

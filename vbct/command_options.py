@@ -32,3 +32,12 @@ def add_measure_options(parser: argparse.ArgumentParser, frames: int, warmup: in
                         help=f"timed frames after the build frame and the warm-up frames (default {frames})")
     parser.add_argument("--warmup", type=non_negative_int, default=warmup, metavar="W",
                         help=f"frames rendered and discarded after the build frame (default {warmup})")
+
+
+def add_preset_option(parser: argparse.ArgumentParser) -> None:
+    """``--preset``: the quality bundle (vbct.presets); default per renderer (interactive on llvmpipe)."""
+    from vbct.presets import PRESET_NAMES
+
+    parser.add_argument("--preset", choices=PRESET_NAMES, default=None,
+                        help="GI resolution, temporal accumulation and cone count as one bundle; flags given "
+                             "beside it win (default: interactive on llvmpipe, quality on a GPU)")

@@ -15,7 +15,7 @@ from vbct.argtypes import (
     positive_float,
     positive_int,
 )
-from vbct.command_options import add_scene_options
+from vbct.command_options import add_preset_option, add_scene_options
 from vbct.settings import TERMS as TERM_CHOICES
 from vbct.settings import VIEWS as VIEW_CHOICES
 
@@ -33,10 +33,12 @@ def default_structure() -> str:
     return "dense" if "dense" in available_structures() else "none"
 
 
-def render_settings(args: argparse.Namespace) -> Any:
+def render_settings(args: argparse.Namespace, caps: Any = None) -> Any:
     """RenderSettings from the parsed options: shared ones, the tracer's, and the chosen structure's (a flag of
-    another structure is an error naming whose it is)."""
+    another structure is an error naming whose it is). The preset is ``--preset``, else the renderer's default
+    (vbct.presets.default_preset of ``caps``; ``reference`` while no GL context is known)."""
     from vbct.options import given
+    from vbct.presets import default_preset
     from vbct.settings import RenderSettings, TraceSettings
     from vbct.structures import registry
 
@@ -45,6 +47,8 @@ def render_settings(args: argparse.Namespace) -> Any:
               "shadow_size": args.shadow_size, "texture_size": args.texture_size,
               "memory_budget": getattr(args, "memory_budget", None)}
     flat = {k: v for k, v in shared.items() if v is not None}
+    preset = getattr(args, "preset", None) or (default_preset(caps) if caps is not None else "reference")
+    flat = {"preset": preset, **flat}  # the bundle first: the flags given beside it win
     flat.update(given(args, [RenderSettings, TraceSettings]))
     flat.update(given(args, registry.settings_classes()))
     return RenderSettings.create(args.structure or default_structure(), width=w, height=h, **flat)
@@ -64,6 +68,7 @@ def add_render_options(r: argparse.ArgumentParser) -> None:
     r.add_argument("--structure", choices=registry.choices(), default=None,
                    help="voxel structure for indirect light (default: dense when built, else none)")
     add_arguments(r, [RenderSettings, TraceSettings])
+    add_preset_option(r)
     add_arguments(r, registry.settings_classes(), owners=lambda classes: _owners(classes))
     r.add_argument("--terms", type=_terms, metavar="LIST", help="comma list of direct,diffuse,specular,ao "
                    "(default all)")

@@ -243,6 +243,7 @@ def run_viewer(args: argparse.Namespace) -> int:
         glfw.make_context_current(window)
         glfw.swap_interval(0)
         gpu = Gpu.create(moderngl.create_context(require=450))
+        settings = render_settings(args, gpu.caps)  # the default preset depends on the renderer
         Session(gpu).compile(scene, settings)  # the harness's warm-up rule, step 1: shaders compiled first
         lo, hi = scene.bounds()
         cam = scene.camera
