@@ -101,8 +101,9 @@ def _indirect(gpu: Gpu, scene, frames: int, times: list[float] | None = None, **
 
 def test_still_camera_converges_to_full_resolution(gpu: Gpu) -> None:
     """Measured on llvmpipe (Cornell, 64^2, dense 32^3): the 4-rotation accumulations at scales 2 and 1 differ
-    by 0.2x what the rotations change the image (bound 0.4x); against the 32-cone trace the 16-frame result's
-    RMSE is 0.81x the reference preset's (bound 1.0x)."""
+    by 0.22x what the rotations change the image (bound 0.4x: the clamp and the nearest-depth fallback at
+    edges are the difference); against the 32-cone trace the 16-frame result's RMSE is 0.67x the reference
+    preset's (bound 1.0x: no worse than the fixed 6 cones)."""
     scene = cornell()
     ref6, _, _ = _indirect(gpu, scene, 1)
     ref32, _, _ = _indirect(gpu, scene, 1, cones=32)

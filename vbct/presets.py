@@ -38,9 +38,10 @@ PRESETS: dict[str, Preset] = {
     # Diffuse cones at half resolution, accumulated over frames with rotated cones and jittered samples.
     "interactive": Preset("half-resolution diffuse cones, temporally accumulated", gi_scale=2, temporal="on",
                           cones=6),
-    # Full resolution with temporal accumulation: each frame's cones rotated, so a still view integrates many
-    # more directions than the reference's fixed set.
-    "quality": Preset("full-resolution diffuse cones, temporally accumulated", gi_scale=1, temporal="on", cones=6),
+    # Full rate with more cones and no history: temporal accumulation at full resolution flickered 2.4x the
+    # reference (vbct.stability on the atrium: 0.097 against 0.040; its 3 x 3 clamp box is too small for the
+    # frame-wide change of a cone rotation), so a GPU spends its time on cones instead.
+    "quality": Preset("full-rate trace with 9 cones, no history", gi_scale=1, temporal="off", cones=9),
     # Today's full-rate trace: one fixed cone set per pixel per frame, no history (the golden images).
     "reference": Preset("full-rate trace, no history (the golden images)", gi_scale=1, temporal="off", cones=6),
 }

@@ -21,7 +21,10 @@ from vbct.units import Units
 
 HISTORY_TARGETS = {"h_color": "f4", "h_geo": "f4", "h_normal": "f2"}  # shaders/gi/temporal.frag outputs
 MAX_HISTORY = 8  # N_max exact samples: at gi-scale 2 a still pixel averages its last 8 visits (32 frames)
-GAMMA = 1.5  # clamp to mean +- 1.5 sigma of the current 3 x 3 neighbourhood (YCoCg)
+# Clamp to mean +- 3 sigma of the current 3 x 3 neighbourhood (YCoCg). The cone rotation's change is spatially
+# coherent (one rotation per frame), so a tight box takes it for a lighting change and throws the history away:
+# flicker on the atrium's dolly (vbct.stability, dense 32^3, 128x72) is 0.050 at 1.5 sigma, 0.043 at 3.
+GAMMA = 3.0
 HISTORY_DEPTH = 0.03  # a history tap whose view depth is off by > 3 % of the expected one is another surface
 HISTORY_NORMAL_COS = 0.9  # ... or whose normal is > 25.8 degrees off
 
