@@ -4,6 +4,7 @@ warm-up frames).
 
     python bench/stability.py [--size 128x72] [--voxels 32] [--scene atrium]
 
+Also the indirect error of each preset against a 32-cone trace at 3 poses (vbct.stability.proxy_error).
 Writes bench/results/stability.{json,md}.
 """
 
@@ -18,7 +19,7 @@ from vbct.outputs import save_json, save_text
 from vbct.presets import PRESET_NAMES
 from vbct.scenes import load_scene
 from vbct.settings import RenderSettings
-from vbct.stability import scores
+from vbct.stability import proxy_error, scores
 
 
 def main() -> None:
@@ -42,8 +43,21 @@ def main() -> None:
         p = r.get("popping", {})
         md.append(f"| {r['preset']} | {r['flicker']:.4f} | {p.get('ratio', float('nan')):.2f} | "
                   f"{p.get('max_step', float('nan')):.3g} | {p.get('mean_step', float('nan')):.3g} |")
+    static = load_scene(f"{args.scene}_static") if args.scene == "atrium" else scene
+    errors = {p: proxy_error(gpu, static, RenderSettings.create(args.structure, width=args.size[0],
+                                                                height=args.size[1], voxels=args.voxels, preset=p))
+              for p in PRESET_NAMES}
+    md += ["", "Indirect RMSE against a 32-cone full-rate trace (stand-in for the path-traced reference), at 3 "
+           "poses 5 % of the diagonal apart: first frame (a camera cut) / after 16 still frames, and the ratio "
+           "to the reference preset (issue targets: <= 1.5 / <= 1.15).", "",
+           "| preset | pose | first | after 16 | first / ref | after 16 / ref |", "|---|---|---|---|---|---|"]
+    for p, rows_p in errors.items():
+        for i, (e, r) in enumerate(zip(rows_p, errors["reference"], strict=True)):
+            md.append(f"| {p} | {i} | {e['first']:.4f} | {e['accumulated']:.4f} | {e['first'] / r['first']:.2f} | "
+                      f"{e['accumulated'] / r['accumulated']:.2f} |")
     out = Path(args.out)
-    save_json(out.with_suffix(".json"), {"scene": scene.name, "gl": gpu.caps.renderer, "rows": rows})
+    save_json(out.with_suffix(".json"), {"scene": scene.name, "gl": gpu.caps.renderer, "rows": rows,
+                                          "proxy_error": errors})
     save_text(out.with_suffix(".md"), "\n".join(md) + "\n")
     print("\n".join(md))
 

@@ -17,7 +17,9 @@ XVFB = shutil.which("xvfb-run")
 @pytest.mark.skipif(XVFB is None, reason="xvfb-run not installed (apt-get install xvfb)")
 def test_window_shows_the_rendered_image(tmp_path: Path) -> None:
     window_png, headless_png = tmp_path / "window.png", tmp_path / "headless.png"
-    common = ["--scene", "cornell", "--size", "96x72", "--structure", "dense", "--voxels", "16"]
+    # The reference preset: frames of the default (interactive on llvmpipe) preset differ by their accumulation.
+    common = ["--scene", "cornell", "--size", "96x72", "--structure", "dense", "--voxels", "16",
+              "--preset", "reference"]
     subprocess.run([XVFB, "-a", "-s", "-screen 0 640x480x24", sys.executable, "-m", "vbct.cli", "view", *common,
                     "--frames", "3", "--screenshot", str(window_png)], check=True, timeout=120, capture_output=True)
     subprocess.run([sys.executable, "-m", "vbct.cli", "render", *common, "--out", str(headless_png)], check=True,

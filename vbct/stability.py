@@ -10,6 +10,8 @@
   over the mean step (<= 2 is the target: no step stands out as a voxel boundary crossing).
 
 Both render through a real Renderer on the caller's Gpu; ``scores`` returns them as one JSON-able dict.
+``proxy_error`` is the issue's error target with a 32-cone full-rate trace standing in for the path-traced
+reference: indirect RMSE on the first frame at a pose (a camera cut) and after ``frames`` still frames.
 """
 
 from __future__ import annotations
@@ -130,4 +132,24 @@ def scores(gpu: Any, scene: Scene, settings: Any, frames: int = 16) -> dict[str,
             voxel = float(probe.structure.voxel_size()) if probe.structure is not None else 1.0
         with Renderer(stepped_scene(scene, voxel / POP_STEPS), settings, gpu=gpu) as r:
             out["popping"] = popping(r)
+    return out
+
+
+def proxy_error(gpu: Any, scene: Scene, settings: Any, poses: int = 3, frames: int = 16,
+                fraction: float = 0.05) -> list[dict[str, float]]:
+    """Per pose of ``_dolly``: indirect RMSE against the 32-cone full-rate trace of the first frame and of
+    frame ``frames`` (still camera), for ``settings``."""
+    def indirect(cam: Camera, n: int, s: Any) -> np.ndarray:
+        with Renderer(scene, s, gpu=gpu) as r:
+            for _ in range(n):
+                r.render(0.0, camera=cam)
+            return _indirect(r)
+
+    truth_settings = settings.replace(preset="reference", cones=32)  # full rate, no history, 32 cones
+    out = []
+    for cam in _dolly(scene, poses, fraction):
+        truth = indirect(cam, 1, truth_settings)
+        first, last = indirect(cam, 1, settings), indirect(cam, frames, settings)
+        out.append({"first": float(np.sqrt(np.mean((first - truth) ** 2))),
+                    "accumulated": float(np.sqrt(np.mean((last - truth) ** 2)))})
     return out
