@@ -8,7 +8,8 @@ G-buffer's motion vectors, on the real GL passes.
   them, with 4 cone rotations) matches the full-resolution accumulation of the same 4 rotations, and is no
   further from a 32-cone trace (the converged stand-in) than the reference preset's fixed 6 cones are.
 - A moved object leaves no ghost: where it was, the history is rejected (object ID and depth) and the result is
-  closer to the new frame than to the old one.
+  the frame without history; on the static surfaces whose light it changed, the clamp drops most of the old
+  light at once.
 """
 
 from __future__ import annotations
@@ -149,3 +150,21 @@ def test_a_moved_object_leaves_no_ghost(gpu: Gpu, scale: int) -> None:
     static = (ids_old == 0) & (ids_new == 0)
     assert np.median(n[static]) >= 3  # elsewhere the history was kept ...
     assert not np.array_equal(out[static], fresh[static])  # ... and used
+
+
+def test_light_that_changed_with_the_move_is_clamped(gpu: Gpu) -> None:
+    """On the static surfaces whose indirect light the block's jump changed (by > 0.02 in the full-rate
+    frames at t 6 and 7), the first frame after the jump keeps < 1/2 of the old light relative to the frame
+    without history: g of out - fresh = g (old - new), least squares (measured 0.38 with the 1-sigma clamp
+    used while something moves; 0.78 at 3 sigma; ~1 or more without a clamp, where the history is 7/8 old)."""
+    out, _, ids_new = _moved(gpu, 2, reset_last=False)
+    fresh, _, _ = _moved(gpu, 2, reset_last=True)
+    _, _, ids_old = _indirect(gpu, atrium(), 1, [6.0], temporal="on", gi_scale=2)
+    old, _, _ = _indirect(gpu, atrium(), 1, [6.0])
+    new, _, _ = _indirect(gpu, atrium(), 1, [7.0])
+    changed = (ids_old == 0) & (ids_new == 0) & (np.abs(old - new)[..., :3].max(-1) > 0.02)
+    assert changed.sum() > 50
+    d = (old - new)[changed][:, :3].ravel()
+    kept = float(np.dot((out - fresh)[changed][:, :3].ravel(), d) / np.dot(d, d))
+    print(f"{int(changed.sum())} px whose light changed keep {kept:.3f} of the old light")
+    assert kept < 0.5

@@ -5,7 +5,8 @@
 //   bilinearly from the taps that are valid: the same object ID, the previous view depth within
 //   u_history_depth of the tap's, the normal within acos(u_history_normal_cos) of the tap's;
 // - the history is clamped to the current 3 x 3 low-res neighbourhood (mean +- u_gamma sigma, rgb in YCoCg,
-//   AO on its own), so lighting that changed (a moving shadow) cannot ghost;
+//   AO on its own; gamma tight while something in the scene moves), so lighting that changed (a moving
+//   shadow) does not ghost;
 // - n counts the exact samples in the history: an exact pixel blends with weight 1 / min(n + 1, N_max);
 //   any other pixel keeps its clamped history (n >= 1) or shows the upsampled estimate (n = 0).
 #include "gi/bilateral.glsl"

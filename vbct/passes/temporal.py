@@ -21,17 +21,22 @@ from vbct.units import Units
 
 HISTORY_TARGETS = {"h_color": "f4", "h_geo": "f4", "h_normal": "f2"}  # shaders/gi/temporal.frag outputs
 MAX_HISTORY = 8  # N_max exact samples: at gi-scale 2 a still pixel averages its last 8 visits (32 frames)
-# Clamp to mean +- 3 sigma of the current 3 x 3 neighbourhood (YCoCg). The cone rotation's change is spatially
-# coherent (one rotation per frame), so a tight box takes it for a lighting change and throws the history away:
-# flicker on the atrium's dolly (vbct.stability, dense 32^3, 128x72) is 0.050 at 1.5 sigma, 0.043 at 3.
-GAMMA = 3.0
+# Clamp to mean +- gamma sigma of the current 3 x 3 neighbourhood (YCoCg). Diffuse light at a surface point
+# changes only when the scene does (an object or a light moved: scene_motion), never with the camera, so the
+# clamp is tight only then. In a still scene a loose box keeps the history through the cone rotation, whose
+# change is spatially coherent (one rotation per frame) and which a tight box takes for a lighting change:
+# flicker on the atrium's dolly (vbct.stability, dense 32^3, 128x72) is 0.050 at 1.5 sigma, 0.043 at 3. When
+# something moved, the first frame after the atrium's block jumps keeps 0.38 of the old light on the static
+# surfaces whose light changed at 1 sigma, 0.78 at 3 (tests/test_temporal.py).
+GAMMA_STILL = 3.0
+GAMMA_MOVING = 1.0
 HISTORY_DEPTH = 0.03  # a history tap whose view depth is off by > 3 % of the expected one is another surface
 HISTORY_NORMAL_COS = 0.9  # ... or whose normal is > 25.8 degrees off
 
 
 class TemporalPass(RenderPass):
     name = "gi_temporal"
-    reads = ("gbuffer", "gbuffer_lowres", "indirect_lowres")
+    reads = ("gbuffer", "gbuffer_lowres", "indirect_lowres", "scene_motion")
     writes = ("indirect",)
 
     def __init__(self, ctx: PassContext) -> None:
@@ -65,8 +70,10 @@ class TemporalPass(RenderPass):
             unit = units.texture()
             tex.use(unit)
             set_uniforms(prog, **{name: unit})
+        motion = frame.read("scene_motion")
+        gamma = GAMMA_MOVING if motion.moved or motion.lights_changed else GAMMA_STILL
         set_uniforms(prog, u_history_valid=int(self.frames > 0), u_max_history=float(MAX_HISTORY),
-                     u_gamma=GAMMA, u_history_depth=HISTORY_DEPTH, u_history_normal_cos=HISTORY_NORMAL_COS)
+                     u_gamma=gamma, u_history_depth=HISTORY_DEPTH, u_history_normal_cos=HISTORY_NORMAL_COS)
         self.quad.draw()
         self.frames += 1
         frame.write("indirect", self.sets[write]["h_color"])
