@@ -69,7 +69,7 @@ def flicker(renderer: Renderer, scene: Scene, frames: int = 16, fraction: float 
     ``warmup`` still frames at the path's first pose (so a history starts converged, as in a session, rather
     than scoring its first frames' convergence)."""
     cams = _dolly(scene, frames, fraction)
-    w, h = renderer.settings.width, renderer.settings.height
+    w, h = renderer.settings.render_size  # the G-buffer's
     for _ in range(warmup):
         renderer.render(time, camera=cams[0])
     prev: tuple[np.ndarray, np.ndarray, Camera] | None = None

@@ -71,7 +71,7 @@ class ConeTracePass(RenderPass):
     def _targets(self, ctx: PassContext) -> None:
         """Full-res indirect (diffuse, AO) and specular targets; with the diffuse cones split off the first is
         only where the tracer's unused first output goes."""
-        size = (ctx.settings.width, ctx.settings.height)
+        size = ctx.settings.render_size  # the G-buffer's (K x the image with --ssaa K)
         mem = ctx.gpu.memory
         self.indirect = mem.texture("lighting", "indirect", size, 4, "f4")
         self.specular = mem.texture("lighting", "specular_indirect", size, 4, "f4")
@@ -155,7 +155,7 @@ class LowResConeTracePass(ConeTracePass):
 
     def _targets(self, ctx: PassContext) -> None:
         s = ctx.settings
-        size = lowres_size((s.width, s.height), int(s.trace.gi_scale))
+        size = lowres_size(s.render_size, int(s.trace.gi_scale))
         self.indirect = ctx.gpu.memory.texture("lighting", "indirect_lowres", size, 4, "f4")
         self.indirect.filter = (moderngl.NEAREST, moderngl.NEAREST)
         self.fbo = ctx.gpu.memory.framebuffer("lighting", [self.indirect])

@@ -93,7 +93,7 @@ class GiDownsamplePass(RenderPass):
         t = ctx.settings.trace
         self.scale = int(t.gi_scale)
         self.temporal = t.temporal == "on"
-        self.lowres = LowResGBuffer(ctx.gpu, lowres_size((ctx.settings.width, ctx.settings.height), self.scale),
+        self.lowres = LowResGBuffer(ctx.gpu, lowres_size(ctx.settings.render_size, self.scale),
                                     self.scale)
         self.quad = Fullscreen(ctx.gpu, "gi/downsample.frag")
         self.sequence = jitter_sequence(self.scale)
@@ -140,7 +140,7 @@ class GiUpsamplePass(RenderPass):
 
     def __init__(self, ctx: PassContext) -> None:
         super().__init__(ctx.gpu, ctx.scene)
-        size = (ctx.settings.width, ctx.settings.height)
+        size = ctx.settings.render_size
         self.target = ctx.gpu.memory.texture("lighting", "indirect_upsampled", size, 4, "f4")
         self.target.filter = (moderngl.NEAREST, moderngl.NEAREST)
         self.fbo = ctx.gpu.memory.framebuffer("lighting", [self.target])

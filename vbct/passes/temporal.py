@@ -41,7 +41,7 @@ class TemporalPass(RenderPass):
 
     def __init__(self, ctx: PassContext) -> None:
         super().__init__(ctx.gpu, ctx.scene)
-        size = (ctx.settings.width, ctx.settings.height)
+        size = ctx.settings.render_size
         mem = ctx.gpu.memory
         self.sets: list[dict[str, moderngl.Texture]] = []
         for i in range(2):
