@@ -54,3 +54,16 @@ def test_render_json_records_the_preset_and_reference_is_the_full_rate_image(gpu
         r.render(0.0)
         want = r.render(0.0).hdr  # vbct render: the build frame, then one timed frame
     assert np.array_equal(np.load(tmp_path / "r.npy"), want)
+
+
+def test_a_presets_voxel_model_reaches_only_structures_that_have_one(monkeypatch: pytest.MonkeyPatch) -> None:
+    """The hook for the voxel model (and shadow mode): a preset naming one sets it where the structure's
+    settings declare it, and is no error for a structure without it."""
+    import dataclasses
+
+    from vbct import presets
+
+    monkeypatch.setitem(presets.PRESETS, "interactive",
+                        dataclasses.replace(presets.PRESETS["interactive"], voxel_model="isotropic"))
+    assert RenderSettings.create("dense", preset="interactive").voxel.voxel_model == "isotropic"
+    assert RenderSettings.create("svo", preset="interactive").trace.gi_scale == 2

@@ -102,8 +102,8 @@ def _indirect(gpu: Gpu, scene, frames: int, times: list[float] | None = None, **
 
 def test_still_camera_converges_to_full_resolution(gpu: Gpu) -> None:
     """Measured on llvmpipe (Cornell, 64^2, dense 32^3): the 4-rotation accumulations at scales 2 and 1 differ
-    by 0.22x what the rotations change the image (bound 0.4x: the clamp and the nearest-depth fallback at
-    edges are the difference); against the 32-cone trace the 16-frame result's RMSE is 0.67x the reference
+    by 0.23x what the rotations change the image (bound 0.4x: the clamp and the nearest-depth fallback at
+    edges are the difference); against the 32-cone trace the 16-frame result's RMSE is 0.59x the reference
     preset's (bound 1.0x: no worse than the fixed 6 cones)."""
     scene = cornell()
     ref6, _, _ = _indirect(gpu, scene, 1)
@@ -120,11 +120,11 @@ def test_still_camera_converges_to_full_resolution(gpu: Gpu) -> None:
     assert _rms(low16, ref32, hit) <= _rms(ref6, ref32, hit)
 
 
-def _moved(gpu: Gpu, scale: int, reset_last: bool) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def _moved(gpu: Gpu, scale: int, reset_last: bool, **settings) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(indirect, history length, object IDs) after 16 frames at t = 6 and one at t = 7; ``reset_last``
     forgets the history before the last frame (same jitter and cone rotation, no history)."""
     s = RenderSettings.create("dense", width=SIZE, height=SIZE, voxels=32, shadow_size=512, temporal="on",
-                              gi_scale=scale)
+                              gi_scale=scale, **settings)
     with Renderer(atrium(), s, gpu=gpu) as r:
         for i, t in enumerate([6.0] * 16 + [7.0]):
             if i == 16 and reset_last:
@@ -156,12 +156,16 @@ def test_light_that_changed_with_the_move_is_clamped(gpu: Gpu) -> None:
     """On the static surfaces whose indirect light the block's jump changed (by > 0.02 in the full-rate
     frames at t 6 and 7), the first frame after the jump keeps < 1/2 of the old light relative to the frame
     without history: g of out - fresh = g (old - new), least squares (measured 0.38 with the 1-sigma clamp
-    used while something moves; 0.78 at 3 sigma; ~1 or more without a clamp, where the history is 7/8 old)."""
-    out, _, ids_new = _moved(gpu, 2, reset_last=False)
-    fresh, _, _ = _moved(gpu, 2, reset_last=True)
-    _, _, ids_old = _indirect(gpu, atrium(), 1, [6.0], temporal="on", gi_scale=2)
-    old, _, _ = _indirect(gpu, atrium(), 1, [6.0])
-    new, _, _ = _indirect(gpu, atrium(), 1, [7.0])
+    used while something moves; 0.78 at 3 sigma; ~1 or more without a clamp, where the history is 7/8 old).
+    The isotropic voxel model: its light leaks make the block's change of the surroundings large enough to
+    measure (with the directional default only ~80 pixels change by > 0.01, and g drowns in the cone-rotation
+    noise)."""
+    model = {"voxel_model": "isotropic"}
+    out, _, ids_new = _moved(gpu, 2, reset_last=False, **model)
+    fresh, _, _ = _moved(gpu, 2, reset_last=True, **model)
+    _, _, ids_old = _indirect(gpu, atrium(), 1, [6.0], temporal="on", gi_scale=2, **model)
+    old, _, _ = _indirect(gpu, atrium(), 1, [6.0], **model)
+    new, _, _ = _indirect(gpu, atrium(), 1, [7.0], **model)
     changed = (ids_old == 0) & (ids_new == 0) & (np.abs(old - new)[..., :3].max(-1) > 0.02)
     assert changed.sum() > 50
     d = (old - new)[changed][:, :3].ravel()

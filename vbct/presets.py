@@ -21,8 +21,9 @@ class Preset:
     gi_scale: int
     temporal: str
     cones: int
-    # Hooks for the directional-voxels and shadow work: a preset names a voxel model / shadow mode once
-    # RenderSettings has those keys. None = not part of the bundle (the settings' own default applies).
+    # Hooks for the directional-voxels and shadow work: a voxel model (dense's --voxel-model) / shadow mode a
+    # preset picks, applied to the structures whose settings declare the key. None = not part of the bundle
+    # (the settings' own default applies: every preset renders the default voxel model today).
     voxel_model: str | None = None
     shadow_mode: str | None = None
 

@@ -82,16 +82,17 @@ class RenderSettings(Options):
         """A validated copy with ``flat`` changes routed to this, the trace or the structure settings. A new
         ``structure`` keeps the shared structure settings (voxels, coverage) that the new one also has."""
         s = dataclasses.replace(self)
-        if "preset" in flat:  # the bundle first; keys given beside it win
-            from vbct.presets import preset_settings
-
-            flat = {**preset_settings(flat["preset"]), **flat}
         if "structure" in flat and flat["structure"] != self.structure:
             s.structure = flat.pop("structure")
             s.voxel = _carry_over(self.voxel, _structure_settings(s.structure))
         flat.pop("structure", None)
         own = {f.name for f in dataclasses.fields(self)} - {"voxel", "trace", "structure"}
         trace_keys, voxel_keys = _aliases(TraceSettings), _aliases(type(s.voxel)) if s.voxel is not None else {}
+        if "preset" in flat:  # the bundle first (what this structure has of it); keys given beside it win
+            from vbct.presets import preset_settings
+
+            bundle = preset_settings(flat["preset"])
+            flat = {**{k: v for k, v in bundle.items() if k in own or k in trace_keys or k in voxel_keys}, **flat}
         mine = {k: v for k, v in flat.items() if k in own}
         trace = {trace_keys[k]: v for k, v in flat.items() if k in trace_keys and k not in own}
         voxel = {voxel_keys[k]: v for k, v in flat.items() if k in voxel_keys and k not in own and k not in trace_keys}
