@@ -25,9 +25,9 @@ MAX_HISTORY = 8  # N_max exact samples: at gi-scale 2 a still pixel averages its
 # changes only when the scene does (an object or a light moved: scene_motion), never with the camera, so the
 # clamp is tight only then. In a still scene a loose box keeps the history through the cone rotation, whose
 # change is spatially coherent (one rotation per frame) and which a tight box takes for a lighting change:
-# flicker on the atrium's dolly (vbct.stability, dense 32^3, 128x72) is 0.050 at 1.5 sigma, 0.043 at 3. When
+# flicker on the atrium's dolly (vbct.stability, dense 32^3 isotropic, 128x72) is 0.050 at 1.5 sigma, 0.043 at 3. When
 # something moved, the first frame after the atrium's block jumps keeps 0.38 of the old light on the static
-# surfaces whose light changed at 1 sigma, 0.78 at 3 (tests/test_temporal.py).
+# surfaces whose light changed at 1 sigma, 0.78 at 3 (tests/test_temporal.py, isotropic voxels).
 GAMMA_STILL = 3.0
 GAMMA_MOVING = 1.0
 HISTORY_DEPTH = 0.03  # a history tap whose view depth is off by > 3 % of the expected one is another surface
