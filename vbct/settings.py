@@ -34,6 +34,10 @@ class TraceSettings(Options):
     specular_step: float = option(0.5, "specular cone step, in cone diameters", cli=False, lo=0.05)
     max_distance: float | None = option(None, "cone length in world units (default: the scene diagonal)",
                                         cli=False, lo=0.0)
+    gi_scale: int = option(1, "diffuse cones traced at 1/S resolution (1, 2 or 4), bilaterally upsampled",
+                           lo=1, hi=4, power_of_two=True)
+    temporal: str = option("off", "temporal accumulation of the diffuse cones (rotated cones, jittered samples)",
+                           choices=("on", "off"))
 
 
 def _aliases(cls: type) -> dict[str, str]:
@@ -60,6 +64,7 @@ class RenderSettings(Options):
     texture_size: int = 512
     exposure: float = 1.0
     check_finite: bool = True
+    preset: str = "reference"  # the vbct.presets bundle these settings started from (recorded in the JSON)
     memory_budget: int | None = None  # bytes of GPU memory allocations may use (None: unlimited;
     #                                   AUTO_BUDGET = -1: what the driver reports, vbct.gl_memory.budget_for)
     # Faithful comparisons against the path-traced reference (render and reference alike: vbct.scene.materials).
@@ -83,6 +88,11 @@ class RenderSettings(Options):
         flat.pop("structure", None)
         own = {f.name for f in dataclasses.fields(self)} - {"voxel", "trace", "structure"}
         trace_keys, voxel_keys = _aliases(TraceSettings), _aliases(type(s.voxel)) if s.voxel is not None else {}
+        if "preset" in flat:  # the bundle first (what this structure has of it); keys given beside it win
+            from vbct.presets import preset_settings
+
+            bundle = preset_settings(flat["preset"])
+            flat = {**{k: v for k, v in bundle.items() if k in own or k in trace_keys or k in voxel_keys}, **flat}
         mine = {k: v for k, v in flat.items() if k in own}
         trace = {trace_keys[k]: v for k, v in flat.items() if k in trace_keys and k not in own}
         voxel = {voxel_keys[k]: v for k, v in flat.items() if k in voxel_keys and k not in own and k not in trace_keys}
@@ -129,6 +139,10 @@ class RenderSettings(Options):
         if self.view in VOXEL_VIEWS and self.structure == "none":
             raise VbctError(f"--view {self.view} needs a voxel structure (--structure "
                             f"{'|'.join(_registry().names())})")
+        from vbct.presets import PRESET_NAMES
+
+        if self.preset not in PRESET_NAMES:
+            raise VbctError(f"--preset {self.preset}: choose from {', '.join(PRESET_NAMES)}")
         if self.view_level < 0:
             raise VbctError(f"--view-level {self.view_level}: must be 0 or more")
         if self.memory_budget is not None and self.memory_budget <= 0 and self.memory_budget != AUTO_BUDGET:
