@@ -2,6 +2,7 @@
 // uniforms are camera-relative (the eye is the origin).
 #include "common/brdf.glsl"
 #include "common/lights.glsl"
+#include "common/sun_cascades.glsl"
 in vec2 v_texcoord;
 uniform sampler2D g_albedo;
 uniform sampler2D g_normal;

@@ -6,6 +6,7 @@
 #include "structures/svo.glsl"
 #include "common/brdf.glsl"
 #include "common/lights.glsl"
+#include "common/sun_inject.glsl"
 #include "common/inject.glsl"
 layout(local_size_x = 64) in;
 layout(std430, binding = 1) readonly buffer LeafPosition { uint leaf_position[]; };

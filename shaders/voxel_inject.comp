@@ -2,6 +2,7 @@
 // image: premultiplied radiance * u_radiance_scale and opacity.
 #include "common/brdf.glsl"
 #include "common/lights.glsl"
+#include "common/sun_inject.glsl"
 #include "common/voxel_lattice.glsl"
 #include "common/inject.glsl"
 layout(local_size_x = 4, local_size_y = 4, local_size_z = 4) in;

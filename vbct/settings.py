@@ -59,7 +59,9 @@ class RenderSettings(Options):
     terms: tuple[str, ...] = TERMS
     view: str = "composite"
     view_level: int = 0  # mip level for the voxel debug view
-    shadow_size: int = 2048
+    shadow_size: int = 2048  # texels per side of each sun cascade (the camera view's sun shadow)
+    shadow_cascades: int = 4  # sun cascades over the view (vbct/passes/cascades.py)
+    inject_shadow_texels: float = 2.0  # injection sun map texels per voxel of its lattice (at least)
     point_shadow_size: int = 512
     texture_size: int = 512
     exposure: float = 1.0
@@ -143,6 +145,10 @@ class RenderSettings(Options):
 
         if self.preset not in PRESET_NAMES:
             raise VbctError(f"--preset {self.preset}: choose from {', '.join(PRESET_NAMES)}")
+        if not 1 <= self.shadow_cascades <= 4:
+            raise VbctError(f"shadow_cascades {self.shadow_cascades}: must be 1 to 4")
+        if not self.inject_shadow_texels > 0:
+            raise VbctError(f"inject_shadow_texels {self.inject_shadow_texels}: must be a positive number")
         if self.view_level < 0:
             raise VbctError(f"--view-level {self.view_level}: must be 0 or more")
         if self.memory_budget is not None and self.memory_budget <= 0 and self.memory_budget != AUTO_BUDGET:

@@ -1,6 +1,10 @@
 // Lights and their shadow maps, shared by direct lighting and radiance injection.
 // Uniforms are set by vbct/passes/shadow.py (ShadowPass.bind_lights), relative to the caller's origin (the
 // eye for direct light, the lattice origin for injection): positions P passed in are relative to the same.
+// The sun's shadow comes from sunVisibility(worldPos, normal), defined by the includer's choice of map:
+// common/sun_cascades.glsl (the camera view) or common/sun_inject.glsl (voxel injection).
+#include "common/shadow_pcf.glsl"
+float sunVisibility(vec3 worldPos, vec3 normal);
 #define MAX_POINT_LIGHTS 4
 #define PROFILE_ISOTROPIC 0
 #define PROFILE_COSINE 1
@@ -9,9 +13,6 @@
 uniform int u_has_sun;
 uniform vec3 u_sun_dir;            // unit, towards the sun
 uniform vec3 u_sun_irradiance;     // intensity * colour
-uniform mat4 u_sun_matrix;         // (world - origin) -> shadow texture coordinates [0,1]^3
-uniform float u_sun_texel_world;   // world size of one shadow texel (normal-offset bias)
-uniform sampler2DShadow u_sun_shadow;
 
 uniform int u_point_count;
 uniform vec4 u_point_position[MAX_POINT_LIGHTS];   // xyz (relative to the origin), w = profile
@@ -23,22 +24,6 @@ uniform sampler2DShadow u_point_shadow[MAX_POINT_LIGHTS];  // 3x2 atlas of the 6
 
 uniform float u_shadow_normal_offset;  // normal-offset bias in shadow texels
 uniform float u_light_min_distance;    // a point on a light is this far from it (1e-6 of the scene diagonal)
-
-float pcf(sampler2DShadow map, vec3 coord, vec2 texel, vec2 lo, vec2 hi) {
-    float sum = 0.0;
-    for (int y = -1; y <= 1; ++y)
-        for (int x = -1; x <= 1; ++x)
-            sum += texture(map, vec3(clamp(coord.xy + vec2(x, y) * texel, lo, hi), coord.z));
-    return sum / 9.0;
-}
-
-float sun_visibility(vec3 P, vec3 N, float offset_texels) {
-    vec3 p = P + N * (u_sun_texel_world * offset_texels);
-    vec4 s = u_sun_matrix * vec4(p, 1.0);
-    if (any(lessThan(s.xyz, vec3(0.0))) || any(greaterThan(s.xyz, vec3(1.0)))) return 1.0;  // outside: unshadowed
-    vec2 texel = 1.0 / vec2(textureSize(u_sun_shadow, 0));
-    return pcf(u_sun_shadow, s.xyz, texel, vec2(0.0), vec2(1.0));
-}
 
 int cube_face(vec3 d) {
     vec3 a = abs(d);
@@ -72,7 +57,7 @@ int light_count() { return u_has_sun + u_point_count; }
 void light_incident(int i, vec3 P, vec3 N, float offset_texels, out vec3 L, out vec3 E) {
     if (i < u_has_sun) {
         L = u_sun_dir;
-        E = u_sun_irradiance * (dot(N, L) > 0.0 ? sun_visibility(P, N, offset_texels) : 0.0);
+        E = u_sun_irradiance * (dot(N, L) > 0.0 ? sunVisibility(P, N) : 0.0);
         return;
     }
     int k = i - u_has_sun;

@@ -1,4 +1,4 @@
-"""Direct lighting (reads ``gbuffer``, ``shadow_maps``; writes ``direct``) and the composite
+"""Direct lighting (reads ``gbuffer``, ``shadow_maps``, ``sun_cascades``; writes ``direct``) and the composite
 (reads ``gbuffer``, ``direct``, and ``indirect``/``specular`` when the cone tracer runs; writes ``hdr``)."""
 
 from __future__ import annotations
@@ -19,7 +19,7 @@ VIEW_IDS = {name: i for i, name in enumerate(VIEWS)}
 
 class DirectLightingPass(RenderPass):
     name = "direct"
-    reads = ("gbuffer", "shadow_maps")
+    reads = ("gbuffer", "shadow_maps", "sun_cascades")
     writes = ("direct",)
 
     def __init__(self, ctx: PassContext) -> None:
@@ -37,6 +37,7 @@ class DirectLightingPass(RenderPass):
         units = Units.for_program(self.name)
         frame.read("gbuffer").bind(prog, units)
         frame.read("shadow_maps").bind_lights(prog, units, origin=frame.eye)  # camera-relative, as the G-buffer
+        frame.read("sun_cascades").bind(prog, units, origin=frame.eye)
         self.quad.draw()
         frame.write("direct", self.target)
         return True

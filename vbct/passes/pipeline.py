@@ -7,6 +7,7 @@ PassContext, plus one line in SHARED_PASSES.
 
 from __future__ import annotations
 
+from vbct.passes.cascades import CascadePass
 from vbct.passes.conetrace import ConeTracePass, LowResConeTracePass
 from vbct.passes.downsample import DownsamplePass
 from vbct.passes.gbuffer import GBufferPass
@@ -19,6 +20,7 @@ from vbct.passes.temporal import TemporalPass
 SHARED_PASSES: list[type] = [
     MotionPass,
     ShadowPass,
+    CascadePass,
     GBufferPass,
     DirectLightingPass,
     ConeTracePass,

@@ -268,14 +268,16 @@ class VoxelShading:
                box_min: tuple[int, int, int], box_max: tuple[int, int, int],
                out_offset: tuple[int, int, int] = (0, 0, 0), bias_voxels: float = 1.0) -> None:
         prog = self._inject
+        # Lights relative to the lattice origin, with the sun map fitted to this lattice: first, since an
+        # out-of-date map is drawn here, before this pass's images and buffers are bound.
+        shadows.bind_injection(prog, lattice)  # type: ignore[attr-defined]
         counters.bind()
         self.albedo.bind_to_image(IMAGE_UNIT_ALBEDO, read=True, write=False)
         self.normal.bind_to_image(IMAGE_UNIT_NORMAL, read=True, write=False)
         if self.emission is not None:
             self.emission.bind_to_image(IMAGE_UNIT_EMISSION, read=True, write=False)
         radiance.bind_to_image(IMAGE_UNIT_RADIANCE, read=False, write=True, level=0)
-        # Voxel positions and lights relative to the lattice origin: small numbers wherever the lattice is.
-        shadows.bind_lights(prog, origin=lattice.origin)  # type: ignore[attr-defined]
+        # Voxel positions relative to the lattice origin: small numbers wherever the lattice is.
         set_uniforms(prog, **lattice.uniforms(relative_to=lattice.origin), u_box_min=tuple(box_min),
                      u_box_max=tuple(box_max), u_out_offset=tuple(out_offset),
                      u_radiance_scale=float(self.radiance_scale),

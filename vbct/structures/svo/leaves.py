@@ -86,11 +86,12 @@ class Injection:
             return
         assert pool.leaf_position is not None and pool.leaf_attributes is not None and pool.node_values is not None
         prog = self.k.prog("svo_inject.comp")
+        # First: an out-of-date injection map is drawn here, before the pool's buffers are bound.
+        shadows.bind_injection(prog, self.lattice)  # leaf positions relative to the lattice origin
         pool.bind()
         pool.leaf_position.bind_to_storage_buffer(SSBO_LEAF_POSITION)
         pool.leaf_attributes.bind_to_storage_buffer(SSBO_LEAF_ATTRIBUTES)
         pool.node_values.bind_to_storage_buffer(SSBO_NODE_VALUES)
-        shadows.bind_lights(prog, origin=self.lattice.origin)  # leaf positions relative to the lattice origin
         set_uniforms(prog, **pool.uniforms(), u_count=L, u_lattice_origin=(0.0, 0.0, 0.0),
                      u_voxel_size=float(self.lattice.voxel_size), u_radiance_scale=float(self.radiance_scale),
                      u_emission_scale=tuple(float(x) for x in self.emission_scale), u_bias_voxels=self.bias_voxels)

@@ -1,0 +1,133 @@
+"""The camera view's sun shadow: view-fitted, texel-snapped cascades (CSM) in one depth atlas.
+
+Reads ``scene_motion``; writes ``sun_cascades`` (read by the direct-lighting pass). The view frustum, up to
+the camera's far plane or the farthest scene corner, is cut by the practical split scheme (vbct/shadow_fit.py)
+into ``shadow_cascades`` slices; each slice's map is a square around its bounding sphere, so its extent does
+not change as the camera turns, and its centre is snapped to whole texels in a light frame that depends on the
+sun alone, so a moving camera moves the texel grid by whole texels and edges do not shimmer. The atlas is
+redrawn only when a snapped fit, the sun or a dynamic object changed (a still or sub-texel move: skipped).
+
+One atlas (tiles side by side, two per row) rather than one texture per cascade: one sampler, whichever
+cascade a pixel picks (on llvmpipe every bound sampler a shader may switch between gets fetched).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import moderngl
+import numpy as np
+
+from vbct.gpu_scene import set_uniforms
+from vbct.passes.base import Frame, PassContext, RenderPass
+from vbct.passes.shadow_draw import DepthDrawer
+from vbct.shadow_fit import CLIP_TO_TEXTURE, SunFit, cascade_splits, fit_cascades, shadow_distance
+from vbct.transforms import normalize, relative_to
+from vbct.units import Units
+
+MAX_CASCADES = 4  # shaders/common/sun_cascades.glsl
+NORMAL_OFFSET_TEXELS = 1.5  # the lookup moves this many texels of its cascade along the normal
+
+
+def atlas_layout(count: int) -> tuple[int, int]:
+    """Columns and rows of the cascade atlas: two per row."""
+    cols = min(count, 2)
+    return cols, -(-count // cols)
+
+
+@dataclass
+class SunCascades:
+    """This frame's cascades: the atlas, each cascade's fit and its atlas tile."""
+
+    atlas: moderngl.Texture | None
+    fits: list[SunFit]
+    tiles: list[tuple[float, float, float, float]]  # (u0, v0, u1, v1) in atlas coordinates
+    splits: list[float]
+    normal_offset_texels: float = NORMAL_OFFSET_TEXELS
+
+    def tile_matrix(self, i: int) -> np.ndarray:
+        """World -> atlas coordinates of cascade i (float64)."""
+        u0, v0, u1, v1 = self.tiles[i]
+        to_tile = np.diag([u1 - u0, v1 - v0, 1.0, 1.0])
+        to_tile[0, 3], to_tile[1, 3] = u0, v0
+        return to_tile @ CLIP_TO_TEXTURE @ self.fits[i].view_proj
+
+    def bind(self, program: Any, units: Units, origin: np.ndarray | None = None) -> None:
+        """The uniforms of shaders/common/sun_cascades.glsl, relative to ``origin`` (the eye)."""
+        o = np.zeros(3) if origin is None else np.asarray(origin, dtype=np.float64)
+        unit = units.texture()
+        n = len(self.fits)
+        mats = np.tile(np.eye(4, dtype="f4"), (MAX_CASCADES, 1, 1))
+        tiles, texels = np.zeros((MAX_CASCADES, 4), "f4"), np.zeros(MAX_CASCADES, "f4")
+        for i in range(n):
+            mats[i] = relative_to(self.tile_matrix(i), o)
+            tiles[i], texels[i] = self.tiles[i], self.fits[i].texel_world
+        if self.atlas is not None:
+            self.atlas.use(unit)
+        set_uniforms(program, u_cascade_atlas=unit, u_cascade_count=n, u_sun_normal_offset=self.normal_offset_texels)
+        if "u_cascade_matrix" in program:
+            program["u_cascade_matrix"].write(np.ascontiguousarray(mats.transpose(0, 2, 1)).tobytes())  # type: ignore[index]
+            program["u_cascade_tile"].write(tiles.tobytes())  # type: ignore[index]
+            program["u_cascade_texel_world"].write(texels.tobytes())  # type: ignore[index]
+
+
+class CascadePass(RenderPass):
+    name = "cascades"
+    reads = ("scene_motion",)
+    writes = ("sun_cascades",)
+
+    def __init__(self, ctx: PassContext) -> None:
+        super().__init__(ctx.gpu, ctx.scene)
+        s = ctx.settings
+        self.count, self.size = int(s.shadow_cascades), int(s.shadow_size)
+        self.aspect = s.width / s.height
+        self.lo, self.hi = ctx.scene.scene.bounds()
+        self.cols, self.rows = atlas_layout(self.count)
+        self.atlas = self.fbo = None
+        if ctx.scene.scene.sun is not None:
+            self.atlas = ctx.gpu.memory.depth_texture("shadow", "sun_cascades",
+                                                      (self.cols * self.size, self.rows * self.size))
+            self.atlas.compare_func = "<="  # sampler2DShadow: hardware 2x2 PCF under the 3x3 taps
+            self.atlas.filter = (moderngl.LINEAR, moderngl.LINEAR)
+            self.fbo = ctx.gpu.memory.framebuffer("shadow", depth=self.atlas)
+        self.drawer = DepthDrawer(ctx.gpu, ctx.scene)
+        self.tiles = [(c / self.cols, r / self.rows, (c + 1) / self.cols, (r + 1) / self.rows)
+                      for i in range(self.count) for c, r in [(i % self.cols, i // self.cols)]]
+        self._drawn: list[np.ndarray] | None = None
+        self.fits: list[SunFit] = []
+        self.splits: list[float] = []
+
+    def fit(self, frame: Frame) -> list[SunFit]:
+        sun, cam = self.scene.scene.sun, frame.camera
+        assert sun is not None
+        far = shadow_distance(frame.eye, cam.near, cam.far, self.lo, self.hi)
+        self.splits = cascade_splits(cam.near, far, self.count)
+        forward = normalize(np.asarray(cam.target, np.float64) - frame.eye)
+        return fit_cascades(np.asarray(sun.direction), frame.eye, forward, cam.fov_y_deg, self.aspect,
+                            self.splits, self.size, self.lo, self.hi)
+
+    def execute(self, frame: Frame) -> bool:
+        motion = frame.read("scene_motion")
+        if self.fbo is None:
+            frame.write("sun_cascades", SunCascades(None, [], [], []))
+            return False
+        self.fits = self.fit(frame)
+        matrices = [f.view_proj for f in self.fits]
+        same = self._drawn is not None and all(np.array_equal(a, b) for a, b in zip(matrices, self._drawn, strict=True))
+        frame.write("sun_cascades", SunCascades(self.atlas, self.fits, self.tiles, self.splits))
+        if same and not motion.moved and not motion.lights_changed:
+            return False  # no snapped fit, light or caster changed: the atlas is current
+        self.drawer.begin()
+        try:
+            self.fbo.clear(depth=1.0)
+            for i, f in enumerate(self.fits):
+                c, r = i % self.cols, i // self.cols
+                vp = (c * self.size, r * self.size, self.size, self.size)
+                self.drawer.draw(self.fbo, f.view_proj, frame.eye, frame.time, viewport=vp, clear=False)
+        finally:
+            self.drawer.end()
+        self._drawn = matrices
+        frame.stats["sun_cascades"] = {"splits": [round(x, 6) for x in self.splits],
+                                       "texel_world": [f.texel_world for f in self.fits]}
+        return True

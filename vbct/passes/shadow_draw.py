@@ -1,0 +1,45 @@
+"""Drawing the scene into a depth map (a whole map, or one tile of an atlas), shared by every shadow map:
+the sun's cascades, the injection maps and the point lights' cube atlases."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import moderngl
+import numpy as np
+
+from vbct.gpu_scene import mat4_bytes, set_uniforms
+from vbct.transforms import relative_to, translation
+
+
+class DepthDrawer:
+    """The depth-only program and the render state of a shadow map: no culling (thin two-sided geometry casts
+    from both sides) and a slope-scaled polygon offset."""
+
+    def __init__(self, gpu: Any, scene: Any, slope_bias: tuple[float, float] = (2.0, 4.0)) -> None:
+        self.gpu, self.scene, self.slope_bias = gpu, scene, slope_bias
+        self.program = gpu.shaders.program("common/scene.vert", "shadow.frag")
+
+    def begin(self) -> None:
+        ctx = self.gpu.ctx
+        self.scene.bind_materials()
+        set_uniforms(self.program, **self.scene.material_uniforms())
+        ctx.enable(moderngl.DEPTH_TEST)
+        ctx.disable(moderngl.CULL_FACE)
+        ctx.polygon_offset = self.slope_bias
+
+    def end(self) -> None:
+        self.gpu.ctx.polygon_offset = (0.0, 0.0)
+
+    def draw(self, fbo: moderngl.Framebuffer, view_proj: np.ndarray, origin: np.ndarray, time: float,
+             viewport: tuple[int, int, int, int] | None = None, clear: bool = True) -> None:
+        """Draw the scene at ``time`` with the world -> clip ``view_proj``, relative to ``origin`` (float64:
+        the large translations cancel before the cast)."""
+        if viewport is not None:
+            fbo.viewport = viewport
+        fbo.use()  # moderngl applies a framebuffer's viewport when it is bound
+        if clear:
+            fbo.clear(depth=1.0, viewport=viewport)
+        o = np.asarray(origin, dtype=np.float64)
+        self.program["u_view_proj"].write(mat4_bytes(relative_to(view_proj, o)))  # type: ignore[union-attr]
+        self.scene.draw(self.program, time, world_to_frame=translation(-o))

@@ -1,0 +1,135 @@
+"""Injection's sun maps: one per voxel lattice that injects light (the dense grid, the SVO's leaves, each
+clipmap level), fitted to that lattice's bounds rather than to the camera, so voxels outside the view are
+shadowed as well as those in it, with >= ``texels_per_voxel`` texels per voxel of that lattice
+(vbct/shadow_fit.py: the lattice's diagonal over the map, whatever the sun direction).
+
+The clipmap gets a map per level, not one over its outermost extent: 2 texels per finest voxel over the
+coarsest level's extent would be 2 * N * 2^(L-1) * sqrt(3) texels a side (128^3 x 6: 14,000^2, 750 MiB),
+while each level only injects voxels of its own size. A lattice seen at a new position (a clipmap level that
+moved) is refitted with a margin of N/8 voxels a side, so the next moves inside the margin reuse the map.
+
+Size: ``inject_map_size``, capped by GL_MAX_TEXTURE_SIZE and by what the memory budget has left; a capped map
+has fewer texels per voxel, which ``texels_per_voxel`` in ``stats()`` reports, with one warning.
+Maps are drawn when a lattice first asks for one (its injection pass: the only place that knows this frame's
+lattice) and again after the ShadowPass saw a light or a caster change (``generation``).
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+from dataclasses import dataclass
+from typing import Any
+
+import moderngl
+import numpy as np
+
+from vbct.gpu_scene import mat4_bytes, set_uniforms
+from vbct.passes.shadow_draw import DepthDrawer
+from vbct.shadow_fit import SunFit, fit_lattice, inject_map_size
+from vbct.transforms import relative_to
+from vbct.units import Units
+
+log = logging.getLogger("vbct")
+MOVING_MARGIN = 8  # a moving lattice is fitted with N / MOVING_MARGIN voxels of margin per side
+
+
+@dataclass
+class InjectionMap:
+    texture: moderngl.Texture
+    fbo: moderngl.Framebuffer
+    fit: SunFit
+    box: tuple[np.ndarray, np.ndarray]  # world box the map covers
+    margin: int  # voxels of margin per side
+    generation: int  # ShadowPass generation it was drawn at
+    texels_per_voxel: float
+
+
+class InjectionMaps:
+    def __init__(self, gpu: Any, scene: Any, texels_per_voxel: float, drawer: DepthDrawer) -> None:
+        self.gpu, self.scene, self.texels_per_voxel, self.drawer = gpu, scene, float(texels_per_voxel), drawer
+        self.lo, self.hi = scene.scene.bounds()
+        self.maps: dict[tuple[float, tuple[int, int, int]], InjectionMap] = {}
+        self.generation, self.time, self.draws = 0, 0.0, 0
+
+    def invalidate(self, time: float) -> None:
+        """A light or a caster changed (ShadowPass): every map is redrawn when next asked for."""
+        self.generation += 1
+        self.time = time
+
+    def _cap(self, name: str) -> int:
+        cap = int(self.gpu.caps.max_texture_size)
+        mem = self.gpu.memory
+        if mem.budget is not None:
+            used = sum(e.bytes for e in mem.entries.values())
+            cap = min(cap, int(math.sqrt(max(mem.budget - used, 0) / 4)) // 16 * 16)
+        if cap < 16:
+            from vbct.gpu_memory import MemoryBudgetError
+
+            raise MemoryBudgetError(f"shadow/{name}: no room left in the GPU memory budget for an injection shadow map")
+        return cap
+
+    def _allocate(self, key: tuple[float, tuple[int, int, int]], lattice: Any, margin: int) -> InjectionMap:
+        old = self.maps.get(key)
+        name = f"inject_sun_{list(self.maps).index(key) if old is not None else len(self.maps)}"
+        dims = tuple(int(d) + 2 * margin for d in lattice.dims)
+        want = inject_map_size(lattice.voxel_size, dims, self.texels_per_voxel, 1 << 30)  # type: ignore[arg-type]
+        if old is not None and old.fit.size >= want:
+            size, tex, fbo = old.fit.size, old.texture, old.fbo
+        else:
+            if old is not None:  # a moving lattice's first refit: a larger map with the margin
+                self.gpu.memory.release(f"{name}_fbo", "shadow")
+                self.gpu.memory.release(name, "shadow")
+            size = min(want, self._cap(name))
+            if size < want:
+                log.warning("injection shadow map for a %s lattice capped at %d^2 (GL_MAX_TEXTURE_SIZE / memory "
+                            "budget): %.2f texels per voxel instead of %.2f", "x".join(map(str, lattice.dims)),
+                            size, self.texels_per_voxel * size / want, self.texels_per_voxel)
+            tex = self.gpu.memory.depth_texture("shadow", name, (size, size))
+            tex.compare_func = "<="  # sampler2DShadow: hardware 2x2 PCF under the 3x3 taps
+            tex.filter = (moderngl.LINEAR, moderngl.LINEAR)
+            fbo = self.gpu.memory.track("shadow", self.gpu.ctx.framebuffer(depth_attachment=tex), f"{name}_fbo")
+        pad = margin * lattice.voxel_size
+        lo = np.asarray(lattice.origin, np.float64) - pad
+        hi = np.asarray(lattice.origin, np.float64) + np.asarray(lattice.dims, np.float64) * lattice.voxel_size + pad
+        fit = fit_lattice(np.asarray(self.scene.scene.sun.direction), lo, hi, size, self.lo, self.hi)
+        return InjectionMap(tex, fbo, fit, (lo, hi), margin, -1, float(lattice.voxel_size / fit.texel_world))
+
+    def current(self, lattice: Any) -> InjectionMap:
+        """The map for ``lattice`` (a vbct.passes.voxelize.Lattice), refitted and redrawn as needed."""
+        key = (float(lattice.voxel_size), tuple(int(d) for d in lattice.dims))
+        m = self.maps.get(key)
+        lo = np.asarray(lattice.origin, np.float64)
+        hi = lo + np.asarray(lattice.dims, np.float64) * lattice.voxel_size
+        if m is None or np.any(lo < m.box[0]) or np.any(hi > m.box[1]):
+            margin = 0 if m is None else max(m.margin, max(lattice.dims) // MOVING_MARGIN)
+            m = self._allocate(key, lattice, margin)
+            self.maps[key] = m
+        if m.generation != self.generation:
+            sun = self.scene.scene.sun  # the sun may have turned: refit (same box, same size), then draw
+            m.fit = fit_lattice(np.asarray(sun.direction), m.box[0], m.box[1], m.fit.size, self.lo, self.hi)
+            self.drawer.begin()
+            try:
+                centre = (m.box[0] + m.box[1]) / 2
+                self.drawer.draw(m.fbo, m.fit.view_proj, centre, self.time)
+            finally:
+                self.drawer.end()
+            m.generation = self.generation
+            self.draws += 1
+        return m
+
+    def bind(self, program: Any, units: Units, lattice: Any, origin: np.ndarray) -> None:
+        """The uniforms of shaders/common/sun_inject.glsl for ``lattice``, relative to ``origin``."""
+        unit = units.texture()
+        values: dict[str, object] = {"u_inject_sun_shadow": unit, "u_sun_normal_offset": 0.0}
+        if self.scene.scene.sun is not None:
+            m = self.current(lattice)
+            m.texture.use(unit)
+            values["u_inject_sun_texel_world"] = m.fit.texel_world
+            if "u_inject_sun_matrix" in program:
+                program["u_inject_sun_matrix"].write(mat4_bytes(relative_to(m.fit.texture_matrix, origin)))  # type: ignore[index]
+        set_uniforms(program, **values)
+
+    def stats(self) -> list[dict[str, Any]]:
+        return [{"voxel_size": k[0], "dims": list(k[1]), "size": m.fit.size, "margin_voxels": m.margin,
+                 "texels_per_voxel": round(m.texels_per_voxel, 3)} for k, m in self.maps.items()]

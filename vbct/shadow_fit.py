@@ -1,0 +1,132 @@
+"""Fitting the sun's orthographic shadow maps (float64, NumPy; no GL).
+
+Two kinds of map share one light-space frame (``sun_rotation``: a fixed rotation per sun direction, so texel
+grids stay put while anything else moves):
+
+- **injection maps**, one per voxel lattice (dense grid, SVO leaves, each clipmap level): the lattice box, with
+  a square extent equal to its diagonal, so the texel size depends on neither the sun direction nor the
+  lattice's position, and ``inject_map_size`` gives >= ``texels_per_voxel`` texels per voxel of that lattice.
+- **camera cascades**: the view frustum cut at ``cascade_splits`` (the practical split scheme, Zhang et al.
+  2006), each slice bounded by a sphere (its radius does not change as the camera turns), so the extent and
+  the texel size are constant and snapping the centre to whole texels keeps a moving camera from shimmering.
+
+Both are snapped to whole texels in light space, and their depth range spans the whole scene's bounds along the
+light, so casters outside a map's footprint in x/y but between it and the sun are drawn.
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from vbct.structures.lattice import box_corners
+from vbct.transforms import look_at_rotation, normalize, ortho
+
+# Maps [-1,1] clip space to [0,1] texture space.
+CLIP_TO_TEXTURE = np.array([[0.5, 0, 0, 0.5], [0, 0.5, 0, 0.5], [0, 0, 0.5, 0.5], [0, 0, 0, 1.0]])
+
+
+@dataclass(frozen=True)
+class SunFit:
+    """One orthographic sun map: world -> clip (float64) and the world size of one texel."""
+
+    view_proj: np.ndarray  # world -> clip
+    texel_world: float
+    size: int  # texels per side
+
+    @property
+    def texture_matrix(self) -> np.ndarray:
+        """World -> shadow texture coordinates [0,1]^3."""
+        return CLIP_TO_TEXTURE @ self.view_proj
+
+
+def sun_rotation(direction: np.ndarray) -> np.ndarray:
+    """World -> light space rotation (4x4): light z points towards the sun (depth = -z), a fixed up vector."""
+    d = normalize(np.asarray(direction, dtype=np.float64))
+    return look_at_rotation(np.zeros(3), -d, (0.0, 1.0, 0.0))
+
+
+def _depth_range(rotation: np.ndarray, scene_lo: np.ndarray, scene_hi: np.ndarray, lo: np.ndarray,
+                 hi: np.ndarray) -> tuple[float, float]:
+    """Near and far (ortho convention, distances along -z) covering the scene bounds and the fitted box."""
+    pts = np.concatenate([box_corners(scene_lo, scene_hi), box_corners(lo, hi)])
+    z = pts @ rotation[:3, :3].T[:, 2]
+    pad = 1e-3 * max(float(z.max() - z.min()), 1e-30)
+    return -float(z.max()) - pad, -float(z.min()) + pad
+
+
+def snapped_fit(rotation: np.ndarray, centre: np.ndarray, half_extent: float, size: int,
+                depth: tuple[float, float]) -> SunFit:
+    """A square map of ``2 * half_extent`` around ``centre`` (world), its centre snapped to whole texels."""
+    texel = 2.0 * half_extent / size
+    c = rotation[:3, :3] @ np.asarray(centre, dtype=np.float64)
+    cx, cy = (math.floor(float(v) / texel + 0.5) * texel for v in c[:2])
+    proj = ortho(cx - half_extent, cx + half_extent, cy - half_extent, cy + half_extent, depth[0], depth[1])
+    return SunFit(proj @ rotation, texel, size)
+
+
+def lattice_diagonal(voxel_size: float, dims: tuple[int, int, int]) -> float:
+    return float(voxel_size) * math.sqrt(sum(float(d) ** 2 for d in dims))
+
+
+def inject_map_size(voxel_size: float, dims: tuple[int, int, int], texels_per_voxel: float, cap: int) -> int:
+    """Texels per side for >= ``texels_per_voxel`` texels per voxel over the lattice's diagonal (its largest
+    extent seen from any sun direction), rounded up to 16, at most ``cap``."""
+    need = texels_per_voxel * lattice_diagonal(voxel_size, dims) / float(voxel_size)
+    return int(min(cap, 16 * math.ceil(need / 16.0)))
+
+
+def fit_lattice(direction: np.ndarray, lo: np.ndarray, hi: np.ndarray, size: int, scene_lo: np.ndarray,
+                scene_hi: np.ndarray) -> SunFit:
+    """The injection map of the world box [lo, hi] (a lattice's bounds)."""
+    rot = sun_rotation(direction)
+    lo, hi = np.asarray(lo, np.float64), np.asarray(hi, np.float64)
+    half = 0.5 * float(np.linalg.norm(hi - lo)) * (1.0 + 2.0 / size)  # a texel of margin for the PCF taps
+    return snapped_fit(rot, (lo + hi) / 2, half, size, _depth_range(rot, scene_lo, scene_hi, lo, hi))
+
+
+def cascade_splits(near: float, far: float, count: int, blend: float = 0.75) -> list[float]:
+    """Split distances (count + 1 values from near to far): ``blend`` of the logarithmic split plus the rest
+    of the uniform one (the practical split scheme)."""
+    out = []
+    for i in range(count + 1):
+        t = i / count
+        out.append(blend * near * (far / near) ** t + (1.0 - blend) * (near + (far - near) * t))
+    out[0], out[-1] = near, far
+    return out
+
+
+def slice_sphere(fov_y_deg: float, aspect: float, d0: float, d1: float) -> tuple[float, float]:
+    """The smallest sphere holding the frustum slice between view distances d0 < d1: its centre's distance
+    along the view axis and its radius. Depends only on the lens and the split, never on the pose."""
+    ty = math.tan(math.radians(fov_y_deg) / 2.0)
+    k2 = ty * ty * (1.0 + aspect * aspect)  # squared tan of the corner ray's angle
+    # centre c on the axis with equal distance to the near and far corner rings, clamped into [d0, d1]
+    c = min(max(0.5 * (d0 + d1) * (1.0 + k2), d0), d1)
+    r = math.sqrt(max((d1 - c) ** 2 + (d1 * d1 * k2), (c - d0) ** 2 + d0 * d0 * k2))
+    return c, r
+
+
+def fit_cascades(direction: np.ndarray, eye: np.ndarray, forward: np.ndarray, fov_y_deg: float, aspect: float,
+                 splits: list[float], size: int, scene_lo: np.ndarray, scene_hi: np.ndarray) -> list[SunFit]:
+    """One snapped map per frustum slice [splits[i], splits[i+1]] of a camera at ``eye`` looking along
+    ``forward`` (unit)."""
+    rot = sun_rotation(direction)
+    f = normalize(np.asarray(forward, dtype=np.float64))
+    fits = []
+    for d0, d1 in itertools.pairwise(splits):
+        c, r = slice_sphere(fov_y_deg, aspect, d0, d1)
+        r *= 1.0 + 2.0 / size  # room for the snap and the PCF taps
+        centre = np.asarray(eye, np.float64) + f * c
+        lo, hi = centre - r, centre + r
+        fits.append(snapped_fit(rot, centre, r, size, _depth_range(rot, scene_lo, scene_hi, lo, hi)))
+    return fits
+
+
+def shadow_distance(eye: np.ndarray, near: float, far: float, scene_lo: np.ndarray, scene_hi: np.ndarray) -> float:
+    """How far the cascades reach: the camera's far plane, or the farthest corner of the scene if nearer."""
+    reach = float(np.linalg.norm(box_corners(scene_lo, scene_hi) - np.asarray(eye, np.float64), axis=1).max())
+    return max(min(float(far), reach), float(near) * 2.0)
