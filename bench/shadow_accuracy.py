@@ -81,7 +81,8 @@ def main() -> None:
              "|---|---|---:|---|---:|---:|---:|---:|---:|"]
     for r in rows:
         lines.append(f"| {r['scene']} | {r['size']} | {r['spp']} | {r['label']} | {r['mean_ratio']:.4f} | "
-                     f"{r['arcade_ratio']:.3f} | {r['shadowed_ratio']:.3f} | {r['shadowed_fraction']:.1%} | {r['rmse_over_mean']:.3f} |")
+                     f"{r['arcade_ratio']:.3f} | {r['shadowed_ratio']:.3f} | {r['shadowed_fraction']:.1%} | "
+                     f"{r['rmse_over_mean']:.3f} |")
     (RESULTS / "shadow_accuracy.md").write_text("\n".join(lines) + "\n")
 
 

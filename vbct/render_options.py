@@ -75,7 +75,8 @@ def add_render_options(r: argparse.ArgumentParser) -> None:
     r.add_argument("--view", choices=VIEW_CHOICES, help="what the image shows (default composite)")
     r.add_argument("--view-level", type=non_negative_int, metavar="K", help="mip level of the voxels view")
     r.add_argument("--exposure", type=positive_float, metavar="E", help="exposure before tone mapping (default 1)")
-    r.add_argument("--shadow-size", type=positive_int, metavar="N", help="texels per side of each sun shadow cascade (default 2048)")
+    r.add_argument("--shadow-size", type=positive_int, metavar="N",
+                   help="texels per side of each sun shadow cascade (default 2048)")
     r.add_argument("--texture-size", type=positive_int, metavar="N", help="texture array layer size (default 512)")
     add_memory_budget_option(r)
     add_strict_option(r)
