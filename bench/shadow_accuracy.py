@@ -23,16 +23,19 @@ SHADOWED = 0.1  # a reference pixel is shadowed below 10 % of the 90th percentil
 ARCADE = (0.09, 0.31, 0.17, 0.67)
 
 
-def direct_images(scene_name: str, width: int, height: int, spp: int, **settings: Any) -> dict[str, Any]:
+def direct_images(scene_name: str, width: int, height: int, spp: int, ssaa: int = 1,
+                  **settings: Any) -> dict[str, Any]:
+    """The reference's and VCT's direct term; VCT rendered at ``ssaa`` x the size and box-filtered down, as the
+    reference's pixels are (1 sample per pixel puts every edge pixel wholly on one side)."""
     from vbct.reference import render_reference
     from vbct.renderer import Renderer, RenderSettings
     from vbct.scenes import load_scene
 
     scene = dataclasses.replace(load_scene(scene_name), ambient=(0.0, 0.0, 0.0))  # the sun's term alone
     ref = render_reference(scene, width, height, spp, 0).astype(np.float64)
-    s = RenderSettings.create(width=width, height=height, terms=("direct",), view="direct", **settings)
+    s = RenderSettings.create(width=width * ssaa, height=height * ssaa, terms=("direct",), view="direct", **settings)
     with Renderer(scene, s) as r:
-        img = r.render(0.0).hdr.astype(np.float64)
+        img = r.render(0.0).hdr.astype(np.float64).reshape(height, ssaa, width, ssaa, 3).mean(axis=(1, 3))
     return {"ref": ref, "img": img}
 
 
@@ -47,7 +50,13 @@ def compare(img: np.ndarray, ref: np.ndarray) -> dict[str, float]:
     h, w = y.shape
     x0, x1, y0, y1 = ARCADE
     box = (slice(int(y0 * h), int(y1 * h)), slice(int(x0 * w), int(x1 * w)))
-    return {"mean_ratio": float(y.mean() / yr.mean()), "arcade_ratio": float(y[box].mean() / yr[box].mean()),
+    a, ar = y[box], yr[box]
+    dark = ar < SHADOWED * float(np.percentile(ar, 99))  # the arcade's shadowed pixels in the reference
+    return {"mean_ratio": float(y.mean() / yr.mean()), "arcade_ratio": float(a.mean() / ar.mean()),
+            # light where the reference has (almost) none: the shadow maps' leak, as a fraction of the region
+            "arcade_leak": float((a[dark].sum() - ar[dark].sum()) / ar.sum()),
+            # and on the lit pixels: shadow edges plus whatever the shading model does differently
+            "arcade_lit_ratio": float(a[~dark].sum() / ar[~dark].sum()),
             "shadowed_ratio": float(y[shadowed].mean() / max(yr[shadowed].mean(), 1e-12)),
             "shadowed_fraction": float(shadowed.mean()),
             "shadowed_excess_of_mean": float((y[shadowed].sum() - yr[shadowed].sum()) / yr.sum()),
@@ -61,28 +70,33 @@ def main() -> None:
     ap.add_argument("--spp", type=int, default=256)
     ap.add_argument("--label", default="default")
     ap.add_argument("--shadow-size", type=int, default=None)
+    ap.add_argument("--ssaa", type=int, default=1, help="VCT samples per pixel side (box-filtered)")
     args = ap.parse_args()
     w, h = (int(x) for x in args.size.split("x"))
     extra = {} if args.shadow_size is None else {"shadow_size": args.shadow_size}
-    images = direct_images(args.scene, w, h, args.spp, **extra)
-    row = {"scene": args.scene, "size": args.size, "spp": args.spp, "label": args.label, **extra,
+    images = direct_images(args.scene, w, h, args.spp, args.ssaa, **extra)
+    row = {"scene": args.scene, "size": args.size, "spp": args.spp, "label": args.label, "ssaa": args.ssaa, **extra,
            **compare(images["img"], images["ref"])}
     print(json.dumps(row))
     RESULTS.mkdir(exist_ok=True)
     out = RESULTS / "shadow_accuracy.json"
     rows = json.loads(out.read_text()) if out.is_file() else []
-    rows = [r for r in rows if (r["scene"], r["label"]) != (args.scene, args.label)] + [row]
+    key = (args.scene, args.label, args.ssaa)
+    rows = [r for r in rows if (r["scene"], r["label"], r.get("ssaa", 1)) != key] + [row]
     out.write_text(json.dumps(rows, indent=1))
     lines = ["# Direct term against the path-traced one (0 bounces, sky off)", "",
              f"Ratios VCT / Mitsuba of the luminance mean; shadowed = reference below {SHADOWED:.0%} of the lit "
              "pixels' 90th percentile; arcade = the image rectangle ARCADE (x 9-31 %, y 17-67 % from the top left: the "
              "arch under Sponza's left arcade). `python bench/shadow_accuracy.py`.", "",
-             "| scene | size | spp | design | image mean | arcade | shadowed region | shadowed px | RMSE / mean |",
-             "|---|---|---:|---|---:|---:|---:|---:|---:|"]
+             "| scene | size | spp | design | ssaa | image mean | arcade | arcade leak | arcade lit | "
+             "shadowed region | shadowed px | RMSE / mean |",
+             "|---|---|---:|---|---:|---:|---:|---:|---:|---:|---:|---:|"]
     for r in rows:
-        lines.append(f"| {r['scene']} | {r['size']} | {r['spp']} | {r['label']} | {r['mean_ratio']:.4f} | "
-                     f"{r['arcade_ratio']:.3f} | {r['shadowed_ratio']:.3f} | {r['shadowed_fraction']:.1%} | "
-                     f"{r['rmse_over_mean']:.3f} |")
+        cells = [r["scene"], r["size"], r["spp"], r["label"], r.get("ssaa", 1), f"{r['mean_ratio']:.4f}",
+                 f"{r['arcade_ratio']:.3f}", f"{r['arcade_leak']:+.3f}", f"{r['arcade_lit_ratio']:.3f}",
+                 f"{r['shadowed_ratio']:.3f}",
+                 f"{r['shadowed_fraction']:.1%}", f"{r['rmse_over_mean']:.3f}"]
+        lines.append("| " + " | ".join(str(c) for c in cells) + " |")
     (RESULTS / "shadow_accuracy.md").write_text("\n".join(lines) + "\n")
 
 

@@ -115,7 +115,7 @@ class CascadePass(RenderPass):
         self.fits = self.fit(frame)
         matrices = [f.view_proj for f in self.fits]
         same = self._drawn is not None and all(np.array_equal(a, b) for a, b in zip(matrices, self._drawn, strict=True))
-        frame.write("sun_cascades", SunCascades(self.atlas, self.fits, self.tiles, self.splits))
+        frame.write("sun_cascades", SunCascades(self.atlas, self.fits, self.tiles, self.splits, NORMAL_OFFSET_TEXELS))
         if same and not motion.moved and not motion.lights_changed:
             return False  # no snapped fit, light or caster changed: the atlas is current
         self.drawer.begin()
