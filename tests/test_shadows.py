@@ -158,7 +158,7 @@ def test_cascade_texel_grid_is_fixed_in_light_space() -> None:
 def test_injection_map_size_follows_the_lattice() -> None:
     """>= 2 texels per voxel over the lattice diagonal (any sun direction), rounded to 16, capped."""
     size = inject_map_size(0.1, (128, 128, 128), 2.0, 16384)
-    assert size >= 2 * 128 * np.sqrt(3) and size % 16 == 0 and size - 2 * 128 * np.sqrt(3) < 16
+    assert size >= 2 * 128 * np.sqrt(3) + 2 and size % 16 == 0 and size - 2 * 128 * np.sqrt(3) < 18
     assert inject_map_size(0.1, (8192, 8192, 8192), 2.0, 16384) == 16384  # capped (warned by the caller)
 
 

@@ -74,8 +74,9 @@ def lattice_diagonal(voxel_size: float, dims: tuple[int, int, int]) -> float:
 
 def inject_map_size(voxel_size: float, dims: tuple[int, int, int], texels_per_voxel: float, cap: int) -> int:
     """Texels per side for >= ``texels_per_voxel`` texels per voxel over the lattice's diagonal (its largest
-    extent seen from any sun direction), rounded up to 16, at most ``cap``."""
-    need = texels_per_voxel * lattice_diagonal(voxel_size, dims) / float(voxel_size)
+    extent seen from any sun direction) plus the texel of margin each side that ``fit_lattice`` adds, rounded
+    up to 16, at most ``cap``."""
+    need = texels_per_voxel * lattice_diagonal(voxel_size, dims) / float(voxel_size) + 2.0  # + the PCF margin
     return int(min(cap, 16 * math.ceil(need / 16.0)))
 
 
