@@ -44,7 +44,8 @@ def render_settings(args: argparse.Namespace, caps: Any = None) -> Any:
 
     w, h = args.size
     shared = {"terms": args.terms, "view": args.view, "view_level": args.view_level, "exposure": args.exposure,
-              "shadow_size": args.shadow_size, "texture_size": args.texture_size,
+              "shadow_size": args.shadow_size, "shadow_cascades": getattr(args, "shadow_cascades", None),
+              "texture_size": args.texture_size,
               "memory_budget": getattr(args, "memory_budget", None)}
     flat = {k: v for k, v in shared.items() if v is not None}
     preset = getattr(args, "preset", None) or (default_preset(caps) if caps is not None else "reference")
@@ -77,6 +78,8 @@ def add_render_options(r: argparse.ArgumentParser) -> None:
     r.add_argument("--exposure", type=positive_float, metavar="E", help="exposure before tone mapping (default 1)")
     r.add_argument("--shadow-size", type=positive_int, metavar="N",
                    help="texels per side of each sun shadow cascade (default 2048)")
+    r.add_argument("--shadow-cascades", type=positive_int, metavar="N",
+                   help="sun shadow cascades over the view, 1 to 4 (default 4)")
     r.add_argument("--texture-size", type=positive_int, metavar="N", help="texture array layer size (default 512)")
     add_memory_budget_option(r)
     add_strict_option(r)

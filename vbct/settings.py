@@ -146,9 +146,9 @@ class RenderSettings(Options):
         if self.preset not in PRESET_NAMES:
             raise VbctError(f"--preset {self.preset}: choose from {', '.join(PRESET_NAMES)}")
         if not 1 <= self.shadow_cascades <= 4:
-            raise VbctError(f"shadow_cascades {self.shadow_cascades}: must be 1 to 4")
+            raise VbctError(f"--shadow-cascades {self.shadow_cascades}: must be 1 to 4")
         if not self.inject_shadow_texels > 0:
-            raise VbctError(f"inject_shadow_texels {self.inject_shadow_texels}: must be a positive number")
+            raise VbctError(f"inject_shadow_texels {self.inject_shadow_texels}: texels per voxel, must be positive")
         if self.view_level < 0:
             raise VbctError(f"--view-level {self.view_level}: must be 0 or more")
         if self.memory_budget is not None and self.memory_budget <= 0 and self.memory_budget != AUTO_BUDGET:
