@@ -1,8 +1,9 @@
 """What too small a shadow map does to radiance injection (thesis Figs 4.5-4.6): the atrium (sun) and the
 Cornell box (point light, cube-atlas faces) injected into a dense 64^3 grid with shadow maps from small to
-large; per size, the fraction of lit voxels whose injected radiance changes against the largest map, and a
-PNG of the voxel view (``RenderSettings.create(view='voxels')``). Writes bench/results/shadow_resolution.{json,md}
-and bench/results/shadow_<scene>_<size>.png.
+large (for the sun its injection map, by texels per voxel of the lattice: vbct/passes/sun_inject.py); per
+size, the fraction of lit voxels whose injected radiance changes against the largest map, and a PNG of the
+voxel view (``RenderSettings.create(view='voxels')``). Writes bench/results/shadow_resolution.{json,md} and
+bench/results/shadow_<scene>_<size>.png.
 
     python bench/shadow_resolution.py [--voxels 64]
 """
@@ -20,7 +21,7 @@ from vbct.renderer import Renderer, RenderSettings
 from vbct.scene.builtin import atrium_static, cornell
 
 RESULTS = Path(__file__).resolve().parent / "results"
-SUN_SIZES = (128, 256, 512, 1024, 2048, 4096)
+SUN_SIZES = (1, 2, 4, 8, 16)  # injection-map texels per voxel (16 at 64^3: 1776^2, under the 2048 soft cap)
 POINT_SIZES = (32, 64, 128, 256, 512, 1024)  # per cube face (the atlas is 3 x 2 faces)
 LIT = 0.01  # a voxel is lit when its radiance exceeds 1 % of the brightest voxel's (largest map)
 CHANGED = (0.05, 0.25)  # relative change thresholds
@@ -38,7 +39,7 @@ def run_scene(gpu: Gpu, name: str, make: Any, sizes: tuple[int, ...], voxels: in
     point = name == "cornell"
     levels: dict[int, np.ndarray] = {}
     for size in sizes:
-        shadow = {"point_shadow_size": size} if point else {"shadow_size": size}
+        shadow = {"point_shadow_size": size} if point else {"inject_shadow_texels": float(size)}
         s = RenderSettings.create(width=320, height=180 if not point else 320, structure="dense", voxels=voxels,
                                   **shadow)
         with Renderer(make(), s, gpu=gpu) as r:
@@ -62,7 +63,8 @@ def run_scene(gpu: Gpu, name: str, make: Any, sizes: tuple[int, ...], voxels: in
                      "mean_abs_rel_change": float(rel.mean()),
                      "total_radiance_ratio": float(got.sum() / ref.sum()),
                      "png": f"shadow_{name}_{size}.png"})
-    return {"scene": name, "light": "point (per-face size)" if point else "sun", "voxels": voxels, "rows": rows}
+    return {"scene": name, "light": "point (per-face size)" if point else "sun (injection map, texels per voxel)",
+            "voxels": voxels, "rows": rows}
 
 
 def markdown(results: list[dict[str, Any]]) -> str:

@@ -157,8 +157,13 @@ def test_cascade_texel_grid_is_fixed_in_light_space() -> None:
 
 def test_injection_map_size_follows_the_lattice() -> None:
     """>= 2 texels per voxel over the lattice diagonal (any sun direction), rounded to 16, capped."""
+    d = 128 * np.sqrt(3)  # the diagonal of 128^3 voxels, in voxels
     size = inject_map_size(0.1, (128, 128, 128), 2.0, 16384)
-    assert size >= 2 * 128 * np.sqrt(3) + 2 and size % 16 == 0 and size - 2 * 128 * np.sqrt(3) < 18
+    assert size >= 2 * d + 2 and size % 16 == 0 and size - 2 * d < 18
+    assert inject_map_size(0.1, (128, 128, 128), 4.0, 16384) >= 4 * d + 2
+    # past the soft cap of 2048^2 only the floor of 2 texels per voxel is kept
+    assert inject_map_size(0.1, (512, 512, 512), 4.0, 16384) == 2048 >= 2 * 512 * np.sqrt(3) + 2
+    assert inject_map_size(0.1, (1024, 1024, 1024), 4.0, 16384) >= 2 * 1024 * np.sqrt(3) + 2
     assert inject_map_size(0.1, (8192, 8192, 8192), 2.0, 16384) == 16384  # capped (warned by the caller)
 
 

@@ -61,7 +61,7 @@ class RenderSettings(Options):
     view_level: int = 0  # mip level for the voxel debug view
     shadow_size: int = 2048  # texels per side of each sun cascade (the camera view's sun shadow)
     shadow_cascades: int = 4  # sun cascades over the view (vbct/passes/cascades.py)
-    inject_shadow_texels: float = 2.0  # injection sun map texels per voxel of its lattice (at least)
+    inject_shadow_texels: float = 8.0  # injection sun map texels per voxel of its lattice (>= 2 above 2048^2)
     point_shadow_size: int = 512
     texture_size: int = 512
     exposure: float = 1.0

@@ -72,12 +72,19 @@ def lattice_diagonal(voxel_size: float, dims: tuple[int, int, int]) -> float:
     return float(voxel_size) * math.sqrt(sum(float(d) ** 2 for d in dims))
 
 
+MIN_TEXELS_PER_VOXEL = 2.0  # the design's floor: never fewer texels per voxel unless the GL or the budget caps
+SOFT_CAP = 2048  # above this, a map gets only the floor's texels per voxel (memory, and llvmpipe fill time)
+
+
 def inject_map_size(voxel_size: float, dims: tuple[int, int, int], texels_per_voxel: float, cap: int) -> int:
-    """Texels per side for >= ``texels_per_voxel`` texels per voxel over the lattice's diagonal (its largest
-    extent seen from any sun direction) plus the texel of margin each side that ``fit_lattice`` adds, rounded
-    up to 16, at most ``cap``."""
-    need = texels_per_voxel * lattice_diagonal(voxel_size, dims) / float(voxel_size) + 2.0  # + the PCF margin
-    return int(min(cap, 16 * math.ceil(need / 16.0)))
+    """Texels per side for ``texels_per_voxel`` texels per voxel over the lattice's diagonal (its largest extent
+    seen from any sun direction) plus the texel of margin each side that ``fit_lattice`` adds, rounded up to 16;
+    no more than SOFT_CAP unless MIN_TEXELS_PER_VOXEL needs more; at most ``cap``."""
+    def size(tpv: float) -> int:
+        need = tpv * lattice_diagonal(voxel_size, dims) / float(voxel_size) + 2.0
+        return 16 * math.ceil(need / 16.0)
+
+    return int(min(cap, max(min(size(texels_per_voxel), SOFT_CAP), size(min(texels_per_voxel, MIN_TEXELS_PER_VOXEL)))))
 
 
 def fit_lattice(direction: np.ndarray, lo: np.ndarray, hi: np.ndarray, size: int, scene_lo: np.ndarray,
