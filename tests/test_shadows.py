@@ -80,6 +80,9 @@ def floor_direct(r: Renderer, time: float = 0.0) -> tuple[np.ndarray, np.ndarray
 def check_shadow(value: np.ndarray, pos: np.ndarray, sun: np.ndarray) -> np.ndarray:
     """Dark (< 0.5 of the lit level) pixels match the analytic shadow away from its edge; returns the dark mask."""
     lit_level = float(np.median(value[~shadowed(pos, sun)]))
+    # the lit floor is Lambert under the sun: albedo / pi * E * cos; 1 % covers the fp16 G-buffer albedo (8 bit)
+    want = 0.8 / np.pi * 3.0 * float(sun[1])
+    assert abs(lit_level / want - 1.0) < 0.01, (lit_level, want)
     dark = value < 0.5 * lit_level
     keep = away_from_edge(pos, sun)
     wrong = np.mean(dark[keep] != shadowed(pos[keep], sun))
