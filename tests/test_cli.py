@@ -49,7 +49,8 @@ def test_render_png_json_hdr(tmp_path: Path) -> None:
     assert m["frames"] == 2 and m["warmup"] == 0 and m["scenario"] == "still"
     assert {"gbuffer", "direct", "composite"} <= set(m["passes"])
     assert "shadow" in m["build"]["passes"]  # the build frame draws the shadow maps ...
-    assert m["skipped_passes"] == ["motion", "shadow"]  # ... the timed frames of a static scene: nothing moved
+    # ... the timed frames of a static scene: nothing moved (and cornell has no sun: no cascades to draw)
+    assert m["skipped_passes"] == ["motion", "shadow", "cascades"]
     assert report["settings"]["width"] == 64 and m["memory_bytes"]["gbuffer"] > 0
     hdr = np.load(npy)
     assert hdr.shape == (48, 64, 3) and hdr.dtype == np.float32 and np.isfinite(hdr).all()

@@ -53,7 +53,7 @@ def _settings(**kw) -> RenderSettings:
 
 def _step(structure, frames: StructureFrames, camera, time: float = 0.0) -> dict[str, bool]:
     ran = frames.step(structure, camera, time)
-    return {name: did for name, did in ran.items() if name not in ("motion", "shadow")}
+    return {name: did for name, did in ran.items() if name not in ("motion", "shadow", "cascades")}
 
 
 def _moved(camera, offset):

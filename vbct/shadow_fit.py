@@ -10,8 +10,9 @@ grids stay put while anything else moves):
   2006), each slice bounded by a sphere (its radius does not change as the camera turns), so the extent and
   the texel size are constant and snapping the centre to whole texels keeps a moving camera from shimmering.
 
-Both are snapped to whole texels in light space, and their depth range spans the whole scene's bounds along the
-light, so casters outside a map's footprint in x/y but between it and the sun are drawn.
+Both are snapped to whole texels of a light-space grid through the scene's centre (so a translated scene
+renders the same), and their depth range spans the whole scene's bounds along the light, so casters outside
+a map's footprint in x/y but between it and the sun are drawn.
 """
 
 from __future__ import annotations
@@ -59,11 +60,14 @@ def _depth_range(rotation: np.ndarray, scene_lo: np.ndarray, scene_hi: np.ndarra
 
 
 def snapped_fit(rotation: np.ndarray, centre: np.ndarray, half_extent: float, size: int,
-                depth: tuple[float, float]) -> SunFit:
-    """A square map of ``2 * half_extent`` around ``centre`` (world), its centre snapped to whole texels."""
+                depth: tuple[float, float], anchor: np.ndarray) -> SunFit:
+    """A square map of ``2 * half_extent`` around ``centre`` (world), its centre snapped to whole texels of a
+    grid through ``anchor`` (the scene's centre: the grid moves with the scene, so a translated scene renders
+    the same, and stays put while the camera moves)."""
     texel = 2.0 * half_extent / size
-    c = rotation[:3, :3] @ np.asarray(centre, dtype=np.float64)
-    cx, cy = (math.floor(float(v) / texel + 0.5) * texel for v in c[:2])
+    a = rotation[:3, :3] @ np.asarray(anchor, dtype=np.float64)
+    c = rotation[:3, :3] @ np.asarray(centre, dtype=np.float64) - a
+    cx, cy = (math.floor(float(v) / texel + 0.5) * texel + float(a[i]) for i, v in enumerate(c[:2]))
     proj = ortho(cx - half_extent, cx + half_extent, cy - half_extent, cy + half_extent, depth[0], depth[1])
     return SunFit(proj @ rotation, texel, size)
 
@@ -93,7 +97,8 @@ def fit_lattice(direction: np.ndarray, lo: np.ndarray, hi: np.ndarray, size: int
     rot = sun_rotation(direction)
     lo, hi = np.asarray(lo, np.float64), np.asarray(hi, np.float64)
     half = 0.5 * float(np.linalg.norm(hi - lo)) * (1.0 + 2.0 / size)  # a texel of margin for the PCF taps
-    return snapped_fit(rot, (lo + hi) / 2, half, size, _depth_range(rot, scene_lo, scene_hi, lo, hi))
+    return snapped_fit(rot, (lo + hi) / 2, half, size, _depth_range(rot, scene_lo, scene_hi, lo, hi),
+                       (np.asarray(scene_lo, np.float64) + scene_hi) / 2)
 
 
 def cascade_splits(near: float, far: float, count: int, blend: float = 0.75) -> list[float]:
@@ -124,13 +129,14 @@ def fit_cascades(direction: np.ndarray, eye: np.ndarray, forward: np.ndarray, fo
     ``forward`` (unit)."""
     rot = sun_rotation(direction)
     f = normalize(np.asarray(forward, dtype=np.float64))
+    anchor = (np.asarray(scene_lo, np.float64) + scene_hi) / 2
     fits = []
     for d0, d1 in itertools.pairwise(splits):
         c, r = slice_sphere(fov_y_deg, aspect, d0, d1)
         r *= 1.0 + 2.0 / size  # room for the snap and the PCF taps
         centre = np.asarray(eye, np.float64) + f * c
         lo, hi = centre - r, centre + r
-        fits.append(snapped_fit(rot, centre, r, size, _depth_range(rot, scene_lo, scene_hi, lo, hi)))
+        fits.append(snapped_fit(rot, centre, r, size, _depth_range(rot, scene_lo, scene_hi, lo, hi), anchor))
     return fits
 
 
