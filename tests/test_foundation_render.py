@@ -198,7 +198,7 @@ def test_block_shadow(cornell_direct) -> None:
 
 def test_cornell_report(cornell_direct) -> None:
     *_, result = cornell_direct
-    assert list(result.passes) == ["motion", "shadow", "cascades", "gbuffer", "direct", "composite"]
+    assert list(result.passes) == ["motion", "shadow", "gbuffer", "direct", "composite"]
     assert result.skipped == ["cascades"] and result.frame_ms > 0  # no sun: no cascades to draw
     assert result.memory_bytes["gbuffer"] > 0 and result.memory_bytes["shadow"] > 0
     check_finite(result.hdr, "cornell")

@@ -211,3 +211,23 @@ def test_cascade_memory_is_accounted(gpu: Gpu, cascades: int) -> None:
     cols = min(cascades, 2)
     assert atlas == [cols * 128 * (-(-cascades // cols)) * 128 * 4]
     assert not [k for k in gpu.memory.entries if k[1:] == ("shadow", "sun_cascades")]  # released with the renderer
+
+
+def test_injection_maps_live_with_the_passes(gpu: Gpu) -> None:
+    """A map made while the structure injects belongs to the ShadowPass: rebuilding the passes (a setting that
+    needs new resources) frees it and makes it again, and rebuilding the structure does not free it under us."""
+    s = RenderSettings.create("dense", width=16, height=16, voxels=16, shadow_size=64, terms=("direct", "diffuse"))
+
+    def maps() -> list[tuple[str, str, str]]:
+        return [k for k in gpu.memory.entries if k[1] == "shadow" and k[2].startswith("inject_sun")]
+
+    with Renderer(slab_scene(TOP), s, gpu=gpu) as r:
+        r.render(0.0)
+        assert len(maps()) == 2 and all(k[0].endswith("/passes") for k in maps())  # texture + framebuffer
+        r.configure(shadow_cascades=2)  # new passes, same structure
+        r.render(0.0)
+        assert len(maps()) == 2
+        r.configure(voxels=32)  # new structure, new passes
+        r.render(0.0)
+        assert len(maps()) == 2
+    assert not maps()

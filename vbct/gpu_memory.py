@@ -74,7 +74,7 @@ class GpuMemory:
         if old is not None and not replace:
             raise RuntimeError(f"GPU resource {group}/{name} is already allocated; release it first")
         if self.budget is not None:
-            total = sum(e.bytes for e in self.entries.values()) - (old.bytes if old else 0)
+            total = self.total_bytes() - (old.bytes if old else 0)
             if total + nbytes > self.budget:
                 raise MemoryBudgetError(
                     f"{group}/{name} needs {format_bytes(nbytes)}, and {format_bytes(total)} are in use of the "
@@ -177,6 +177,10 @@ class GpuMemory:
             if e.bytes:
                 out[group] = out.get(group, 0) + e.bytes
         return dict(sorted(out.items()))
+
+    def total_bytes(self) -> int:
+        """Bytes allocated in every namespace: what the budget is checked against."""
+        return sum(e.bytes for e in self.entries.values())
 
     def by_name(self, group: str | None = None) -> dict[str, int]:
         return {name: e.bytes for (_, g, name), e in self._own() if e.bytes and (group is None or g == group)}

@@ -52,9 +52,10 @@ def sun_rotation(direction: np.ndarray) -> np.ndarray:
 
 def _depth_range(rotation: np.ndarray, scene_lo: np.ndarray, scene_hi: np.ndarray, lo: np.ndarray,
                  hi: np.ndarray) -> tuple[float, float]:
-    """Near and far (ortho convention, distances along -z) covering the scene bounds and the fitted box."""
-    pts = np.concatenate([box_corners(scene_lo, scene_hi), box_corners(lo, hi)])
-    z = pts @ rotation[:3, :3].T[:, 2]
+    """Near and far (ortho convention, distances along -z) covering the scene bounds: every caster and every
+    receiver lies in them. Not the fitted box (``lo``, ``hi``; unused): depths then depend on the scene alone, so
+    two fits of one texel grid (a moved clipmap level, a rebuild) store the same depth for the same surface."""
+    z = box_corners(scene_lo, scene_hi) @ rotation[:3, :3].T[:, 2]
     pad = 1e-3 * max(float(z.max() - z.min()), 1e-30)
     return -float(z.max()) - pad, -float(z.min()) + pad
 

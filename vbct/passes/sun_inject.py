@@ -5,8 +5,9 @@ shadowed as well as those in it, with >= ``texels_per_voxel`` texels per voxel o
 
 The clipmap gets a map per level, not one over its outermost extent: 2 texels per finest voxel over the
 coarsest level's extent would be 2 * N * 2^(L-1) * sqrt(3) texels a side (128^3 x 6: 14,000^2, 750 MiB),
-while each level only injects voxels of its own size. A lattice seen at a new position (a clipmap level that
-moved) is refitted with a margin of N/8 voxels a side, so the next moves inside the margin reuse the map.
+while each level only injects voxels of its own size. A level (a toroidal window: it moves) is fitted with a
+margin of N/8 voxels a side, and refitted only when it leaves it; its texel size and grid never depend on
+where it was before, so an incremental update injects what a rebuild at the new place does.
 
 Size: ``inject_map_size``, capped by GL_MAX_TEXTURE_SIZE and by what the memory budget has left; a capped map
 has fewer texels per voxel, which ``texels_per_voxel`` in ``stats()`` reports, with one warning.
@@ -51,6 +52,9 @@ class InjectionMaps:
         self.lo, self.hi = scene.scene.bounds()
         self.maps: dict[tuple[float, tuple[int, int, int]], InjectionMap] = {}
         self.generation, self.time, self.draws = 0, 0.0, 0
+        # Maps are made while a structure injects, but belong to the ShadowPass: its namespace, not the
+        # structure's (a rebuilt structure must not free them under us; the Renderer frees them with the passes).
+        self.namespace = gpu.memory.namespace
 
     def invalidate(self, time: float) -> None:
         """A light or a caster changed (ShadowPass): every map is redrawn when next asked for."""
@@ -58,28 +62,29 @@ class InjectionMaps:
         self.time = time
 
     def _cap(self, name: str) -> int:
+        """The largest map side the GL and the memory budget's free bytes allow (4 bytes a depth texel)."""
         cap = int(self.gpu.caps.max_texture_size)
         mem = self.gpu.memory
         if mem.budget is not None:
-            used = sum(e.bytes for e in mem.entries.values())
-            cap = min(cap, int(math.sqrt(max(mem.budget - used, 0) / 4)) // 16 * 16)
+            cap = min(cap, int(math.sqrt(max(mem.budget - mem.total_bytes(), 0) / 4)) // 16 * 16)
         if cap < 16:
             from vbct.gpu_memory import MemoryBudgetError
 
             raise MemoryBudgetError(f"shadow/{name}: no room left in the GPU memory budget for an injection shadow map")
         return cap
 
-    def _allocate(self, key: tuple[float, tuple[int, int, int]], lattice: Any, margin: int) -> InjectionMap:
+    def _allocate(self, key: tuple[float, tuple[int, int, int]], lattice: Any) -> InjectionMap:
+        """A map for a lattice seen for the first time, or one that left its map's box (the same texture)."""
         old = self.maps.get(key)
         name = f"inject_sun_{list(self.maps).index(key) if old is not None else len(self.maps)}"
-        dims = tuple(int(d) + 2 * margin for d in lattice.dims)
-        want = inject_map_size(lattice.voxel_size, dims, self.texels_per_voxel, 1 << 30)  # type: ignore[arg-type]
-        if old is not None and old.fit.size >= want:
-            size, tex, fbo = old.fit.size, old.texture, old.fbo
+        # A toroidal window (a clipmap level) moves: fit it with a margin, from the first fit on, so the map's
+        # texel size (and grid, snapped through the scene's centre) never depends on where it was before.
+        margin = max(lattice.dims) // MOVING_MARGIN if lattice.storage_dims is not None else 0
+        if old is not None:
+            tex, fbo, size = old.texture, old.fbo, old.fit.size
         else:
-            if old is not None:  # a moving lattice's first refit: a larger map with the margin
-                self.gpu.memory.release(f"{name}_fbo", "shadow")
-                self.gpu.memory.release(name, "shadow")
+            dims = tuple(int(d) + 2 * margin for d in lattice.dims)
+            want = inject_map_size(lattice.voxel_size, dims, self.texels_per_voxel, 1 << 30)  # type: ignore[arg-type]
             size = min(want, self._cap(name))
             if size < want:
                 log.warning("injection shadow map for a %s lattice capped at %d^2 (GL_MAX_TEXTURE_SIZE / memory "
@@ -102,8 +107,8 @@ class InjectionMaps:
         lo = np.asarray(lattice.origin, np.float64)
         hi = lo + np.asarray(lattice.dims, np.float64) * lattice.voxel_size
         if m is None or np.any(lo < m.box[0]) or np.any(hi > m.box[1]):
-            margin = 0 if m is None else max(m.margin, max(lattice.dims) // MOVING_MARGIN)
-            m = self._allocate(key, lattice, margin)
+            with self.gpu.memory.scope(self.namespace):
+                m = self._allocate(key, lattice)
             self.maps[key] = m
         if m.generation != self.generation:
             sun = self.scene.scene.sun  # the sun may have turned: refit (same box, same size), then draw
