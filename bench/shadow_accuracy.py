@@ -25,17 +25,17 @@ ARCADE = (0.09, 0.31, 0.17, 0.67)
 
 def direct_images(scene_name: str, width: int, height: int, spp: int, ssaa: int = 1,
                   **settings: Any) -> dict[str, Any]:
-    """The reference's and VCT's direct term; VCT rendered at ``ssaa`` x the size and box-filtered down, as the
-    reference's pixels are (1 sample per pixel puts every edge pixel wholly on one side)."""
+    """The reference's and VCT's direct term; VCT with ``--ssaa`` (box-filtered like the reference's pixels: 1
+    sample per pixel puts every edge pixel wholly on one side)."""
     from vbct.reference import render_reference
     from vbct.renderer import Renderer, RenderSettings
     from vbct.scenes import load_scene
 
     scene = dataclasses.replace(load_scene(scene_name), ambient=(0.0, 0.0, 0.0))  # the sun's term alone
     ref = render_reference(scene, width, height, spp, 0).astype(np.float64)
-    s = RenderSettings.create(width=width * ssaa, height=height * ssaa, terms=("direct",), view="direct", **settings)
+    s = RenderSettings.create(width=width, height=height, ssaa=ssaa, terms=("direct",), view="direct", **settings)
     with Renderer(scene, s) as r:
-        img = r.render(0.0).hdr.astype(np.float64).reshape(height, ssaa, width, ssaa, 3).mean(axis=(1, 3))
+        img = r.render(0.0).hdr.astype(np.float64)
     return {"ref": ref, "img": img}
 
 
@@ -70,7 +70,7 @@ def main() -> None:
     ap.add_argument("--spp", type=int, default=256)
     ap.add_argument("--label", default="default")
     ap.add_argument("--shadow-size", type=int, default=None)
-    ap.add_argument("--ssaa", type=int, default=1, help="VCT samples per pixel side (box-filtered)")
+    ap.add_argument("--ssaa", type=int, default=1, help="VCT samples per pixel side (the renderer's --ssaa)")
     args = ap.parse_args()
     w, h = (int(x) for x in args.size.split("x"))
     extra = {} if args.shadow_size is None else {"shadow_size": args.shadow_size}
