@@ -231,3 +231,21 @@ def test_injection_maps_live_with_the_passes(gpu: Gpu) -> None:
         r.render(0.0)
         assert len(maps()) == 2
     assert not maps()
+
+
+def test_injection_map_capped_by_the_memory_budget(gpu: Gpu, caplog: pytest.LogCaptureFixture) -> None:
+    """With room for only a 256^2 map left in the budget, the map is 256^2, says so in one warning, and reports
+    the texels per voxel it has (fewer than asked for)."""
+    kw = dict(width=16, height=16, voxels=32, shadow_size=64, terms=("direct", "diffuse"))
+    with Renderer(slab_scene(TOP), RenderSettings.create("dense", **kw), gpu=gpu) as r:
+        r.render(0.0)
+        total = gpu.memory.total_bytes()
+        full = r.resource("shadow_maps").injection.stats()[0]
+    assert full["size"] == 448  # 8 texels per voxel over 32^3's diagonal, + the PCF margin, rounded to 16
+    budget = total - full["size"] ** 2 * 4 + 256 ** 2 * 4
+    with caplog.at_level("WARNING", logger="vbct"), \
+            Renderer(slab_scene(TOP), RenderSettings.create("dense", memory_budget=budget, **kw), gpu=gpu) as r:
+        r.render(0.0)
+        capped = r.resource("shadow_maps").injection.stats()[0]
+    assert capped["size"] == 256 and capped["texels_per_voxel"] < full["texels_per_voxel"] * 0.6
+    assert any("capped at 256^2" in m for m in caplog.messages)
