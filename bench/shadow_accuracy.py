@@ -81,8 +81,8 @@ def main() -> None:
     RESULTS.mkdir(exist_ok=True)
     out = RESULTS / "shadow_accuracy.json"
     rows = json.loads(out.read_text()) if out.is_file() else []
-    key = (args.scene, args.label, args.ssaa)
-    rows = [r for r in rows if (r["scene"], r["label"], r.get("ssaa", 1)) != key] + [row]
+    key = (args.scene, args.size, args.label, args.ssaa)
+    rows = [r for r in rows if (r["scene"], r["size"], r["label"], r.get("ssaa", 1)) != key] + [row]
     out.write_text(json.dumps(rows, indent=1))
     lines = ["# Direct term against the path-traced one (0 bounces, sky off)", "",
              f"Ratios VCT / Mitsuba of the luminance mean; shadowed = reference below {SHADOWED:.0%} of the lit "
