@@ -7,6 +7,7 @@
 // t + face_block(f) * u_face_stride + u_out_offset (common/voxel_faces.glsl).
 #include "common/brdf.glsl"
 #include "common/lights.glsl"
+#include "common/sun_inject.glsl"
 #include "common/voxel_lattice.glsl"
 #include "common/voxel_accumulators.glsl"
 #include "common/voxel_faces.glsl"

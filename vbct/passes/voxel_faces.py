@@ -52,10 +52,12 @@ class FaceShading:
                out_offset: tuple[int, int, int] = (0, 0, 0), bias_voxels: float = 1.0) -> None:
         """Six faces of the voxels in the box into level 0 of ``atlas`` (face blocks ``face_stride`` apart)."""
         prog = self._inject
+        # Lights relative to the lattice origin, with the sun map fitted to this lattice: first, since an
+        # out-of-date map is drawn here, before this pass's images and buffers are bound.
+        shadows.bind_injection(prog, lattice)  # type: ignore[attr-defined]
         counters.bind()
         self.accumulators.bind()
         atlas.bind_to_image(IMAGE_UNIT_RADIANCE, read=False, write=True, level=0)
-        shadows.bind_lights(prog, origin=lattice.origin)  # type: ignore[attr-defined]
         set_uniforms(prog, **lattice.uniforms(relative_to=lattice.origin), **self.accumulators.uniforms(),
                      u_box_min=tuple(box_min), u_box_max=tuple(box_max), u_out_offset=tuple(out_offset),
                      u_face_stride=int(face_stride), u_radiance_scale=float(self.radiance_scale),
