@@ -1,7 +1,8 @@
 """The camera view's direct term against a path-traced one (Mitsuba, 0 bounces, no sky): how much sun light the
 shadow maps leak. Image mean, and the mean over the shadowed region (reference pixels below ``SHADOWED`` of the
 lit level: under Sponza's arcades, the galleries, the court's shadowed half), as ratios VCT / reference.
-Default settings (the full-quality render). Writes bench/results/shadow_accuracy.{json,md}.
+The reference preset (its direct term is every preset's: presets bundle GI settings only).
+Writes bench/results/shadow_accuracy.{json,md}.
 
     DRJIT_LIBLLVM_PATH=... python bench/shadow_accuracy.py [--scene sponza] [--size 320x180] [--spp 256]
 """
@@ -33,7 +34,8 @@ def direct_images(scene_name: str, width: int, height: int, spp: int, ssaa: int 
 
     scene = dataclasses.replace(load_scene(scene_name), ambient=(0.0, 0.0, 0.0))  # the sun's term alone
     ref = render_reference(scene, width, height, spp, 0).astype(np.float64)
-    s = RenderSettings.create(width=width, height=height, ssaa=ssaa, terms=("direct",), view="direct", **settings)
+    s = RenderSettings.create(width=width, height=height, ssaa=ssaa, terms=("direct",), view="direct",
+                              preset="reference", **settings)
     with Renderer(scene, s) as r:
         img = r.render(0.0).hdr.astype(np.float64)
     return {"ref": ref, "img": img}
