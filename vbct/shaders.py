@@ -140,7 +140,11 @@ class ShaderLibrary:
         return self._cache[key]  # type: ignore[return-value]
 
     def _record(self, stages: tuple[str, ...], defines: dict[str, object], aliases: dict[str, str]) -> None:
-        if self.root == shader_dir():
+        # Only the project's own variants: an alias to a file outside shaders/ (a plug-in registered from elsewhere,
+        # as tests/test_plugin.py does) is that plug-in's business, not the limits table's.
+        root = shader_dir().resolve()
+        if self.root == shader_dir() and all((root / target).resolve().is_relative_to(root)
+                                              for target in aliases.values()):
             COMPILED_VARIANTS.add((stages, tuple(sorted(defines.items())), tuple(sorted(aliases.items()))))
 
     def release(self) -> None:
