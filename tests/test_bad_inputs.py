@@ -254,6 +254,11 @@ def test_svo_pool_over_the_memory_budget(tmp_path: Path, capsys: pytest.CaptureF
         p.unlink()
     rc, lines = _render(capsys, tmp_path, tmp_path / "crowd.obj", "--structure", "svo", "--voxels", "64",
                         "--memory-budget", str(shared + 256 * 1024))  # + the cone tracer's own output
+    # The budget is so tight that an injection sun map allocated during the build is first shrunk to what is
+    # left (one warning saying so, vbct/passes/sun_inject.py); then the octree is refused with the one error line.
+    warnings = [ln for ln in lines if ln.startswith("vbct: warning: injection shadow map")]
+    assert len(warnings) <= 1, lines
+    lines = [ln for ln in lines if ln not in warnings]
     _assert_rejected(rc, lines, tmp_path, "vbct: error: svo/")
     assert "GPU memory budget" in lines[0] and "--memory-budget" in lines[0]
 

@@ -20,7 +20,7 @@ from vbct.renderer import Renderer, RenderSettings
 from vbct.report import read_gbuffer
 from vbct.scene.builtin import _Builder
 from vbct.scene.model import Animation, Camera, DynamicObject, Keyframe, Material, Scene, SunLight
-from vbct.shadow_fit import cascade_splits, fit_cascades, inject_map_size
+from vbct.shadow_fit import cascade_splits, fit_cascades, fit_lattice, inject_map_size
 from vbct.shadow_regions import invalidation
 
 UP = np.array([0.0, 1.0, 0.0])
@@ -249,3 +249,14 @@ def test_injection_map_capped_by_the_memory_budget(gpu: Gpu, caplog: pytest.LogC
         capped = r.resource("shadow_maps").injection.stats()[0]
     assert capped["size"] == 256 and capped["texels_per_voxel"] < full["texels_per_voxel"] * 0.6
     assert any("capped at 256^2" in m for m in caplog.messages)
+
+
+def test_flat_scene_facing_the_sun_gets_a_depth_range() -> None:
+    """A ground plane under a zenith sun has no extent along the sun: the fit still has near < far (padded by a
+    fraction of the scene's size), and the plane maps inside the depth range, not onto a clip plane."""
+    lo, hi = np.array([-5.0, 0.0, -5.0]), np.array([5.0, 0.0, 5.0])
+    fit = fit_lattice(np.array([0.0, 1.0, 0.0]), lo, hi, 256, lo, hi)
+    m = fit.texture_matrix
+    assert np.isfinite(m).all()
+    depth = (m @ np.array([1.0, 0.0, -2.0, 1.0]))[2]
+    assert 0.0 < depth < 1.0, depth

@@ -56,7 +56,10 @@ def _depth_range(rotation: np.ndarray, scene_lo: np.ndarray, scene_hi: np.ndarra
     receiver lies in them. Not the fitted box (``lo``, ``hi``; unused): depths then depend on the scene alone, so
     two fits of one texel grid (a moved clipmap level, a rebuild) store the same depth for the same surface."""
     z = box_corners(scene_lo, scene_hi) @ rotation[:3, :3].T[:, 2]
-    pad = 1e-3 * max(float(z.max() - z.min()), 1e-30)
+    # Padded relative to the scene's size, not its depth extent alone: a flat scene facing the sun (a ground
+    # plane under a zenith sun) has no depth extent, and near == far would be a singular projection.
+    size = float(np.linalg.norm(np.asarray(scene_hi, np.float64) - np.asarray(scene_lo, np.float64)))
+    pad = 1e-3 * max(float(z.max() - z.min()), size, 1e-30)
     return -float(z.max()) - pad, -float(z.min()) + pad
 
 
