@@ -61,8 +61,12 @@ class Renderer:
     """Keeps its GL context and resources across frames (viewer and benchmark render many). Its GL objects live in
     a namespace of its own (GpuMemory.scope), so renderers can share a context; ``release`` frees all of them."""
 
-    def __init__(self, scene: Scene, settings: RenderSettings | None = None, gpu: Gpu | None = None) -> None:
+    def __init__(self, scene: Scene, settings: RenderSettings | None = None, gpu: Gpu | None = None,
+                 structures: Any = None) -> None:
         self.settings = settings or RenderSettings()
+        # Optional keeper of structures switched away from (vbct.viewer_structures.StructureCache): without
+        # one, a structure no longer wanted is released at once.
+        self.structures = structures
         self.settings.validate()
         self.scene = with_materials(scene, self.settings.materials)  # what is rendered (``--materials``)
         self._own_gpu = gpu is None
@@ -91,12 +95,21 @@ class Renderer:
         s = self.settings
         wanted = s.structure if s.traced_terms else None
         if self.structure is not None and (self.structure.name != wanted or self._structure_settings != s.voxel):
-            self._release_structure()
+            if self.structures is None:
+                self._release_structure()
+            else:
+                with self.gpu.memory.subscope("structure"):
+                    self.structures.keep(self.structure, self._structure_settings)
+                self.structure = None
         if wanted is not None and self.structure is None:
             from vbct.structures import structure_class
 
+            def build() -> Any:
+                return structure_class(wanted)(self.gpu, self.gpu_scene, s)
+
             with self.gpu.memory.subscope("structure"):
-                self.structure = structure_class(wanted)(self.gpu, self.gpu_scene, s)
+                self.structure = build() if self.structures is None else self.structures.obtain(
+                    wanted, s.voxel, build, self.gpu.memory)
             self._structure_settings = s.voxel
         with self.gpu.memory.subscope("passes"):
             self.gpu.memory.release_namespace()
@@ -194,6 +207,9 @@ class Renderer:
             for p in self.passes:
                 p.release()
             self._release_structure()
+            if self.structures is not None:
+                with self.gpu.memory.subscope("structure"):
+                    self.structures.release_all()
             if self.gpu_scene is not None:
                 self.gpu_scene.release()
             self.gpu.memory.release_namespace()
