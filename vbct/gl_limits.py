@@ -336,6 +336,7 @@ def _variants() -> Iterator[Variant]:
     for frag in ("direct.frag", "composite.frag", "box_downsample.frag", "present.frag", "gi/downsample.frag",
                  "gi/upsample.frag", "gi/temporal.frag"):
         yield _v((fullscreen, frag))
+    yield _v(("imgui.vert", "imgui.frag"))  # the viewer's HUD (vbct/viewer_imgui.py)
     for output in ("ACCUMULATE", "COUNT", "APPEND"):  # vbct/passes/voxelize.py Voxelizer.program
         for coverage in ("BINARY", "MSAA", "CONSERVATIVE"):
             for channels in (8, 11):

@@ -1,62 +1,30 @@
-"""``vbct view``: the interactive flythrough in a glfw window (same Renderer, passes and structures).
+"""``vbct view``: the interactive flythrough in a glfw window (same Renderer, passes and structures), with a
+Dear ImGui HUD (vbct/viewer_hud.py, F1) on the same moderngl context.
 
-Keys: W/A/S/D move, Q/E down/up, Shift faster, drag with the left mouse button to look around;
-1..6 show composite / direct / diffuse / specular / AO / albedo; Space pauses the animation; P plays the
-scene's camera path; R starts/stops recording a camera path (saved with --record, default
-recorded_path.json, atomically); K saves a screenshot PNG; +/- change exposure; Esc quits. The window title
-shows the build frame's ms, then the median and p95 frame ms of the last 60 frames and the slowest pass
-(vbct.harness.FrameLog).
+Each frame: drain the input queue (vbct/viewer_input.py: glfw callbacks, so no tap is lost), apply the queued
+setting changes through Renderer.configure (vbct/viewer_controls.py, which lists the keys), move the camera,
+render, present (letterboxed when the render size is fixed), screenshot, HUD, swap. Structures switched away
+from are kept for switching back (vbct/viewer_structures.py, LRU within the memory budget).
 """
 
 from __future__ import annotations
 
 import argparse
 import logging
-import math
 import time
-from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from vbct.errors import CapabilityError, VbctError
+from vbct.errors import CapabilityError, MemoryBudgetError, VbctError
+from vbct.viewer_controls import Controls, ViewState
+from vbct.viewer_input import FlyCamera, HeldKeys, InputQueue
 
 log = logging.getLogger(__name__)
-VIEW_KEYS = ("composite", "direct", "diffuse", "specular", "ao", "albedo")
 STATS_WINDOW = 60  # frames in the title's rolling median / p95
-
-
-class FlyCamera:
-    """Yaw/pitch camera; moves in the scene's units at a speed relative to the scene's size."""
-
-    def __init__(self, eye: Any, target: Any, fov: float, near: float, far: float, speed: float) -> None:
-        self.eye = np.asarray(eye, dtype=np.float64)
-        d = np.asarray(target, dtype=np.float64) - self.eye
-        d /= np.linalg.norm(d)
-        self.yaw = math.atan2(d[2], d[0])
-        self.pitch = math.asin(max(-1.0, min(1.0, d[1])))
-        self.fov, self.near, self.far, self.speed = fov, near, far, speed
-
-    @property
-    def forward(self) -> np.ndarray:
-        cp = math.cos(self.pitch)
-        return np.array([cp * math.cos(self.yaw), math.sin(self.pitch), cp * math.sin(self.yaw)])
-
-    def camera(self) -> Any:
-        from vbct.scene.model import Camera
-
-        return Camera(tuple(self.eye), tuple(self.eye + self.forward), (0.0, 1.0, 0.0), self.fov, self.near, self.far)
-
-    def move(self, forward: float, right: float, up: float, dt: float) -> None:
-        f = self.forward
-        r = np.cross(f, [0.0, 1.0, 0.0])
-        r /= max(np.linalg.norm(r), 1e-9)
-        self.eye = self.eye + (f * forward + r * right + np.array([0.0, 1.0, 0.0]) * up) * self.speed * dt
-
-    def look(self, dx: float, dy: float) -> None:
-        self.yaw += dx * 0.004
-        self.pitch = max(-1.5, min(1.5, self.pitch - dy * 0.004))
+TAP_S = 1.0 / 30.0  # a key pressed and released within one frame moves the camera this many seconds' worth
+BOOST = 4.0  # Shift
 
 
 def _create_window(width: int, height: int, title: str) -> Any:
@@ -76,146 +44,220 @@ def _create_window(width: int, height: int, title: str) -> Any:
     raise CapabilityError("glfw could not create an OpenGL 4.5 core window")
 
 
-@dataclass
-class _State:
-    """What the keys change between frames."""
+def key_names() -> dict[int, str]:
+    """glfw key code -> its name without KEY_ (``ESCAPE``, ``F1``, ``W``, ``1``)."""
+    import glfw
 
-    exposure: float
-    paused: bool
-    anim_time: float
-    play_t: float | None = None
-    recording: list[Any] | None = None
-    record_t0: float = 0.0
-    shot_requested: bool = False
-    frame: int = 0
+    return {getattr(glfw, n): n[4:] for n in dir(glfw) if n.startswith("KEY_") and n != "KEY_UNKNOWN"}
+
+
+def letterbox(image: tuple[int, int], window: tuple[int, int]) -> tuple[int, int, int, int]:
+    """The largest viewport of the image's aspect centred in the window (fixed render size, scaled)."""
+    scale = min(window[0] / image[0], window[1] / image[1])
+    w, h = max(1, round(image[0] * scale)), max(1, round(image[1] * scale))
+    return ((window[0] - w) // 2, (window[1] - h) // 2, w, h)
 
 
 class _Viewer:
-    """One window's loop: input, camera, render, present, statistics (vbct.harness.FrameLog: frame 0 is the
-    build frame and is shown apart; the title shows the median and p95 of the last STATS_WINDOW frames)."""
+    """One window's loop; see the module docstring for the order of a frame."""
 
-    def __init__(self, args: argparse.Namespace, window: Any, ctx: Any, renderer: Any, fly: FlyCamera) -> None:
+    def __init__(self, args: argparse.Namespace, window: Any, renderer: Any, fly: FlyCamera, path: Any) -> None:
+        import glfw
+
         from vbct.harness import FrameLog
         from vbct.passes.base import Fullscreen
+        from vbct.viewer_hud import FrameHistory
+        from vbct.viewer_imgui import ImGuiLayer
 
-        self.args, self.window, self.ctx, self.renderer, self.fly = args, window, ctx, renderer, fly
-        self.scene, self.settings = renderer.scene, renderer.settings
-        self.present = Fullscreen(renderer.gpu, "present.frag")
-        self.state = _State(self.settings.exposure, paused=args.frames is not None, anim_time=args.time)
-        self.stats = FrameLog(window=STATS_WINDOW)
-        self.build_ms: float | None = None
+        self.args, self.window, self.renderer, self.fly = args, window, renderer, fly
+        self.gpu, self.scene = renderer.gpu, renderer.scene
+        with self.gpu.memory.scope("viewer"):
+            self.present = Fullscreen(renderer.gpu, "present.frag")
+        self.state = ViewState(hud=args.hud, paused=args.frames is not None or args.paused, anim_time=args.time)
+        self.controls = Controls(renderer, self.state, Path(args.record), path)
+        self.queue, self.held, self.keys = InputQueue(window), HeldKeys(), key_names()
+        self.imgui = ImGuiLayer(self.gpu)
+        self.history, self.stats = FrameHistory(), FrameLog(window=STATS_WINDOW)
+        self.frame, self.looking, self.cursor = 0, False, glfw.get_cursor_pos(window)
+        self.poses: list[dict[str, Any]] = []
+        self.events_this_frame: list[str] = []
+        if args.play:
+            self.controls.play()
 
     def run(self) -> None:
         import glfw
 
-        last = time.perf_counter()
-        self.cursor = glfw.get_cursor_pos(self.window)
+        last = glfw.get_time()
+        self.held.begin(last)
         try:
-            while not glfw.window_should_close(self.window):
-                now = time.perf_counter()
+            while not glfw.window_should_close(self.window) and not self.state.quit:
+                glfw.poll_events()
+                now = glfw.get_time()
                 dt, last = now - last, now
-                if not self._input(dt, now):
-                    break
-                if self._frame(dt, now):
+                self._input(now)
+                if self._frame(dt, now) or self.state.quit:  # Esc: this frame (and a K before it) still runs
                     break
         finally:
-            self.present.vao.release()
+            if self.args.pose_log:
+                from vbct.outputs import save_text
 
-    def _input(self, dt: float, now: float) -> bool:
-        """Poll keys and mouse; False when the user quits."""
+                save_text(Path(self.args.pose_log), "".join(_json_line(p) for p in self.poses))
+            self.imgui.release()
+            with self.gpu.memory.scope("viewer"):
+                self.gpu.memory.release_namespace()
+
+    # --- input ---------------------------------------------------------------------------------------
+    def _input(self, now: float) -> None:
+        """Everything queued since the last frame, in order; then the camera moves by what was held."""
         import glfw
 
-        win, st = self.window, self.state
-        glfw.poll_events()
-        key = lambda k: glfw.get_key(win, k) == glfw.PRESS  # noqa: E731
-        boost = 4.0 if key(glfw.KEY_LEFT_SHIFT) else 1.0
-        self.fly.move((key(glfw.KEY_W) - key(glfw.KEY_S)) * boost, (key(glfw.KEY_D) - key(glfw.KEY_A)) * boost,
-                      (key(glfw.KEY_E) - key(glfw.KEY_Q)) * boost, dt)
-        pos = glfw.get_cursor_pos(win)
-        if glfw.get_mouse_button(win, glfw.MOUSE_BUTTON_LEFT) == glfw.PRESS:
-            self.fly.look(pos[0] - self.cursor[0], pos[1] - self.cursor[1])
-        self.cursor = pos
-        for i, name in enumerate(VIEW_KEYS):
-            if key(glfw.KEY_1 + i) and name != self.renderer.settings.view and (
-                    self.renderer.settings.structure != "none" or name in ("composite", "direct", "albedo")):
-                self.renderer.configure(view=name)
-        if key(glfw.KEY_EQUAL):
-            st.exposure *= 1.0 + dt
-        if key(glfw.KEY_MINUS):
-            st.exposure /= 1.0 + dt
-        for ev in _pressed(win, (glfw.KEY_SPACE, glfw.KEY_P, glfw.KEY_R, glfw.KEY_K)):
-            self._toggle(ev, now)
-        return not key(glfw.KEY_ESCAPE)
+        self.events_this_frame = []
+        pressed: set[str] = set()
+        for ev in self.queue.drain():
+            if ev.kind == "key":
+                self._key(int(ev.a), int(ev.b), int(ev.c), ev.t, pressed)
+            elif ev.kind == "char":
+                self.imgui.char(int(ev.a))
+            elif ev.kind == "button":
+                self.imgui.mouse_button(int(ev.a), ev.b == glfw.PRESS)
+                if int(ev.a) == glfw.MOUSE_BUTTON_LEFT:
+                    self.looking = ev.b == glfw.PRESS and not self.imgui.wants_mouse()
+            elif ev.kind == "cursor":
+                self.imgui.mouse_pos(ev.a, ev.b)
+                if self.looking:
+                    self.fly.look(ev.a - self.cursor[0], ev.b - self.cursor[1])
+                self.cursor = (ev.a, ev.b)
+            elif ev.kind == "scroll":
+                self.imgui.scroll(ev.a, ev.b)
+                if not self.imgui.wants_mouse():
+                    self.fly.wheel += ev.b
+            elif ev.kind == "resize" and self.args.resize == "follow" and ev.a >= 8 and ev.b >= 8:
+                self.controls.change(width=int(ev.a), height=int(ev.b))
+        held = self.held.end(now)
+        self.held.begin(now)
+        names = {self.keys.get(k, ""): max(s, TAP_S if self.keys.get(k, "") in pressed else 0.0)
+                 for k, s in held.items()}
+        shift = any(self.held.is_down(getattr(glfw, k)) for k in ("KEY_LEFT_SHIFT", "KEY_RIGHT_SHIFT"))
+        if self.state.play_t is None:
+            self.fly.move(names, BOOST if shift else 1.0)
 
-    def _toggle(self, ev: int, now: float) -> None:
+    def _key(self, code: int, action: int, mods: int, t: float, pressed: set[str]) -> None:
         import glfw
 
-        from vbct.scene.camera_path import save_camera_path
-        from vbct.scene.model import CameraPath
+        name = self.keys.get(code, "")
+        self.imgui.key(code, action != glfw.RELEASE, mods)
+        if action == glfw.PRESS:
+            self.held.press(code, t)
+            pressed.add(name)
+            self.events_this_frame.append("+" + name)
+            if name in ("ESCAPE", "F1") or not self.imgui.wants_keyboard():
+                self.controls.key(name, bool(mods & glfw.MOD_SHIFT), t)
+        elif action == glfw.RELEASE:
+            self.held.release(code, t)
+            self.events_this_frame.append("-" + name)
+        elif name in ("EQUAL", "MINUS", "LEFT_BRACKET", "RIGHT_BRACKET", "N", "M"):  # repeat while held
+            self.controls.key(name, bool(mods & glfw.MOD_SHIFT), t)
 
-        st = self.state
-        if ev == glfw.KEY_SPACE:
-            st.paused = not st.paused
-        elif ev == glfw.KEY_P and self.scene.camera_path is not None:
-            st.play_t = 0.0 if st.play_t is None else None
-        elif ev == glfw.KEY_R and st.recording is None:
-            st.recording, st.record_t0 = [], now
-        elif ev == glfw.KEY_R:
-            if st.recording:
-                save_camera_path(Path(self.args.record), CameraPath(st.recording))  # atomic (vbct.outputs)
-                log.info("recorded %d keys to %s", len(st.recording), self.args.record)
-            st.recording = None
-        elif ev == glfw.KEY_K:
-            st.shot_requested = True
-
+    # --- frame ---------------------------------------------------------------------------------------
     def _camera(self, dt: float, now: float) -> Any:
         from vbct.scene.model import CameraKey
 
-        st, path = self.state, self.scene.camera_path
+        st, path = self.state, self.controls.camera_path
         if not st.paused:
-            st.anim_time += dt
+            st.anim_time += dt * st.anim_speed
         camera = self.fly.camera()
         if st.play_t is not None and path is not None:
-            st.play_t += dt
-            camera = path.at(st.play_t, self.scene.camera)
-            if st.play_t > path.duration:
+            st.play_t = min(st.play_t + (dt if self.frame else 0.0), path.duration)
+            camera = path.at(path.keys[0].time + st.play_t, self.scene.camera)
+            self.fly.set_pose(camera.eye, camera.target)  # flying continues from where playback stops
+            if st.play_t >= path.duration:
                 st.play_t = None
-        rec = st.recording
-        if rec is not None and (not rec or now - st.record_t0 - rec[-1].time > 0.25):
-            rec.append(CameraKey(now - st.record_t0, camera.eye, camera.target, camera.fov_y_deg))
+        if st.recording is not None:
+            st.recording.append(CameraKey(now - st.record_t0, camera.eye, camera.target, camera.fov_y_deg))
         return camera
+
+    def _render(self, camera: Any) -> Any:
+        try:
+            return self.renderer.render(time=self.state.anim_time, camera=camera, readback=False)
+        except MemoryBudgetError:
+            cache = self.renderer.structures
+            if cache is None or not cache.kept:
+                raise
+            with self.gpu.memory.scope(self.renderer.namespace), self.gpu.memory.subscope("structure"):
+                cache.release_all()  # what a running structure allocates may need the kept ones' memory
+            return self.renderer.render(time=self.state.anim_time, camera=camera, readback=False)
 
     def _frame(self, dt: float, now: float) -> bool:
         """Render and present one frame; True when a scripted run (--frames) is done."""
         import glfw
 
-        st, args = self.state, self.args
-        result = self.renderer.render(time=st.anim_time, camera=self._camera(dt, now), readback=False)
-        if st.frame == 0:
+        t0 = time.perf_counter()
+        apply_ms = self.controls.apply()
+        camera = self._camera(dt, now)
+        result = self._render(camera)
+        built = self.controls.built_now
+        if built is not None:  # constructor (in configure) + the first frame, which voxelizes
+            self.state.build[built] = apply_ms + result.wall_ms
+            self.controls.built_now = None
+        if self.frame == 0:
             self.build_ms = result.frame_ms  # the build frame: shown apart, never in the statistics
         else:
             self.stats.add(result)
-        w, h = glfw.get_framebuffer_size(self.window)
-        self.ctx.screen.use()
-        self.ctx.viewport = (0, 0, w, h)
-        self.renderer.resource("hdr").use(0)
-        self.present.program["u_hdr"].value = 0
-        self.present.program["u_exposure"].value = st.exposure
-        self.present.draw()
-        done = args.frames is not None and st.frame + 1 >= args.frames
-        if st.shot_requested or (done and args.screenshot):
-            # What the window shows (the present shader's tone map), read before the swap.
-            out = Path(args.screenshot or f"vbct_{self.scene.name}_{st.frame}.png")
-            _save_screen(self.ctx, w, h, out)
-            log.info("screenshot %s", out)
-            st.shot_requested = False
+        done = self.args.frames is not None and self.frame + 1 >= self.args.frames
+        self._present(result, camera, now, done)
         glfw.swap_buffers(self.window)
-        st.frame += 1
+        self.history.add((time.perf_counter() - t0) * 1000.0, result)
+        self._log_pose(camera, now)
+        self.frame += 1
         glfw.set_window_title(self.window, self._title(result))
         return done
 
+    def _present(self, result: Any, camera: Any, now: float, done: bool) -> None:
+        import glfw
+
+        from vbct.viewer_hud import draw_hud
+
+        ctx, s = self.gpu.ctx, self.renderer.settings
+        fb = glfw.get_framebuffer_size(self.window)
+        ctx.screen.use()
+        ctx.viewport = (0, 0, *fb)
+        ctx.clear(0.0, 0.0, 0.0)
+        view = letterbox((s.width, s.height), fb)
+        ctx.viewport = view
+        self.renderer.resource("hdr").use(0)
+        self.present.program["u_hdr"].value = 0
+        self.present.program["u_exposure"].value = s.exposure
+        self.present.draw()
+        shot = self.state.shot or (done and self.args.screenshot)
+        out = Path(self.args.screenshot) if done and self.args.screenshot else \
+            Path(self.args.shots) / f"vbct_{self.scene.name}_{self.frame:05d}.png"
+        if shot:  # the HUD-less twin first: exactly what the renderer made, tone-mapped like `vbct render`
+            _save_screen(ctx, view, out)
+        if self.state.hud:
+            win = glfw.get_window_size(self.window)
+            self.imgui.new_frame(self.history.median_wall_ms() / 1000.0, win, fb)
+            info = {"scene": self.scene.name, "render_size": (s.width, s.height), "window_size": fb,
+                    "resize": self.args.resize, "eye": camera.eye, "speed": self.fly.speed}
+            draw_hud(self.controls, self.history, info, now)
+            self.imgui.render()
+        if shot:
+            _save_screen(ctx, (0, 0, *fb), out.with_name(out.stem + "_hud.png"))
+            log.info("screenshot %s (and %s_hud.png with the HUD)", out, out.stem)
+            self.state.message = f"screenshot {out}"
+            self.state.shot = False
+
+    def _log_pose(self, camera: Any, now: float) -> None:
+        if not self.args.pose_log:
+            return
+        st, s = self.state, self.renderer.settings
+        self.poses.append({"frame": self.frame, "t": now, "anim_time": st.anim_time, "play_t": st.play_t,
+                           "eye": list(camera.eye), "target": list(camera.target), "up": list(camera.up),
+                           "fov": camera.fov_y_deg, "near": camera.near, "far": camera.far,
+                           "structure": s.structure, "terms": list(s.terms), "view": s.view, "hud": st.hud,
+                           "size": [s.width, s.height], "events": self.events_this_frame})
+
     def _title(self, result: Any) -> str:
-        head = f"vbct - {self.scene.name} - {self.settings.structure}"
+        head = f"vbct - {self.scene.name} - {self.renderer.settings.structure}"
         rec = " - REC" if self.state.recording is not None else ""
         if not len(self.stats):
             return f"{head} - build frame {result.frame_ms:.0f} ms{rec}"
@@ -223,6 +265,12 @@ class _Viewer:
         name, ms = self.stats.slowest()
         return (f"{head} - {f['median']:.0f} ms median, {f['p95']:.0f} p95 of {len(self.stats)} "
                 f"(slowest: {name} {ms:.0f} ms; build {self.build_ms:.0f} ms){rec}")
+
+
+def _json_line(data: dict[str, Any]) -> str:
+    import json
+
+    return json.dumps(data) + "\n"
 
 
 def run_viewer(args: argparse.Namespace) -> int:
@@ -234,9 +282,15 @@ def run_viewer(args: argparse.Namespace) -> int:
     from vbct.render_options import render_settings  # the same options as `vbct render`
     from vbct.renderer import Renderer
     from vbct.scenes import load_scene
+    from vbct.viewer_structures import StructureCache
 
     settings = render_settings(args)
     scene = load_scene(args.scene, args.assets, strict=args.strict)
+    path = scene.camera_path
+    if args.path:
+        from vbct.scene.camera_path import load_camera_path
+
+        path = load_camera_path(Path(args.path))
     enable_mesa_gl46()
     window = _create_window(settings.width, settings.height, f"vbct - {scene.name}")
     try:
@@ -247,44 +301,36 @@ def run_viewer(args: argparse.Namespace) -> int:
         Session(gpu).compile(scene, settings)  # the harness's warm-up rule, step 1: shaders compiled first
         lo, hi = scene.bounds()
         cam = scene.camera
-        fly = FlyCamera(cam.eye, cam.target, cam.fov_y_deg, cam.near, cam.far,
-                        speed=0.15 * float(np.linalg.norm(hi - lo)))
-        with Renderer(scene, settings, gpu=gpu) as renderer:
-            _Viewer(args, window, gpu.ctx, renderer, fly).run()
+        fly = FlyCamera(cam.eye, cam.target, cam.fov_y_deg, cam.near, cam.far, float(np.linalg.norm(hi - lo)))
+        with Renderer(scene, settings, gpu=gpu, structures=StructureCache()) as renderer:
+            _Viewer(args, window, renderer, fly, path).run()
     finally:
         glfw.destroy_window(window)
         glfw.terminate()
     return 0
 
 
-def _save_screen(ctx: Any, w: int, h: int, out: Path) -> None:
+def _save_screen(ctx: Any, viewport: tuple[int, int, int, int], out: Path) -> None:
     from vbct.outputs import save_rgb8_png
 
-    data = np.frombuffer(ctx.screen.read(viewport=(0, 0, w, h), components=3), dtype=np.uint8).reshape(h, w, 3)
+    w, h = viewport[2], viewport[3]
+    data = np.frombuffer(ctx.screen.read(viewport=viewport, components=3), dtype=np.uint8).reshape(h, w, 3)
     save_rgb8_png(out, np.flipud(data))
 
 
-_previous: dict[int, bool] = {}
-
-
-def _pressed(window: Any, keys: tuple[int, ...]) -> list[int]:
-    """Keys that went down since the last poll (edge-triggered toggles)."""
-    import glfw
-
-    out = []
-    for k in keys:
-        down = glfw.get_key(window, k) == glfw.PRESS
-        if down and not _previous.get(k, False):
-            out.append(k)
-        _previous[k] = down
-    return out
-
-
 def add_view_parser(sub: Any, add_render_options: Any) -> None:
-    v = sub.add_parser("view", help="interactive flythrough in a window (WASD, mouse; see vbct.viewer)")
+    v = sub.add_parser("view", help="interactive flythrough in a window with a HUD (keys: vbct.viewer_controls)")
     add_render_options(v)
     v.add_argument("--record", default="recorded_path.json", metavar="JSON", help="where R saves a camera path")
-    v.add_argument("--screenshot", metavar="PNG", help="with --frames: save the last frame and exit")
+    v.add_argument("--path", metavar="JSON", help="camera path P plays (default: the scene's)")
+    v.add_argument("--play", action="store_true", help="start playing the camera path at once")
+    v.add_argument("--paused", action="store_true", help="start with the animation paused")
+    v.add_argument("--shots", default=".", metavar="DIR", help="folder K saves screenshots to (default .)")
+    v.add_argument("--screenshot", metavar="PNG", help="with --frames: save the last frame (and PNG_hud.png) and exit")
+    v.add_argument("--hud", action=argparse.BooleanOptionalAction, default=True, help="show the HUD (F1)")
+    v.add_argument("--resize", choices=("scale", "follow"), default="scale",
+                   help="on resize: keep the render size and scale it to the window, or render at the window size")
+    v.add_argument("--pose-log", metavar="JSONL", help="write each frame's camera, settings and key events")
     v.set_defaults(func=_run, frames=None)
 
 
