@@ -36,6 +36,8 @@ SKIP_BUDGET: dict[str, ExpectedSkip] = {
     "tests/test_first_run.py::test_outputs_in_the_checkout_are_git_ignored*": ExpectedSkip(r"git", 8, in_ci=False),
     # no X server for the windowed viewer (apt-get install xvfb)
     "tests/test_viewer.py::test_window_shows_the_rendered_image": ExpectedSkip(r"xvfb", 1, in_ci=False),
+    # no X server or no XTest client for the viewer driven by real X events (apt-get install xvfb xdotool)
+    "tests/test_viewer_x.py::*": ExpectedSkip(r"xvfb|xdotool", 5, in_ci=False),
 }
 
 

@@ -61,7 +61,8 @@ def letterbox(image: tuple[int, int], window: tuple[int, int]) -> tuple[int, int
 class _Viewer:
     """One window's loop; see the module docstring for the order of a frame."""
 
-    def __init__(self, args: argparse.Namespace, window: Any, renderer: Any, fly: FlyCamera, path: Any) -> None:
+    def __init__(self, args: argparse.Namespace, window: Any, renderer: Any, fly: FlyCamera, path: Any,
+                 structure_flags: dict[str, Any]) -> None:
         import glfw
 
         from vbct.harness import FrameLog
@@ -74,12 +75,13 @@ class _Viewer:
         with self.gpu.memory.scope("viewer"):
             self.present = Fullscreen(renderer.gpu, "present.frag")
         self.state = ViewState(hud=args.hud, paused=args.frames is not None or args.paused, anim_time=args.time)
-        self.controls = Controls(renderer, self.state, Path(args.record), path)
+        self.controls = Controls(renderer, self.state, Path(args.record), path, structure_flags)
         self.queue, self.held, self.keys = InputQueue(window), HeldKeys(), key_names()
         self.imgui = ImGuiLayer(self.gpu)
         self.history, self.stats = FrameHistory(), FrameLog(window=STATS_WINDOW)
         self.frame, self.looking, self.cursor = 0, False, glfw.get_cursor_pos(window)
         self.poses: list[dict[str, Any]] = []
+        self.hud_rect: tuple[int, int, int, int] | None = None
         self.events_this_frame: list[str] = []
         if args.play:
             self.controls.play()
@@ -203,7 +205,8 @@ class _Viewer:
             self.build_ms = result.frame_ms  # the build frame: shown apart, never in the statistics
         else:
             self.stats.add(result)
-        done = self.args.frames is not None and self.frame + 1 >= self.args.frames
+        played = self.args.play and self.args.frames is not None and self.state.play_t is None
+        done = self.args.frames is not None and (self.frame + 1 >= self.args.frames or played)
         self._present(result, camera, now, done)
         glfw.swap_buffers(self.window)
         self.history.add((time.perf_counter() - t0) * 1000.0, result)
@@ -238,7 +241,7 @@ class _Viewer:
             self.imgui.new_frame(self.history.median_wall_ms() / 1000.0, win, fb)
             info = {"scene": self.scene.name, "render_size": (s.width, s.height), "window_size": fb,
                     "resize": self.args.resize, "eye": camera.eye, "speed": self.fly.speed}
-            draw_hud(self.controls, self.history, info, now)
+            self.hud_rect = draw_hud(self.controls, self.history, info, now)
             self.imgui.render()
         if shot:
             _save_screen(ctx, (0, 0, *fb), out.with_name(out.stem + "_hud.png"))
@@ -254,7 +257,8 @@ class _Viewer:
                            "eye": list(camera.eye), "target": list(camera.target), "up": list(camera.up),
                            "fov": camera.fov_y_deg, "near": camera.near, "far": camera.far,
                            "structure": s.structure, "terms": list(s.terms), "view": s.view, "hud": st.hud,
-                           "size": [s.width, s.height], "events": self.events_this_frame})
+                           "size": [s.width, s.height], "events": self.events_this_frame,
+                           "hud_rect": self.hud_rect if st.hud else None})
 
     def _title(self, result: Any) -> str:
         head = f"vbct - {self.scene.name} - {self.renderer.settings.structure}"
@@ -284,7 +288,7 @@ def run_viewer(args: argparse.Namespace) -> int:
     from vbct.scenes import load_scene
     from vbct.viewer_structures import StructureCache
 
-    settings = render_settings(args)
+    settings, structure_flags = _viewer_settings(args, render_settings)
     scene = load_scene(args.scene, args.assets, strict=args.strict)
     path = scene.camera_path
     if args.path:
@@ -303,11 +307,24 @@ def run_viewer(args: argparse.Namespace) -> int:
         cam = scene.camera
         fly = FlyCamera(cam.eye, cam.target, cam.fov_y_deg, cam.near, cam.far, float(np.linalg.norm(hi - lo)))
         with Renderer(scene, settings, gpu=gpu, structures=StructureCache()) as renderer:
-            _Viewer(args, window, renderer, fly, path).run()
+            _Viewer(args, window, renderer, fly, path, structure_flags).run()
     finally:
         glfw.destroy_window(window)
         glfw.terminate()
     return 0
+
+
+def _viewer_settings(args: argparse.Namespace, render_settings: Any) -> tuple[Any, dict[str, Any]]:
+    """The settings to start with, and the structure flags given (kept for the structures switched to later:
+    with ``--structure none`` they apply to none yet, which `vbct render` would refuse)."""
+    from vbct.options import given
+    from vbct.render_options import default_structure
+    from vbct.structures import registry
+
+    flags = given(args, registry.settings_classes())
+    if (args.structure or default_structure()) == "none":
+        args = argparse.Namespace(**{**vars(args), **dict.fromkeys(flags)})
+    return render_settings(args), flags
 
 
 def _save_screen(ctx: Any, viewport: tuple[int, int, int, int], out: Path) -> None:
@@ -323,7 +340,8 @@ def add_view_parser(sub: Any, add_render_options: Any) -> None:
     add_render_options(v)
     v.add_argument("--record", default="recorded_path.json", metavar="JSON", help="where R saves a camera path")
     v.add_argument("--path", metavar="JSON", help="camera path P plays (default: the scene's)")
-    v.add_argument("--play", action="store_true", help="start playing the camera path at once")
+    v.add_argument("--play", action="store_true",
+                   help="start playing the camera path at once (with --frames: exit when it ends)")
     v.add_argument("--paused", action="store_true", help="start with the animation paused")
     v.add_argument("--shots", default=".", metavar="DIR", help="folder K saves screenshots to (default .)")
     v.add_argument("--screenshot", metavar="PNG", help="with --frames: save the last frame (and PNG_hud.png) and exit")

@@ -48,10 +48,14 @@ def structure_names() -> list[str]:
 class Controls:
     """Queues setting changes (``change``) and applies them all at the next frame's start (``apply``)."""
 
-    def __init__(self, renderer: Any, state: ViewState, record_path: Path, camera_path: Any) -> None:
+    def __init__(self, renderer: Any, state: ViewState, record_path: Path, camera_path: Any,
+                 structure_flags: dict[str, Any] | None = None) -> None:
         self.renderer, self.state = renderer, state
         self.record_path, self.camera_path = record_path, camera_path
         self.pending: dict[str, Any] = {}
+        # Structure settings the user chose (command line, HUD): applied to every structure that has them when
+        # it is switched to, so `--structure none --voxels 16` then F3 gives a 16^3 grid.
+        self.structure_flags: dict[str, Any] = dict(structure_flags or {})
         self.built_now: str | None = None  # structure built by the last apply (its first frame completes it)
 
     @property
@@ -59,6 +63,9 @@ class Controls:
         return self.renderer.settings
 
     def change(self, **changes: Any) -> None:
+        voxel = self.settings.voxel
+        if voxel is not None:
+            self.structure_flags.update({k: v for k, v in changes.items() if k in voxel.field_names()})
         self.pending.update(changes)
 
     def apply(self) -> float:
@@ -85,6 +92,11 @@ class Controls:
     # --- settings ------------------------------------------------------------------------------------
     def structure(self, name: str) -> None:
         changes: dict[str, Any] = {"structure": name}
+        if name != "none":
+            from vbct.structures import registry
+
+            fields = registry.spec(name).settings.field_names()
+            changes.update({k: v for k, v in self.structure_flags.items() if k in fields})
         view = self.pending.get("view", self.settings.view)
         if name == "none" and view in VOXEL_VIEWS:
             changes["view"] = "composite"

@@ -174,8 +174,9 @@ def _animation_and_path(imgui: Any, controls: Controls, now: float) -> None:
                + (f"   REC {len(st.recording)} keys -> {controls.record_path}" if st.recording is not None else ""))
 
 
-def draw_hud(controls: Controls, hist: FrameHistory, info: dict[str, Any], now: float) -> None:
-    """Build this frame's HUD window (between ImGuiLayer.new_frame and render)."""
+def draw_hud(controls: Controls, hist: FrameHistory, info: dict[str, Any], now: float) -> tuple[int, int, int, int]:
+    """Build this frame's HUD window (between ImGuiLayer.new_frame and render); returns its rectangle in window
+    pixels (x, y from the top left, w, h), where it draws."""
     from imgui_bundle import imgui
 
     imgui.set_next_window_pos(imgui.ImVec2(8, 8), imgui.Cond_.first_use_ever)
@@ -191,4 +192,6 @@ def draw_hud(controls: Controls, hist: FrameHistory, info: dict[str, Any], now: 
     imgui.text(f"camera ({eye[0]:.3g}, {eye[1]:.3g}, {eye[2]:.3g})  speed {info['speed']:.3g}/s (wheel)")
     if controls.state.message:
         imgui.text_wrapped(controls.state.message[:300])
+    pos, size = imgui.get_window_pos(), imgui.get_window_size()
     imgui.end()
+    return (int(pos.x), int(pos.y), int(size.x + 0.999), int(size.y + 0.999))
