@@ -74,7 +74,8 @@ class _Viewer:
         self.gpu, self.scene = renderer.gpu, renderer.scene
         with self.gpu.memory.scope("viewer"):
             self.present = Fullscreen(renderer.gpu, "present.frag")
-        self.state = ViewState(hud=args.hud, paused=args.frames is not None or args.paused, anim_time=args.time)
+        paused = args.frames is not None if args.paused is None else args.paused  # scripted runs: still by default
+        self.state = ViewState(hud=args.hud, paused=paused, anim_time=args.time)
         self.controls = Controls(renderer, self.state, Path(args.record), path, structure_flags)
         self.queue, self.held, self.keys = InputQueue(window), HeldKeys(), key_names()
         self.imgui = ImGuiLayer(self.gpu)
@@ -173,7 +174,7 @@ class _Viewer:
             camera = path.at(path.keys[0].time + st.play_t, self.scene.camera)
             self.fly.set_pose(camera.eye, camera.target)  # flying continues from where playback stops
             if st.play_t >= path.duration:
-                st.play_t = None
+                st.play_t = 0.0 if self.args.loop else None
         if st.recording is not None:
             st.recording.append(CameraKey(now - st.record_t0, camera.eye, camera.target, camera.fov_y_deg))
         return camera
@@ -342,7 +343,9 @@ def add_view_parser(sub: Any, add_render_options: Any) -> None:
     v.add_argument("--path", metavar="JSON", help="camera path P plays (default: the scene's)")
     v.add_argument("--play", action="store_true",
                    help="start playing the camera path at once (with --frames: exit when it ends)")
-    v.add_argument("--paused", action="store_true", help="start with the animation paused")
+    v.add_argument("--loop", action="store_true", help="play the camera path over and over")
+    v.add_argument("--paused", action=argparse.BooleanOptionalAction, default=None,
+                   help="start with the animation paused (default: only with --frames)")
     v.add_argument("--shots", default=".", metavar="DIR", help="folder K saves screenshots to (default .)")
     v.add_argument("--screenshot", metavar="PNG", help="with --frames: save the last frame (and PNG_hud.png) and exit")
     v.add_argument("--hud", action=argparse.BooleanOptionalAction, default=True, help="show the HUD (F1)")
