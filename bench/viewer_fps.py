@@ -26,6 +26,7 @@ from vbct.outputs import save_json, save_text
 
 
 def run_one(scene: str, structure: str, frames: int, warmup: int, extra: list[str]) -> dict[str, Any]:
+    load_before = os.getloadavg()[0]  # the machine is shared: a loaded one makes every frame slower
     with tempfile.TemporaryDirectory() as tmp:
         log = Path(tmp) / "poses.jsonl"
         cmd = [sys.executable, "-m", "vbct.cli", "view", "--scene", scene, "--structure", structure, "--play",
@@ -38,17 +39,18 @@ def run_one(scene: str, structure: str, frames: int, warmup: int, extra: list[st
     return {"structure": structure, "size": poses[-1]["size"], "frames": len(ms), "warmup": warmup,
             "frame_ms": {"median": float(np.median(ms)), "p95": float(np.percentile(ms, 95)),
                          "min": float(ms.min()), "max": float(ms.max())},
-            "fps_median": float(1000.0 / np.median(ms)), "hud": poses[-1]["hud"]}
+            "fps_median": float(1000.0 / np.median(ms)), "hud": poses[-1]["hud"],
+            "load_average_1min": [round(load_before, 2), round(os.getloadavg()[0], 2)], "cpus": os.cpu_count()}
 
 
 def markdown(scene: str, rows: list[dict[str, Any]], extra: list[str]) -> str:
     lines = [f"# vbct view --scene {scene} {' '.join(extra)} (llvmpipe, Xvfb, HUD on, path playing, objects moving)",
-             "", "| structure | render size | frames | median ms | p95 ms | median fps |",
-             "|---|---|---:|---:|---:|---:|"]
+             "", "| structure | render size | frames | median ms | p95 ms | median fps | load avg before, after |",
+             "|---|---|---:|---:|---:|---:|---|"]
     for r in rows:
-        f = r["frame_ms"]
+        f, load = r["frame_ms"], r["load_average_1min"]
         lines.append(f"| {r['structure']} | {r['size'][0]}x{r['size'][1]} | {r['frames']} | {f['median']:.0f} | "
-                     f"{f['p95']:.0f} | {r['fps_median']:.2f} |")
+                     f"{f['p95']:.0f} | {r['fps_median']:.2f} | {load[0]}, {load[1]} ({r['cpus']} CPUs) |")
     return "\n".join(lines) + "\n"
 
 

@@ -75,13 +75,16 @@ def _wait_for_timed_frames(proc: subprocess.Popen, env: dict[str, str]) -> str:
 
 @pytest.fixture(scope="module")
 def session(display: dict[str, str], tmp_path_factory: pytest.TempPathFactory) -> dict[str, Any]:
-    """F1 tap (HUD off), F1 tap (on), R, W held 0.4 s, R (saved), F3 (dense), X (diffuse off), K, Esc."""
+    """F1 tap (HUD off), F1 tap (on), R, W held 0.4 s, R (saved), a 40-pixel drag to the left, one wheel notch
+    up, F3 (dense), X (diffuse off), K, Esc."""
     tmp = tmp_path_factory.mktemp("viewer_session")
     proc = _viewer(display, tmp, "--structure", "none", "--frames", "100000", "--paused")
     wid = _wait_for_timed_frames(proc, display)
     _xdo(display, "mousemove", "--window", wid, str(SIZE[0] - 4), str(SIZE[1] - 4))  # focus: pointer root
     script = [("key", "--delay", "0", "F1"), 0.5, ("key", "--delay", "0", "F1"), 0.5, ("key", "r"), 0.3,
-              ("keydown", "w"), 0.4, ("keyup", "w"), 0.3, ("key", "r"), 0.3, ("key", "F3"), ("key", "x"),
+              ("keydown", "w"), 0.4, ("keyup", "w"), 0.3, ("key", "r"), 0.3,
+              ("mousedown", "1"), ("mousemove_relative", "--", "-40", "0"), ("mouseup", "1"), 0.3, ("click", "4"),
+              0.3, ("key", "F3"), ("key", "x"),
               ("key", "k"), ("key", "--delay", "0", "Escape")]
     for step in script:
         if isinstance(step, float):
@@ -121,6 +124,16 @@ def test_x_events_move_switch_and_toggle(session: dict[str, Any]) -> None:
     steps = np.linalg.norm(np.diff(eyes, axis=0), axis=1)
     assert steps.max() <= cap * (1 + 1e-9)
     assert poses[0]["structure"] == "none" and poses[-1]["structure"] == "dense"
+    # The drag turned the view left by 40 px x LOOK_RADIANS_PER_PIXEL (cursor deltas telescope), pitch kept.
+    from vbct.viewer_input import LOOK_RADIANS_PER_PIXEL, WHEEL_FACTOR
+
+    def yaw_pitch(p: dict[str, Any]) -> tuple[float, float]:
+        d = np.subtract(p["target"], p["eye"])
+        return float(np.arctan2(d[2], d[0])), float(np.arcsin(d[1] / np.linalg.norm(d)))
+
+    (y0, p0), (y1, p1) = yaw_pitch(poses[0]), yaw_pitch(poses[-1])
+    assert abs((y1 - y0) - (-40 * LOOK_RADIANS_PER_PIXEL)) < 1e-9 and abs(p1 - p0) < 1e-9
+    assert poses[-1]["speed"] == pytest.approx(poses[0]["speed"] * WHEEL_FACTOR, rel=1e-12)  # one notch
     assert "diffuse" in poses[0]["terms"] and "diffuse" not in poses[-1]["terms"]
 
 

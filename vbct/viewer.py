@@ -211,6 +211,8 @@ class _Viewer:
         self._present(result, camera, now, done)
         glfw.swap_buffers(self.window)
         self.history.add((time.perf_counter() - t0) * 1000.0, result)
+        with self.gpu.memory.scope("viewer"):  # the HUD's own textures and buffers, beside the renderer's
+            self.history.memory.update({f"viewer/{g}": b for g, b in self.gpu.memory.by_group().items()})
         self._log_pose(camera, now)
         self.frame += 1
         glfw.set_window_title(self.window, self._title(result))
@@ -258,7 +260,7 @@ class _Viewer:
                            "eye": list(camera.eye), "target": list(camera.target), "up": list(camera.up),
                            "fov": camera.fov_y_deg, "near": camera.near, "far": camera.far,
                            "structure": s.structure, "terms": list(s.terms), "view": s.view, "hud": st.hud,
-                           "size": [s.width, s.height], "events": self.events_this_frame,
+                           "size": [s.width, s.height], "speed": self.fly.speed, "events": self.events_this_frame,
                            "hud_rect": self.hud_rect if st.hud else None})
 
     def _title(self, result: Any) -> str:
