@@ -50,3 +50,18 @@ def test_a_refused_change_is_a_message_not_a_crash(gpu: Gpu, tmp_path: Path) -> 
         c.change(view_level=-1)
         c.apply()
         assert "view-level" in c.state.message and r.settings.view_level == 0
+
+
+def test_a_headless_render_never_imports_imgui(tmp_path: Path) -> None:
+    """imgui-bundle is the viewer's alone: with it made unimportable, `vbct render` (whose CLI module also
+    defines `vbct view`) still renders."""
+    import subprocess
+    import sys
+
+    out = tmp_path / "r.png"
+    code = ("import sys; sys.modules['imgui_bundle'] = None; from vbct.cli import main; "
+            f"sys.exit(main(['render', '--scene', 'cornell', '--size', '32x24', '--structure', 'none', "
+            f"'--out', {str(out)!r}]))")
+    run = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert run.returncode == 0, run.stderr[-2000:]
+    assert out.stat().st_size > 0
