@@ -5,6 +5,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import numpy as np
+
 from vbct.gl import Gpu
 from vbct.renderer import Renderer
 from vbct.scenes import load_scene
@@ -65,3 +67,17 @@ def test_a_headless_render_never_imports_imgui(tmp_path: Path) -> None:
     run = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
     assert run.returncode == 0, run.stderr[-2000:]
     assert out.stat().st_size > 0
+
+
+def test_a_switch_over_the_budget_keeps_the_previous_frame_working(gpu: Gpu, tmp_path: Path) -> None:
+    r, c = _controls(gpu, tmp_path)
+    with r:
+        before = r.render().hdr
+        gpu.memory.budget = sum(e.bytes for e in gpu.memory.entries.values()) + 1024  # no room for a grid
+        try:
+            c.structure("dense")
+            c.apply()
+        finally:
+            gpu.memory.budget = None
+        assert "budget" in c.state.message and r.settings.structure == "none"
+        assert np.array_equal(r.render().hdr, before)  # rebuilt from the settings it had

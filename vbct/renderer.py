@@ -137,7 +137,12 @@ class Renderer:
                 p.retune(new)
             return
         with self.gpu.memory.scope(self.namespace):
-            self._build()
+            try:
+                self._build()
+            except VbctError:  # e.g. over the memory budget: back to the settings the last graph was built from
+                self.settings = old
+                self._build()
+                raise
 
     @property
     def passes(self) -> list[RenderPass]:
