@@ -40,6 +40,7 @@ def run_one(scene: str, structure: str, frames: int, warmup: int, extra: list[st
             "frame_ms": {"median": float(np.median(ms)), "p95": float(np.percentile(ms, 95)),
                          "min": float(ms.min()), "max": float(ms.max())},
             "fps_median": float(1000.0 / np.median(ms)), "hud": poses[-1]["hud"],
+            "hud_ms_median": float(np.median([p.get("hud_ms", 0.0) for p in poses[warmup + 1:]])),
             "load_average_1min": [round(load_before, 2), round(os.getloadavg()[0], 2)], "cpus": os.cpu_count()}
 
 

@@ -83,6 +83,7 @@ class _Viewer:
         self.frame, self.looking, self.cursor = 0, False, glfw.get_cursor_pos(window)
         self.poses: list[dict[str, Any]] = []
         self.hud_rect: tuple[int, int, int, int] | None = None
+        self.hud_ms = 0.0  # building and drawing the HUD this frame
         self.events_this_frame: list[str] = []
         if args.play:
             self.controls.play()
@@ -239,13 +240,18 @@ class _Viewer:
             Path(self.args.shots) / f"vbct_{self.scene.name}_{self.frame:05d}.png"
         if shot:  # the HUD-less twin first: exactly what the renderer made, tone-mapped like `vbct render`
             _save_screen(ctx, view, out)
+        self.hud_ms = 0.0
         if self.state.hud:
+            ctx.finish()  # the scene's queued work done first: hud_ms is the HUD's own cost
+            t_hud = time.perf_counter()
             win = glfw.get_window_size(self.window)
             self.imgui.new_frame(self.history.median_wall_ms() / 1000.0, win, fb)
             info = {"scene": self.scene.name, "render_size": (s.width, s.height), "window_size": fb,
                     "resize": self.args.resize, "eye": camera.eye, "speed": self.fly.speed}
             self.hud_rect = draw_hud(self.controls, self.history, info, now)
             self.imgui.render()
+            ctx.finish()
+            self.hud_ms = (time.perf_counter() - t_hud) * 1000.0
         if shot:
             _save_screen(ctx, (0, 0, *fb), out.with_name(out.stem + "_hud.png"))
             log.info("screenshot %s (and %s_hud.png with the HUD)", out, out.stem)
@@ -261,7 +267,7 @@ class _Viewer:
                            "fov": camera.fov_y_deg, "near": camera.near, "far": camera.far,
                            "structure": s.structure, "terms": list(s.terms), "view": s.view, "hud": st.hud,
                            "size": [s.width, s.height], "speed": self.fly.speed, "events": self.events_this_frame,
-                           "hud_rect": self.hud_rect if st.hud else None})
+                           "hud_rect": self.hud_rect if st.hud else None, "hud_ms": self.hud_ms})
 
     def _title(self, result: Any) -> str:
         head = f"vbct - {self.scene.name} - {self.renderer.settings.structure}"
