@@ -91,8 +91,9 @@ def _settings_widgets(imgui: Any, controls: Controls) -> None:
         if isinstance(value, bool):
             changed, new = imgui.checkbox(f.name, value)
         elif meta.get("choices"):
-            choices = list(meta["choices"])
-            changed, index = imgui.combo(f.name, choices.index(value), choices)
+            choices = ([None] if f.default is None else []) + list(meta["choices"])  # None: the derived default
+            labels = ["default" if c is None else str(c) for c in choices]
+            changed, index = imgui.combo(f.name, choices.index(value) if value in choices else 0, labels)
             new = choices[index]
         elif meta.get("power_of_two"):
             options = [1 << k for k in range(3, 11) if meta["lo"] <= 1 << k <= min(meta["hi"], 512)]
