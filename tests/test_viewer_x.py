@@ -3,7 +3,7 @@ switch, term toggle, movement, screenshots, recording and playback, taps shorter
 
 One session (module fixture) runs the viewer once with a script of key events; the tests read what it wrote:
 its per-frame pose log (--pose-log: camera, settings and the key events each frame drained), screenshots and
-the recorded camera path. Small on purpose: cornell at 480x360 (room beside the HUD), direct light only until
+the recorded camera path. Small on purpose: cornell at 640x400 (room beside the HUD), direct light only until
 F3 builds a 16^3 grid.
 """
 
@@ -27,18 +27,27 @@ from PIL import Image
 XVFB, XDOTOOL = shutil.which("xvfb-run"), shutil.which("xdotool")
 pytestmark = [pytest.mark.skipif(XVFB is None, reason="xvfb-run not installed (apt-get install xvfb)"),
               pytest.mark.skipif(XDOTOOL is None, reason="xdotool not installed (apt-get install xdotool)")]
-SIZE = (480, 360)
+SIZE = (640, 400)
 COMMON = ["--scene", "cornell", "--size", f"{SIZE[0]}x{SIZE[1]}", "--voxels", "16"]
 
 
 @pytest.fixture(scope="module")
 def display() -> Iterator[dict[str, str]]:
-    """A private Xvfb (xvfb-run -a picks a free display), kept for the module; its env for X clients."""
-    proc = subprocess.Popen([XVFB, "-a", "-s", "-screen 0 1280x720x24", "sh", "-c",
-                             'echo "$DISPLAY $XAUTHORITY"; exec sleep 600'], stdout=subprocess.PIPE, text=True,
-                            start_new_session=True)
-    line = proc.stdout.readline().split()
-    env = {**os.environ, "DISPLAY": line[0], "XAUTHORITY": line[1] if len(line) > 1 else ""}
+    """A private Xvfb (xvfb-run -a picks a free display), kept for the module; its env for X clients. Tried up to
+    three times: two xvfb-run -a started at once elsewhere on the machine can pick the same display number."""
+    for _ in range(3):
+        proc = subprocess.Popen([XVFB, "-a", "-s", "-screen 0 1280x720x24", "sh", "-c",
+                                 'echo "$DISPLAY $XAUTHORITY"; exec sleep 600'], stdout=subprocess.PIPE, text=True,
+                                start_new_session=True)
+        line = proc.stdout.readline().split()
+        env = {**os.environ, "DISPLAY": line[0] if line else "", "XAUTHORITY": line[1] if len(line) > 1 else ""}
+        if line and subprocess.run([XDOTOOL, "getdisplaygeometry"], env=env, capture_output=True,
+                                   timeout=30).returncode == 0:
+            break
+        os.killpg(proc.pid, signal.SIGTERM)
+        proc.wait(timeout=30)
+    else:
+        raise AssertionError("no Xvfb display could be opened in three tries")
     yield env
     os.killpg(proc.pid, signal.SIGTERM)
     proc.wait(timeout=30)
@@ -76,7 +85,7 @@ def _wait_for_timed_frames(proc: subprocess.Popen, env: dict[str, str]) -> str:
 @pytest.fixture(scope="module")
 def session(display: dict[str, str], tmp_path_factory: pytest.TempPathFactory) -> dict[str, Any]:
     """F1 tap (HUD off), F1 tap (on), R, W held 0.4 s, R (saved), a 40-pixel drag to the left, one wheel notch
-    up, F3 (dense), X (diffuse off), K, Esc."""
+    up, Tab (next structure: dense), F3 (dense), X (diffuse off), K, Esc."""
     tmp = tmp_path_factory.mktemp("viewer_session")
     proc = _viewer(display, tmp, "--structure", "none", "--frames", "100000", "--paused")
     wid = _wait_for_timed_frames(proc, display)
@@ -84,7 +93,7 @@ def session(display: dict[str, str], tmp_path_factory: pytest.TempPathFactory) -
     script = [("key", "--delay", "0", "F1"), 0.5, ("key", "--delay", "0", "F1"), 0.5, ("key", "r"), 0.3,
               ("keydown", "w"), 0.4, ("keyup", "w"), 0.3, ("key", "r"), 0.3,
               ("mousedown", "1"), ("mousemove_relative", "--", "-40", "0"), ("mouseup", "1"), 0.3, ("click", "4"),
-              0.3, ("key", "F3"), ("key", "x"),
+              0.3, ("key", "Tab"), 0.5, ("key", "F3"), ("key", "x"),
               ("key", "k"), ("key", "--delay", "0", "Escape")]
     for step in script:
         if isinstance(step, float):
@@ -124,6 +133,7 @@ def test_x_events_move_switch_and_toggle(session: dict[str, Any]) -> None:
     steps = np.linalg.norm(np.diff(eyes, axis=0), axis=1)
     assert steps.max() <= cap * (1 + 1e-9)
     assert poses[0]["structure"] == "none" and poses[-1]["structure"] == "dense"
+    assert [p["structure"] for p in poses if "+TAB" in p["events"]] == ["dense"]  # the HUD did not take Tab
     # The drag turned the view left by 40 px x LOOK_RADIANS_PER_PIXEL (cursor deltas telescope), pitch kept.
     from vbct.viewer_input import LOOK_RADIANS_PER_PIXEL, WHEEL_FACTOR
 

@@ -125,7 +125,7 @@ class _Viewer:
             elif ev.kind == "button":
                 self.imgui.mouse_button(int(ev.a), ev.b == glfw.PRESS)
                 if int(ev.a) == glfw.MOUSE_BUTTON_LEFT:
-                    self.looking = ev.b == glfw.PRESS and not self.imgui.wants_mouse()
+                    self.looking = ev.b == glfw.PRESS and not self._over_hud()
             elif ev.kind == "cursor":
                 self.imgui.mouse_pos(ev.a, ev.b)
                 if self.looking:
@@ -133,7 +133,7 @@ class _Viewer:
                 self.cursor = (ev.a, ev.b)
             elif ev.kind == "scroll":
                 self.imgui.scroll(ev.a, ev.b)
-                if not self.imgui.wants_mouse():
+                if not self._over_hud():
                     self.fly.wheel += ev.b
             elif ev.kind == "resize" and self.args.resize == "follow" and ev.a >= 8 and ev.b >= 8:
                 self.controls.change(width=int(ev.a), height=int(ev.b))
@@ -144,6 +144,14 @@ class _Viewer:
         shift = any(self.held.is_down(getattr(glfw, k)) for k in ("KEY_LEFT_SHIFT", "KEY_RIGHT_SHIFT"))
         if self.state.play_t is None:
             self.fly.move(names, BOOST if shift else 1.0)
+
+    def _over_hud(self) -> bool:
+        """Is the cursor on the HUD window as last drawn (a drag or wheel there is the HUD's)? Decided from the
+        window's rectangle: ImGui's want_capture_mouse was seen to stay set after the HUD was hidden and shown."""
+        if not self.state.hud or self.hud_rect is None:
+            return False
+        x, y, w, h = self.hud_rect
+        return x <= self.cursor[0] < x + w and y <= self.cursor[1] < y + h
 
     def _key(self, code: int, action: int, mods: int, t: float, pressed: set[str]) -> None:
         import glfw

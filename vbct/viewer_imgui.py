@@ -28,7 +28,8 @@ def _glfw_to_imgui_keys() -> dict[int, Any]:
     import glfw
 
     K = _imgui().Key
-    out = {glfw.KEY_TAB: K.tab, glfw.KEY_LEFT: K.left_arrow, glfw.KEY_RIGHT: K.right_arrow,
+    # No Tab: it is the viewer's "next structure", and in ImGui it would move keyboard focus into the HUD.
+    out = {glfw.KEY_LEFT: K.left_arrow, glfw.KEY_RIGHT: K.right_arrow,
            glfw.KEY_UP: K.up_arrow, glfw.KEY_DOWN: K.down_arrow, glfw.KEY_PAGE_UP: K.page_up,
            glfw.KEY_PAGE_DOWN: K.page_down, glfw.KEY_HOME: K.home, glfw.KEY_END: K.end,
            glfw.KEY_DELETE: K.delete, glfw.KEY_BACKSPACE: K.backspace, glfw.KEY_ENTER: K.enter,
@@ -63,11 +64,10 @@ class ImGuiLayer:
         self.vao: moderngl.VertexArray | None = None
 
     # --- platform side ---------------------------------------------------------------------------------
-    def wants_mouse(self) -> bool:
-        return bool(_imgui().get_io().want_capture_mouse)
-
     def wants_keyboard(self) -> bool:
-        return bool(_imgui().get_io().want_capture_keyboard)
+        """Only while typing into a field (e.g. Ctrl+click on a slider): the HUD has no other use for keys, and
+        want_capture_keyboard stays true whenever a HUD widget has focus, which would swallow every binding."""
+        return bool(_imgui().get_io().want_text_input)
 
     def key(self, glfw_key: int, down: bool, mods: int) -> None:
         import glfw
