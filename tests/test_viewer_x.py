@@ -28,7 +28,8 @@ XVFB, XDOTOOL = shutil.which("xvfb-run"), shutil.which("xdotool")
 pytestmark = [pytest.mark.skipif(XVFB is None, reason="xvfb-run not installed (apt-get install xvfb)"),
               pytest.mark.skipif(XDOTOOL is None, reason="xdotool not installed (apt-get install xdotool)")]
 SIZE = (640, 400)
-COMMON = ["--scene", "cornell", "--size", f"{SIZE[0]}x{SIZE[1]}", "--voxels", "16"]
+# The reference preset: temporal accumulation off, so a frame is what `vbct render` writes for its camera.
+COMMON = ["--scene", "cornell", "--size", f"{SIZE[0]}x{SIZE[1]}", "--voxels", "16", "--preset", "reference"]
 
 
 @pytest.fixture(scope="module")

@@ -254,7 +254,7 @@ class _Viewer:
             t_hud = time.perf_counter()
             win = glfw.get_window_size(self.window)
             self.imgui.new_frame(self.history.median_wall_ms() / 1000.0, win, fb)
-            info = {"scene": self.scene.name, "render_size": (s.width, s.height), "window_size": fb,
+            info = {"scene": self.scene.name, "render_size": s.render_size, "window_size": fb, "preset": s.preset,
                     "resize": self.args.resize, "eye": camera.eye, "speed": self.fly.speed}
             self.hud_rect = draw_hud(self.controls, self.history, info, now)
             self.imgui.render()
@@ -305,7 +305,8 @@ def run_viewer(args: argparse.Namespace) -> int:
     from vbct.scenes import load_scene
     from vbct.viewer_structures import StructureCache
 
-    settings, structure_flags = _viewer_settings(args, render_settings)
+    start_args, structure_flags = _start_args(args)
+    settings = render_settings(start_args)
     scene = load_scene(args.scene, args.assets, strict=args.strict)
     path = scene.camera_path
     if args.path:
@@ -318,7 +319,7 @@ def run_viewer(args: argparse.Namespace) -> int:
         glfw.make_context_current(window)
         glfw.swap_interval(0)
         gpu = Gpu.create(moderngl.create_context(require=450))
-        settings = render_settings(args, gpu.caps)  # the default preset depends on the renderer
+        settings = render_settings(start_args, gpu.caps)  # the default preset depends on the renderer
         Session(gpu).compile(scene, settings)  # the harness's warm-up rule, step 1: shaders compiled first
         lo, hi = scene.bounds()
         cam = scene.camera
@@ -331,8 +332,8 @@ def run_viewer(args: argparse.Namespace) -> int:
     return 0
 
 
-def _viewer_settings(args: argparse.Namespace, render_settings: Any) -> tuple[Any, dict[str, Any]]:
-    """The settings to start with, and the structure flags given (kept for the structures switched to later:
+def _start_args(args: argparse.Namespace) -> tuple[argparse.Namespace, dict[str, Any]]:
+    """The options to start with, and the structure flags given (kept for the structures switched to later:
     with ``--structure none`` they apply to none yet, which `vbct render` would refuse)."""
     from vbct.options import given
     from vbct.render_options import default_structure
@@ -341,7 +342,7 @@ def _viewer_settings(args: argparse.Namespace, render_settings: Any) -> tuple[An
     flags = given(args, registry.settings_classes())
     if (args.structure or default_structure()) == "none":
         args = argparse.Namespace(**{**vars(args), **dict.fromkeys(flags)})
-    return render_settings(args), flags
+    return args, flags
 
 
 def _save_screen(ctx: Any, viewport: tuple[int, int, int, int], out: Path) -> None:

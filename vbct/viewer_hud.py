@@ -45,7 +45,7 @@ def _timing(imgui: Any, hist: FrameHistory, info: dict[str, Any]) -> None:
     fps = 1000.0 / wall if wall > 0 else 0.0
     last = hist.frames[-1][1] if hist.frames else {}
     imgui.text(f"{fps:.2f} fps   frame {wall:.1f} ms (median of 30)   passes {sum(last.values()):.1f} ms")
-    imgui.text(f"render {info['render_size'][0]}x{info['render_size'][1]} -> window "
+    imgui.text(f"preset {info['preset']}   render {info['render_size'][0]}x{info['render_size'][1]} -> window "
                f"{info['window_size'][0]}x{info['window_size'][1]} ({info['resize']})")
     frames = list(hist.frames)
     top = max((sum(p.values()) for _, p in frames), default=1.0) or 1.0
@@ -108,6 +108,25 @@ def _settings_widgets(imgui: Any, controls: Controls) -> None:
             controls.change(**{f.name: new})
 
 
+def _preset(imgui: Any, controls: Controls) -> None:
+    """The quality preset (vbct.presets) and the two settings it bundles besides the cone count."""
+    from vbct.presets import PRESET_NAMES
+
+    s = controls.settings
+    names = list(PRESET_NAMES)
+    changed, index = imgui.combo("preset", names.index(s.preset) if s.preset in names else 0, names)
+    if changed and names[index] != s.preset:
+        controls.change(preset=names[index])
+    scales = [1, 2, 4]
+    changed, index = imgui.combo("GI scale 1/S", scales.index(s.trace.gi_scale) if s.trace.gi_scale in scales else 0,
+                                 [str(v) for v in scales])
+    if changed:
+        controls.change(gi_scale=scales[index])
+    changed, on = imgui.checkbox("temporal accumulation", s.trace.temporal == "on")
+    if changed:
+        controls.change(temporal="on" if on else "off")
+
+
 def _structure(imgui: Any, controls: Controls) -> None:
     s, st = controls.settings, controls.state
     names = structure_names()
@@ -120,6 +139,7 @@ def _structure(imgui: Any, controls: Controls) -> None:
     _settings_widgets(imgui, controls)
     if not imgui.collapsing_header("cone tracing", imgui.TreeNodeFlags_.default_open):
         return
+    _preset(imgui, controls)
     changed, cones = imgui.slider_int("cones (N/M)", s.trace.cones, 1, 32)
     if changed:
         controls.change(cones=cones)
