@@ -5,6 +5,7 @@
 #include "common/sun_inject.glsl"
 #include "common/voxel_lattice.glsl"
 #include "common/inject.glsl"
+#include "common/region_mask.glsl"
 layout(local_size_x = 4, local_size_y = 4, local_size_z = 4) in;
 layout(rgba8, binding = 2) uniform readonly image3D u_albedo_in;
 layout(rgba8, binding = 3) uniform readonly image3D u_normal_in;
@@ -22,7 +23,7 @@ uniform float u_bias_voxels;     // shadow lookup offset along the normal, in vo
 
 void main() {
     ivec3 v = u_box_min + ivec3(gl_GlobalInvocationID);
-    if (any(greaterThanEqual(v, u_box_max))) return;
+    if (any(greaterThanEqual(v, u_box_max)) || outside_region(v)) return;
     ivec3 t = storage_texel(v);
     vec4 albedo = imageLoad(u_albedo_in, t);
     atomicAdd(counters[6], 1u);

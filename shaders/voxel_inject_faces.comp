@@ -12,6 +12,7 @@
 #include "common/voxel_accumulators.glsl"
 #include "common/voxel_faces.glsl"
 #include "common/inject.glsl"
+#include "common/region_mask.glsl"
 layout(local_size_x = 4, local_size_y = 4, local_size_z = 4) in;
 layout(rgba16f, binding = 5) uniform writeonly image3D u_radiance_out;
 layout(std430, binding = 1) coherent buffer Counters { uint counters[]; };  // [6] voxels injected
@@ -46,7 +47,7 @@ vec4 face_normal(int f, ivec3 t, uint albedo_weight) {
 
 void main() {
     ivec3 v = u_box_min + ivec3(gl_GlobalInvocationID);
-    if (any(greaterThanEqual(v, u_box_max))) return;
+    if (any(greaterThanEqual(v, u_box_max)) || outside_region(v)) return;
     ivec3 t = storage_texel(v);
     atomicAdd(counters[6], 1u);
     uint w = acc_load(ACC_WEIGHT, t), wa = acc_load(ACC_ALBEDO_WEIGHT, t);

@@ -9,6 +9,8 @@ No attribute images in between: the per-face attributes would be 6x, the sums ar
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 import moderngl
 
 from vbct.gl import Gpu
@@ -28,13 +30,16 @@ def face_block(face: int) -> tuple[int, int, int]:
 class FaceShading:
     """Resolve (overflow check) and directional injection of one lattice's sums into a face atlas."""
 
-    def __init__(self, gpu: Gpu, scene: GpuScene, coverage: str, accumulators: VoxelAccumulators) -> None:
+    def __init__(self, gpu: Gpu, scene: GpuScene, coverage: str, accumulators: VoxelAccumulators,
+                 region_mask: bool = False) -> None:
         self.gpu = gpu
         self.accumulators = accumulators
         self.fractional = coverage == "msaa"
         defines = accumulators.defines()
         self._resolve = gpu.shaders.compute("voxel_resolve.comp", defines)
-        self._inject = gpu.shaders.compute("voxel_inject_faces.comp", defines)
+        # REGION_MASK: the dense grid's per-voxel changed region (shaders/common/region_mask.glsl)
+        self._inject = gpu.shaders.compute("voxel_inject_faces.comp",
+                                           {**defines, "REGION_MASK": 1} if region_mask else defines)
         self.radiance_scale = radiance_scale(scene)
         self.emission_scale = emission_scale(scene)
 
@@ -49,8 +54,10 @@ class FaceShading:
 
     def inject(self, lattice: Lattice, counters: Counters, shadows: object, atlas: moderngl.Texture3D,
                box_min: tuple[int, int, int], box_max: tuple[int, int, int], face_stride: int,
-               out_offset: tuple[int, int, int] = (0, 0, 0), bias_voxels: float = 1.0) -> None:
-        """Six faces of the voxels in the box into level 0 of ``atlas`` (face blocks ``face_stride`` apart)."""
+               out_offset: tuple[int, int, int] = (0, 0, 0), bias_voxels: float = 1.0,
+               prepare: Callable[[moderngl.ComputeShader], None] | None = None) -> None:
+        """Six faces of the voxels in the box into level 0 of ``atlas`` (face blocks ``face_stride`` apart);
+        ``prepare`` binds what else the program needs (a region mask)."""
         prog = self._inject
         # Lights relative to the lattice origin, with the sun map fitted to this lattice: first, since an
         # out-of-date map is drawn here, before this pass's images and buffers are bound.
@@ -63,6 +70,8 @@ class FaceShading:
                      u_face_stride=int(face_stride), u_radiance_scale=float(self.radiance_scale),
                      u_emission_scale=tuple(self.emission_scale), u_bias_voxels=float(bias_voxels),
                      u_fractional=int(self.fractional))
+        if prepare is not None:
+            prepare(prog)
         dispatch_box(prog, box_min, box_max)
         self.gpu.ctx.memory_barrier()
 

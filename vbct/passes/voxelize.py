@@ -13,6 +13,7 @@ w = emission relative to the emission scale, 8 bits per channel.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import moderngl
@@ -233,7 +234,7 @@ class VoxelShading:
     toroidal addressing."""
 
     def __init__(self, gpu: Gpu, scene: GpuScene, group: str, size: tuple[int, int, int], coverage: str,
-                 accumulators: VoxelAccumulators, prefix: str = "") -> None:
+                 accumulators: VoxelAccumulators, prefix: str = "", region_mask: bool = False) -> None:
         self.gpu = gpu
         self.scene = scene
         self.accumulators = accumulators
@@ -246,6 +247,8 @@ class VoxelShading:
         self.fractional = coverage == "msaa"
         self._resolve = gpu.shaders.compute("voxel_resolve.comp", accumulators.defines())
         inject_defines: dict[str, object] = {"HAS_EMISSION": 1} if self.emission is not None else {}
+        if region_mask:  # the dense grid's per-voxel changed region (shaders/common/region_mask.glsl)
+            inject_defines["REGION_MASK"] = 1
         self._inject = gpu.shaders.compute("voxel_inject.comp", inject_defines)
         self.radiance_scale = radiance_scale(scene)
         self.emission_scale = emission_scale(scene)
@@ -266,7 +269,9 @@ class VoxelShading:
 
     def inject(self, lattice: Lattice, counters: Counters, shadows: object, radiance: moderngl.Texture3D,
                box_min: tuple[int, int, int], box_max: tuple[int, int, int],
-               out_offset: tuple[int, int, int] = (0, 0, 0), bias_voxels: float = 1.0) -> None:
+               out_offset: tuple[int, int, int] = (0, 0, 0), bias_voxels: float = 1.0,
+               prepare: Callable[[moderngl.ComputeShader], None] | None = None) -> None:
+        """Radiance of the voxels in the box; ``prepare`` binds what else the program needs (a region mask)."""
         prog = self._inject
         # Lights relative to the lattice origin, with the sun map fitted to this lattice: first, since an
         # out-of-date map is drawn here, before this pass's images and buffers are bound.
@@ -282,6 +287,8 @@ class VoxelShading:
                      u_box_max=tuple(box_max), u_out_offset=tuple(out_offset),
                      u_radiance_scale=float(self.radiance_scale),
                      u_emission_scale=tuple(self.emission_scale), u_bias_voxels=float(bias_voxels))
+        if prepare is not None:
+            prepare(prog)
         dispatch_box(prog, box_min, box_max)
         self.gpu.ctx.memory_barrier()
 

@@ -21,12 +21,16 @@ from vbct.gl import Gpu
 from vbct.gpu_scene import GpuScene, set_uniforms
 from vbct.passes.base import Frame, RenderPass
 from vbct.passes.voxel_faces import FACE_BLOCKS, FaceShading, face_block
-from vbct.passes.voxelize import Lattice, Voxelizer, VoxelShading, scene_has_injected_emission
+from vbct.passes.voxelize import Lattice, Voxelizer, VoxelShading, dispatch_box, scene_has_injected_emission
 from vbct.structures.base import LatticeStructure, LatticeUpdate, StructurePass, relative_origin
+from vbct.structures.dense_region import Region, RegionMask, invalidated_voxels, mip_boxes
 from vbct.structures.lattice import (
     Box,
     Counters,
     VoxelAccumulators,
+    box_difference,
+    box_union,
+    box_volume,
     check_accumulator_overflow,
     lattice_box,
     object_world_bounds,
@@ -82,13 +86,15 @@ class DenseStructure(LatticeStructure):
         gpu, mem, n = self.gpu, self.gpu.memory, self.n
         self.shading: VoxelShading | FaceShading
         if self.faces:  # six faces in one atlas from level 0 up (vbct/passes/voxel_faces.py)
-            self.shading = FaceShading(gpu, self.scene, self.coverage, self.accumulators)
+            self.shading = FaceShading(gpu, self.scene, self.coverage, self.accumulators, region_mask=True)
             atlas = (n * FACE_BLOCKS[0], n * FACE_BLOCKS[1], n * FACE_BLOCKS[2])
             self.radiance = mem.texture3d(self.name, "radiance_faces", atlas, 4, "f2", mipmap_levels=self.levels)
         else:
-            self.shading = VoxelShading(gpu, self.scene, self.name, size, self.coverage, self.accumulators)
+            self.shading = VoxelShading(gpu, self.scene, self.name, size, self.coverage, self.accumulators,
+                                        region_mask=True)
             self.radiance = mem.texture3d(self.name, "radiance", size, 4, "f2", mipmap_levels=self.levels)
         self.radiance.filter = (moderngl.LINEAR_MIPMAP_LINEAR, moderngl.LINEAR)
+        self.region_mask = RegionMask(gpu, self.name, n)
         # Faces clamp to the edge (and half a texel inside each face block, shaders/structures/dense.glsl).
         self.sampler = mem.sampler(self.name, filter=(moderngl.LINEAR_MIPMAP_LINEAR, moderngl.LINEAR),
                                    repeat_x=False, repeat_y=False, repeat_z=False,
@@ -102,8 +108,8 @@ class DenseStructure(LatticeStructure):
     def passes(self) -> list[RenderPass]:
         return [StructurePass(self, "voxelize", self.voxelize, reads=("scene_motion",), writes=("voxel_sums",)),
                 StructurePass(self, "resolve", self.resolve, reads=("voxel_sums",), writes=("voxel_attributes",)),
-                StructurePass(self, "inject", self.inject, reads=("voxel_attributes", "shadow_maps", "shadows_changed"),
-                              writes=("voxel_radiance",)),
+                StructurePass(self, "inject", self.inject, reads=("voxel_attributes", "shadow_maps", "shadows_changed",
+                                                                  "shadow_invalidation"), writes=("voxel_radiance",)),
                 StructurePass(self, "mipmap", self.mipmap, reads=("voxel_radiance",), writes=("voxels",))]
 
     def glsl_defines(self) -> dict[str, object]:
@@ -174,7 +180,7 @@ class DenseStructure(LatticeStructure):
         frame.write("voxel_attributes", sums)
         if not sums:
             return False
-        for box in sums.boxes:
+        for box in disjoint(sums.boxes):  # an old and a new box overlap: resolve each voxel once
             self.shading.resolve(self.lattice, self.counters, box[0], box[1])
         self.last_counters = self.counters.read()
         check_accumulator_overflow(self.last_counters, f"dense {self.n}^3 voxelization")
@@ -182,49 +188,82 @@ class DenseStructure(LatticeStructure):
         return True
 
     def inject(self, frame: Frame) -> bool:
-        """Radiance everywhere when the shadow maps changed or attributes did (injection is cheap next to
-        knowing which voxels a moved shadow touches)."""
+        """Radiance everywhere on the first frame or when a light changed; when only objects moved, the voxels
+        of their old and new boxes and shadow volumes (vbct/structures/dense_region.py), tested per voxel."""
         attributes: LatticeUpdate = frame.read("voxel_attributes")
         full = whole(self.n)
         if not (attributes or frame.read("shadows_changed")):
             frame.write("voxel_radiance", LatticeUpdate())
             return False
-        bias = float(self.config.inject_bias_voxels)
-        if isinstance(self.shading, FaceShading):
-            self.shading.inject(self.lattice, self.counters, frame.read("shadow_maps"), self.radiance,
-                                full[0], full[1], face_stride=self.n, bias_voxels=bias)
-        else:
-            self.shading.inject(self.lattice, self.counters, frame.read("shadow_maps"), self.radiance,
-                                full[0], full[1], bias_voxels=bias)
-        frame.write("voxel_radiance", LatticeUpdate((full,)))
+        shadows = frame.read("shadow_maps")
+        invalid = frame.read("shadow_invalidation")
+        if invalid.everything or full in attributes.boxes:
+            self._inject_box(shadows, full, None)
+            self.work["voxels_injected"] = self.n ** 3
+            frame.write("voxel_radiance", LatticeUpdate((full,)))
+            return True
+        region = invalidated_voxels(self.lattice, self.n, invalid, attributes.boxes)
+        self.work["voxels_injected"] = region.voxels if region else 0
+        if region is None:  # what moved lies outside the grid, and so does its shadow
+            frame.write("voxel_radiance", LatticeUpdate())
+            return False
+        self.region_mask.upload(region)
+        self._inject_box(shadows, region.box, region)
+        frame.write("voxel_radiance", LatticeUpdate((region.box,)))
         return True
 
+    def _inject_box(self, shadows: object, box: Box, region: Region | None) -> None:
+        """Inject the voxels of ``box`` (only those in ``region``'s mask, when given)."""
+        bias = float(self.config.inject_bias_voxels)
+
+        def prepare(prog: moderngl.ComputeShader) -> None:
+            self.region_mask.bind(prog, region is not None)
+
+        if isinstance(self.shading, FaceShading):
+            self.shading.inject(self.lattice, self.counters, shadows, self.radiance, box[0], box[1],
+                                face_stride=self.n, bias_voxels=bias, prepare=prepare)
+        else:
+            self.shading.inject(self.lattice, self.counters, shadows, self.radiance, box[0], box[1],
+                                bias_voxels=bias, prepare=prepare)
+
     def mipmap(self, frame: Frame) -> bool:
-        changed = bool(frame.read("voxel_radiance"))
+        """Re-filter only the texels above the changed level-0 box, level by level (a texel depends on its 8
+        children alone, so the rest of each level is already what a full pass would write)."""
+        radiance: LatticeUpdate = frame.read("voxel_radiance")
         frame.write("voxels", self)
-        if not changed:
+        if not radiance:
             return False
+        box = radiance.boxes[0]
+        for b in radiance.boxes[1:]:
+            box = box_union(box, b)
+        boxes = mip_boxes(box, self.levels)
+        self.work["mip_texels"] = sum(box_volume(b) for b in boxes) * (6 if self.faces else 1)
         prog = self.mipmap_program
-        for level in range(1, self.levels):
+        for level, (lo, hi) in enumerate(boxes, start=1):
             size = self.n >> level
-            box = tuple(size * b for b in FACE_BLOCKS) if self.faces else (size, size, size)
             self.radiance.bind_to_image(0, read=True, write=False, level=level - 1)
             self.radiance.bind_to_image(1, read=False, write=True, level=level)
-            set_uniforms(prog, u_box_min=(0, 0, 0), u_box_max=box, u_face_size=size)
-            prog.run(*((max(b, 4) + 3) // 4 for b in box))
+            # Faces: the same box in each of the six face blocks of the atlas.
+            offsets = [tuple(size * c for c in face_block(f)) for f in range(6)] if self.faces else [(0, 0, 0)]
+            for off in offsets:
+                set_uniforms(prog, u_box_min=tuple(a + o for a, o in zip(lo, off, strict=True)),
+                             u_box_max=tuple(a + o for a, o in zip(hi, off, strict=True)), u_face_size=size)
+                dispatch_box(prog, lo, hi)
             self.gpu.ctx.memory_barrier()
+        self._mip_directional(boxes)
+        return True
+
+    def _mip_directional(self, boxes: list[Box]) -> None:
+        """Crassin's six direction chains over the same boxes (directional level k holds global level k + 1)."""
         for index, tex in enumerate(self.directional):
             axis, positive = index // 2, int(index % 2 == 0)
-            for level in range(self.levels - 1):  # directional level k holds global level k + 1
-                size = self.n >> (level + 1)
+            for level, (lo, hi) in enumerate(boxes):
                 src = self.radiance if level == 0 else tex
                 src.bind_to_image(0, read=True, write=False, level=0 if level == 0 else level - 1)
                 tex.bind_to_image(1, read=False, write=True, level=level)
-                set_uniforms(self.aniso_program, u_box_min=(0, 0, 0), u_box_max=(size, size, size), u_axis=axis,
-                             u_positive=positive)
-                self.aniso_program.run(*((max(size, 4) + 3) // 4,) * 3)
+                set_uniforms(self.aniso_program, u_box_min=lo, u_box_max=hi, u_axis=axis, u_positive=positive)
+                dispatch_box(self.aniso_program, lo, hi)
                 self.gpu.ctx.memory_barrier()
-        return True
 
     # --- read-back for tests and tools ------------------------------------------------------------------
     def read_level(self, level: int) -> np.ndarray:
@@ -244,3 +283,14 @@ class DenseStructure(LatticeStructure):
 
     def read_accumulator(self, channel: int) -> np.ndarray:
         return self.accumulators.read_lattice_channel(channel)
+
+
+def disjoint(boxes: tuple[Box, ...]) -> list[Box]:
+    """The boxes' union as disjoint boxes (each later box less the earlier ones)."""
+    out: list[Box] = []
+    for box in boxes:
+        pieces = [box]
+        for done in out:
+            pieces = [p for q in pieces for p in box_difference(q, done)]
+        out.extend(pieces)
+    return out

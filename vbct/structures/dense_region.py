@@ -1,0 +1,108 @@
+"""The dense grid's changed region when objects move and lights do not (issue 12, item 1).
+
+The voxels to re-inject are those inside the moved objects' old and new boxes or their shadow volumes
+(``shadow_invalidation``, vbct/shadow_regions.py), tested per voxel centre -- not the volumes' bounding box,
+which for a sun prism is often most of the grid -- then dilated by one voxel: injection looks the shadow maps
+up one voxel along the normal (``inject_bias_voxels``) with a 3x3 PCF footprint, so a voxel whose centre is
+just outside a volume can still see the moved caster. The resolved boxes are added as they are.
+
+The mask lives in an r8ui image the injection shaders read (shaders/common/region_mask.glsl); only the
+region's bounding box is dispatched and uploaded, and voxels outside the mask return before any work.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from vbct.gl import Gpu
+from vbct.gpu_scene import set_uniforms
+from vbct.passes.voxelize import Lattice
+from vbct.shadow_regions import ShadowInvalidation
+from vbct.structures.lattice import Box, box_union, lattice_box
+
+IMAGE_UNIT_MASK = 6  # beside the injection shaders' 0..5 (at most 8 image uniforms per stage)
+
+
+@dataclass(frozen=True)
+class Region:
+    """Voxels to re-inject: a bounding box and the mask over it ([x, y, z] bool, the box's shape)."""
+
+    box: Box
+    mask: np.ndarray
+
+    @property
+    def voxels(self) -> int:
+        return int(self.mask.sum())
+
+
+def dilate(mask: np.ndarray, steps: int = 1) -> np.ndarray:
+    """Binary dilation by ``steps`` voxels (3x3x3 per step: Chebyshev distance), clipped to the array."""
+    out = mask.copy()
+    for _ in range(steps):
+        for axis in range(3):  # separable: one axis at a time gives the full 3x3x3 neighbourhood
+            grown = out.copy()
+            for shift in (-1, 1):
+                src = [slice(None)] * 3
+                dst = [slice(None)] * 3
+                src[axis] = slice(max(0, -shift), out.shape[axis] - max(0, shift))
+                dst[axis] = slice(max(0, shift), out.shape[axis] - max(0, -shift))
+                grown[tuple(dst)] |= out[tuple(src)]
+            out = grown
+    return out
+
+
+def voxel_centres(lattice: Lattice, box: Box) -> np.ndarray:
+    """World centres (float64) of the voxels of ``box``, in [x, y, z] order flattened (C order)."""
+    axes = [lattice.origin[a] + (np.arange(box[0][a], box[1][a]) + 0.5) * lattice.voxel_size for a in range(3)]
+    gx, gy, gz = np.meshgrid(*axes, indexing="ij")
+    return np.stack([gx.ravel(), gy.ravel(), gz.ravel()], axis=1)
+
+
+def invalidated_voxels(lattice: Lattice, n: int, inv: ShadowInvalidation, extra: tuple[Box, ...] = (),
+                       dilation: int = 1) -> Region | None:
+    """The voxels whose centres ``inv`` contains, dilated by ``dilation``, plus the ``extra`` boxes; None when
+    the region is empty. ``inv.everything`` is the caller's case (a whole rebuild)."""
+    candidates = [lattice_box(lattice, lo, hi, n, margin=dilation) for lo, hi in (*inv.boxes, *inv.bounds)]
+    candidates = [b for b in (*candidates, *extra) if all(h > lo for lo, h in zip(b[0], b[1], strict=True))]
+    if not candidates:
+        return None
+    box = candidates[0]
+    for b in candidates[1:]:
+        box = box_union(box, b)
+    shape = tuple(h - lo for lo, h in zip(box[0], box[1], strict=True))
+    mask = inv.contains(voxel_centres(lattice, box)).reshape(shape) if inv else np.zeros(shape, bool)
+    mask = dilate(mask, dilation)
+    for lo, hi in extra:
+        mask[tuple(slice(a - o, b - o) for a, b, o in zip(lo, hi, box[0], strict=True))] = True
+    return Region(box, mask) if mask.any() else None
+
+
+def mip_boxes(box: Box, levels: int) -> list[Box]:
+    """Per destination level 1..levels-1, the texels whose children lie in ``box`` at the level below."""
+    out: list[Box] = []
+    lo, hi = np.array(box[0]), np.array(box[1])
+    for _ in range(1, levels):
+        lo, hi = lo // 2, -(-hi // 2)
+        out.append((tuple(int(x) for x in lo), tuple(int(x) for x in hi)))  # type: ignore[arg-type]
+    return out
+
+
+class RegionMask:
+    """The r8ui mask image the injection shaders test (REGION_MASK); written over the region's box only."""
+
+    def __init__(self, gpu: Gpu, group: str, n: int) -> None:
+        self.texture = gpu.memory.texture3d(group, "region_mask", (n, n, n), 1, "u1")
+        self.region: Region | None = None
+
+    def upload(self, region: Region) -> None:
+        (x0, y0, z0), (x1, y1, z1) = region.box
+        data = np.ascontiguousarray(region.mask.astype(np.uint8).transpose(2, 1, 0))  # GL order: x fastest
+        self.texture.write(data.tobytes(), viewport=(x0, y0, z0, x1 - x0, y1 - y0, z1 - z0))
+        self.region = region
+
+    def bind(self, program: object, use: bool) -> None:
+        """Bind for ``program``; ``use`` False: the shader injects every voxel of its box (a full rebuild)."""
+        self.texture.bind_to_image(IMAGE_UNIT_MASK, read=True, write=False)
+        set_uniforms(program, u_use_region_mask=int(use))  # type: ignore[arg-type]
