@@ -5,8 +5,10 @@ default: six faces from level 0 up in one 3N x 2N x N atlas, vbct/passes/voxel_f
 
 Frame work, and only what the scene needs: the static geometry is voxelized once; each dynamic object's
 old contribution is subtracted exactly (integer sums) and its new one added, inside its bounding box only;
-resolve covers the changed boxes; injection and mipmapping rerun only when the shadow maps changed (a
-light or a shadow-casting object moved). A static scene does no voxel work after its first frame.
+resolve covers the changed boxes, each voxel once. Injection reruns everywhere on the first frame or when a
+light changed; when only objects moved, it covers the voxels of their old and new boxes and shadow volumes,
+tested per voxel (vbct/structures/dense_region.py), and the mips are re-filtered only above that region's box.
+A static scene does no voxel work after its first frame.
 """
 
 from __future__ import annotations
