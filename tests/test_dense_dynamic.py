@@ -2,7 +2,7 @@
 moves and no light does, the grid re-injects only the voxels of the moved object's old and new boxes and
 their shadow volumes (per voxel, dilated by one), re-mips only above them, leaves every other voxel as it
 was, and ends where a fresh build at the new pose does -- for the isotropic and the directional voxel model,
-under the sun alone and under the sun and a point light.
+under the sun alone and under the sun and a point light (and crassin's six direction chains).
 
 The region the counters are held to is computed here from the published ``shadow_invalidation`` (the
 volumes' own ``contains`` on voxel centres) with SciPy's dilation, not with the structure's code."""
@@ -19,7 +19,7 @@ from vbct.gl import Gpu
 from vbct.renderer import Renderer, RenderSettings
 from vbct.scene.builtin import atrium
 from vbct.scene.model import PointLight
-from vbct.structures.lattice import lattice_box, read_volume
+from vbct.structures.lattice import lattice_box, read_volume, unscaled_radiance
 
 N = 32
 T0, T1 = 0.0, 1.0  # atrium's mover moves by several voxels between these
@@ -57,8 +57,13 @@ def level0_stored(r: Renderer) -> np.ndarray:
 
 
 def levels(r: Renderer) -> list[np.ndarray]:
+    """Every mip level (directional: the six faces; crassin: then its six direction chains, as stored)."""
     s = r.structure
-    return [s.read_faces(k) if s.faces else s.read_level(k) for k in range(s.levels)]
+    out = [s.read_faces(k) if s.faces else s.read_level(k) for k in range(s.levels)]
+    for tex in s.directional:
+        out += [unscaled_radiance(read_volume(tex, ((N >> (k + 1)),) * 3, 4, "f2", k), s.radiance_scale)
+                for k in range(s.levels - 1)]
+    return out
 
 
 def reference_region(r: Renderer) -> np.ndarray:
@@ -88,7 +93,7 @@ def fresh(lights: str, model: str, gpu: Gpu, t: float):
         return accumulators(r), levels(r)
 
 
-@pytest.mark.parametrize("model", ["isotropic", "directional"])
+@pytest.mark.parametrize("model", ["isotropic", "directional", "crassin"])
 @pytest.mark.parametrize("lights", ["sun", "sun+point"])
 def test_moved_object_updates_only_its_region_and_matches_a_rebuild(gpu: Gpu, model: str, lights: str) -> None:
     want_acc, want_levels = fresh(lights, model, gpu, T1)
@@ -106,6 +111,9 @@ def test_moved_object_updates_only_its_region_and_matches_a_rebuild(gpu: Gpu, mo
     assert 0 < counts[6] <= 1.1 * allowed, (int(counts[6]), allowed)  # voxels injected
     assert 0 < counts[4] <= 1.1 * allowed, (int(counts[4]), allowed)  # voxels resolved
     assert allowed < 0.5 * N**3, allowed  # the region is a part of the grid: the bound means something
+    nz = np.argwhere(region)
+    bbox = int(np.prod(nz.max(axis=0) - nz.min(axis=0) + 1))
+    assert counts[6] < 0.75 * bbox, (int(counts[6]), bbox)  # per voxel, not the volumes' bounding box
     assert np.array_equal(got_acc, want_acc)  # integer sums: bit-exact
     exact = total = 0
     for k, (got, want) in enumerate(zip(got_levels, want_levels, strict=True)):
