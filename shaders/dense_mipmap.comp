@@ -6,8 +6,7 @@
 // then the 4 pairs across it are averaged, so a wall seen face-on stays opaque at every level instead of
 // fading to 2^-k.
 // FACES (directional voxels, common/voxel_faces.glsl): all six faces of the atlas at once, each from its own
-// face block one level finer. Face +x holds what leaves towards +x, seen from the +x side: the child at larger
-// x is in front. Then the 4 pairs across are averaged (the same rule as ANISOTROPIC, from level 0 up).
+// face block one level finer, by face_downsample (the same rule as ANISOTROPIC, from level 0 up).
 #ifdef FACES
 #include "common/voxel_faces.glsl"
 #endif
@@ -29,18 +28,9 @@ void main() {
     ivec3 s = d * 2;
 #if defined(FACES)
     int f = d.x / u_face_size + 3 * (d.y / u_face_size);
-    int axis = face_axis(f);
-    ivec3 along = ivec3(0); along[axis] = 1;
-    ivec3 u = ivec3(0); u[(axis + 1) % 3] = 1;
-    ivec3 v = ivec3(0); v[(axis + 2) % 3] = 1;
-    vec4 sum = vec4(0.0);
-    for (int i = 0; i < 4; ++i) {
-        ivec3 base = s + u * (i & 1) + v * (i >> 1);
-        vec4 lo = imageLoad(u_src, base), hi = imageLoad(u_src, base + along);
-        vec4 front = face_sign(f) > 0.0 ? hi : lo, back = face_sign(f) > 0.0 ? lo : hi;
-        sum += vec4(front.rgb + (1.0 - front.a) * back.rgb, front.a + (1.0 - front.a) * back.a);
-    }
-    imageStore(u_dst, d, sum * 0.25);
+    vec4 children[8];
+    for (int i = 0; i < 8; ++i) children[i] = imageLoad(u_src, s + ivec3(i & 1, (i >> 1) & 1, i >> 2));
+    imageStore(u_dst, d, face_downsample(f, children));
 #elif defined(ANISOTROPIC)
     ivec3 along = ivec3(0); along[u_axis] = 1;
     ivec3 u = ivec3(0); u[(u_axis + 1) % 3] = 1;

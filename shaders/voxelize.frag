@@ -35,6 +35,12 @@ uniform uint u_capacity;
 layout(std430, binding = 2) writeonly buffer FragmentList { uvec4 fragments[]; };
 #endif
 
+// Whether voxel v lies outside the clip box grown by `ring` voxels. The 1e-4 guards the box's boundary voxels
+// against rounding (the clip itself happened before raster).
+bool outside_clip(ivec3 v, float ring) {
+    return any(lessThan(vec3(v) + 1.0, u_clip_min - ring + 1e-4)) || any(greaterThan(vec3(v), u_clip_max + ring - 1e-4));
+}
+
 #if defined(VOXELIZE_ACCUMULATE) && defined(ACC_DIRECTIONAL)
 vec3 frag_normal;  // the fragment's unit normal (the directional sums need it unquantised, see face_sums)
 
@@ -46,12 +52,16 @@ vec3 frag_normal;  // the fragment's unit normal (the directional sums need it u
 // of a wall thinner than a voxel is never stored in a voxel reaching through to the dark side, where a cone
 // there would read it. The neighbour gets the albedo (its own weight) but no coverage: the opacity stays the
 // covered voxels' (the light is emitted in front of the surface, absorbed at it).
+// A write lands only in the clip box, by the voxel it writes (`target`), not the fragment's: a box re-voxelized
+// from cleared sums (the clipmap) then gets exactly what a whole-level voxelization gives it, the faces that
+// fragments just outside the box store in it included (they are rasterized: exact_clip culls 2 voxels out).
 void face_sums(ivec3 voxel, vec3 point, vec3 n, uint weight, uvec3 albedo, uvec3 emission) {
     ivec3 target = voxel;
     if (dot(n, vec3(voxel) + 0.5 - point) < 0.0) {
         target += ivec3(sign(n) * vec3(greaterThanEqual(abs(n), vec3(0.38))));
         if (any(lessThan(target, ivec3(0))) || any(greaterThanEqual(target, u_lattice_dims))) target = voxel;
     }
+    if (outside_clip(target, 0.0)) return;
     ivec3 t = storage_texel(target);
     acc_add(ACC_ALBEDO_R, t, amount(albedo.r * weight));
     acc_add(ACC_ALBEDO_G, t, amount(albedo.g * weight));
@@ -80,16 +90,19 @@ ivec3 from_projection(ivec3 q, int axis) {
 
 void emit(ivec3 voxel, uvec3 albedo, uvec3 normal, uvec3 emission, uint weight, uint two_sided) {
     if (any(lessThan(voxel, ivec3(0))) || any(greaterThanEqual(voxel, u_lattice_dims))) return;
-    // Guard the clip box's boundary voxels against rounding (the clip itself happened before raster).
-    if (any(lessThan(vec3(voxel) + 1.0, u_clip_min + 1e-4)) || any(greaterThan(vec3(voxel), u_clip_max - 1e-4)))
-        return;
-    atomicAdd(counters[0], 1u);
 #if defined(VOXELIZE_ACCUMULATE) && defined(ACC_DIRECTIONAL)
-    ivec3 t = storage_texel(voxel);
-    acc_add(ACC_WEIGHT, t, amount(weight));
+    // A fragment one voxel outside the clip box may still store its faces in the box (face_sums).
+    if (outside_clip(voxel, 1.0)) return;
+    if (!outside_clip(voxel, 0.0)) {
+        atomicAdd(counters[0], 1u);
+        acc_add(ACC_WEIGHT, storage_texel(voxel), amount(weight));
+    }
     face_sums(voxel, g_lattice, frag_normal, weight, albedo, emission);
     if (two_sided != 0u) face_sums(voxel, g_lattice, -frag_normal, weight, albedo, emission);  // both ways
-#elif defined(VOXELIZE_ACCUMULATE)
+#else
+    if (outside_clip(voxel, 0.0)) return;
+    atomicAdd(counters[0], 1u);
+#if defined(VOXELIZE_ACCUMULATE)
     ivec3 t = storage_texel(voxel);
     acc_add(ACC_ALBEDO_R, t, amount(albedo.r * weight));
     acc_add(ACC_ALBEDO_G, t, amount(albedo.g * weight));
@@ -112,6 +125,7 @@ void emit(ivec3 voxel, uvec3 albedo, uvec3 normal, uvec3 emission, uint weight, 
                              albedo.r | (albedo.g << 8) | (albedo.b << 16) | ((weight | (two_sided << 3)) << 24),
                              normal.x | (normal.y << 8) | (normal.z << 16),
                              emission.r | (emission.g << 8) | (emission.b << 16));
+#endif
 #endif
 }
 

@@ -117,3 +117,18 @@ def sealed_room(yaw_deg: float = 0.0) -> Scene:
                  camera=Camera(eye=t.vec((0.0, 1.6, 1.6)), target=t.vec((0.0, 1.0, -r)), fov_y_deg=90.0,
                                near=0.05, far=40.0),
                  sun=SunLight(sun, intensity=SUN_IRRADIANCE), ambient=(0.0, 0.0, 0.0))
+
+
+def clipmap_extent_holding(scene: Scene, lo: np.ndarray, hi: np.ndarray, n: int, band_voxels: float = 2.0) -> float:
+    """The clipmap's finest extent whose level 0 holds the box [lo, hi] from the scene's camera: level 0 is
+    read up to half a texel inside its faces, less the blend band, and its window snaps to 2 voxels; so the
+    camera's max-axis reach to the box's corners must stay within (N/2 - 0.5 - band - 2) voxels."""
+    reach = float(np.abs(box_corners(np.asarray(lo), np.asarray(hi)) - np.asarray(scene.camera.eye)).max())
+    return n * reach / (n / 2 - 0.5 - band_voxels - 2.0)
+
+
+def room_bounds(yaw_deg: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
+    """The sealed room's outer box (walls and roof included), turned: the world box of its corners."""
+    r, w = ROOM_HALF + ROOM_WALL, ROOM_WALL
+    corners = box_corners(np.array([-r, 0.0, -r]), np.array([r, ROOM_HEIGHT + w, r])) @ yaw_matrix(yaw_deg).T
+    return corners.min(axis=0), corners.max(axis=0)

@@ -37,10 +37,11 @@ def _raw(tex) -> np.ndarray:
     return np.frombuffer(tex.read(), np.float32).reshape(h, w, 4).copy()
 
 
-def _indirect(gpu: Gpu, scene: Scene, model: str) -> tuple[np.ndarray, np.ndarray, float]:
+def _indirect(gpu: Gpu, scene: Scene, model: str, structure: str = "dense",
+              **options: object) -> tuple[np.ndarray, np.ndarray, float]:
     """(indirect diffuse rgb mean per pixel, world positions (xyz, drawn), voxel size), GL row order."""
-    s = RenderSettings.create(width=SIZE, height=SIZE, structure="dense", voxels=N, voxel_model=model,
-                              terms=("diffuse",))
+    s = RenderSettings.create(width=SIZE, height=SIZE, structure=structure, voxels=N, voxel_model=model,
+                              terms=("diffuse",), **options)
     with Renderer(scene, s, gpu=gpu) as r:
         r.render(0.0)
         conetrace = next(p for p in r.passes if p.name == "conetrace")
@@ -49,8 +50,9 @@ def _indirect(gpu: Gpu, scene: Scene, model: str) -> tuple[np.ndarray, np.ndarra
                 r.structure.voxel_size())
 
 
-def wall_leak(gpu: Gpu, kind: str, yaw: float, model: str = "directional") -> float:
-    e, pos, voxel = _indirect(gpu, thin_wall(N, kind, yaw), model)
+def wall_leak(gpu: Gpu, kind: str, yaw: float, model: str = "directional", structure: str = "dense",
+              **options: object) -> float:
+    e, pos, voxel = _indirect(gpu, thin_wall(N, kind, yaw), model, structure, **options)
     local = pos[..., :3] @ yaw_matrix(yaw)  # back to the unturned frame
     floor = (pos[..., 3] > 0) & (np.abs(local[..., 1]) < 1e-3) & (np.abs(local[..., 2]) <= 3.0)
     x = local[..., 0]
@@ -60,8 +62,9 @@ def wall_leak(gpu: Gpu, kind: str, yaw: float, model: str = "directional") -> fl
     return float(e[far].mean() / e[lit].mean())
 
 
-def room_leak(gpu: Gpu, yaw: float, model: str = "directional") -> float:
-    e, pos, _ = _indirect(gpu, sealed_room(yaw), model)
+def room_leak(gpu: Gpu, yaw: float, model: str = "directional", structure: str = "dense",
+              **options: object) -> float:
+    e, pos, _ = _indirect(gpu, sealed_room(yaw), model, structure, **options)
     drawn = pos[..., 3] > 0
     assert drawn.all()  # every pixel sees an interior surface
     return float(e[drawn].mean() / (SUN_IRRADIANCE * np.sqrt(0.5) / np.pi))

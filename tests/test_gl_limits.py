@@ -31,6 +31,7 @@ RENDER_CONFIGS: list[dict[str, object]] = [
     {"structure": "dense", "voxels": 16, "view": "voxels"},
     {"structure": "clipmap", "voxels": 16, "levels": 2}, {"structure": "clipmap", "voxels": 16, "levels": 2,
                                                           "clipmap_update": "full"},
+    {"structure": "clipmap", "voxels": 16, "levels": 2, "voxel_model": "directional"},
     {"structure": "svo", "voxels": 16}, {"structure": "svo", "voxels": 16, "svo_traversal": "topdown"},
 ]
 

@@ -322,7 +322,8 @@ def _v(stages: tuple[str, ...], aliases: dict[str, str] | None = None, **defines
 # Structure name -> (sampler GLSL, the define sets its glsl_defines() can return).
 _STRUCTURE_SAMPLERS: dict[str, tuple[str, list[dict[str, object]]]] = {
     "dense": ("structures/dense.glsl", [{}, {"DENSE_ANISOTROPIC": 1}, {"DENSE_FACES": 1}]),
-    "clipmap": ("structures/clipmap.glsl", [{"CLIP_LEVELS": n} for n in range(1, 9)]),  # clipmap.MAX_LEVELS
+    "clipmap": ("structures/clipmap.glsl", [{"CLIP_LEVELS": n, **faces} for n in range(1, 9)  # MAX_LEVELS
+                                            for faces in ({}, {"CLIP_FACES": 1})]),
     "svo": ("structures/svo.glsl", [{}, {"SVO_TOPDOWN": 1}]),
 }
 
@@ -362,8 +363,9 @@ def _variants() -> Iterator[Variant]:
     yield _v(("voxel_inject.comp",), HAS_EMISSION=1, REGION_MASK=1)
     yield _v(("dense_mipmap.comp",))
     yield _v(("dense_mipmap.comp",), ANISOTROPIC=1)
-    yield _v(("clipmap_atlas.comp",))
-    yield _v(("clipmap_downsample.comp",))
+    for faces in ({}, {"FACES": 1}):  # isotropic and directional clipmap levels
+        yield _v(("clipmap_atlas.comp",), **faces)
+        yield _v(("clipmap_downsample.comp",), **faces)
     for name in ("svo_flag.comp", "svo_parent.comp", "svo_neighbours.comp", "svo_inject.comp",
                  "svo_mipmap_insert.comp", "svo_brick.comp", "svo_leaf_values.comp"):
         yield _v((name,))

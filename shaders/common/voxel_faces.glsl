@@ -13,3 +13,34 @@ float face_sign(int f) { return (f & 1) == 0 ? 1.0 : -1.0; }
 
 // The face a cone travelling along d sees on `axis`: the one whose outward normal opposes d.
 int face_seen(int axis, float d) { return 2 * axis + (d >= 0.0 ? 1 : 0); }
+
+// The faces and weights a cone sees, fixed per cone: face blocks (atlas block units) on x, y, z and the
+// squared direction components, normalised.
+struct FaceCone { vec3 weights; vec2 block_x; vec2 block_y; vec2 block_z; };
+
+FaceCone face_cone(vec3 direction) {
+    FaceCone c;
+    vec3 w = direction * direction;
+    c.weights = w / max(w.x + w.y + w.z, 1e-12);
+    c.block_x = vec2(face_block(face_seen(0, direction.x)).xy);
+    c.block_y = vec2(face_block(face_seen(1, direction.y)).xy);
+    c.block_z = vec2(face_block(face_seen(2, direction.z)).xy);
+    return c;
+}
+
+// 2x downsample of face f from its 8 children (child i at offset (i & 1, (i >> 1) & 1, i >> 2)): along the
+// face's axis the two children are composited front to back -- face +x holds what leaves towards +x, seen
+// from the +x side, so the child at larger x is in front -- then the 4 pairs across are averaged. The one rule
+// of the dense mips (dense_mipmap.comp) and the clipmap's inner regions (clipmap_downsample.comp).
+vec4 face_downsample(int f, vec4 children[8]) {
+    int axis = face_axis(f);
+    int along = 1 << axis, u = 1 << ((axis + 1) % 3), v = 1 << ((axis + 2) % 3);
+    vec4 sum = vec4(0.0);
+    for (int i = 0; i < 4; ++i) {
+        int base = u * (i & 1) + v * (i >> 1);
+        vec4 lo = children[base], hi = children[base + along];
+        vec4 front = face_sign(f) > 0.0 ? hi : lo, back = face_sign(f) > 0.0 ? lo : hi;
+        sum += vec4(front.rgb + (1.0 - front.a) * back.rgb, front.a + (1.0 - front.a) * back.a);
+    }
+    return sum * 0.25;
+}

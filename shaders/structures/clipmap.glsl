@@ -17,18 +17,44 @@ uniform float u_clip_n;                   // voxels per level side
 uniform float u_clip_band;                // blend band width in voxels of the level
 uniform sampler3D u_clip_atlas;           // all levels: level k's (N+2)^3 block at z = k (N+2), wrap borders
 
+// CLIP_FACES: directional voxels (common/voxel_faces.glsl). The atlas holds each level's six faces, face f's
+// (N+2)^3 block at (f % 3, f / 3, k) blocks: 3 (N+2) x 2 (N+2) x CLIP_LEVELS (N+2). A sample reads the three
+// faces the cone looks at, weighted by d_x^2, d_y^2, d_z^2 (fixed per cone); each block's wrap border keeps
+// the trilinear taps inside its face, so no clamp is needed.
+#ifdef CLIP_FACES
+#include "common/voxel_faces.glsl"
+struct TraceState { FaceCone faces; };
+
+void initTraceState(inout TraceState s, vec3 origin, vec3 direction) { s.faces = face_cone(direction); }
+#else
 struct TraceState { int unused; };  // level choice is cheap from the diameter (see sampleVoxels)
 
 void initTraceState(inout TraceState s, vec3 origin, vec3 direction) { s.unused = 0; }
+#endif
 
-// Trilinear sample of level k from the atlas: the toroidal texel coordinate (wrapped into [0, N)) plus the
-// one-texel border, so the filter's taps at the seam read the wrapped neighbours.
-vec4 clipFetch(int k, vec3 p) {
+// Level k's atlas texel coordinate of p: the toroidal texel coordinate (wrapped into [0, N)) plus the
+// one-texel border, so the filter's taps at the seam read the wrapped neighbours; z includes the level's block.
+vec3 clipTexel(int k, vec3 p) {
     float extent = u_clip_n * u_clip_voxel0 * exp2(float(k));
     vec3 t = fract((p - u_clip_origin[k]) / extent + u_clip_wrap[k]) * u_clip_n + 1.0;
     t.z += float(k) * (u_clip_n + 2.0);
+    return t;
+}
+
+// Trilinear sample of level k from the atlas.
+vec4 clipFetch(TraceState s, int k, vec3 p) {
+    vec3 t = clipTexel(k, p);
+#ifdef CLIP_FACES
+    float b = u_clip_n + 2.0;
+    vec3 size = vec3(FACE_ATLAS_BLOCKS * b, float(CLIP_LEVELS) * b);
+    vec4 x = textureLod(u_clip_atlas, (t + vec3(s.faces.block_x * b, 0.0)) / size, 0.0);
+    vec4 y = textureLod(u_clip_atlas, (t + vec3(s.faces.block_y * b, 0.0)) / size, 0.0);
+    vec4 z = textureLod(u_clip_atlas, (t + vec3(s.faces.block_z * b, 0.0)) / size, 0.0);
+    return s.faces.weights.x * x + s.faces.weights.y * y + s.faces.weights.z * z;
+#else
     return textureLod(u_clip_atlas, t / vec3(u_clip_n + 2.0, u_clip_n + 2.0, float(CLIP_LEVELS) * (u_clip_n + 2.0)),
                       0.0);
+#endif
 }
 
 // The finest level (fractional inside a blend band) holding p, searching from level `first`;
@@ -60,7 +86,7 @@ vec4 sampleVoxels(inout TraceState s, vec3 worldPos, float diameter) {
     float lod = min(max(lod_d, lod_p), top);
     int k = int(floor(lod));
     float f = lod - float(k);
-    vec4 a = clipFetch(k, worldPos);
-    if (f > 0.0 && k + 1 < CLIP_LEVELS) a = mix(a, clipFetch(k + 1, worldPos), f);
+    vec4 a = clipFetch(s, k, worldPos);
+    if (f > 0.0 && k + 1 < CLIP_LEVELS) a = mix(a, clipFetch(s, k + 1, worldPos), f);
     return a * fade;
 }

@@ -19,15 +19,11 @@ uniform sampler3D u_dense_dir[6];
 
 #ifdef DENSE_FACES
 #include "common/voxel_faces.glsl"
-struct TraceState { vec3 direction; vec3 weights; vec2 block_x; vec2 block_y; vec2 block_z; };
+struct TraceState { vec3 direction; FaceCone faces; };
 
 void initTraceState(inout TraceState s, vec3 origin, vec3 direction) {
     s.direction = direction;
-    vec3 w = direction * direction;
-    s.weights = w / max(w.x + w.y + w.z, 1e-12);
-    s.block_x = vec2(face_block(face_seen(0, direction.x)).xy);
-    s.block_y = vec2(face_block(face_seen(1, direction.y)).xy);
-    s.block_z = vec2(face_block(face_seen(2, direction.z)).xy);
+    s.faces = face_cone(direction);
 }
 
 vec4 sampleFaces(TraceState s, vec3 uvw, float lod) {
@@ -37,15 +33,15 @@ vec4 sampleFaces(TraceState s, vec3 uvw, float lod) {
     lod = round(lod);
     float half_texel = 0.5 * exp2(lod) * u_dense_voxel / u_dense_extent;
     vec3 c = clamp(uvw, vec3(half_texel), vec3(1.0 - half_texel));
-    vec4 x = textureLod(u_dense_radiance, vec3((s.block_x + c.xy) / FACE_ATLAS_BLOCKS, c.z), lod);
-    vec4 y = textureLod(u_dense_radiance, vec3((s.block_y + c.xy) / FACE_ATLAS_BLOCKS, c.z), lod);
-    vec4 z = textureLod(u_dense_radiance, vec3((s.block_z + c.xy) / FACE_ATLAS_BLOCKS, c.z), lod);
+    vec4 x = textureLod(u_dense_radiance, vec3((s.faces.block_x + c.xy) / FACE_ATLAS_BLOCKS, c.z), lod);
+    vec4 y = textureLod(u_dense_radiance, vec3((s.faces.block_y + c.xy) / FACE_ATLAS_BLOCKS, c.z), lod);
+    vec4 z = textureLod(u_dense_radiance, vec3((s.faces.block_z + c.xy) / FACE_ATLAS_BLOCKS, c.z), lod);
     // Outside the volume there is no light: the radiance is zero there. The opacity keeps the clamped edge
     // (as Crassin's mips do: a wall on the bounds fills the outermost coarse texels, and a cone stepping past
     // it must still stop: closed-box AO 0.24 with a zero border, 0.04 with the edge). A clamped edge's light
     // showed a whole coarse face to cones that had already left the volume: the far side of a thin two-sided
     // quad read its lit side in the whole-volume texel (9.7 % of the lit side's indirect, 2.1 % without).
-    vec4 v = s.weights.x * x + s.weights.y * y + s.weights.z * z;
+    vec4 v = s.faces.weights.x * x + s.faces.weights.y * y + s.faces.weights.z * z;
     bool inside = all(greaterThanEqual(uvw, vec3(0.0))) && all(lessThanEqual(uvw, vec3(1.0)));
     return vec4(inside ? v.rgb : vec3(0.0), v.a);
 }

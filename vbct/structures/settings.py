@@ -40,19 +40,17 @@ class LatticeSettings(Options):
 
 
 @dataclass
-class DenseSettings(LatticeSettings):
-    voxels: int = option(128, "lattice resolution N (N^3 voxels; the SVO's leaves, one clipmap level)",
-                         lo=8, hi=512, power_of_two=True, why="the dense grid's mip chain")
+class ModelledLatticeSettings(LatticeSettings):
+    """A lattice structure with a choice of voxel model (dense, clipmap): the coverage then defaults by model."""
+
     coverage: str | None = option(None, "voxel coverage of the voxelizer (default: conservative for --voxel-model "
                                   "directional, msaa otherwise)", choices=COVERAGES)
-    voxel_model: str = option("directional", "dense: what a voxel stores -- one radiance (isotropic, the thesis), "
-                              "six directions above level 0 (crassin) or six faces from level 0 (directional)",
-                              choices=VOXEL_MODELS)
-    anisotropic: bool = option(False, "deprecated: the same as --voxel-model crassin (and wins over it)")
+    voxel_model: str = option("directional", "what a voxel stores -- one radiance (isotropic, the thesis), six "
+                              "directions above level 0 (crassin, dense only) or six faces from level 0 "
+                              "(directional)", choices=VOXEL_MODELS)
 
     def model(self) -> str:
-        """The voxel model in effect (the deprecated ``anisotropic`` flag means crassin)."""
-        return "crassin" if self.anisotropic else self.voxel_model
+        return self.voxel_model
 
     def coverage_used(self) -> str:
         """The coverage in effect: directional voxels default to conservative coverage, since msaa leaves 48 %
@@ -63,9 +61,24 @@ class DenseSettings(LatticeSettings):
 
 
 @dataclass
-class ClipmapSettings(LatticeSettings):
+class DenseSettings(ModelledLatticeSettings):
+    voxels: int = option(128, "lattice resolution N (N^3 voxels; the SVO's leaves, one clipmap level)",
+                         lo=8, hi=512, power_of_two=True, why="the dense grid's mip chain")
+    anisotropic: bool = option(False, "deprecated: the same as --voxel-model crassin (and wins over it)")
+
+    def model(self) -> str:
+        """The voxel model in effect (the deprecated ``anisotropic`` flag means crassin)."""
+        return "crassin" if self.anisotropic else self.voxel_model
+
+
+@dataclass
+class ClipmapSettings(ModelledLatticeSettings):
     voxels: int = option(128, "lattice resolution N (N^3 voxels; the SVO's leaves, one clipmap level)",
                          lo=16, hi=512, power_of_two=True, why="a clipmap level")
+    # Isotropic until the clipmap's directional voxels pass the leak tests (issue 11); crassin is dense-only.
+    voxel_model: str = option("isotropic", "what a voxel stores -- one radiance (isotropic, the thesis), six "
+                              "directions above level 0 (crassin, dense only) or six faces from level 0 "
+                              "(directional)", choices=VOXEL_MODELS)
     levels: int = option(6, "clipmap levels", lo=1, hi=8)
     update: str = option("incremental", "clipmap update: re-voxelize what a move exposes, or everything",
                          choices=("full", "incremental"), flag="--clipmap-update")

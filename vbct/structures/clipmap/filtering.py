@@ -25,8 +25,9 @@ from vbct.structures.lattice import Box, box_volume
 class LevelFilter:
     def __init__(self, gpu: Gpu, geometry: LevelGeometry, storage: LevelStorage, structure: Any) -> None:
         self.gpu, self.geo, self.store, self.structure = gpu, geometry, storage, structure
-        self.downsample = gpu.shaders.compute("clipmap_downsample.comp")
-        self.atlas_program = gpu.shaders.compute("clipmap_atlas.comp")
+        defines = {"FACES": 1} if storage.faces else None
+        self.downsample = gpu.shaders.compute("clipmap_downsample.comp", defines)
+        self.atlas_program = gpu.shaders.compute("clipmap_atlas.comp", defines)
         self.filtered: list[int] = [0] * geometry.levels  # voxels filtered per level this frame (stats)
 
     def filter(self, frame: Frame) -> bool:
@@ -41,8 +42,7 @@ class LevelFilter:
             assert inner is not None and fine is not None and own is not None
             todo = downsample_boxes(changed, list(injected.levels[k]), fine, own, inner)
             if todo:
-                self.store.radiance[k - 1].bind_to_image(0, read=True, write=False)
-                self.store.radiance[k].bind_to_image(1, read=False, write=True)
+                self._bind_levels(k)
                 for b in todo:
                     # The shader needs global indices only mod N (N a power of two: (2g + c) mod N depends on
                     # g mod N alone); the int64 index itself may be past int32 far from the world origin.
@@ -57,6 +57,15 @@ class LevelFilter:
                                                      for k in range(levels))))
         return any(filtered)
 
+    def _bind_levels(self, k: int) -> None:
+        """Level k-1 as the downsample's source and level k as its target (faces: both in the atlas)."""
+        if self.store.faces:
+            self.store.atlas.bind_to_image(0, read=True, write=True)
+            set_uniforms(self.downsample, u_src_z=(k - 1) * self.store.block, u_dst_z=k * self.store.block)
+        else:
+            self.store.radiance[k - 1].bind_to_image(0, read=True, write=False)
+            self.store.radiance[k].bind_to_image(1, read=False, write=True)
+
     def borders(self, frame: Frame) -> bool:
         """Copy what changed this frame (injected or filtered boxes) into the sampling atlas; the clipmap is
         then complete and published as ``voxels``."""
@@ -66,12 +75,16 @@ class LevelFilter:
         for k, boxes in enumerate(changed.levels):
             if not boxes:
                 continue
-            self.store.radiance[k].bind_to_image(0, read=True, write=False)
-            self.store.atlas.bind_to_image(1, read=False, write=True)
+            faces = self.store.faces
+            if faces:  # the atlas is the storage: only the wrap borders are copied, within it
+                self.store.atlas.bind_to_image(0, read=True, write=True)
+            else:
+                self.store.radiance[k].bind_to_image(0, read=True, write=False)
+                self.store.atlas.bind_to_image(1, read=False, write=True)
             lattice = self.geo.lattice(k)
             for lattice_box in boxes:
                 for lo, hi in lattice.storage_boxes(*lattice_box):
-                    for a0, a1 in atlas_boxes(lo, hi, n):
+                    for a0, a1 in atlas_boxes(lo, hi, n, borders_only=faces):
                         set_uniforms(prog, u_n=n, u_block_z=k * (n + 2), u_atlas_min=a0, u_atlas_max=a1)
                         prog.run(*(-(-(b - a) // 4) for a, b in zip(a0, a1, strict=True)))
                         ran = True

@@ -96,9 +96,10 @@ def downsample_boxes(changed: list[Box], own_injected: list[Box], fine: np.ndarr
     return todo
 
 
-def atlas_boxes(lo: tuple[int, int, int], hi: tuple[int, int, int], n: int) -> list[Box]:
+def atlas_boxes(lo: tuple[int, int, int], hi: tuple[int, int, int], n: int, borders_only: bool = False) -> list[Box]:
     """Atlas texels (block coordinates 0..N+1) fed by the storage box [lo, hi): atlas t holds storage
-    (t - 1) mod N, so the box itself lands at +1, and storage texel 0 / N-1 also feed the borders N+1 / 0."""
+    (t - 1) mod N, so the box itself lands at +1, and storage texel 0 / N-1 also feed the borders N+1 / 0.
+    ``borders_only``: without the box itself (directional voxels write it in place)."""
     per_axis = []
     for a in range(3):
         ranges = [(lo[a] + 1, hi[a] + 1)]
@@ -107,4 +108,5 @@ def atlas_boxes(lo: tuple[int, int, int], hi: tuple[int, int, int], n: int) -> l
         if hi[a] == n:
             ranges.append((0, 1))
         per_axis.append(ranges)
-    return [((x[0], y[0], z[0]), (x[1], y[1], z[1])) for x in per_axis[0] for y in per_axis[1] for z in per_axis[2]]
+    boxes = [((x[0], y[0], z[0]), (x[1], y[1], z[1])) for x in per_axis[0] for y in per_axis[1] for z in per_axis[2]]
+    return boxes[1:] if borders_only else boxes  # the first is the box itself (each axis's first range)

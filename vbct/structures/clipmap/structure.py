@@ -8,6 +8,7 @@ from typing import Any
 import moderngl
 import numpy as np
 
+from vbct.errors import VbctError
 from vbct.gl import Gpu
 from vbct.gpu_scene import GpuScene, set_uniforms
 from vbct.passes.base import RenderPass
@@ -31,9 +32,15 @@ class ClipmapStructure(VoxelStructure):
         self.n, self.levels, self.mode = int(cfg.voxels), int(cfg.levels), str(cfg.update)
         self.geometry = LevelGeometry(scene.scene, self.n, self.levels, cfg.extent, cfg.anchor)
         self.band = float(cfg.blend_voxels)
-        self.store = LevelStorage(gpu, scene, self.name, self.n, self.levels, cfg.coverage)
+        self.model, self.coverage = str(cfg.model()), str(cfg.coverage_used())
+        if self.model not in ("isotropic", "directional"):
+            raise VbctError(f"clipmap: --voxel-model {self.model} is not supported (isotropic or directional; "
+                            f"crassin is dense only)")
+        self.faces = self.model == "directional"
+        self.store = LevelStorage(gpu, scene, self.name, self.n, self.levels, self.coverage, faces=self.faces)
         self.radiance_scale = self.store.radiance_scale
-        self.updater = ClipmapUpdater(scene, self.geometry, self.store, Voxelizer(gpu, scene, cfg.coverage),
+        voxelizer = Voxelizer(gpu, scene, self.coverage, directional=self.faces)
+        self.updater = ClipmapUpdater(scene, self.geometry, self.store, voxelizer,
                                       self.mode, float(cfg.inject_bias_voxels))
         self.filters = LevelFilter(gpu, self.geometry, self.store, self)
 
@@ -87,7 +94,7 @@ class ClipmapStructure(VoxelStructure):
                 StructurePass(self, "borders", f.borders, reads=("voxel_levels",), writes=("voxels",))]
 
     def glsl_defines(self) -> dict[str, object]:
-        return {"CLIP_LEVELS": self.levels}
+        return {"CLIP_LEVELS": self.levels, **({"CLIP_FACES": 1} if self.faces else {})}
 
     def bind(self, program: moderngl.Program | moderngl.ComputeShader, units: Units,
              origin: np.ndarray | None = None) -> None:
@@ -121,8 +128,10 @@ class ClipmapStructure(VoxelStructure):
                            "fragments": int(counts[k, 0]), "fs_invocations": int(counts[k, 1]),
                            "voxels_resolved": int(counts[k, 4]), "voxels_injected": int(counts[k, 6]),
                            "voxels_filtered": int(self.filters.filtered[k]), "empty": bool(self.updater.empty[k])})
-        return {"voxels": self.n, "levels": self.levels, "update": self.mode, "coverage": self.config.coverage,
-                "voxel_size": self.voxel_size(), "storage": "toroidal RGBA16F texture per level + wrap-bordered atlas",
+        storage = ("wrap-bordered RGBA16F face atlas (6 faces per level, toroidal)" if self.faces else
+                   "toroidal RGBA16F texture per level + wrap-bordered atlas")
+        return {"voxels": self.n, "levels": self.levels, "update": self.mode, "coverage": self.coverage,
+                "voxel_model": self.model, "voxel_size": self.voxel_size(), "storage": storage,
                 "updated_voxels": int(counts[:, 4].sum()), "per_level": levels}
 
     # --- read-back for tests and tools (lattice order) -------------------------------------------------
@@ -139,6 +148,11 @@ class ClipmapStructure(VoxelStructure):
         """Level k radiance as (N, N, N, 4) [x, y, z] in lattice order; unscaled float32 unless ``raw`` (fp16
         as stored, scaled)."""
         return self.store.read_level(k, self._wrap(k), raw)
+
+    def read_faces(self, k: int, raw: bool = False) -> np.ndarray:
+        """Directional voxels: level k as (6, N, N, N, 4) [face, x, y, z] in lattice order, face f = +x -x +y -y
+        +z -z."""
+        return self.store.read_faces(k, self._wrap(k), raw)
 
     def read_attribute(self, k: int, which: str = "albedo") -> np.ndarray:
         return self.store.read_attribute(k, self._wrap(k), which)

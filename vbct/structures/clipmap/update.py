@@ -121,8 +121,7 @@ class ClipmapUpdater:
         shadows: Any = frame.read("shadow_maps")
         for k in range(self.geo.levels):
             for box in todo[k]:
-                self.store.shading[k].inject(self.geo.lattice(k), self.store.counters[k], shadows,
-                                             self.store.radiance[k], box[0], box[1], bias_voxels=self.bias_voxels)
+                self.store.inject(k, self.geo.lattice(k), self.store.counters[k], shadows, box, self.bias_voxels)
                 self.counters_dirty[k] = True
         injected = LevelBoxes(tuple(tuple(boxes) for boxes in todo))
         frame.write("voxel_radiance", injected)
