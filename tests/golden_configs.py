@@ -13,7 +13,10 @@ SCENES = ("cornell", "atrium")
 # name -> RenderSettings keyword arguments (beyond size)
 # The dense entries before directional voxels became the default name their model: their images are the ones
 # recorded before, bit for bit. "dense_directional" (the default) was recorded when it became the default.
+# The clipmap likewise: "clipmap" / "clipmap_full" are the isotropic images recorded before, bit for bit;
+# "clipmap_directional(_full)" were recorded when directional voxels became the clipmap's default.
 ISO = {"structure": "dense", "voxels": 32, "voxel_model": "isotropic"}
+CLIP_ISO = {"structure": "clipmap", "voxels": 32, "levels": 4, "voxel_model": "isotropic"}
 CONFIGS: dict[str, dict[str, Any]] = {
     "none": {"structure": "none"},
     "dense": ISO,
@@ -23,8 +26,10 @@ CONFIGS: dict[str, dict[str, Any]] = {
     "dense_ao_view": {**ISO, "view": "ao"},
     "dense_direct_diffuse": {**ISO, "terms": ("direct", "diffuse")},
     "dense_directional": {"structure": "dense", "voxels": 32},
-    "clipmap": {"structure": "clipmap", "voxels": 32, "levels": 4},
-    "clipmap_full": {"structure": "clipmap", "voxels": 32, "levels": 4, "clipmap_update": "full"},
+    "clipmap": {**CLIP_ISO},
+    "clipmap_full": {**CLIP_ISO, "clipmap_update": "full"},
+    "clipmap_directional": {"structure": "clipmap", "voxels": 32, "levels": 4},
+    "clipmap_directional_full": {"structure": "clipmap", "voxels": 32, "levels": 4, "clipmap_update": "full"},
     "svo": {"structure": "svo", "voxels": 32},
     "svo_topdown": {"structure": "svo", "voxels": 32, "svo_traversal": "topdown"},
 }

@@ -45,8 +45,10 @@ def _extent() -> float:
 
 
 def _settings(**kw) -> RenderSettings:
+    # Isotropic levels (their attributes and radiance are what these tests read; directional voxels:
+    # tests/test_clipmap_directional.py).
     base = dict(width=64, height=64, structure="clipmap", voxels=N, levels=LEVELS, coverage="msaa",
-                clipmap_extent=_extent())
+                voxel_model="isotropic", clipmap_extent=_extent())
     base.update(kw)
     return RenderSettings.create(**base)
 
@@ -280,9 +282,8 @@ def test_render_matches_dense_near_camera(world) -> None:
     cam = dataclasses.replace(cam, target=tuple(eye + np.array([-0.3, -1.0, 0.05])), near=0.05, fov_y_deg=40.0)
     images = {}
     for name in ("dense", "clipmap"):
-        opts: dict = {"max_distance": 1.0}
-        if name == "dense":  # the clipmap's levels are isotropic: compare with isotropic dense voxels
-            opts["voxel_model"] = "isotropic"
+        # Isotropic voxels in both (the clipmap's _settings pins them too; directional agreement is separate).
+        opts: dict = {"max_distance": 1.0, "voxel_model": "isotropic"}
         if name == "clipmap":
             opts |= {"clipmap_anchor": tuple(dense.lattice.origin), "clipmap_extent": v * N}
         for view in ("diffuse", "ao"):

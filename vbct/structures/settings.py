@@ -75,10 +75,6 @@ class DenseSettings(ModelledLatticeSettings):
 class ClipmapSettings(ModelledLatticeSettings):
     voxels: int = option(128, "lattice resolution N (N^3 voxels; the SVO's leaves, one clipmap level)",
                          lo=16, hi=512, power_of_two=True, why="a clipmap level")
-    # Isotropic until the clipmap's directional voxels pass the leak tests (issue 11); crassin is dense-only.
-    voxel_model: str = option("isotropic", "what a voxel stores -- one radiance (isotropic, the thesis), six "
-                              "directions above level 0 (crassin, dense only) or six faces from level 0 "
-                              "(directional)", choices=VOXEL_MODELS)
     levels: int = option(6, "clipmap levels", lo=1, hi=8)
     update: str = option("incremental", "clipmap update: re-voxelize what a move exposes, or everything",
                          choices=("full", "incremental"), flag="--clipmap-update")
