@@ -130,6 +130,13 @@ class Fullscreen:
         self.vao.render(moderngl.TRIANGLES, vertices=3)
 
 
+def lighting_target(gpu: Gpu, name: str, size: tuple[int, int]) -> tuple[moderngl.Texture, moderngl.Framebuffer]:
+    """An RGBA32F render target in the 'lighting' group, read texel for texel (nearest), and its framebuffer."""
+    target = gpu.memory.texture("lighting", name, size, 4, "f4")
+    target.filter = (moderngl.NEAREST, moderngl.NEAREST)
+    return target, gpu.memory.framebuffer("lighting", [target])
+
+
 def read_rgb(texture: moderngl.Texture, size: tuple[int, int]) -> np.ndarray:
     """An RGBA float32 target as (H, W, 3) float32, row 0 at the top (GL's row 0 is the bottom)."""
     w, h = size

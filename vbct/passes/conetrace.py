@@ -15,7 +15,7 @@ import moderngl
 import numpy as np
 
 from vbct.gpu_scene import mat4_bytes, set_uniforms
-from vbct.passes.base import Frame, PassContext, RenderPass
+from vbct.passes.base import Frame, PassContext, RenderPass, lighting_target
 from vbct.passes.gi_lowres import lowres_size, splits_diffuse
 from vbct.units import Units
 
@@ -156,9 +156,7 @@ class LowResConeTracePass(ConeTracePass):
     def _targets(self, ctx: PassContext) -> None:
         s = ctx.settings
         size = lowres_size(s.render_size, int(s.trace.gi_scale))
-        self.indirect = ctx.gpu.memory.texture("lighting", "indirect_lowres", size, 4, "f4")
-        self.indirect.filter = (moderngl.NEAREST, moderngl.NEAREST)
-        self.fbo = ctx.gpu.memory.framebuffer("lighting", [self.indirect])
+        self.indirect, self.fbo = lighting_target(ctx.gpu, "indirect_lowres", size)
 
     @classmethod
     def wanted(cls, settings: Any) -> bool:

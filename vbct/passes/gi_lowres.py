@@ -20,7 +20,7 @@ import numpy as np
 
 from vbct.gl import Gpu
 from vbct.gpu_scene import set_uniforms
-from vbct.passes.base import Frame, Fullscreen, PassContext, RenderPass
+from vbct.passes.base import Frame, Fullscreen, PassContext, RenderPass, lighting_target
 from vbct.transforms import look_at_rotation
 from vbct.units import Units
 
@@ -141,9 +141,7 @@ class GiUpsamplePass(RenderPass):
     def __init__(self, ctx: PassContext) -> None:
         super().__init__(ctx.gpu, ctx.scene)
         size = ctx.settings.render_size
-        self.target = ctx.gpu.memory.texture("lighting", "indirect_upsampled", size, 4, "f4")
-        self.target.filter = (moderngl.NEAREST, moderngl.NEAREST)
-        self.fbo = ctx.gpu.memory.framebuffer("lighting", [self.target])
+        self.target, self.fbo = lighting_target(ctx.gpu, "indirect_upsampled", size)
         self.quad = Fullscreen(ctx.gpu, "gi/upsample.frag")
 
     @classmethod

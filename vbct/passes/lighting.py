@@ -9,7 +9,7 @@ import moderngl
 import numpy as np
 
 from vbct.gpu_scene import set_uniforms
-from vbct.passes.base import Frame, Fullscreen, PassContext, RenderPass, read_rgb
+from vbct.passes.base import Frame, Fullscreen, PassContext, RenderPass, lighting_target, read_rgb
 from vbct.passes.downsample import SUPERSAMPLED
 from vbct.settings import TERMS, VIEWS
 from vbct.units import Units
@@ -25,9 +25,7 @@ class DirectLightingPass(RenderPass):
     def __init__(self, ctx: PassContext) -> None:
         super().__init__(ctx.gpu, ctx.scene)
         size = ctx.settings.render_size
-        self.target = ctx.gpu.memory.texture("lighting", "direct", size, 4, "f4")
-        self.target.filter = (moderngl.NEAREST, moderngl.NEAREST)
-        self.fbo = ctx.gpu.memory.framebuffer("lighting", [self.target])
+        self.target, self.fbo = lighting_target(ctx.gpu, "direct", size)
         self.quad = Fullscreen(ctx.gpu, "direct.frag")
 
     def execute(self, frame: Frame) -> bool:
