@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import dataclasses
 from collections import deque
+from pathlib import Path
 from typing import Any
 
 from vbct.settings import TERMS, VIEWS
@@ -192,7 +193,8 @@ def _animation_and_path(imgui: Any, controls: Controls, now: float) -> None:
     if imgui.button("screenshot (K)"):
         st.shot = True
     imgui.text(f"t = {st.anim_time:.2f} s" + (f"   playing {st.play_t:.2f} s" if st.play_t is not None else "")
-               + (f"   REC {len(st.recording)} keys -> {controls.record_path}" if st.recording is not None else ""))
+               + (f"   REC {len(st.recording)} keys -> {Path(controls.record_path).name}"
+                  if st.recording is not None else ""))
 
 
 def draw_hud(controls: Controls, hist: FrameHistory, info: dict[str, Any], now: float) -> tuple[int, int, int, int]:
@@ -201,6 +203,11 @@ def draw_hud(controls: Controls, hist: FrameHistory, info: dict[str, Any], now: 
     from imgui_bundle import imgui
 
     imgui.set_next_window_pos(imgui.ImVec2(8, 8), imgui.Cond_.first_use_ever)
+    # At most about half the window wide, whatever its text: an auto-sized HUD grown by a long line (a path) would
+    # cover the view, and the drags and wheel notches over it would go to the HUD instead of the camera.
+    display = imgui.get_io().display_size
+    imgui.set_next_window_size_constraints(imgui.ImVec2(0, 0), imgui.ImVec2(max(320.0, 0.5 * display.x - 16),
+                                                                            max(120.0, display.y - 16)))
     imgui.set_next_window_bg_alpha(0.75)
     imgui.begin("vbct (F1 hides)", None, imgui.WindowFlags_.always_auto_resize)
     imgui.text(f"{info['scene']}   structure {controls.settings.structure}")
