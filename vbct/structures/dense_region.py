@@ -21,6 +21,7 @@ from vbct.gpu_scene import set_uniforms
 from vbct.passes.voxelize import Lattice
 from vbct.shadow_regions import ShadowInvalidation
 from vbct.structures.lattice import Box, box_union, lattice_box
+from vbct.structures.reference import dilate
 
 IMAGE_UNIT_MASK = 6  # beside the injection shaders' 0..5 (at most 8 image uniforms per stage)
 
@@ -35,22 +36,6 @@ class Region:
     @property
     def voxels(self) -> int:
         return int(self.mask.sum())
-
-
-def dilate(mask: np.ndarray, steps: int = 1) -> np.ndarray:
-    """Binary dilation by ``steps`` voxels (3x3x3 per step: Chebyshev distance), clipped to the array."""
-    out = mask.copy()
-    for _ in range(steps):
-        for axis in range(3):  # separable: one axis at a time gives the full 3x3x3 neighbourhood
-            grown = out.copy()
-            for shift in (-1, 1):
-                src = [slice(None)] * 3
-                dst = [slice(None)] * 3
-                src[axis] = slice(max(0, -shift), out.shape[axis] - max(0, shift))
-                dst[axis] = slice(max(0, shift), out.shape[axis] - max(0, -shift))
-                grown[tuple(dst)] |= out[tuple(src)]
-            out = grown
-    return out
 
 
 def voxel_centres(lattice: Lattice, box: Box) -> np.ndarray:
