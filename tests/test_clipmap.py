@@ -11,7 +11,7 @@ import dataclasses
 
 import numpy as np
 import pytest
-from drive import StructureFrames
+from drive import StructureFrames, exposed_voxels, moved_camera, structure_step
 from voxel_tools import write_channel
 
 from vbct.gl import Gpu, read_texture_level
@@ -53,20 +53,7 @@ def _settings(**kw) -> RenderSettings:
     return RenderSettings.create(**base)
 
 
-def _step(structure, frames: StructureFrames, camera, time: float = 0.0) -> dict[str, bool]:
-    ran = frames.step(structure, camera, time)
-    return {name: did for name, did in ran.items() if name not in ("motion", "shadow", "cascades")}
 
-
-def _moved(camera, offset):
-    return dataclasses.replace(camera, eye=tuple(float(a + b) for a, b in zip(camera.eye, offset, strict=True)))
-
-
-def _exposed(old: np.ndarray, new: np.ndarray) -> np.ndarray:
-    """(N, N, N) bool in the new window's lattice order: voxels outside the old window."""
-    g = [np.arange(N) + new[a] for a in range(3)]
-    inside = [(g[a] >= old[a]) & (g[a] < old[a] + N) for a in range(3)]
-    return ~(inside[0][:, None, None] & inside[1][None, :, None] & inside[2][None, None, :])
 
 
 def _kept_from_before(before: np.ndarray, old: np.ndarray, new: np.ndarray) -> np.ndarray:
@@ -79,23 +66,23 @@ def _kept_from_before(before: np.ndarray, old: np.ndarray, new: np.ndarray) -> n
 def test_incremental_equals_full_rebuild(world, move) -> None:
     gpu, scene, gscene, shadow = world
     a = ClipmapStructure(gpu, gscene, _settings())
-    cam0 = _moved(scene.camera, (0.05, 0.05, 0.05))  # off the snapping grid's lines
-    _step(a, shadow, cam0)
+    cam0 = moved_camera(scene.camera, (0.05, 0.05, 0.05))  # off the snapping grid's lines
+    structure_step(a, shadow, cam0)
     old = [o.copy() for o in a.origins]
     before = {k: (a.read_attribute(k, "albedo"), a.read_attribute(k, "normal")) for k in range(LEVELS)}
     for acc in a.accumulators:  # sentinels: whatever the update does not touch must keep them
         write_channel(acc, 7, np.full(N ** 3, SENTINEL, np.uint32))
-    cam1 = _moved(cam0, np.asarray(move, float) * a.voxel0)
-    ran = _step(a, shadow, cam1)
+    cam1 = moved_camera(cam0, np.asarray(move, float) * a.voxel0)
+    ran = structure_step(a, shadow, cam1)
     assert ran["voxelize"] and ran["resolve"]
     b = ClipmapStructure(gpu, gscene, _settings(clipmap_update="full"))
-    _step(b, shadow, cam1)
+    structure_step(b, shadow, cam1)
     counters = a.read_counters()
     expected_volume = 0
     for k in range(LEVELS):
         new = a.origins[k]
         assert np.array_equal(new, b.origins[k])
-        exposed = _exposed(old[k], new) if np.all(np.abs(new - old[k]) < N) else np.ones((N,) * 3, bool)
+        exposed = exposed_voxels(old[k], new, N) if np.all(np.abs(new - old[k]) < N) else np.ones((N,) * 3, bool)
         expected_volume += int(exposed.sum())
         # Sums: exposed voxels are re-voxelized exactly like the full rebuild; the rest kept the sentinels.
         ch7_a, ch7_b = a.read_accumulator(k, 7), b.read_accumulator(k, 7)
@@ -123,10 +110,10 @@ def test_incremental_equals_full_rebuild(world, move) -> None:
 def test_still_camera_static_scene_does_no_work(world) -> None:
     gpu, scene, gscene, shadow = world
     c = ClipmapStructure(gpu, gscene, _settings())
-    first = _step(c, shadow, scene.camera)
+    first = structure_step(c, shadow, scene.camera)
     assert all(first.values())
     assert c.read_counters()[:, 4].sum() == LEVELS * N ** 3
-    second = _step(c, shadow, scene.camera)
+    second = structure_step(c, shadow, scene.camera)
     assert not any(second.values()), second
     counts = c.read_counters()
     assert counts[:, 1].sum() == 0 and counts[:, 4].sum() == 0 and counts[:, 6].sum() == 0
@@ -140,13 +127,13 @@ def test_dynamic_object_boxes_equal_full_rebuild(world) -> None:
         gscene = GpuScene(gpu, scene, texture_size=128)
         shadow = StructureFrames(gpu, gscene)
         a = ClipmapStructure(gpu, gscene, _settings())
-        _step(a, shadow, scene.camera, time=0.0)
-        ran = _step(a, shadow, scene.camera, time=0.7)
+        structure_step(a, shadow, scene.camera, time=0.0)
+        ran = structure_step(a, shadow, scene.camera, time=0.7)
         assert ran["voxelize"] and ran["inject"]  # the mover also changed the shadows: everything re-injected
         resolved = int(a.read_counters()[:, 4].sum())
         assert 0 < resolved < LEVELS * N ** 3 // 4  # only the boxes
         b = ClipmapStructure(gpu, gscene, _settings(clipmap_update="full"))
-        _step(b, shadow, scene.camera, time=0.7)
+        structure_step(b, shadow, scene.camera, time=0.7)
         for k in range(LEVELS):  # same level origins: bit-exact everywhere
             for which in ("albedo", "normal"):
                 assert np.array_equal(a.read_attribute(k, which), b.read_attribute(k, which)), (k, which)
@@ -166,8 +153,9 @@ def _downsample(fine: np.ndarray) -> np.ndarray:
 def test_levels_agree_where_they_overlap(world) -> None:
     gpu, scene, gscene, shadow = world
     c = ClipmapStructure(gpu, gscene, _settings())
-    _step(c, shadow, scene.camera)
-    _step(c, shadow, _moved(scene.camera, (5.3 * c.voxel0, -1.1 * c.voxel0, 2.7 * c.voxel0)))  # incremental
+    structure_step(c, shadow, scene.camera)
+    offset = (5.3 * c.voxel0, -1.1 * c.voxel0, 2.7 * c.voxel0)
+    structure_step(c, shadow, moved_camera(scene.camera, offset))  # incremental
     direct_diffs = []
     for k in range(1, LEVELS):
         (lo, hi) = c.inner_box(k)
@@ -197,7 +185,7 @@ def _aligned_pair(gpu, gscene, shadow, scene):
     index = np.floor((np.array([-4.3, 0.9, -0.4]) - origin) / v) + 0.5
     cam = dataclasses.replace(scene.camera, eye=tuple(origin + index * v))
     shadow.step(dense, cam)
-    _step(clip, shadow, cam)
+    structure_step(clip, shadow, cam)
     return dense, clip, cam
 
 
@@ -310,11 +298,11 @@ def test_sampling_atlas_equals_the_levels_after_moves(world) -> None:
     equal its level's toroidal storage with the one-texel wrap border -- bit for bit, it is a copy."""
     gpu, scene, gscene, shadow = world
     c = ClipmapStructure(gpu, gscene, _settings())
-    cam = _moved(scene.camera, (0.05, 0.05, 0.05))
-    _step(c, shadow, cam)
+    cam = moved_camera(scene.camera, (0.05, 0.05, 0.05))
+    structure_step(c, shadow, cam)
     for move in ((1, 0, 0), (7, 0, 0), (3, -2, 5), (0, 0, 40), (-2, 1, 0)):
-        cam = _moved(cam, np.asarray(move, float) * c.voxel0)
-        _step(c, shadow, cam)
+        cam = moved_camera(cam, np.asarray(move, float) * c.voxel0)
+        structure_step(c, shadow, cam)
     b = N + 2
     atlas = read_texture_level(c.atlas, 0, (b, b, LEVELS * b), 4, "f2").reshape(LEVELS * b, b, b, 4)
     wrap = (np.arange(b) - 1) % N

@@ -13,11 +13,9 @@ clipmap's former default) 34 % / 12 %, 47 % / 67 %, 7.2 % / 3.9 %.
 
 from __future__ import annotations
 
-import dataclasses
-
 import numpy as np
 import pytest
-from drive import StructureFrames
+from drive import StructureFrames, exposed_voxels, moved_camera, structure_step
 from leak_scenes import clipmap_extent_holding, room_bounds, sealed_room, thin_wall
 from test_directional import N, _lit_quad, _mip_faces, room_leak, wall_leak
 from voxel_tools import write_channel
@@ -106,18 +104,7 @@ def _settings(**kw: object) -> RenderSettings:
     return RenderSettings.create(**(base | kw))
 
 
-def _step(structure: ClipmapStructure, frames: StructureFrames, camera, time: float = 0.0) -> dict[str, bool]:
-    return {k: v for k, v in frames.step(structure, camera, time).items() if k not in ("motion", "shadow", "cascades")}
 
-
-def _moved(camera, offset):
-    return dataclasses.replace(camera, eye=tuple(float(a + b) for a, b in zip(camera.eye, offset, strict=True)))
-
-
-def _exposed(old: np.ndarray, new: np.ndarray) -> np.ndarray:
-    g = [np.arange(CN) + new[a] for a in range(3)]
-    inside = [(g[a] >= old[a]) & (g[a] < old[a] + CN) for a in range(3)]
-    return ~(inside[0][:, None, None] & inside[1][None, :, None] & inside[2][None, None, :])
 
 
 @pytest.mark.parametrize("move", [(7, 0, 0), (3, -2, 5)])
@@ -129,18 +116,18 @@ def test_incremental_equals_full_rebuild(world, move) -> None:
     the voxels per level for (7, 0, 0), bound 1 % (tests/test_clipmap.py bounds isotropic attributes alike)."""
     gpu, scene, gscene, frames = world
     a = ClipmapStructure(gpu, gscene, _settings())
-    cam0 = _moved(scene.camera, (0.05, 0.05, 0.05))
-    _step(a, frames, cam0)
+    cam0 = moved_camera(scene.camera, (0.05, 0.05, 0.05))
+    structure_step(a, frames, cam0)
     old = [o.copy() for o in a.origins]
     for acc in a.accumulators:
         write_channel(acc, 7, np.full(CN ** 3, SENTINEL, np.uint32))
-    cam1 = _moved(cam0, np.asarray(move, float) * a.voxel0)
-    assert _step(a, frames, cam1)["voxelize"]
+    cam1 = moved_camera(cam0, np.asarray(move, float) * a.voxel0)
+    assert structure_step(a, frames, cam1)["voxelize"]
     b = ClipmapStructure(gpu, gscene, _settings(clipmap_update="full"))
-    _step(b, frames, cam1)
+    structure_step(b, frames, cam1)
     for k in range(LEVELS):
         assert np.array_equal(a.origins[k], b.origins[k])
-        exposed = _exposed(old[k], a.origins[k])
+        exposed = exposed_voxels(old[k], a.origins[k], CN)
         ch7_a, ch7_b = a.read_accumulator(k, 7), b.read_accumulator(k, 7)
         assert np.array_equal(ch7_a[exposed], ch7_b[exposed]), f"level {k}: re-voxelized slab differs"
         assert np.all(ch7_a[~exposed] == SENTINEL), f"level {k}: voxels outside the slabs were rewritten"
@@ -160,11 +147,11 @@ def test_dynamic_object_boxes_equal_full_rebuild() -> None:
         gscene = GpuScene(gpu, scene, texture_size=128)
         frames = StructureFrames(gpu, gscene)
         a = ClipmapStructure(gpu, gscene, _settings())
-        _step(a, frames, scene.camera, time=0.0)
-        assert _step(a, frames, scene.camera, time=0.7)["voxelize"]
+        structure_step(a, frames, scene.camera, time=0.0)
+        assert structure_step(a, frames, scene.camera, time=0.7)["voxelize"]
         assert 0 < int(a.read_counters()[:, 4].sum()) < LEVELS * CN ** 3 // 4  # only the boxes
         b = ClipmapStructure(gpu, gscene, _settings(clipmap_update="full"))
-        _step(b, frames, scene.camera, time=0.7)
+        structure_step(b, frames, scene.camera, time=0.7)
         for k in range(LEVELS):
             differs = np.any(a.read_faces(k, raw=True) != b.read_faces(k, raw=True), axis=(0, -1))
             assert differs.mean() <= (0.0 if k < 2 else 1e-3), (k, int(differs.sum()))
@@ -181,8 +168,8 @@ def test_inner_regions_compose_faces_front_to_back(world) -> None:
     gpu, scene, gscene, frames = world
     world[0].ctx.__enter__()  # the dynamic-object test made its own context current
     c = ClipmapStructure(gpu, gscene, _settings())
-    _step(c, frames, scene.camera)
-    _step(c, frames, _moved(scene.camera, (5.3 * c.voxel0, -1.1 * c.voxel0, 2.7 * c.voxel0)))
+    structure_step(c, frames, scene.camera)
+    structure_step(c, frames, moved_camera(scene.camera, (5.3 * c.voxel0, -1.1 * c.voxel0, 2.7 * c.voxel0)))
     for k in range(1, LEVELS):
         lo, hi = c.inner_box(k)  # type: ignore[misc]
         sl = (slice(None), *(slice(x, y) for x, y in zip(lo, hi, strict=True)))
