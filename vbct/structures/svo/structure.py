@@ -17,8 +17,8 @@ import moderngl
 import numpy as np
 
 from vbct.errors import VbctError
-from vbct.gl import Gpu, _gl_get_integer
-from vbct.gl_limits import supported_ssbo_bytes
+from vbct.gl import Gpu
+from vbct.gl_limits import driver_limits, supported_ssbo_bytes
 from vbct.gpu_scene import GpuScene, set_uniforms
 from vbct.passes.base import Frame, RenderPass
 from vbct.passes.voxelize import (
@@ -41,7 +41,6 @@ from vbct.structures.svo.nodes import NodeBuilder
 from vbct.structures.svo.pool import NodePool, PoolUpdate
 from vbct.units import Units
 
-GL_MAX_SHADER_STORAGE_BLOCK_SIZE = 0x90DE
 # Pass name -> the thesis' Table 5.2 row.
 THESIS_PASSES = {"svo_voxel_list": "Voxel list construction", "svo_octree": "Octree construction",
                  "svo_neighbours": "Neighbor finding", "svo_inject": "Radiance injection",
@@ -63,7 +62,8 @@ class SvoStructure(LatticeStructure):
         lo, hi = scene.scene.bounds()
         self.lattice = Lattice.cube_around(lo, hi, n)
         self.radiance_scale = radiance_scale(scene)
-        limit = int(supported_ssbo_bytes(_gl_get_integer(GL_MAX_SHADER_STORAGE_BLOCK_SIZE)))  # 128 MiB everywhere
+        block = driver_limits(["MAX_SHADER_STORAGE_BLOCK_SIZE"])["MAX_SHADER_STORAGE_BLOCK_SIZE"]
+        limit = supported_ssbo_bytes(block)  # 128 MiB everywhere
         # One fragment list's cap (the binding limit; tests force a small one to exercise the x slabs).
         cap = self.config.max_list_bytes
         max_list_bytes = min(int(cap if cap is not None else limit), limit)
