@@ -48,3 +48,45 @@ def test_twenty_renderers_release_everything(structure: str) -> None:
     finally:
         gpu.release()
         gpu.ctx.release()
+
+
+@pytest.mark.parametrize("structure", ["dense", "clipmap", "svo"])
+def test_a_constructor_refused_part_way_leaves_nothing(structure: str) -> None:
+    """A budget that holds the constructor's first sized allocation but not its second: the build raises
+    MemoryBudgetError, and what it had already made is freed (accounting and GL), as nobody holds the half-built
+    structure to release it."""
+    from vbct.errors import MemoryBudgetError
+    from vbct.gpu_scene import GpuScene
+    from vbct.structures import structure_class
+
+    gpu = Gpu.create()
+    try:
+        gscene = GpuScene(gpu, closed_box(), texture_size=64)
+        settings = RenderSettings.create(structure, width=16, height=16, **CONFIGS[structure])
+        before = dict(gpu.memory.entries)
+        built = structure_class(structure)(gpu, gscene, settings)
+        sized = [e.bytes for k, e in gpu.memory.entries.items() if k not in before and e.bytes > 0]
+        assert len(sized) >= 2
+        built.release()
+        base = sum(e.bytes for e in gpu.memory.entries.values())
+        gpu.memory.budget = base + sized[0] + sized[1] // 2  # the first sized allocation fits, the second does not
+        first: list[object] = []
+        with pytest.raises(MemoryBudgetError):
+            original = gpu.memory._add
+
+            def spy(group: str, name: str, nbytes: int, obj: object) -> object:
+                first.append(obj)
+                return original(group, name, nbytes, obj)
+
+            gpu.memory._add = spy  # type: ignore[method-assign]
+            try:
+                structure_class(structure)(gpu, gscene, settings)
+            finally:
+                gpu.memory._add = original  # type: ignore[method-assign]
+        assert first, "nothing was allocated before the refusal: the test would prove nothing"
+        assert dict(gpu.memory.entries) == before
+        assert not [o for o in first if type(o) in _IS and _alive(o)]
+    finally:
+        gpu.memory.budget = None
+        gpu.release()
+        gpu.ctx.release()

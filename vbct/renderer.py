@@ -108,8 +108,7 @@ class Renderer:
                 return structure_class(wanted)(self.gpu, self.gpu_scene, s)
 
             with self.gpu.memory.subscope("structure"):
-                self.structure = build() if self.structures is None else self.structures.obtain(
-                    wanted, s.voxel, build, self.gpu.memory)
+                self.structure = build() if self.structures is None else self.structures.obtain(wanted, s.voxel, build)
             self._structure_settings = s.voxel
         with self.gpu.memory.subscope("passes"):
             self.gpu.memory.release_namespace()

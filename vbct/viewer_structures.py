@@ -39,7 +39,7 @@ class StructureCache:
         self._drop(structure.name)
         self.kept[structure.name] = Kept(structure, voxel, self.build_ms.get(structure.name, 0.0))
 
-    def obtain(self, name: str, voxel: Any, build: Callable[[], Any], memory: Any) -> Any:
+    def obtain(self, name: str, voxel: Any, build: Callable[[], Any]) -> Any:
         """The kept structure of ``name`` when its settings equal ``voxel``, else a new one (evicting least
         recently used structures while the budget refuses it)."""
         kept = self.kept.pop(name, None)
@@ -49,12 +49,10 @@ class StructureCache:
         if kept is not None:
             kept.structure.release()
         while True:
-            before = {k[0] for k in memory.entries}
             t0 = time.perf_counter()
             try:
                 structure = build()
-            except MemoryBudgetError:
-                _release_new_namespaces(memory, before)
+            except MemoryBudgetError:  # the failed constructor has freed what it made (VoxelStructure)
                 if not self.evict_oldest():
                     raise
                 continue
@@ -83,9 +81,3 @@ class StructureCache:
             pass
         self.evicted.clear()
 
-
-def _release_new_namespaces(memory: Any, before: set[str]) -> None:
-    """Free what a failed constructor allocated: everything in namespaces that did not exist before it."""
-    for namespace in sorted({k[0] for k in memory.entries} - before):
-        with memory.scope(namespace):
-            memory.release_namespace()

@@ -36,7 +36,7 @@ class VoxelStructure(ABC):
 
     def __init_subclass__(cls, **kwargs: Any) -> None:
         """Run every structure's constructor in a GPU namespace of its own instance, so two structures of one
-        kind on one context never share resource names."""
+        kind on one context never share resource names, and a constructor that raises leaves nothing behind."""
         super().__init_subclass__(**kwargs)
         init = cls.__dict__.get("__init__")
         if init is None:
@@ -47,7 +47,13 @@ class VoxelStructure(ABC):
             if "_scope" not in self.__dict__:
                 self._scope = gpu.memory.child_namespace(cls.name)
             with gpu.memory.scope(self._scope):
-                init(self, gpu, *args, **kw)
+                try:
+                    init(self, gpu, *args, **kw)
+                except BaseException:
+                    # A constructor that fails part way (a build the memory budget refuses) frees what it made:
+                    # nobody holds the half-built structure to release it.
+                    gpu.memory.release_namespace()
+                    raise
 
         cls.__init__ = scoped  # type: ignore[method-assign]
 
