@@ -21,6 +21,7 @@ from typing import Any
 
 import numpy as np
 
+from vbct.metrics import rmse
 from vbct.renderer import Renderer
 from vbct.scene.model import Animation, Camera, DynamicObject, Keyframe, Scene
 from vbct.transforms import look_at, perspective
@@ -150,6 +151,5 @@ def proxy_error(gpu: Any, scene: Scene, settings: Any, poses: int = 3, frames: i
     for cam in _dolly(scene, poses, fraction):
         truth = indirect(cam, 1, truth_settings)
         first, last = indirect(cam, 1, settings), indirect(cam, frames, settings)
-        out.append({"first": float(np.sqrt(np.mean((first - truth) ** 2))),
-                    "accumulated": float(np.sqrt(np.mean((last - truth) ** 2)))})
+        out.append({"first": rmse(first, truth), "accumulated": rmse(last, truth)})
     return out
