@@ -28,7 +28,7 @@ from vbct.passes.shadow_draw import DepthDrawer
 from vbct.passes.sun_inject import InjectionMaps
 from vbct.scene.model import PointLight
 from vbct.shadow_regions import ShadowInvalidation, invalidation
-from vbct.structures.lattice import parts_bounds, transformed_bounds
+from vbct.structures.lattice import object_world_bounds, parts_bounds
 from vbct.transforms import CUBE_FACES, look_at_rotation, normalize, perspective, relative_to, translation
 from vbct.units import Units
 
@@ -65,6 +65,7 @@ class ShadowPass(RenderPass):
         mem = gpu.memory
         self.injection = InjectionMaps(gpu, scene, ctx.settings.inject_shadow_texels, self.drawer)
         self._object_boxes: list[tuple[np.ndarray, np.ndarray]] | None = None
+        self._local_boxes = [parts_bounds(obj.parts) for obj in s.dynamic_objects]  # once: a scan of every vertex
         self.point_maps, self.point_fbos = [], []
         self.point_faces: list[list[np.ndarray | None]] = []  # world -> clip per face (float64)
         self.point_face_rotations: list[list[np.ndarray | None]] = []  # light-relative world -> clip
@@ -136,7 +137,8 @@ class ShadowPass(RenderPass):
     def _invalidation(self, time: float, motion: object) -> ShadowInvalidation:
         """Old and new boxes of the moved objects and their shadow volumes; everything when a light changed."""
         s = self.scene.scene
-        boxes = [transformed_bounds(*parts_bounds(obj.parts), obj.animation.matrix(time)) for obj in s.dynamic_objects]
+        boxes = [object_world_bounds(obj, time, local) for obj, local in zip(s.dynamic_objects, self._local_boxes,
+                                                                             strict=True)]
         old, self._object_boxes = self._object_boxes, boxes
         if old is None or motion.lights_changed:  # type: ignore[attr-defined]
             return ShadowInvalidation(True)

@@ -36,6 +36,7 @@ from vbct.structures.lattice import (
     check_accumulator_overflow,
     lattice_box,
     object_world_bounds,
+    parts_bounds,
     read_volume,
     unscaled_radiance,
     whole,
@@ -52,6 +53,7 @@ class DenseStructure(LatticeStructure):
         n = int(self.config.voxels)  # DenseSettings: a power of two from 8 to 512
         lo, hi = scene.scene.bounds()
         self.lattice = Lattice.cube_around(lo, hi, n)
+        self.local_boxes = [parts_bounds(o.parts) for o in scene.scene.dynamic_objects]  # object space, once
         self.n = n
         self.levels = int(math.log2(n)) + 1
         size = (n, n, n)
@@ -145,7 +147,7 @@ class DenseStructure(LatticeStructure):
     # --- passes -------------------------------------------------------------------------------------
     def _object_box(self, index: int, time: float) -> Box:
         """Lattice box of a dynamic object at ``time`` (its transformed bounding box, 1 voxel margin)."""
-        lo, hi = object_world_bounds(self.scene.scene.dynamic_objects[index], time)
+        lo, hi = object_world_bounds(self.scene.scene.dynamic_objects[index], time, self.local_boxes[index])
         return lattice_box(self.lattice, lo, hi, self.n)
 
     def voxelize(self, frame: Frame) -> bool:
