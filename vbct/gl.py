@@ -1,13 +1,11 @@
-"""OpenGL context (headless EGL or a glfw window), capability checks, pass clock; the Gpu bundle."""
+"""OpenGL context (headless EGL or a glfw window), capability checks; the Gpu bundle (its pass clock:
+vbct.pass_clock)."""
 
 from __future__ import annotations
 
 import ctypes
 import ctypes.util
 import os
-import time
-from collections.abc import Iterator
-from contextlib import contextmanager
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -17,6 +15,7 @@ from vbct.errors import CapabilityError
 from vbct.gl_limits import SUPPORTED_LIMITS, driver_limits
 from vbct.gl_raw import raw_gl
 from vbct.gpu_memory import GpuMemory
+from vbct.pass_clock import PassClock
 from vbct.shaders import ShaderLibrary, glsl_version
 
 # What later passes need is checked once at start-up, so a missing feature fails with its name, not deep
@@ -27,8 +26,6 @@ GL_MAX_IMAGE_UNITS = 0x8F38
 GL_MAX_SHADER_STORAGE_BUFFER_BINDINGS = 0x90DD
 GL_MAX_COMPUTE_WORK_GROUP_INVOCATIONS = 0x90EB
 GL_MAX_GEOMETRY_OUTPUT_VERTICES = 0x8DE0
-GL_TIME_ELAPSED = 0x88BF
-GL_QUERY_RESULT = 0x8866
 
 
 def enable_mesa_gl46() -> None:
@@ -157,42 +154,6 @@ def _gl_get_integer(pname: int) -> int:
     return value.value
 
 
-class PassClock:
-    """Times passes. llvmpipe's timer queries are wrong (compute reports 1 ns, draws ~30x low), so there
-    the clock is glFinish + perf_counter; on real GPUs 64-bit GL_TIME_ELAPSED queries (moderngl's own query
-    is 32-bit and saturates at 4.29 s)."""
-
-    def __init__(self, ctx: moderngl.Context, caps: Capabilities, force: str | None = None) -> None:
-        self.ctx = ctx
-        self.name = force or ("finish+perf_counter" if caps.is_llvmpipe else "gl_timer")
-        self.times: dict[str, float] = {}
-        self._gl = raw_gl() if self.name == "gl_timer" else None
-
-    def reset(self) -> None:
-        self.times = {}
-
-    @contextmanager
-    def section(self, name: str) -> Iterator[None]:
-        if self._gl is None:
-            self.ctx.finish()
-            t0 = time.perf_counter()
-            yield
-            self.ctx.finish()
-            ms = (time.perf_counter() - t0) * 1000.0
-        else:
-            gl = self._gl
-            query = ctypes.c_uint(0)
-            gl.glGenQueries(1, ctypes.byref(query))
-            gl.glBeginQuery(GL_TIME_ELAPSED, query)
-            yield
-            gl.glEndQuery(GL_TIME_ELAPSED)
-            ns = ctypes.c_uint64(0)
-            gl.glGetQueryObjectui64v(query, GL_QUERY_RESULT, ctypes.byref(ns))
-            gl.glDeleteQueries(1, ctypes.byref(query))
-            ms = ns.value / 1e6
-        self.times[name] = self.times.get(name, 0.0) + ms
-
-
 @dataclass
 class Gpu:
     """The context and what every pass shares: capabilities, clock, GL object accounting, shader library."""
@@ -211,6 +172,7 @@ class Gpu:
         return cls(ctx, caps, PassClock(ctx, caps, clock), GpuMemory(ctx), ShaderLibrary(ctx))
 
     def release(self) -> None:
+        self.clock.release()
         self.memory.release_all()
         self.shaders.release()
 

@@ -23,7 +23,8 @@ scenario's duration (the camera path's, else the longest object animation's, els
 - ``both``: camera path and objects together (the frame a user flying through sees). A scene without a
   camera path keeps its camera still here; ``camera`` then is an error.
 
-Times are those of the renderer's clock; the clock's name and the GL renderer come from the ``Gpu``
+Times are those of the renderer's clock (vbct.pass_clock; on a GPU its timer queries are read frames later and
+waited for only after the last frame); the clock's name and the GL renderer come from the ``Gpu``
 (``gpu.clock.name``, ``gpu.caps.renderer``), never from a guess. :meth:`Measurement.as_dict` gives the
 ``measurement`` block of the one JSON schema (vbct.measurement_schema).
 """
@@ -153,13 +154,19 @@ class FrameLog:
     def __len__(self) -> int:
         return len(self.results)
 
+    def ready(self) -> list[Any]:
+        """The frames whose times the clock has returned (on the GPU clock the newest may still be in flight;
+        the viewer's rolling statistics leave them out until they arrive)."""
+        return [r for r in self.results if not getattr(r, "pending", False)] or list(self.results)
+
     def frame_ms(self) -> dict[str, float]:
-        return summarize(r.frame_ms for r in self.results)
+        return summarize(r.frame_ms for r in self.ready())
 
     def passes(self) -> dict[str, dict[str, float]]:
-        names = list(dict.fromkeys(n for r in self.results for n in r.passes))
-        return {n: {**summarize(r.passes.get(n, 0.0) for r in self.results),
-                    "ran": sum(n in r.passes for r in self.results)} for n in names}
+        done = self.ready()
+        names = list(dict.fromkeys(n for r in done for n in r.passes))
+        return {n: {**summarize(r.passes.get(n, 0.0) for r in done), "ran": sum(n in r.passes for r in done)}
+                for n in names}
 
     def slowest(self) -> tuple[str, float]:
         """The pass with the largest median (the viewer's title)."""
@@ -192,6 +199,8 @@ class Measurement:
     last: Any  # FrameResult of the last timed frame (its image, stats, memory)
     setup_ms: float = 0.0
     compile_ms: float | None = None
+    structure_passes: list[str] = field(default_factory=list)  # the graph's passes the structure owns
+    clock_stats: dict[str, Any] = field(default_factory=dict)  # vbct.pass_clock.PassClock.stats()
 
     @property
     def frame_ms(self) -> float:
@@ -206,7 +215,8 @@ class Measurement:
                 "setup_ms": round(self.setup_ms, 3), "build": frame_record(self.build),
                 "frame_ms": self.timed.frame_ms(), "wall_ms": summarize(r.wall_ms for r in self.timed.results),
                 "passes": self.timed.passes(), "skipped_passes": list(self.last.skipped),
-                **memory_record(self.last, self.structure), "stats": dict(self.last.stats)}
+                **memory_record(self.last, self.structure), "stats": dict(self.last.stats),
+                "structure_passes": list(self.structure_passes), "clock_stats": dict(self.clock_stats)}
 
 
 def measure(renderer: Any, plan: Plan, pose: Callable[[int], Pose] | None = None,
@@ -233,9 +243,12 @@ def measure(renderer: Any, plan: Plan, pose: Callable[[int], Pose] | None = None
             if on_frame is not None:
                 on_frame(i, result)
             b.update(1)
+    renderer.gpu.clock.flush()  # the GPU clock's last frames: waited for only now, after the measured frames
     m = motion(scene, plan.scenario)
+    owned = [p.name for p in renderer.passes if getattr(p, "structure", None) is not None]
     return Measurement(plan, m, renderer.gpu.clock.name, renderer.gpu.caps.renderer, structure, build, timed, last,
-                       setup_ms=setup_ms, compile_ms=compile_ms)
+                       setup_ms=setup_ms, compile_ms=compile_ms, structure_passes=owned,
+                       clock_stats=renderer.gpu.clock.stats())
 
 
 class Session:

@@ -21,7 +21,7 @@ MEASUREMENT_KEYS: dict[str, Any] = {
     "scenario": str, "frames": int, "warmup": int, "start_time": _NUMBER, "camera_moves": bool,
     "objects_move": bool, "duration_s": _NUMBER, "clock": str, "setup_ms": _NUMBER, "build": dict,
     "frame_ms": dict, "wall_ms": dict, "passes": dict, "skipped_passes": list, "memory_bytes": dict,
-    "memory_total_bytes": int, "structure_bytes": int, "stats": dict}
+    "memory_total_bytes": int, "structure_bytes": int, "stats": dict, "structure_passes": list, "clock_stats": dict}
 FRAME_KEYS: dict[str, Any] = {"frame_ms": _NUMBER, "wall_ms": _NUMBER, "passes": dict, "skipped_passes": list}
 
 

@@ -22,6 +22,7 @@ from vbct.gl import Gpu, current_egl_context, restore_egl_context
 from vbct.gl_memory import budget_for
 from vbct.gpu_scene import GpuScene
 from vbct.graph import RenderGraph
+from vbct.pass_clock import FrameTimes
 from vbct.passes.base import Frame, PassContext, RenderPass
 from vbct.passes.pipeline import SHARED_PASSES
 from vbct.scene.materials import with_materials
@@ -47,6 +48,17 @@ class FrameResult:
     memory_bytes: dict[str, int]
     clock: str
     stats: dict[str, Any]
+    # The clock's record of this frame: on the GPU clock its pass times arrive a frame or more later
+    # (vbct.pass_clock), and ``passes``/``frame_ms`` are filled in then.
+    timing: FrameTimes | None = None
+
+    @property
+    def pending(self) -> bool:
+        """True while the GPU clock has not yet returned this frame's pass times."""
+        return self.timing is not None and self.timing.pending
+
+    def timing_arrived(self, times: FrameTimes) -> None:
+        self.frame_ms = times.total_ms
 
     def report(self) -> dict[str, Any]:
         return {"clock": self.clock, "passes": {k: round(v, 3) for k, v in self.passes.items()},
@@ -161,11 +173,10 @@ class Renderer:
         t0 = _time.perf_counter()
         frame = Frame(time=time, camera=camera or self.scene.camera, size=self.settings.render_size)
         clock = self.gpu.clock
-        clock.reset()
+        clock.begin_frame()  # on the GPU clock this reads the finished earlier frames' queries, never waiting
         ran = self.graph.run(frame, self._section) if self.graph is not None else {}
         skipped = [name for name, did in ran.items() if not did]
-        for name in skipped:
-            clock.times.pop(name, None)
+        times = clock.end_frame(skipped)
         self.resources = frame.resources
         hdr = self.read_hdr() if readback else np.zeros((0, 0, 3), np.float32)
         if readback and self.settings.check_finite:
@@ -174,9 +185,11 @@ class Renderer:
         stats = dict(frame.stats)
         if self.structure is not None:
             stats[self.structure.name] = self.structure.stats()
-        return FrameResult(hdr=hdr, passes=dict(clock.times), skipped=skipped, frame_ms=sum(clock.times.values()),
-                           wall_ms=(_time.perf_counter() - t0) * 1000.0, memory_bytes=self.gpu.memory.by_group(),
-                           clock=clock.name, stats=stats)
+        result = FrameResult(hdr=hdr, passes=times.passes, skipped=skipped, frame_ms=times.total_ms,
+                             wall_ms=(_time.perf_counter() - t0) * 1000.0, memory_bytes=self.gpu.memory.by_group(),
+                             clock=clock.name, stats=stats, timing=times)
+        times.on_resolve.append(result.timing_arrived)
+        return result
 
     @contextmanager
     def _section(self, p: RenderPass) -> Iterator[None]:
