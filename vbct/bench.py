@@ -4,8 +4,11 @@ scenario (still, camera, objects, both): build frame ms, per-pass and frame medi
 per group from the real resources, and code size. Writes ``bench.json`` (the measurement schema) and
 ``bench.md``.
 
-Timings are whatever clock the ``Gpu`` uses (``finish+perf_counter`` on llvmpipe, 64-bit GL timer queries
-on GPUs); the output says which.
+Timings are whatever clock the ``Gpu`` uses (``finish+perf_counter`` on llvmpipe, double-buffered 64-bit GL
+timer queries on GPUs: vbct.pass_clock); the output says which. Beside the runs: the thesis's tables with ours
+(vbct.thesis), the interactive preset's frame budget and the issue's targets (vbct.bench_budget); bench.md:
+vbct.bench_md. ``--configs svo:512,clipmap:128`` names configurations one by one (bench/gpu.sh); a
+configuration over the memory budget is listed as skipped and the others still run.
 """
 
 from __future__ import annotations
@@ -15,7 +18,7 @@ import logging
 from pathlib import Path
 from typing import Any
 
-from vbct.errors import VbctError
+from vbct.errors import MemoryBudgetError, VbctError
 from vbct.outputs import save_json, save_text
 from vbct.paths import shader_dir
 
@@ -88,36 +91,25 @@ def bench_one(session: Any, scene: Any, structure: str, voxels: int, size: tuple
     m = session.run(scene, settings, plan)
     return {"structure": structure, "voxels": voxels, "size": list(size), **changes, "preset": preset,
             "settings": {"gi_scale": settings.trace.gi_scale, "temporal": settings.trace.temporal,
-                         "cones": settings.trace.cones}, "measurement": m.as_dict()}
+                         "cones": settings.trace.cones, "voxel": settings.summary().get("voxel")},
+            "measurement": m.as_dict()}
 
 
-def _pass_cell(passes: dict[str, dict[str, float]]) -> str:
-    return ", ".join(f"{k} {v['median']:.1f}/{v['p95']:.1f}" for k, v in passes.items())
+def tables(runs: list[dict[str, Any]], scene: str, sizes: dict[str, Any]) -> dict[str, Any]:
+    """bench.json's comparison blocks: the thesis's tables beside ours, the interactive budget, the targets."""
+    from vbct import thesis
+    from vbct.bench_budget import budget, targets
+
+    measured = [r for r in runs if "measurement" in r]
+    return {"thesis": thesis.comparison(measured, sizes),
+            "budget": [budget(r) for r in measured if r.get("preset") == "interactive"],
+            "targets": targets(measured, scene)}
 
 
 def markdown(report: dict[str, Any]) -> str:
-    m0 = next((r["measurement"] for r in report["runs"] if "measurement" in r), None)
-    how = (f"{m0['frames']} timed frames, scenario `{m0['scenario']}` (camera moves: {m0['camera_moves']}, "
-           f"objects move: {m0['objects_move']}), after a compile frame, the build frame and {m0['warmup']} "
-           "warm-up frame(s)" if m0 else "no configuration ran")
-    out = [f"# vbct bench: {report['scene']} ({report['gl']['renderer']})", "",
-           f"Clock: `{report['clock']}`. {how} (vbct.harness). Frame and pass times: median / p95 ms.", "",
-           "| structure | voxels | preset | build frame ms | frame ms (median / p95) | structure MiB | total MiB | "
-           "passes (median / p95 ms) |", "|---|---|---|---|---|---|---|---|"]
-    for r in report["runs"]:
-        if "measurement" not in r:
-            out.append(f"| {r['structure']} | {r['voxels']} | | absent | | | | {r['absent']} |")
-            continue
-        m = r["measurement"]
-        out.append(f"| {r['structure']} | {r['voxels']} | {r.get('preset', '')} | {m['build']['frame_ms']:.1f} | "
-                   f"{m['frame_ms']['median']:.1f} / {m['frame_ms']['p95']:.1f} | {m['structure_bytes'] / MIB:.1f} | "
-                   f"{m['memory_total_bytes'] / MIB:.1f} | {_pass_cell(m['passes'])} |")
-    out += ["", "## Code size (lines; code lines exclude blanks and comments)", "",
-            "| part | Python | GLSL | files |", "|---|---|---|---|"]
-    for name, c in report["code_size"].items():
-        out.append(f"| {name} | {c['python_lines']} ({c['python_code_lines']}) | {c['glsl_lines']} "
-                   f"({c['glsl_code_lines']}) | {', '.join(c['files'])} |")
-    return "\n".join(out) + "\n"
+    from vbct.bench_md import markdown as bench_markdown
+
+    return bench_markdown(report)
 
 
 def add_bench_parser(sub: Any) -> None:
@@ -135,6 +127,9 @@ def add_bench_parser(sub: Any) -> None:
                    default=None, metavar="LIST", help="comma list (default: every registered structure)")
     b.add_argument("--voxels", type=list_type("--voxels", int_item(8, 1024)), default=None, metavar="LIST",
                    help="comma list of lattice sizes (default 64,128)")
+    b.add_argument("--configs", type=list_type("--configs", _config_item), default=None, metavar="LIST",
+                   help="comma list of STRUCTURE:VOXELS pairs, e.g. clipmap:128,svo:512 (instead of "
+                        "--structures x --voxels)")
     add_measure_options(b, frames=5, warmup=1, scenario="both")
     b.add_argument("--quick", action="store_true",
                    help=f"a small sweep in under a minute: {QUICK['size'][0]}x{QUICK['size'][1]}, voxels "
@@ -149,6 +144,25 @@ def add_bench_parser(sub: Any) -> None:
 
 
 DEFAULTS = {"size": (640, 360), "voxels": [64, 128], "frames": 5, "warmup": 1}
+
+
+def _config_item(text: str) -> tuple[str, int]:
+    """``svo:512`` -> ("svo", 512)."""
+    from vbct.argtypes import choice_item, int_item
+
+    name, sep, n = text.partition(":")
+    if not sep:
+        raise ValueError(f"'{text}' is not STRUCTURE:VOXELS (e.g. svo:512)")
+    return choice_item(structure_names(), "structure")(name.strip()), int_item(8, 1024)(n.strip())
+
+
+def _configs(args: argparse.Namespace) -> list[tuple[str, int]]:
+    if args.configs is not None:
+        if args.structures is not None or args.voxels is not None:
+            raise VbctError("--configs names structure and voxels together; leave out --structures/--voxels")
+        return list(args.configs)
+    _apply_quick(args)
+    return [(s, n) for s in args.structures or structure_names() for n in args.voxels]
 
 
 def _apply_quick(args: argparse.Namespace) -> None:
@@ -166,15 +180,15 @@ def run_bench(args: argparse.Namespace) -> int:
     from vbct.scenes import load_scene
     from vbct.structures import available_structures
 
+    configs = _configs(args)
     _apply_quick(args)
-    structures = args.structures or structure_names()
+    structures = list(dict.fromkeys(s for s, _ in configs))
     built = set(available_structures())
     if not built & set(structures):
         raise VbctError(f"--structures {','.join(structures)}: none of them is built in this version")
     scene = load_scene(args.scene, args.assets)
     plan = Plan(args.scenario, args.frames, args.warmup)
     motion(scene, plan.scenario)  # a scenario the scene cannot play is an error before any work
-    configs = [(s, n) for s in structures for n in args.voxels]
     from vbct.render_options import settings_given
     from vbct.settings import RenderSettings
 
@@ -187,16 +201,21 @@ def run_bench(args: argparse.Namespace) -> int:
             if structure not in built:
                 runs.append({"structure": structure, "voxels": n, "absent": "not built in this version"})
                 continue
-            run = bench_one(session, scene, structure, n, tuple(args.size), plan, args.memory_budget, preset,
-                            **changes)
+            try:
+                run = bench_one(session, scene, structure, n, tuple(args.size), plan, args.memory_budget, preset,
+                                **changes)
+            except MemoryBudgetError as e:  # e.g. the dense oracle at 512^3: listed, the others still run
+                log.warning("%s %d^3 skipped: %s", structure, n, e)
+                runs.append({"structure": structure, "voxels": n, "skipped": f"over the memory budget: {e}"})
+                continue
             m = run["measurement"]
             log.info("%s %d^3: build frame %.0f ms, frame %.0f ms (p95 %.0f), %.1f MiB", structure, n,
                      m["build"]["frame_ms"], m["frame_ms"]["median"], m["frame_ms"]["p95"],
                      m["structure_bytes"] / MIB)
             runs.append(run)
+        sizes = {name: code_size(name) for name in [*structures, "shared"]}
         report = document("bench", scene.name, session.gl, session.clock, size=list(args.size),
-                          quick=bool(args.quick), runs=runs,
-                          code_size={name: code_size(name) for name in [*structures, "shared"]})
+                          quick=bool(args.quick), runs=runs, code_size=sizes, **tables(runs, scene.name, sizes))
     out = Path(args.out)
     md = markdown(report)
     save_json(out / "bench.json", report)
