@@ -46,7 +46,7 @@ def _timed(d: dict) -> dict:
     _finite_numbers(m["frame_ms"], ("median", "p95"))
     _finite_numbers(m["build"], ("frame_ms",))
     _finite_numbers(m, ("memory_total_bytes",))
-    assert m["frames"] == 2 and m["warmup"] == 1 and m["scenario"] == "still"
+    assert m["frames"] == 2 and m["warmup"] == 1 and m["scenario"] == "both"  # the report's default scenario
     assert m["frame_ms"]["median"] > 0 and m["memory_total_bytes"] > 0
     return m
 
@@ -54,7 +54,7 @@ def _timed(d: dict) -> dict:
 def test_report_on_cornell_writes_everything(tmp_path: Path) -> None:
     out = tmp_path / "rep"
     args = _args("--scene", "cornell", "--size", "48x48", "--spp", "16", "--frames", "2",
-                 "--sweep", "structures=" + ",".join(SWEEP_NAMES), "voxels=16,32", "cones=4",
+                 "--sweep", "structures=" + ",".join(SWEEP_NAMES), "voxels=16,32", "cones=4", "presets=reference",
                  "--cache-dir", str(tmp_path / "cache"), "--out", str(out))
     assert args.func is run_report
     assert run_report(args) == 0
@@ -127,6 +127,38 @@ def test_bad_sweep_fails_before_any_work(tmp_path: Path) -> None:
 def test_sweep_defaults_and_aliases() -> None:
     s = parse_sweep(None)
     assert s == {"structures": ["dense", "dense-aniso", "clipmap", "svo"], "voxels": [64, 128, 256],
-                 "cones": [4, 6, 9]}
+                 "cones": [4, 6, 9], "presets": ["interactive", "quality", "reference"]}
     s = parse_sweep(["structure=svo,dense,svo", "voxels=32"])
     assert s["structures"] == ["svo", "dense"] and s["voxels"] == [32] and s["cones"] == [4, 6, 9]
+
+
+def test_presets_are_rows_and_moving_frames_pay_the_structure_updates(tmp_path: Path) -> None:
+    """The atrium's mover moves in the default scenario (both), so every timed frame re-voxelizes it: the
+    report's frame time holds those updates. The interactive preset is a row of its own (its bundle, compared
+    after accumulating still frames) beside the reference preset's cone row."""
+    out = tmp_path / "rep"
+    args = _args("--scene", "atrium", "--size", "32x32", "--spp", "4", "--frames", "2", "--warmup", "0",
+                 "--shadow-size", "256",  # the cascades (4 x 2048^2 by default) would be most of the test's time
+                 "--sweep", "structures=dense", "voxels=16", "cones=4", "presets=reference,interactive",
+                 "--cache-dir", str(tmp_path / "cache"), "--out", str(out))
+    assert run_report(args) == 0
+    r = json.loads((out / "report.json").read_text())
+    validate(r)
+    rows = {c["name"]: c for c in r["configs"]}
+    assert list(rows) == ["dense-v16-c4", "dense-v16-interactive"]
+    ref, fast = rows["dense-v16-c4"], rows["dense-v16-interactive"]
+    assert (ref["preset"], ref["cones"], ref["temporal"], ref["accumulated_frames"]) == ("reference", 4, "off", 1)
+    assert (fast["preset"], fast["gi_scale"], fast["temporal"], fast["accumulated_frames"]) == (
+        "interactive", 2, "on", 16)
+    for row in (ref, fast):
+        _finite_numbers(row, METRICS)
+        m = row["measurement"]
+        assert m["scenario"] == "both" and m["objects_move"]
+        assert m["passes"]["voxelize"]["ran"] == 2  # the mover re-voxelized in every timed frame ...
+        update = sum(m["passes"][n]["mean"] for n in m["structure_passes"] if n in m["passes"])
+        # ... and the frame time is the sum of its passes, those updates included (means add exactly)
+        assert update > 0 and m["frame_ms"]["mean"] >= update
+        assert m["frame_ms"]["mean"] == pytest.approx(sum(p["mean"] for p in m["passes"].values()), abs=0.01)
+    md = (out / "report.md").read_text()
+    assert "| dense-v16-interactive | interactive |" in md and "| dense-v16-c4 | reference |" in md
+    assert r["shadow_size"] == 256

@@ -119,7 +119,12 @@ def add_bench_parser(sub: Any) -> None:
         int_item,
         list_type,
     )
-    from vbct.command_options import add_measure_options, add_preset_option, add_scene_options
+    from vbct.command_options import (
+        add_measure_options,
+        add_preset_option,
+        add_scene_options,
+        add_shadow_size_option,
+    )
 
     b = sub.add_parser("bench", help="headless benchmark: per-pass ms, memory and code size per structure")
     add_scene_options(b, size=(640, 360))
@@ -140,6 +145,7 @@ def add_bench_parser(sub: Any) -> None:
 
     add_settings_options(b)  # --materials, --ssaa: what a faithful comparison renders, timed here too
     add_preset_option(b)
+    add_shadow_size_option(b)
     b.set_defaults(func=run_bench, size=None, frames=None, warmup=None)  # resolved by --quick or DEFAULTS
 
 
@@ -189,10 +195,11 @@ def run_bench(args: argparse.Namespace) -> int:
     scene = load_scene(args.scene, args.assets)
     plan = Plan(args.scenario, args.frames, args.warmup)
     motion(scene, plan.scenario)  # a scenario the scene cannot play is an error before any work
+    from vbct.command_options import shadow_size_given
     from vbct.render_options import settings_given
     from vbct.settings import RenderSettings
 
-    changes = settings_given(args)
+    changes = {**settings_given(args), **shadow_size_given(args)}
     RenderSettings.create(width=args.size[0], height=args.size[1], **changes)  # refused before any work
     runs = []
     with Session() as session:

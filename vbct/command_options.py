@@ -41,3 +41,16 @@ def add_preset_option(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--preset", choices=PRESET_NAMES, default=None,
                         help="GI resolution, temporal accumulation and cone count as one bundle; flags given "
                              "beside it win (default: interactive on llvmpipe, quality on a GPU)")
+
+
+def add_shadow_size_option(parser: argparse.ArgumentParser) -> None:
+    """``--shadow-size`` for the commands that build their settings themselves (bench, report): the camera
+    view's sun cascades are most of a small frame's cost on llvmpipe (4 x 2048^2 draws of the scene)."""
+    parser.add_argument("--shadow-size", type=positive_int, default=None, metavar="N",
+                        help="texels per side of each sun shadow cascade (default 2048)")
+
+
+def shadow_size_given(args: argparse.Namespace) -> dict[str, int]:
+    """{"shadow_size": N} when ``--shadow-size`` was given, else nothing (the settings' default)."""
+    n = getattr(args, "shadow_size", None)
+    return {} if n is None else {"shadow_size": n}

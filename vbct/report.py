@@ -7,10 +7,13 @@ For one scene and camera:
 2. Two structure-free baselines, rendered by the same rasterizer without a voxel structure: direct light
    only, and direct plus the constant ambient term fitted (least squares) to each reference, the best a
    renderer without voxels can do. Every VCT number stands beside them, so it says what the voxels buy.
-3. Every sweep configuration (a sweep name from the structure registry's report variants x voxels x cones)
-   is measured by the one harness (vbct.harness) on one shared ``Gpu``: compile frame, build frame
-   (reported as ``build``), ``--warmup`` frames, ``--frames`` timed frames under ``--scenario`` (default
-   still). The image compared is a still frame at the reference's pose. The same renderer then renders
+3. Every sweep configuration (vbct.report_sweep: a sweep name from the structure registry's report variants x
+   voxels, then the ``reference`` preset x cones and every other preset with its own bundle) is measured by
+   the one harness (vbct.harness) on one shared ``Gpu``: compile frame, build frame (reported as ``build``),
+   ``--warmup`` frames, ``--frames`` timed frames under ``--scenario`` (default ``both``: camera on its path
+   and every object moving, so frame times include the structure updates a user's frame pays). The image
+   compared is a still frame at the reference's pose (a temporal preset's after ``ACCUMULATE`` still frames
+   there, the converged image it is meant to give). The same renderer then renders
    without its bounce terms (``Renderer.configure(terms=...)``), which gives the indirect term VCT(with) -
    VCT(without), compared with ref(1 bounce) - ref(0 bounces).
 4. Metrics against the 1-bounce reference: FLIP (LDR, on the project tone map), HDR-FLIP, RMSE (linear),
@@ -32,91 +35,30 @@ from typing import Any
 
 import numpy as np
 
-from vbct.argtypes import (
-    add_memory_budget_option,
-    choice_item,
-    comma_list,
-    int_item,
-    positive_float,
-    positive_int,
-)
-from vbct.command_options import add_measure_options, add_scene_options
+from vbct.argtypes import add_memory_budget_option, positive_float, positive_int
+from vbct.command_options import add_measure_options, add_scene_options, add_shadow_size_option, shadow_size_given
 from vbct.errors import VbctError
 from vbct.render_options import add_settings_options, settings_given
+from vbct.report_sweep import (
+    SWEEP_HELP,
+    Config,
+    default_sweep,
+    parse_sweep,
+    report_variants,
+    structure_of,
+    sweep_configs,
+)
 
 log = logging.getLogger(__name__)
-SWEEP_KEYS = ("structures", "voxels", "cones")
-DEFAULT_VOXELS, DEFAULT_CONES = [64, 128, 256], [4, 6, 9]
 REFERENCE_BOUNCES: tuple[int | str, ...] = (0, 1, "many")
-# --quick: a small sweep (every sweep name, one lattice, one cone count) in under a minute on llvmpipe.
-QUICK = {"size": (48, 48), "spp": 16, "voxels": [32], "cones": [4], "frames": 2, "warmup": 1}
+# A temporally accumulating preset is compared after this many still frames at the reference's pose (issue 12:
+# "on still frames after 16 accumulated frames"); its frame time is that of the moving frames before them.
+ACCUMULATE = 16
+# --quick: a small sweep (every sweep name, one lattice, one cone count, the reference and interactive presets)
+# in under a minute on llvmpipe.
+QUICK = {"size": (48, 48), "spp": 16, "voxels": [32], "cones": [4], "presets": ["reference", "interactive"],
+         "frames": 2, "warmup": 1, "accumulate": 4}
 DEFAULTS = {"size": (320, 180), "spp": 256, "frames": 5, "warmup": 1}  # of the options --quick changes
-
-
-def report_variants() -> dict[str, Any]:
-    """Sweep name -> Variant(name, structure, changes, colour), from the structure registry."""
-    from vbct.structures import report_variants as registered
-
-    return registered()
-
-
-def sweep_names() -> list[str]:
-    """What ``--sweep structures=`` accepts: every report variant and every registered structure."""
-    from vbct.structures import names
-
-    return list(dict.fromkeys([*report_variants(), *names()]))
-
-
-def structure_of(name: str) -> tuple[str, dict[str, Any]]:
-    """The real structure behind a sweep name, and the settings its variant changes."""
-    v = report_variants().get(name)
-    return (v.structure, dict(v.changes)) if v is not None else (name, {})
-
-
-def default_sweep() -> dict[str, list[Any]]:
-    return {"structures": list(report_variants()), "voxels": list(DEFAULT_VOXELS), "cones": list(DEFAULT_CONES)}
-
-
-SWEEP_HELP = "structures=<the registry's report variants> voxels=64,128,256 cones=4,6,9"
-
-
-# ------------------------------------------------------------------------------------------------ sweep
-def parse_sweep(tokens: list[str] | None) -> dict[str, list[Any]]:
-    """``["structures=dense,svo", "voxels=64,128", "cones=4"]`` -> {key: values}; missing keys keep the
-    defaults. Any unknown key or value raises one VbctError line naming it and what is allowed."""
-    sweep = default_sweep()
-    items = {"structures": choice_item(sweep_names(), "structure"),
-             "voxels": int_item(8, 512, power_of_two=True), "cones": int_item(1, 32)}
-    seen: set[str] = set()
-    for tok in tokens or []:
-        key, sep, text = tok.partition("=")
-        key = key.strip().lower()
-        key = {"structure": "structures", "voxel": "voxels", "cone": "cones"}.get(key, key)
-        if not sep or not text.strip():
-            raise VbctError(f"--sweep {tok!r}: use KEY=V1,V2,... with KEY one of {', '.join(SWEEP_KEYS)} "
-                            f"(e.g. --sweep {SWEEP_HELP})")
-        if key not in SWEEP_KEYS:
-            raise VbctError(f"--sweep {tok}: unknown key '{key}'; use {', '.join(SWEEP_KEYS)}")
-        if key in seen:
-            raise VbctError(f"--sweep {tok}: '{key}' given twice; list all values once, comma-separated")
-        seen.add(key)
-        sweep[key] = comma_list(text, f"--sweep {key}", items[key])
-    return sweep
-
-
-@dataclass
-class Config:
-    structure: str
-    voxels: int
-    cones: int
-
-    @property
-    def name(self) -> str:
-        return f"{self.structure}-v{self.voxels}-c{self.cones}"
-
-
-def sweep_configs(sweep: dict[str, list[Any]]) -> list[Config]:
-    return [Config(s, v, c) for s in sweep["structures"] for v in sweep["voxels"] for c in sweep["cones"]]
 
 
 # ------------------------------------------------------------------------------------------------ metrics
@@ -197,10 +139,14 @@ class Sweep:
     surfaces: np.ndarray | None = None  # (H, W) non-emitter pixels, from the baseline's G-buffer
     materials: str = "full"  # --materials: the rasterizer's and the references' (vbct.scene.materials)
     ssaa: int = 1  # --ssaa: the rasterizer's supersampling (the references are box-filtered already)
+    accumulate: int = ACCUMULATE  # still frames a temporal preset accumulates before its compared image
+    shadow_size: int | None = None  # --shadow-size: the camera view's sun cascades (None: the default)
 
     def _settings(self, **kw: Any) -> Any:
         from vbct.settings import RenderSettings
 
+        if self.shadow_size is not None:
+            kw = {"shadow_size": self.shadow_size, **kw}
         return RenderSettings.create(width=self.width, height=self.height, exposure=self.exposure,
                                      memory_budget=self.memory_budget, materials=self.materials, ssaa=self.ssaa,
                                      **kw)
@@ -229,9 +175,16 @@ class Sweep:
         from vbct.harness import measure
 
         m = measure(renderer, self.plan, setup_ms=setup_ms, compile_ms=compile_ms)
-        if self.plan.scenario == "still":
+        still = self.accumulated(renderer)
+        if self.plan.scenario == "still" and still == 1:
             return m, m.last.hdr
-        return m, renderer.render(time=self.plan.time, camera=self.scene.camera).hdr
+        for _ in range(still):  # a temporal preset accumulates at the pose it is compared at
+            hdr = renderer.render(time=self.plan.time, camera=self.scene.camera).hdr
+        return m, hdr
+
+    def accumulated(self, renderer: Any) -> int:
+        """Still frames rendered at the reference's pose before the compared image."""
+        return self.accumulate if renderer.settings.trace.temporal == "on" else 1
 
     def _render_with(self, renderer: Any, **changes: Any) -> np.ndarray:
         renderer.configure(**changes)  # the graph retunes or rebuilds itself
@@ -275,15 +228,17 @@ class Sweep:
 
     def config(self, cfg: Config, refs: References) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
         structure, variant = structure_of(cfg.structure)
-        settings = self._settings(structure=structure, voxels=cfg.voxels, cones=cfg.cones, **variant)
+        settings = self._settings(structure=structure, voxels=cfg.voxels, **cfg.settings(), **variant)
         with self.session.renderer(self.scene, settings) as (r, setup_ms, compile_ms):
             m, vct = self._measure(r, setup_ms, compile_ms)
+            accumulated = self.accumulated(r)
             # The same renderer without its bounce terms (diffuse, specular). AO stays: it occludes the sky,
             # which the 0-bounce reference also sees occluded, so the difference is the bounce alone.
             vct_direct = self._render_with(r, terms=("direct", "ao"))
         metrics, fmap = self._metrics(vct, vct_direct, refs)
-        row = {"name": cfg.name, "structure": cfg.structure, "voxels": cfg.voxels, "cones": cfg.cones,
-               "status": "ok", **metrics, "measurement": m.as_dict()}
+        row = {"name": cfg.name, "structure": cfg.structure, "voxels": cfg.voxels, "cones": settings.trace.cones,
+               "preset": cfg.preset, "gi_scale": settings.trace.gi_scale, "temporal": settings.trace.temporal,
+               "accumulated_frames": accumulated, "status": "ok", **metrics, "measurement": m.as_dict()}
         return row, {"vct": vct, "vct_direct": vct_direct, "flip": fmap}
 
 
@@ -297,7 +252,7 @@ def add_report_parser(subparsers: Any) -> argparse.ArgumentParser:
                    help="reference samples per pixel (default 256)")
     p.add_argument("--sweep", nargs="+", metavar="KEY=V,...", default=None,
                    help=f"configurations to run (default: {SWEEP_HELP})")
-    add_measure_options(p, frames=5, warmup=1, scenario="still")
+    add_measure_options(p, frames=5, warmup=1, scenario="both")
     p.add_argument("--quick", action="store_true",
                    help=f"a small sweep in under a minute: {QUICK['size'][0]}x{QUICK['size'][1]}, {QUICK['spp']} spp, "
                         f"voxels={QUICK['voxels'][0]} cones={QUICK['cones'][0]}, {QUICK['frames']} frames "
@@ -308,6 +263,7 @@ def add_report_parser(subparsers: Any) -> argparse.ArgumentParser:
     p.add_argument("--out", required=True, metavar="DIR", help="output folder")
     add_memory_budget_option(p)
     add_settings_options(p)  # --materials (rasterizer and references), --ssaa (rasterizer)
+    add_shadow_size_option(p)
     p.set_defaults(func=run_report, size=None, spp=None, frames=None, warmup=None)  # --quick or DEFAULTS
     return p
 
@@ -327,7 +283,7 @@ def _check_request(args: argparse.Namespace) -> dict[str, list[Any]]:
             setattr(args, key, value)
     if quick:
         given = {tok.partition("=")[0].strip().lower().rstrip("s") for tok in args.sweep or []}
-        sweep.update({k: list(QUICK[k]) for k in ("voxels", "cones") if k.rstrip("s") not in given})
+        sweep.update({k: list(QUICK[k]) for k in ("voxels", "cones", "presets") if k.rstrip("s") not in given})
     out = Path(args.out)
     if out.exists() and not out.is_dir():
         raise VbctError(f"--out {out}: exists and is not a folder; give a folder for the report files")
@@ -348,7 +304,8 @@ def _run_configs(sw: Sweep, configs: list[Config], refs: References, available: 
     images: dict[str, dict[str, np.ndarray]] = {}
     failed = 0
     for cfg in configs:
-        base = {"name": cfg.name, "structure": cfg.structure, "voxels": cfg.voxels, "cones": cfg.cones}
+        base = {"name": cfg.name, "structure": cfg.structure, "voxels": cfg.voxels, "cones": cfg.cones,
+                "preset": cfg.preset}
         if structure_of(cfg.structure)[0] not in available:
             rows.append({**base, "status": "absent"})
             continue
@@ -390,7 +347,9 @@ def run_report(args: argparse.Namespace) -> int:
         sw = Sweep(scene, *args.size, args.spp, session, plan, exposure=args.exposure,
                    cache_dir=Path(args.cache_dir) if getattr(args, "cache_dir", None) else None,
                    use_cache=not getattr(args, "no_cache", False),
-                   memory_budget=getattr(args, "memory_budget", AUTO_BUDGET), **settings_given(args))
+                   memory_budget=getattr(args, "memory_budget", AUTO_BUDGET),
+                   accumulate=QUICK["accumulate"] if getattr(args, "quick", False) else ACCUMULATE,
+                   **settings_given(args), **shadow_size_given(args))
         steps.set_postfix_str("references")
         refs = sw.references()
         steps.update(1)
@@ -399,8 +358,9 @@ def run_report(args: argparse.Namespace) -> int:
         steps.update(1)
         rows, images, failed = _run_configs(sw, configs, refs, available, steps)
         report = document("report", scene.name, session.gl, session.clock, size=list(args.size), spp=args.spp,
-                          exposure=args.exposure, materials=sw.materials, ssaa=sw.ssaa,
-                          plan={"scenario": plan.scenario, "frames": plan.frames, "warmup": plan.warmup},
+                          exposure=args.exposure, materials=sw.materials, ssaa=sw.ssaa, shadow_size=sw.shadow_size,
+                          plan={"scenario": plan.scenario, "frames": plan.frames, "warmup": plan.warmup,
+                                "accumulate": sw.accumulate},
                           sweep=sweep, reference=refs.meta,
                           baselines=baselines, configs=rows, absent=absent, available_structures=sorted(available),
                           seconds=round(_time.perf_counter() - t_start, 2),
@@ -413,4 +373,5 @@ def run_report(args: argparse.Namespace) -> int:
     return 1 if failed else 0
 
 
-__all__ = ["Config", "Sweep", "add_report_parser", "parse_sweep", "run_report", "sweep_configs"]
+__all__ = ["Config", "Sweep", "add_report_parser", "default_sweep", "parse_sweep", "run_report", "structure_of",
+           "sweep_configs"]

@@ -25,6 +25,18 @@ def _flip_rgb8(err: np.ndarray) -> np.ndarray:
     return np.round(colormaps["magma"](np.clip(err, 0.0, 1.0))[..., :3] * 255.0).astype(np.uint8)
 
 
+def series(row: dict[str, Any]) -> str:
+    """A row's curve: the reference preset's rows by cone count, every other preset by its name."""
+    preset = row.get("preset", "reference")
+    return f"{row['cones']} cones" if preset == "reference" else f"preset {preset}"
+
+
+def update_ms(row: dict[str, Any]) -> float:
+    """The sum of the structure's passes' medians over the timed frames (its updates while things move)."""
+    m = row["measurement"]
+    return sum(m["passes"][n]["median"] for n in m.get("structure_passes", []) if n in m["passes"])
+
+
 # ------------------------------------------------------------------------------------------------ figures
 _STYLES = ["-", "--", ":", "-."]
 
@@ -38,17 +50,17 @@ def pareto_figure(rows: list[dict[str, Any]], baselines: dict[str, Any], title: 
     fig = Figure(figsize=(11, 4.6), layout="constrained")
     axes = fig.subplots(1, 2)
     ok = [r for r in rows if r["status"] == "ok"]
-    cones = sorted({r["cones"] for r in ok})
+    kinds = list(dict.fromkeys(series(r) for r in ok))  # "6 cones" (the reference preset) or a preset's name
     for ax, key, label in ((axes[0], "flip", "FLIP (vs 1-bounce reference)"),
                            (axes[1], "indirect_rmse", "indirect-term RMSE (linear)")):
         for s in dict.fromkeys(r["structure"] for r in ok):
-            for i, c in enumerate(cones):
-                pts = sorted((r for r in ok if r["structure"] == s and r["cones"] == c), key=lambda r: r["voxels"])
+            for i, kind in enumerate(kinds):
+                pts = sorted((r for r in ok if r["structure"] == s and series(r) == kind), key=lambda r: r["voxels"])
                 if not pts:
                     continue
                 xs, ys = [frame_ms(p) for p in pts], [p[key] for p in pts]
-                ax.plot(xs, ys, _STYLES[i % len(_STYLES)], marker="o", color=colours.get(s, "tab:purple"),
-                        label=f"{s}, {c} cones")
+                ax.plot(xs, ys, _STYLES[i % len(_STYLES)], marker="o" if "cones" in kind else "^",
+                        color=colours.get(s, "tab:purple"), label=f"{s}, {kind}")
                 for p in pts:
                     ax.annotate(str(p["voxels"]), (frame_ms(p), p[key]), textcoords="offset points",
                                 xytext=(4, 4), fontsize=7)
@@ -59,7 +71,7 @@ def pareto_figure(rows: list[dict[str, Any]], baselines: dict[str, Any], title: 
         ax.set_xscale("log")
         ax.xaxis.set_major_formatter(FuncFormatter(lambda v, _pos: f"{v:g}"))
         ax.xaxis.set_minor_formatter(FuncFormatter(lambda v, _pos: f"{v:g}" if f"{v:g}"[0] in "1235" else ""))
-        ax.set_xlabel("steady-state frame time (ms, log)")
+        ax.set_xlabel("frame time while moving, structure updates included (ms, log)")
         ax.set_ylabel(label)
         ax.grid(True, which="both", alpha=0.3)
     axes[0].legend(fontsize=7)
@@ -113,15 +125,20 @@ def markdown(report: dict[str, Any]) -> str:
              "border around them), where the reference's antialiased light edges would dominate. "
              f"Materials: {r.get('materials', 'full')} (rasterizer and references); rasterizer supersampling: "
              f"{r.get('ssaa', 1)}x{r.get('ssaa', 1)} samples a pixel, box-filtered.", "",
-             "| configuration | frame ms | build ms | per-pass ms | memory MiB (structure / total) | FLIP | "
-             "HDR-FLIP | RMSE | RMSE surfaces | SSIM | indirect RMSE | FLIP many | RMSE many |",
-             "|---|---:|---:|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|"]
+             f"Frame ms: median over the timed frames of scenario {r['plan']['scenario']}, structure updates "
+             "included (update ms: the structure's own passes). Preset rows (vbct.presets) are compared after "
+             f"{r['plan'].get('accumulate', 1)} still frames at the reference's pose when they accumulate "
+             "temporally.", "",
+             "| configuration | preset | frame ms | update ms | build ms | per-pass ms | memory MiB (structure / "
+             "total) | FLIP | HDR-FLIP | RMSE | RMSE surfaces | SSIM | indirect RMSE | FLIP many | RMSE many |",
+             "|---|---|---:|---:|---:|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|"]
 
     def row(name: str, d: dict[str, Any]) -> str:
         m = d["measurement"]
         passes = ", ".join(f"{k} {v['median']:.1f}" for k, v in m["passes"].items())
         mem = f"{m['structure_bytes'] / MIB:.1f} / {m['memory_total_bytes'] / MIB:.1f}"
-        return (f"| {name} | {_fmt(frame_ms(d), 1)} | {_fmt(m['build']['frame_ms'], 1)} | {passes} | {mem} "
+        return (f"| {name} | {d.get('preset', '-')} | {_fmt(frame_ms(d), 1)} | {_fmt(update_ms(d), 1)} "
+                f"| {_fmt(m['build']['frame_ms'], 1)} | {passes} | {mem} "
                 f"| {_fmt(d.get('flip'))} | {_fmt(d.get('flip_hdr'))} | {_fmt(d.get('rmse'))} "
                 f"| {_fmt(d.get('rmse_surfaces'))} | {_fmt(d.get('ssim'))} "
                 f"| {_fmt(d.get('indirect_rmse'))} | {_fmt(d['many']['flip'])} | {_fmt(d['many']['rmse'])} |")
@@ -132,9 +149,9 @@ def markdown(report: dict[str, Any]) -> str:
         if c["status"] == "ok":
             lines.append(row(c["name"], c))
         elif c["status"] == "error":
-            lines.append(f"| {c['name']} | error: {c.get('error', '')} |" + " |" * 11)
+            lines.append(f"| {c['name']} | {c.get('preset', '')} | error: {c.get('error', '')} |" + " |" * 12)
     for s in r["absent"]:
-        lines.append(f"| {s} | absent (not built in this version) |" + " |" * 11)
+        lines.append(f"| {s} | absent (not built in this version) |" + " |" * 13)
     amb = r["baselines"]["direct_plus_ambient"].get("ambient")
     if amb:
         lines += ["", f"Fitted constant ambient radiance (RGB, vs 1-bounce reference): "
