@@ -212,7 +212,7 @@ class _Viewer:
             self.state.build[built] = apply_ms + result.wall_ms
             self.controls.built_now = None
         if self.frame == 0:
-            self.build_ms = result.frame_ms  # the build frame: shown apart, never in the statistics
+            self.build_frame = result  # shown apart, never in the statistics (on a GPU its time arrives later)
         else:
             self.stats.add(result)
         played = self.args.play and self.args.frames is not None and self.state.play_t is None
@@ -285,7 +285,7 @@ class _Viewer:
         f = self.stats.frame_ms()
         name, ms = self.stats.slowest()
         return (f"{head} - {f['median']:.0f} ms median, {f['p95']:.0f} p95 of {len(self.stats)} "
-                f"(slowest: {name} {ms:.0f} ms; build {self.build_ms:.0f} ms){rec}")
+                f"(slowest: {name} {ms:.0f} ms; build {self.build_frame.frame_ms:.0f} ms){rec}")
 
 
 def _json_line(data: dict[str, Any]) -> str:
