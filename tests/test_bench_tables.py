@@ -73,3 +73,5 @@ def test_svo_targets_from_the_run(bench: tuple[dict, str]) -> None:
     ref = sum(p["mean"] for n, p in dense["measurement"]["passes"].items() if "conetrace" in n)
     assert cone == pytest.approx(sum(p["mean"] for n, p in m["passes"].items() if "conetrace" in n) / ref)
     assert budget(svo)["target_ms"] == 200.0
+    (alone,) = [c for c in targets([svo], "sponza") if c["target"].startswith("cone trace")]
+    assert alone["met"] is None and alone["why"] == "no dense 128^3 run in this bench"  # said, not claimed

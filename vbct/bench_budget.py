@@ -50,7 +50,7 @@ def differences(run: dict[str, Any], scene: str) -> list[str]:
     """How a run's configuration differs from the targets' (empty: it is the target configuration)."""
     m, voxel = run["measurement"], run.get("settings", {}).get("voxel") or {}
     have = {"scene": scene, "size": list(run["size"]), "scenario": m["scenario"], "preset": run.get("preset"),
-            "voxel_model": voxel.get("voxel_model")}
+            "voxel_model": voxel.get("voxel_model", f"none ({run['structure']} has no voxel-model setting)")}
     return [f"{k} {have[k]} (target: {v})" for k, v in TARGET_SETUP.items() if have[k] != v]
 
 
@@ -100,10 +100,14 @@ def targets(runs: list[dict[str, Any]], scene: str) -> list[dict[str, Any]]:
             out.append({**base, **_check("dynamic update / frame (means)", update / m["frame_ms"]["mean"],
                                          SVO_UPDATE_SHARE, "fraction")})
             dense = next((d for d in measured if d["structure"] == "dense" and d["voxels"] == r["voxels"]), None)
+            what = f"cone trace / dense {r['voxels']}^3 (means)"
             if dense is not None and _cone_ms(dense["measurement"]) > 0:
                 ratio = _cone_ms(m) / _cone_ms(dense["measurement"])
                 out.append({**base, "differs": base["differs"] + differences(dense, scene),
-                            **_check(f"cone trace / dense {r['voxels']}^3 (means)", ratio, SVO_CONE_RATIO, "x")})
+                            **_check(what, ratio, SVO_CONE_RATIO, "x")})
+            else:  # said, not left out: the target exists and this bench cannot check it
+                out.append({**base, "target": what, "measured": None, "limit": SVO_CONE_RATIO, "unit": "x",
+                            "met": None, "why": f"no dense {r['voxels']}^3 run in this bench"})
     return out
 
 
@@ -123,8 +127,12 @@ def targets_md(checks: list[dict[str, Any]]) -> list[str]:
     out += ["| configuration | target | measured | limit | result | configuration differs |",
             "|---|---|---:|---:|---|---|"]
     for c in checks:
-        result = "met" if c["met"] else "**missed**"
         note = "; ".join(c["differs"]) or "no (target configuration)"
+        if c["met"] is None:
+            out.append(f"| {c['configuration']} | {c['target']} | - | {_value(c['limit'], c['unit'])} | "
+                       f"not measured: {c['why']} | {note} |")
+            continue
+        result = "met" if c["met"] else "**missed**"
         out.append(f"| {c['configuration']} | {c['target']} | {_value(c['measured'], c['unit'])} | "
                    f"{_value(c['limit'], c['unit'])} | {result} | {note} |")
     return out

@@ -191,7 +191,7 @@ def _clipmap_md(block: dict[str, Any]) -> list[str]:
             out.append(f"| {r['row']} | {_ms(r['thesis_ms'])} | {r['median_ms']:.1f} / {r['p95_ms']:.1f} | "
                        f"{', '.join(r['passes']) or '-'} |")
         t4 = TABLES["5.4"]
-        out.append(f"| sum | {t4['printed_sum']} (rows: {sum(t4['rows'].values()):.0f}) | "
+        out.append(f"| sum | {_ms(t4['printed_sum'])} (rows: {_ms(sum(t4['rows'].values()))}) | "
                    f"{sum(r['median_ms'] for r in run['rows']):.1f} (sum of medians) | |")
     return out
 
