@@ -56,8 +56,10 @@ REFERENCE_BOUNCES: tuple[int | str, ...] = (0, 1, "many")
 ACCUMULATE = 16
 # --quick: a small sweep (every sweep name, one lattice, one cone count, the reference and interactive presets)
 # in under a minute on llvmpipe.
+# Its sun cascades are 512^2: with the camera and objects moving they are redrawn every frame, and 4 x 2048^2
+# draws were ~90 % of a quick report's time.
 QUICK = {"size": (48, 48), "spp": 16, "voxels": [32], "cones": [4], "presets": ["reference", "interactive"],
-         "frames": 2, "warmup": 1, "accumulate": 4}
+         "frames": 2, "warmup": 1, "accumulate": 4, "shadow_size": 512}
 DEFAULTS = {"size": (320, 180), "spp": 256, "frames": 5, "warmup": 1}  # of the options --quick changes
 
 
@@ -254,8 +256,9 @@ def add_report_parser(subparsers: Any) -> argparse.ArgumentParser:
                    help=f"configurations to run (default: {SWEEP_HELP})")
     add_measure_options(p, frames=5, warmup=1, scenario="both")
     p.add_argument("--quick", action="store_true",
-                   help=f"a small sweep in under a minute: {QUICK['size'][0]}x{QUICK['size'][1]}, {QUICK['spp']} spp, "
-                        f"voxels={QUICK['voxels'][0]} cones={QUICK['cones'][0]}, {QUICK['frames']} frames "
+                   help=f"a small sweep in about a minute: {QUICK['size'][0]}x{QUICK['size'][1]}, {QUICK['spp']} spp, "
+                        f"voxels={QUICK['voxels'][0]} cones={QUICK['cones'][0]}, presets reference and interactive, "
+                        f"{QUICK['frames']} frames, {QUICK['shadow_size']}^2 cascades "
                         "(options given explicitly still apply)")
     p.add_argument("--exposure", type=positive_float, default=1.0, metavar="E", help="tone-map exposure")
     p.add_argument("--cache-dir", metavar="DIR", help="reference cache (default $VBCT_CACHE/reference)")
@@ -282,6 +285,8 @@ def _check_request(args: argparse.Namespace) -> dict[str, list[Any]]:
         if key in DEFAULTS and getattr(args, key, None) is None:
             setattr(args, key, value)
     if quick:
+        if getattr(args, "shadow_size", None) is None:
+            args.shadow_size = QUICK["shadow_size"]
         given = {tok.partition("=")[0].strip().lower().rstrip("s") for tok in args.sweep or []}
         sweep.update({k: list(QUICK[k]) for k in ("voxels", "cones", "presets") if k.rstrip("s") not in given})
     out = Path(args.out)
