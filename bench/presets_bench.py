@@ -44,11 +44,15 @@ def main() -> None:
             s = RenderSettings.create(args.structure, width=args.size[0], height=args.size[1], voxels=args.voxels,
                                       preset=p)
             renderers[p] = stack.enter_context(session.renderer(scene, s))[0]
+        results: dict[str, list] = {p: [] for p in presets}
         for i, pose in enumerate(poses(scene, plan)):
             for p, r in renderers.items():
                 res = r.render(pose.time, camera=pose.camera, readback=False)
                 if i > plan.warmup:  # frame 0 builds, then the warm-up frames
-                    times[p].append({"frame": res.frame_ms, **res.passes})
+                    results[p].append(res)
+        session.gpu.clock.flush()  # a GPU clock's times arrive frames later (vbct.pass_clock)
+        for p, done in results.items():
+            times[p] = [{"frame": res.frame_ms, **res.passes} for res in done]
         load.append(os.getloadavg()[0])
         gl = session.gl["renderer"]
     rows = {}

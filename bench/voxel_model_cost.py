@@ -69,8 +69,10 @@ def interleaved(session: Session, scene: object, models: list[str], width: int, 
             renderers[model] = r
         times: dict[str, list[float]] = {m: [] for m in models}
         for _ in range(frames):
-            for model, r in renderers.items():
-                times[model].append(r.render(0.0).passes["conetrace"])
+            results = {model: r.render(0.0) for model, r in renderers.items()}
+            session.gpu.clock.flush()  # a GPU clock's times arrive frames later (vbct.pass_clock)
+            for model, res in results.items():
+                times[model].append(res.passes["conetrace"])
             print("  ".join(f"{m} {times[m][-1]:8.1f} ms" for m in models), flush=True)
         for model in models:
             ratios = [t / b for t, b in zip(times[model], times[models[0]], strict=True)]
