@@ -148,7 +148,7 @@ def _ref(key: str) -> str:
 
 
 def _per_frame_md(block: dict[str, Any], ours: str) -> list[str]:
-    out = [f"### Seconds per frame ({_ref('5.1')})", "",
+    out = [f"### Seconds per frame ({_ref('5.1')}; thesis: {TABLES['5.1']['clock']})", "",
            f"| structure | voxels | thesis s/frame ({GPU}, {SIZE[0]}x{SIZE[1]}) | measured s/frame median / p95 "
            f"({ours}) |", "|---|---|---:|---:|"]
     measured = {(r["structure"], r["voxels"]): r for r in block["per_frame"]}
@@ -164,7 +164,8 @@ def _per_frame_md(block: dict[str, Any], ours: str) -> list[str]:
 def _svo_md(block: dict[str, Any]) -> list[str]:
     out: list[str] = []
     for run in block["svo"]:
-        out += ["", f"### SVO {run['voxels']}^3: static and dynamic breakdown ({_ref('5.2')}; {_ref('5.3')})", "",
+        out += ["", f"### SVO {run['voxels']}^3: static and dynamic breakdown ({_ref('5.2')}; {_ref('5.3')}; "
+                "thesis: CPU time)", "",
                 "Ours: static = the build frame (built from nothing), dynamic = the timed frames (per row the "
                 "sum of its passes' medians / p95s); 'where they run' from the timed frames' counts.", "",
                 "| thesis row | thesis static ms | our build frame ms | thesis dynamic ms | our frame ms "
