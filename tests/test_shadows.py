@@ -242,7 +242,7 @@ def test_injection_map_capped_by_the_memory_budget(gpu: Gpu, caplog: pytest.LogC
         total = gpu.memory.total_bytes()
         full = r.resource("shadow_maps").injection.stats()[0]
     assert full["size"] == 448  # 8 texels per voxel over 32^3's diagonal, + the PCF margin, rounded to 16
-    budget = total - full["size"] ** 2 * 4 + 256 ** 2 * 4
+    budget = total - full["size"] ** 2 * 8 + 256 ** 2 * 8  # two layers (static, working) of 4-byte texels
     with caplog.at_level("WARNING", logger="vbct"), \
             Renderer(slab_scene(TOP), RenderSettings.create("dense", memory_budget=budget, **kw), gpu=gpu) as r:
         r.render(0.0)

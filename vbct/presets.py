@@ -37,12 +37,14 @@ class Preset:
 
 PRESETS: dict[str, Preset] = {
     # Diffuse cones at half resolution, accumulated over frames with rotated cones and jittered samples.
+    # Cascades kept while the camera stays inside their margin (vbct/cascade_keeper.py).
     "interactive": Preset("half-resolution diffuse cones, temporally accumulated", gi_scale=2, temporal="on",
-                          cones=6),
+                          cones=6, shadow_mode="cached"),
     # Full rate with more cones and no history: temporal accumulation at full resolution flickered 2.4x the
     # reference (vbct.stability on the atrium: 0.097 against 0.040; its 3 x 3 clamp box is too small for the
     # frame-wide change of a cone rotation), so a GPU spends its time on cones instead.
-    "quality": Preset("full-rate trace with 9 cones, no history", gi_scale=1, temporal="off", cones=9),
+    "quality": Preset("full-rate trace with 9 cones, no history", gi_scale=1, temporal="off", cones=9,
+                      shadow_mode="cached"),
     # Today's full-rate trace: one fixed cone set per pixel per frame, no history (the golden images).
     "reference": Preset("full-rate trace, no history (the golden images)", gi_scale=1, temporal="off", cones=6),
 }

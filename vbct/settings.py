@@ -63,6 +63,9 @@ class RenderSettings(Options):
     shadow_cascades: int = 4  # sun cascades over the view (vbct/passes/cascades.py)
     inject_shadow_texels: float = 8.0  # injection sun map texels per voxel of its lattice (>= 2 above 2048^2)
     point_shadow_size: int = 512
+    shadow_mode: str = option("exact", "sun cascades: exact (refitted to every view) or cached (fitted with a "
+                              "margin, kept while the view stays inside it, one refit a frame; "
+                              "vbct/cascade_keeper.py)", choices=("exact", "cached"))
     texture_size: int = 512
     exposure: float = 1.0
     check_finite: bool = True

@@ -127,21 +127,49 @@ def slice_sphere(fov_y_deg: float, aspect: float, d0: float, d1: float) -> tuple
     return c, r
 
 
-def fit_cascades(direction: np.ndarray, eye: np.ndarray, forward: np.ndarray, fov_y_deg: float, aspect: float,
-                 splits: list[float], size: int, scene_lo: np.ndarray, scene_hi: np.ndarray) -> list[SunFit]:
-    """One snapped map per frustum slice [splits[i], splits[i+1]] of a camera at ``eye`` looking along
-    ``forward`` (unit)."""
-    rot = sun_rotation(direction)
+def cascade_spheres(eye: np.ndarray, forward: np.ndarray, fov_y_deg: float, aspect: float, splits: list[float],
+                    size: int) -> list[tuple[np.ndarray, float]]:
+    """The bounding sphere (world centre, radius) of each frustum slice [splits[i], splits[i+1]] of a camera at
+    ``eye`` looking along ``forward`` (unit), the radius padded by a texel of a ``size`` map for the snap and
+    the PCF taps."""
     f = normalize(np.asarray(forward, dtype=np.float64))
-    anchor = (np.asarray(scene_lo, np.float64) + scene_hi) / 2
-    fits = []
+    out = []
     for d0, d1 in itertools.pairwise(splits):
         c, r = slice_sphere(fov_y_deg, aspect, d0, d1)
-        r *= 1.0 + 2.0 / size  # room for the snap and the PCF taps
-        centre = np.asarray(eye, np.float64) + f * c
-        lo, hi = centre - r, centre + r
-        fits.append(snapped_fit(rot, centre, r, size, _depth_range(rot, scene_lo, scene_hi, lo, hi), anchor))
-    return fits
+        out.append((np.asarray(eye, np.float64) + f * c, r * (1.0 + 2.0 / size)))
+    return out
+
+
+def fit_square(direction: np.ndarray, centre: np.ndarray, half: float, size: int, scene_lo: np.ndarray,
+               scene_hi: np.ndarray) -> SunFit:
+    """A snapped sun map of half-extent ``half`` around ``centre`` (world), depths over the scene."""
+    rot = sun_rotation(direction)
+    lo, hi = np.asarray(centre, np.float64) - half, np.asarray(centre, np.float64) + half
+    return snapped_fit(rot, centre, half, size, _depth_range(rot, scene_lo, scene_hi, lo, hi),
+                       (np.asarray(scene_lo, np.float64) + scene_hi) / 2)
+
+
+def fit_cascades(direction: np.ndarray, eye: np.ndarray, forward: np.ndarray, fov_y_deg: float, aspect: float,
+                 splits: list[float], size: int, scene_lo: np.ndarray, scene_hi: np.ndarray) -> list[SunFit]:
+    """One snapped map per frustum slice, around its bounding sphere."""
+    return [fit_square(direction, c, r, size, scene_lo, scene_hi)
+            for c, r in cascade_spheres(eye, forward, fov_y_deg, aspect, splits, size)]
+
+
+def scene_square(direction: np.ndarray, scene_lo: np.ndarray, scene_hi: np.ndarray) -> float:
+    """Half the side of the light-space square around the scene's centre that holds the whole scene (a box's
+    corners are symmetric about its centre, so that square is centred on it), with a texel's worth of slack
+    left to the caller."""
+    q = box_corners(scene_lo, scene_hi) @ sun_rotation(direction)[:3, :3].T
+    return 0.5 * float(np.max(q[:, :2].max(axis=0) - q[:, :2].min(axis=0)))
+
+
+def covers(fit: SunFit, centre: np.ndarray, radius: float, margin_texels: float = 2.0) -> bool:
+    """Whether ``fit``'s square holds the sphere (``centre``, ``radius``) with ``margin_texels`` to spare (the
+    cascade lookup's own margin, shaders/common/sun_cascades.glsl)."""
+    p = fit.view_proj @ np.append(np.asarray(centre, np.float64), 1.0)
+    half = 0.5 * fit.texel_world * fit.size
+    return max(abs(float(p[0])), abs(float(p[1]))) + radius / half <= 1.0 - 2.0 * margin_texels / fit.size
 
 
 def shadow_distance(eye: np.ndarray, near: float, far: float, scene_lo: np.ndarray, scene_hi: np.ndarray) -> float:

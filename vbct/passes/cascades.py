@@ -19,10 +19,12 @@ from typing import Any
 import moderngl
 import numpy as np
 
+from vbct.cascade_keeper import CascadeKeeper
 from vbct.gpu_scene import set_uniforms
 from vbct.passes.base import Frame, PassContext, RenderPass
 from vbct.passes.shadow_draw import DepthDrawer
-from vbct.shadow_fit import CLIP_TO_TEXTURE, SunFit, cascade_splits, fit_cascades, shadow_distance
+from vbct.shadow_cache import CachedDepth, DepthTile, MoverBoxes
+from vbct.shadow_fit import CLIP_TO_TEXTURE, SunFit, cascade_spheres, cascade_splits, shadow_distance
 from vbct.transforms import normalize, relative_to
 from vbct.units import Units
 
@@ -84,50 +86,56 @@ class CascadePass(RenderPass):
         self.aspect = s.width / s.height
         self.lo, self.hi = ctx.scene.scene.bounds()
         self.cols, self.rows = atlas_layout(self.count)
-        self.atlas = self.fbo = None
+        self.cache: CachedDepth | None = None
         if ctx.scene.scene.sun is not None:
-            self.atlas = ctx.gpu.memory.depth_texture("shadow", "sun_cascades",
-                                                      (self.cols * self.size, self.rows * self.size))
-            self.atlas.compare_func = "<="  # sampler2DShadow: hardware 2x2 PCF under the 3x3 taps
-            self.atlas.filter = (moderngl.LINEAR, moderngl.LINEAR)
-            self.fbo = ctx.gpu.memory.framebuffer("shadow", depth=self.atlas)
+            self.cache = CachedDepth(ctx.gpu.memory, "shadow", "sun_cascades",
+                                     (self.cols * self.size, self.rows * self.size))
+            self.cache.texture.compare_func = "<="  # sampler2DShadow: hardware 2x2 PCF under the 3x3 taps
+            self.cache.texture.filter = (moderngl.LINEAR, moderngl.LINEAR)
         self.drawer = DepthDrawer(ctx.gpu, ctx.scene)
+        self.movers = MoverBoxes(ctx.scene)
+        self.keeper = CascadeKeeper(s.shadow_mode, self.count, self.size, self.lo, self.hi)
         self.tiles = [(c / self.cols, r / self.rows, (c + 1) / self.cols, (r + 1) / self.rows)
                       for i in range(self.count) for c, r in [(i % self.cols, i // self.cols)]]
-        self._drawn: list[np.ndarray] | None = None
+        self.origins: list[np.ndarray] = [np.zeros(3)] * self.count  # what each tile's static layer was drawn from
         self.fits: list[SunFit] = []
         self.splits: list[float] = []
 
-    def fit(self, frame: Frame) -> list[SunFit]:
-        sun, cam = self.scene.scene.sun, frame.camera
-        assert sun is not None
+    @property
+    def atlas(self) -> moderngl.Texture | None:
+        """The atlas the lookups sample (the working layer: static geometry and the dynamic objects)."""
+        return None if self.cache is None else self.cache.texture
+
+    def spheres(self, frame: Frame) -> list[tuple[np.ndarray, float]]:
+        cam = frame.camera
         far = shadow_distance(frame.eye, cam.near, cam.far, self.lo, self.hi)
         self.splits = cascade_splits(cam.near, far, self.count)
         forward = normalize(np.asarray(cam.target, np.float64) - frame.eye)
-        return fit_cascades(np.asarray(sun.direction), frame.eye, forward, cam.fov_y_deg, self.aspect,
-                            self.splits, self.size, self.lo, self.hi)
+        return cascade_spheres(frame.eye, forward, cam.fov_y_deg, self.aspect, self.splits, self.size)
 
     def execute(self, frame: Frame) -> bool:
         motion = frame.read("scene_motion")
-        if self.fbo is None:
+        if self.cache is None:
             frame.write("sun_cascades", SunCascades(None, [], [], []))
             return False
-        self.fits = self.fit(frame)
-        matrices = [f.view_proj for f in self.fits]
-        same = self._drawn is not None and all(np.array_equal(a, b) for a, b in zip(matrices, self._drawn, strict=True))
+        sun = np.asarray(self.scene.scene.sun.direction, np.float64)  # type: ignore[union-attr]
+        self.fits, stale = self.keeper.choose(sun, self.spheres(frame), motion.lights_changed)
         frame.write("sun_cascades", SunCascades(self.atlas, self.fits, self.tiles, self.splits, NORMAL_OFFSET_TEXELS))
-        if same and not motion.moved and not motion.lights_changed:
-            return False  # no snapped fit, light or caster changed: the atlas is current
+        if not any(stale) and not motion.moved:
+            return False  # no fit, light or caster changed: the atlas is current
+        before = dict(self.drawer.counts)
+        for i in range(self.count):
+            if stale[i]:
+                self.origins[i] = np.array(frame.eye, np.float64)
+        tiles = [DepthTile(f.view_proj, self.origins[i], (i % self.cols * self.size, i // self.cols * self.size,
+                                                            self.size, self.size)) for i, f in enumerate(self.fits)]
         self.drawer.begin()
         try:
-            self.fbo.clear(depth=1.0)
-            for i, f in enumerate(self.fits):
-                c, r = i % self.cols, i // self.cols
-                vp = (c * self.size, r * self.size, self.size, self.size)
-                self.drawer.draw(self.fbo, f.view_proj, frame.eye, frame.time, viewport=vp, clear=False)
+            self.cache.update(self.drawer, tiles, stale, self.movers.at(frame.time), frame.time)
         finally:
             self.drawer.end()
-        self._drawn = matrices
         frame.stats["sun_cascades"] = {"splits": [round(x, 6) for x in self.splits],
-                                       "texel_world": [f.texel_world for f in self.fits]}
+                                       "texel_world": [f.texel_world for f in self.fits],
+                                       "redrawn": [i for i, x in enumerate(stale) if x],
+                                       **{k: v - before[k] for k, v in self.drawer.counts.items()}}
         return True

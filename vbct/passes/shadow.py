@@ -115,7 +115,8 @@ class ShadowPass(RenderPass):
         frame.write("shadow_invalidation", self._invalidation(frame.time, motion))
         if not changed:
             return False  # nothing moved since the maps were drawn
-        self.injection.invalidate(frame.time)  # the sun's injection maps: redrawn when a lattice asks
+        # The sun's injection maps, redrawn when a lattice asks: their static layers only if a light changed.
+        self.injection.invalidate(frame.time, static=not self._rendered or motion.lights_changed)
         self.drawer.begin()
         try:
             for fbo, faces, light in zip(self.point_fbos, self.point_face_rotations, self.scene.scene.point_lights,

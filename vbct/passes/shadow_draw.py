@@ -19,6 +19,9 @@ class DepthDrawer:
     def __init__(self, gpu: Any, scene: Any, slope_bias: tuple[float, float] = (2.0, 4.0)) -> None:
         self.gpu, self.scene, self.slope_bias = gpu, scene, slope_bias
         self.program = gpu.shaders.program("common/scene.vert", "shadow.frag")
+        # Cumulative work counters (draw calls and triangles submitted, static and dynamic apart): the shadow
+        # caches' tests and frame stats read differences of these.
+        self.counts = {"static_draws": 0, "static_triangles": 0, "dynamic_draws": 0, "dynamic_triangles": 0}
 
     def begin(self) -> None:
         ctx = self.gpu.ctx
@@ -32,9 +35,10 @@ class DepthDrawer:
         self.gpu.ctx.polygon_offset = (0.0, 0.0)
 
     def draw(self, fbo: moderngl.Framebuffer, view_proj: np.ndarray, origin: np.ndarray, time: float,
-             viewport: tuple[int, int, int, int] | None = None, clear: bool = True) -> None:
-        """Draw the scene at ``time`` with the world -> clip ``view_proj``, relative to ``origin`` (float64:
-        the large translations cancel before the cast)."""
+             viewport: tuple[int, int, int, int] | None = None, clear: bool = True, static: bool = True,
+             dynamic: bool = True) -> None:
+        """Draw the scene (its ``static`` geometry and/or its ``dynamic`` objects) at ``time`` with the world ->
+        clip ``view_proj``, relative to ``origin`` (float64: the large translations cancel before the cast)."""
         if viewport is not None:
             fbo.viewport = viewport
         fbo.use()  # moderngl applies a framebuffer's viewport when it is bound
@@ -42,4 +46,14 @@ class DepthDrawer:
             fbo.clear(depth=1.0, viewport=viewport)
         o = np.asarray(origin, dtype=np.float64)
         self.program["u_view_proj"].write(mat4_bytes(relative_to(view_proj, o)))  # type: ignore[union-attr]
-        self.scene.draw(self.program, time, world_to_frame=translation(-o))
+        self.scene.draw(self.program, time, static=static, dynamic=dynamic, world_to_frame=translation(-o))
+        self._count(static, dynamic)
+
+    def _count(self, static: bool, dynamic: bool) -> None:
+        c, scene = self.counts, self.scene
+        if static and scene.static.index_count:
+            c["static_draws"] += 1
+            c["static_triangles"] += scene.static.index_count // 3
+        if dynamic:
+            c["dynamic_draws"] += len(scene.dynamic)
+            c["dynamic_triangles"] += sum(b.index_count // 3 for b in scene.dynamic)

@@ -27,6 +27,7 @@ import numpy as np
 
 from vbct.gpu_scene import mat4_bytes, set_uniforms
 from vbct.passes.shadow_draw import DepthDrawer
+from vbct.shadow_cache import CachedDepth, DepthTile, MoverBoxes
 from vbct.shadow_fit import SunFit, fit_lattice, inject_map_size
 from vbct.transforms import relative_to
 from vbct.units import Units
@@ -37,13 +38,17 @@ MOVING_MARGIN = 8  # a moving lattice is fitted with N / MOVING_MARGIN voxels of
 
 @dataclass
 class InjectionMap:
-    texture: moderngl.Texture
-    fbo: moderngl.Framebuffer
+    cache: CachedDepth  # static layer + working layer (``texture``, sampled)
     fit: SunFit
     box: tuple[np.ndarray, np.ndarray]  # world box the map covers
     margin: int  # voxels of margin per side
-    generation: int  # ShadowPass generation it was drawn at
+    generation: int  # ShadowPass generation its dynamic objects were drawn at
     texels_per_voxel: float
+    static_generation: int = -1  # ShadowPass light generation its static layer was drawn at (-1: new fit)
+
+    @property
+    def texture(self) -> moderngl.Texture:
+        return self.cache.texture
 
 
 class InjectionMaps:
@@ -52,21 +57,26 @@ class InjectionMaps:
         self.lo, self.hi = scene.scene.bounds()
         self.maps: dict[tuple[float, tuple[int, int, int]], InjectionMap] = {}
         self.generation, self.time, self.draws = 0, 0.0, 0
+        self.static_generation, self.static_draws = 0, 0
+        self.movers = MoverBoxes(scene)
         # Maps are made while a structure injects, but belong to the ShadowPass: its namespace, not the
         # structure's (a rebuilt structure must not free them under us; the Renderer frees them with the passes).
         self.namespace = gpu.memory.namespace
 
-    def invalidate(self, time: float) -> None:
-        """A light or a caster changed (ShadowPass): every map is redrawn when next asked for."""
+    def invalidate(self, time: float, static: bool = True) -> None:
+        """A caster moved (ShadowPass): every map's dynamic objects are redrawn when next asked for; with
+        ``static`` (a light changed) its static layer too."""
         self.generation += 1
+        self.static_generation += int(static)
         self.time = time
 
     def _cap(self, name: str) -> int:
-        """The largest map side the GL and the memory budget's free bytes allow (4 bytes a depth texel)."""
+        """The largest map side the GL and the memory budget's free bytes allow (two layers of 4-byte depth
+        texels: vbct/shadow_cache.py)."""
         cap = int(self.gpu.caps.max_texture_size)
         mem = self.gpu.memory
         if mem.budget is not None:
-            cap = min(cap, int(math.sqrt(max(mem.budget - mem.total_bytes(), 0) / 4)) // 16 * 16)
+            cap = min(cap, int(math.sqrt(max(mem.budget - mem.total_bytes(), 0) / 8)) // 16 * 16)
         if cap < 16:
             from vbct.gpu_memory import MemoryBudgetError
 
@@ -81,7 +91,7 @@ class InjectionMaps:
         # texel size (and grid, snapped through the scene's centre) never depends on where it was before.
         margin = max(lattice.dims) // MOVING_MARGIN if lattice.storage_dims is not None else 0
         if old is not None:
-            tex, fbo, size = old.texture, old.fbo, old.fit.size
+            cache, size = old.cache, old.fit.size
         else:
             dims = tuple(int(d) + 2 * margin for d in lattice.dims)
             want = inject_map_size(lattice.voxel_size, dims, self.texels_per_voxel, 1 << 30)  # type: ignore[arg-type]
@@ -90,15 +100,14 @@ class InjectionMaps:
                 log.warning("injection shadow map for a %s lattice capped at %d^2 (GL_MAX_TEXTURE_SIZE / memory "
                             "budget): %.2f texels per voxel instead of %.2f", "x".join(map(str, lattice.dims)),
                             size, self.texels_per_voxel * size / want, self.texels_per_voxel)
-            tex = self.gpu.memory.depth_texture("shadow", name, (size, size))
-            tex.compare_func = "<="  # sampler2DShadow: hardware 2x2 PCF under the 3x3 taps
-            tex.filter = (moderngl.LINEAR, moderngl.LINEAR)
-            fbo = self.gpu.memory.track("shadow", self.gpu.ctx.framebuffer(depth_attachment=tex), f"{name}_fbo")
+            cache = CachedDepth(self.gpu.memory, "shadow", name, (size, size))
+            cache.texture.compare_func = "<="  # sampler2DShadow: hardware 2x2 PCF under the 3x3 taps
+            cache.texture.filter = (moderngl.LINEAR, moderngl.LINEAR)
         pad = margin * lattice.voxel_size
         lo = np.asarray(lattice.origin, np.float64) - pad
         hi = np.asarray(lattice.origin, np.float64) + np.asarray(lattice.dims, np.float64) * lattice.voxel_size + pad
         fit = fit_lattice(np.asarray(self.scene.scene.sun.direction), lo, hi, size, self.lo, self.hi)
-        return InjectionMap(tex, fbo, fit, (lo, hi), margin, -1, float(lattice.voxel_size / fit.texel_world))
+        return InjectionMap(cache, fit, (lo, hi), margin, -1, float(lattice.voxel_size / fit.texel_world))
 
     def current(self, lattice: Any) -> InjectionMap:
         """The map for ``lattice`` (a vbct.passes.voxelize.Lattice), refitted and redrawn as needed."""
@@ -110,18 +119,25 @@ class InjectionMaps:
             with self.gpu.memory.scope(self.namespace):
                 m = self._allocate(key, lattice)
             self.maps[key] = m
-        if m.generation != self.generation:
-            sun = self.scene.scene.sun  # the sun may have turned: refit (same box, same size), then draw
-            m.fit = fit_lattice(np.asarray(sun.direction), m.box[0], m.box[1], m.fit.size, self.lo, self.hi)
-            self.drawer.begin()
-            try:
-                centre = (m.box[0] + m.box[1]) / 2
-                self.drawer.draw(m.fbo, m.fit.view_proj, centre, self.time)
-            finally:
-                self.drawer.end()
-            m.generation = self.generation
-            self.draws += 1
+        if m.generation != self.generation or m.static_generation != self.static_generation:
+            self._draw(m)
         return m
+
+    def _draw(self, m: InjectionMap) -> None:
+        """The static layer if the light changed or the map was refitted, then the dynamic objects over it."""
+        static = m.static_generation != self.static_generation
+        if static:  # the sun may have turned: refit (same box, same size)
+            sun = self.scene.scene.sun
+            m.fit = fit_lattice(np.asarray(sun.direction), m.box[0], m.box[1], m.fit.size, self.lo, self.hi)
+        tile = DepthTile(m.fit.view_proj, (m.box[0] + m.box[1]) / 2, (0, 0, m.fit.size, m.fit.size))
+        self.drawer.begin()
+        try:
+            m.cache.update(self.drawer, [tile], [static], self.movers.at(self.time), self.time)
+        finally:
+            self.drawer.end()
+        m.generation, m.static_generation = self.generation, self.static_generation
+        self.draws += 1
+        self.static_draws += int(static)
 
     def bind(self, program: Any, units: Units, lattice: Any, origin: np.ndarray) -> None:
         """The uniforms of shaders/common/sun_inject.glsl for ``lattice``, relative to ``origin``."""

@@ -1,0 +1,127 @@
+"""Static/dynamic split of a depth map (the sun's cascade atlas, each injection map): a static layer holding the
+static geometry alone, redrawn only when a tile's fit or the light changes, and the working layer the shaders
+sample: the static layer copied over, then the dynamic objects drawn on top.
+
+The copy is ``glCopyImageSubData`` (GL 4.3; moderngl has no call for it): on llvmpipe a 4096^2 depth copy takes
+~9 ms, a 512^2 rectangle ~0.1 ms, where a full-screen depth pass writing ``gl_FragDepth`` takes 125 ms and a
+pixel-buffer round trip 98 ms (measured, /proc/loadavg ~2). ``moderngl.Context.copy_framebuffer`` copies no
+depth. Only what differs is copied: the tiles whose static layer was just redrawn and the rectangles the
+dynamic objects covered when last drawn (their boxes projected into the tile, a texel of margin), so a frame in
+which only objects moved copies a few small rectangles and draws the objects alone.
+
+Exactness: the working layer then holds what clearing it and drawing static then dynamic geometry would
+(the same draws, in the same order, into the same depth values), bit for bit: tests/test_shadow_cache.py.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import moderngl
+import numpy as np
+
+from vbct.gl_raw import raw_gl
+from vbct.structures.lattice import box_corners, object_world_bounds, parts_bounds
+
+Rect = tuple[int, int, int, int]  # x, y, width, height in texels
+Box = tuple[np.ndarray, np.ndarray]
+GL_TEXTURE_2D = 0x0DE1
+
+
+def copy_depth(src: moderngl.Texture, dst: moderngl.Texture, rect: Rect) -> None:
+    """Copy the texels ``rect`` of ``src`` into the same place of ``dst`` (same format), on the GPU."""
+    x, y, w, h = rect
+    if w <= 0 or h <= 0:
+        return
+    target = ctypes.c_uint(GL_TEXTURE_2D)
+    raw_gl().glCopyImageSubData(ctypes.c_uint(src.glo), target, 0, x, y, 0,
+                                ctypes.c_uint(dst.glo), target, 0, x, y, 0, w, h, 1)
+
+
+def footprint(view_proj: np.ndarray, boxes: Sequence[Box], viewport: Rect) -> Rect | None:
+    """The texels of ``viewport`` that geometry inside ``boxes`` (world) can cover under ``view_proj``
+    (world -> clip), with a texel of margin; None when it covers none. A box reaching behind a perspective
+    projection's eye covers the whole viewport (its corners do not bound its image)."""
+    vx, vy, vw, vh = viewport
+    live = [(lo, hi) for lo, hi in boxes if np.all(np.asarray(lo) <= np.asarray(hi))]
+    if not live:
+        return None
+    corners = np.concatenate([box_corners(lo, hi) for lo, hi in live])
+    clip = np.c_[corners, np.ones(len(corners))] @ np.asarray(view_proj, np.float64).T
+    if np.any(clip[:, 3] <= 0.0):
+        return viewport
+    xy = clip[:, :2] / clip[:, 3:4]
+    x0 = max(vx, math.floor(vx + (xy[:, 0].min() * 0.5 + 0.5) * vw) - 1)
+    x1 = min(vx + vw, math.ceil(vx + (xy[:, 0].max() * 0.5 + 0.5) * vw) + 1)
+    y0 = max(vy, math.floor(vy + (xy[:, 1].min() * 0.5 + 0.5) * vh) - 1)
+    y1 = min(vy + vh, math.ceil(vy + (xy[:, 1].max() * 0.5 + 0.5) * vh) + 1)
+    return (x0, y0, x1 - x0, y1 - y0) if x1 > x0 and y1 > y0 else None
+
+
+class MoverBoxes:
+    """World boxes of the scene's dynamic objects at a time (their parts' bounds scanned once)."""
+
+    def __init__(self, scene: Any) -> None:
+        self.objects = list(scene.scene.dynamic_objects)
+        self.local = [parts_bounds(o.parts) for o in self.objects]
+
+    def at(self, time: float) -> list[Box]:
+        return [object_world_bounds(o, time, b) for o, b in zip(self.objects, self.local, strict=True)]
+
+
+@dataclass(frozen=True)
+class DepthTile:
+    """One map of a depth texture: its world -> clip matrix, the origin it is drawn relative to, its texels."""
+
+    view_proj: np.ndarray
+    origin: np.ndarray
+    viewport: Rect
+
+
+class CachedDepth:
+    """The static and the working layer of one depth texture (GpuMemory group ``group``: released with the
+    owner's namespace). ``texture`` / ``fbo`` are the working layer, the one to sample."""
+
+    def __init__(self, memory: Any, group: str, name: str, size: tuple[int, int]) -> None:
+        self.size = (int(size[0]), int(size[1]))
+        self.static = memory.depth_texture(group, f"{name}_static", self.size)
+        self.static_fbo = memory.framebuffer(group, depth=self.static)
+        self.texture = memory.depth_texture(group, name, self.size)
+        self.fbo = memory.framebuffer(group, depth=self.texture)
+        self.static_fbo.clear(depth=1.0)  # texels no tile covers read as unshadowed, as a cleared map's do
+        self.fbo.clear(depth=1.0)
+        self._dirty: list[Rect] = []  # working texels that differ from the static layer (or are stale)
+        self.copied_texels = 0  # cumulative, for the counters
+
+    def update(self, drawer: Any, tiles: Sequence[DepthTile], stale: Sequence[bool], boxes: Sequence[Box],
+               time: float) -> bool:
+        """Redraw the static layer of the ``stale`` tiles; then, if that or a mover changed anything (the caller
+        says so by calling), restore the working layer from the static one where it differs and draw the
+        dynamic objects (``boxes``: their world boxes at ``time``) over it. Returns whether anything was drawn."""
+        drew = False
+        for tile, redraw in zip(tiles, stale, strict=True):
+            if redraw:
+                drawer.draw(self.static_fbo, tile.view_proj, tile.origin, time, viewport=tile.viewport,
+                            clear=True, dynamic=False)
+                self._dirty.append(tile.viewport)
+                drew = True
+        for rect in self._dirty:
+            copy_depth(self.static, self.texture, rect)
+            self.copied_texels += rect[2] * rect[3]
+        self._dirty = []
+        for tile in tiles:
+            rect = footprint(tile.view_proj, boxes, tile.viewport)
+            if rect is not None:
+                drawer.draw(self.fbo, tile.view_proj, tile.origin, time, viewport=tile.viewport, clear=False,
+                            static=False)
+                self._dirty.append(rect)
+                drew = True
+        return drew
+
+    def invalidate(self) -> None:
+        """The whole working layer must come from the static one again (it was cleared or drawn over)."""
+        self._dirty = [(0, 0, *self.size)]
