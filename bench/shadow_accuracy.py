@@ -72,10 +72,12 @@ def main() -> None:
     ap.add_argument("--spp", type=int, default=256)
     ap.add_argument("--label", default="default")
     ap.add_argument("--shadow-size", type=int, default=None)
+    ap.add_argument("--shadow-mode", choices=("exact", "cached"), default=None,
+                    help="the cascades' fitting (vbct/cascade_keeper.py); default the reference preset's")
     ap.add_argument("--ssaa", type=int, default=1, help="VCT samples per pixel side (the renderer's --ssaa)")
     args = ap.parse_args()
     w, h = (int(x) for x in args.size.split("x"))
-    extra = {} if args.shadow_size is None else {"shadow_size": args.shadow_size}
+    extra = {k: v for k, v in (("shadow_size", args.shadow_size), ("shadow_mode", args.shadow_mode)) if v is not None}
     images = direct_images(args.scene, w, h, args.spp, args.ssaa, **extra)
     row = {"scene": args.scene, "size": args.size, "spp": args.spp, "label": args.label, "ssaa": args.ssaa, **extra,
            **compare(images["img"], images["ref"])}

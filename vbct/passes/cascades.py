@@ -4,8 +4,11 @@ Reads ``scene_motion``; writes ``sun_cascades`` (read by the direct-lighting pas
 the camera's far plane or the farthest scene corner, is cut by the practical split scheme (vbct/shadow_fit.py)
 into ``shadow_cascades`` slices; each slice's map is a square around its bounding sphere, so its extent does
 not change as the camera turns, and its centre is snapped to whole texels in a light frame that depends on the
-sun alone, so a moving camera moves the texel grid by whole texels and edges do not shimmer. The atlas is
-redrawn only when a snapped fit, the sun or a dynamic object changed (a still or sub-texel move: skipped).
+sun alone, so a moving camera moves the texel grid by whole texels and edges do not shimmer. Which fits a
+frame keeps is ``shadow_mode``'s (vbct/cascade_keeper.py: ``exact`` refits every view, ``cached`` keeps a fit
+with a margin while the view stays inside it). The atlas has a static layer (vbct/shadow_cache.py): a
+cascade's static geometry is redrawn only when its fit or the sun changed; when only objects moved, the
+changed rectangles are copied from it and the dynamic objects drawn over them; a still frame draws nothing.
 
 One atlas (tiles side by side, two per row) rather than one texture per cascade: one sampler, whichever
 cascade a pixel picks (on llvmpipe every bound sampler a shader may switch between gets fetched).
@@ -100,6 +103,7 @@ class CascadePass(RenderPass):
         self.origins: list[np.ndarray] = [np.zeros(3)] * self.count  # what each tile's static layer was drawn from
         self.fits: list[SunFit] = []
         self.splits: list[float] = []
+        self.redrawn: list[int] = []
 
     @property
     def atlas(self) -> moderngl.Texture | None:
@@ -120,6 +124,7 @@ class CascadePass(RenderPass):
             return False
         sun = np.asarray(self.scene.scene.sun.direction, np.float64)  # type: ignore[union-attr]
         self.fits, stale = self.keeper.choose(sun, self.spheres(frame), motion.lights_changed)
+        self.redrawn = [i for i, x in enumerate(stale) if x]  # cascades whose static layer this frame redraws
         frame.write("sun_cascades", SunCascades(self.atlas, self.fits, self.tiles, self.splits, NORMAL_OFFSET_TEXELS))
         if not any(stale) and not motion.moved:
             return False  # no fit, light or caster changed: the atlas is current
@@ -136,6 +141,6 @@ class CascadePass(RenderPass):
             self.drawer.end()
         frame.stats["sun_cascades"] = {"splits": [round(x, 6) for x in self.splits],
                                        "texel_world": [f.texel_world for f in self.fits],
-                                       "redrawn": [i for i, x in enumerate(stale) if x],
+                                       "redrawn": self.redrawn,
                                        **{k: v - before[k] for k, v in self.drawer.counts.items()}}
         return True

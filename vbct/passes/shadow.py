@@ -27,8 +27,8 @@ from vbct.passes.base import Frame, PassContext, RenderPass
 from vbct.passes.shadow_draw import DepthDrawer
 from vbct.passes.sun_inject import InjectionMaps
 from vbct.scene.model import PointLight
+from vbct.shadow_cache import CachedDepth, DepthTile, MoverBoxes
 from vbct.shadow_regions import ShadowInvalidation, invalidation
-from vbct.structures.lattice import object_world_bounds, parts_bounds
 from vbct.transforms import CUBE_FACES, look_at_rotation, normalize, perspective, relative_to, translation
 from vbct.units import Units
 
@@ -65,22 +65,19 @@ class ShadowPass(RenderPass):
         mem = gpu.memory
         self.injection = InjectionMaps(gpu, scene, ctx.settings.inject_shadow_texels, self.drawer)
         self._object_boxes: list[tuple[np.ndarray, np.ndarray]] | None = None
-        self._local_boxes = [parts_bounds(obj.parts) for obj in s.dynamic_objects]  # once: a scan of every vertex
-        self.point_maps, self.point_fbos = [], []
+        self.movers = MoverBoxes(scene)  # the dynamic objects' bounds, scanned once
+        self.point_caches: list[CachedDepth] = []  # static layer + the sampled one (vbct/shadow_cache.py)
         self.point_faces: list[list[np.ndarray | None]] = []  # world -> clip per face (float64)
         self.point_face_rotations: list[list[np.ndarray | None]] = []  # light-relative world -> clip
         for i, light in enumerate(s.point_lights):
-            tex = mem.depth_texture("shadow", f"point{i}_shadow", (3 * point_size, 2 * point_size))
-            self.point_maps.append(tex)
-            self.point_fbos.append(gpu.memory.framebuffer("shadow", depth=tex))
+            self.point_caches.append(CachedDepth(mem, "shadow", f"point{i}_shadow", (3 * point_size, 2 * point_size)))
             rotations = self._face_matrices(light)
             self.point_face_rotations.append(rotations)
             origin = np.asarray(light.position, dtype=np.float64)
             self.point_faces.append([None if r is None else r @ translation(-origin) for r in rotations])
-        for tex in self.point_maps:
-            if tex is not None:
-                tex.compare_func = "<="  # sampler2DShadow: hardware 2x2 PCF on top of the 3x3 taps
-                tex.filter = (moderngl.LINEAR, moderngl.LINEAR)
+        for cache in self.point_caches:
+            cache.texture.compare_func = "<="  # sampler2DShadow: hardware 2x2 PCF on top of the 3x3 taps
+            cache.texture.filter = (moderngl.LINEAR, moderngl.LINEAR)
         self._rendered = False
 
     # --- light fitting --------------------------------------------------------------------------------
@@ -117,29 +114,30 @@ class ShadowPass(RenderPass):
             return False  # nothing moved since the maps were drawn
         # The sun's injection maps, redrawn when a lattice asks: their static layers only if a light changed.
         self.injection.invalidate(frame.time, static=not self._rendered or motion.lights_changed)
-        self.drawer.begin()
-        try:
-            for fbo, faces, light in zip(self.point_fbos, self.point_face_rotations, self.scene.scene.point_lights,
-                                         strict=True):
-                origin = np.asarray(light.position, dtype=np.float64)
-                fbo.clear(depth=1.0)
-                for f, vp in enumerate(faces):
-                    if vp is not None:
-                        n = self.point_size
-                        self.drawer.draw(fbo, vp @ translation(-origin), origin, frame.time,
-                                         viewport=((f % 3) * n, (f // 3) * n, n, n), clear=False)
-        finally:
-            self.drawer.end()
+        self._draw_points(frame.time, static=not self._rendered or motion.lights_changed)
         self._rendered = True
         frame.stats["shadow_faces"] = int(self.scene.scene.sun is not None) + sum(
             f is not None for faces in self.point_faces for f in faces)
         return True
 
+    def _draw_points(self, time: float, static: bool) -> None:
+        """Each point light's faces: the static layer if a light changed, the dynamic objects over it."""
+        boxes, n = self.movers.at(time), self.point_size
+        self.drawer.begin()
+        try:
+            for cache, faces, light in zip(self.point_caches, self.point_face_rotations, self.scene.scene.point_lights,
+                                           strict=True):
+                origin = np.asarray(light.position, dtype=np.float64)
+                tiles = [DepthTile(vp @ translation(-origin), origin, ((f % 3) * n, (f // 3) * n, n, n))
+                         for f, vp in enumerate(faces) if vp is not None]
+                cache.update(self.drawer, tiles, [static] * len(tiles), boxes, time)
+        finally:
+            self.drawer.end()
+
     def _invalidation(self, time: float, motion: object) -> ShadowInvalidation:
         """Old and new boxes of the moved objects and their shadow volumes; everything when a light changed."""
         s = self.scene.scene
-        boxes = [object_world_bounds(obj, time, local) for obj, local in zip(s.dynamic_objects, self._local_boxes,
-                                                                             strict=True)]
+        boxes = self.movers.at(time)
         old, self._object_boxes = self._object_boxes, boxes
         if old is None or motion.lights_changed:  # type: ignore[attr-defined]
             return ShadowInvalidation(True)
@@ -179,7 +177,7 @@ class ShadowPass(RenderPass):
         pos, inten, axis, params = (np.zeros((n, 4), "f4") for _ in range(4))
         faces = np.tile(np.eye(4, dtype="f4"), (n * 6, 1, 1))
         for i, light in enumerate(s.point_lights):
-            self.point_maps[i].use(point_units[i])
+            self.point_caches[i].texture.use(point_units[i])
             pos[i] = (*(np.asarray(light.position, dtype=np.float64) - o), PROFILE_IDS[light.profile])
             inten[i, :3] = np.asarray(light.color) * light.intensity
             axis[i] = (*normalize(np.asarray(light.axis)), math.cos(math.radians(light.outer_angle_deg)))

@@ -12,7 +12,9 @@ where it was before, so an incremental update injects what a rebuild at the new 
 Size: ``inject_map_size``, capped by GL_MAX_TEXTURE_SIZE and by what the memory budget has left; a capped map
 has fewer texels per voxel, which ``texels_per_voxel`` in ``stats()`` reports, with one warning.
 Maps are drawn when a lattice first asks for one (its injection pass: the only place that knows this frame's
-lattice) and again after the ShadowPass saw a light or a caster change (``generation``).
+lattice) and again after the ShadowPass saw a light or a caster change: each map's static layer
+(vbct/shadow_cache.py) only when a light changed or the map was refitted (``static_generation``), the dynamic
+objects over a copy of it when a caster moved (``generation``).
 """
 
 from __future__ import annotations
