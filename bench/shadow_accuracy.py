@@ -1,7 +1,7 @@
 """The camera view's direct term against a path-traced one (Mitsuba, 0 bounces, no sky): how much sun light the
 shadow maps leak. Image mean, and the mean over the shadowed region (reference pixels below ``SHADOWED`` of the
 lit level: under Sponza's arcades, the galleries, the court's shadowed half), as ratios VCT / reference.
-The reference preset (its direct term is every preset's: presets bundle GI settings only).
+The reference preset by default; `--shadow-mode` and `--shadow-size` give the other presets' cascades (vbct/presets.py).
 Writes bench/results/shadow_accuracy.{json,md}.
 
     DRJIT_LIBLLVM_PATH=... python bench/shadow_accuracy.py [--scene sponza] [--size 320x180] [--spp 256]

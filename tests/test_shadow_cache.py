@@ -196,3 +196,11 @@ def test_footprint_bounds_what_a_box_covers() -> None:
     assert footprint(vp, [box], (100, 0, 100, 100)) == (124, 24, 52, 52)  # a tile of an atlas
     assert footprint(vp, [(box[0] + 5.0, box[1] + 5.0)], (0, 0, 100, 100)) is None  # off the map
     assert footprint(vp, [(np.full(3, np.inf), np.full(3, -np.inf))], (0, 0, 100, 100)) is None  # an empty object
+
+
+def test_presets_pick_the_shadow_mode() -> None:
+    assert RenderSettings.create(preset="reference").shadow_mode == "exact"  # the golden images' cascades
+    interactive = RenderSettings.create(preset="interactive")
+    assert (interactive.shadow_mode, interactive.shadow_size) == ("cached", 1024)
+    assert RenderSettings.create(preset="interactive", shadow_size=2048).shadow_size == 2048  # a flag wins
+    assert RenderSettings.create(preset="quality").shadow_mode == "cached"
