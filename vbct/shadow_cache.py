@@ -114,12 +114,13 @@ class CachedDepth:
             self.copied_texels += rect[2] * rect[3]
         self._dirty = []
         for tile in tiles:
-            rect = footprint(tile.view_proj, boxes, tile.viewport)
-            if rect is not None:
-                drawer.draw(self.fbo, tile.view_proj, tile.origin, time, viewport=tile.viewport, clear=False,
-                            static=False)
-                self._dirty.append(rect)
-                drew = True
+            for i, box in enumerate(boxes):  # each object only where it can cover texels: vertex work is the cost
+                rect = footprint(tile.view_proj, [box], tile.viewport)
+                if rect is not None:
+                    drawer.draw(self.fbo, tile.view_proj, tile.origin, time, viewport=tile.viewport, clear=False,
+                                static=False, only_dynamic=i)
+                    self._dirty.append(rect)
+                    drew = True
         return drew
 
     def invalidate(self) -> None:

@@ -36,9 +36,10 @@ class DepthDrawer:
 
     def draw(self, fbo: moderngl.Framebuffer, view_proj: np.ndarray, origin: np.ndarray, time: float,
              viewport: tuple[int, int, int, int] | None = None, clear: bool = True, static: bool = True,
-             dynamic: bool = True) -> None:
-        """Draw the scene (its ``static`` geometry and/or its ``dynamic`` objects) at ``time`` with the world ->
-        clip ``view_proj``, relative to ``origin`` (float64: the large translations cancel before the cast)."""
+             dynamic: bool = True, only_dynamic: int | None = None) -> None:
+        """Draw the scene (its ``static`` geometry and/or its ``dynamic`` objects, or dynamic object
+        ``only_dynamic`` alone) at ``time`` with the world -> clip ``view_proj``, relative to ``origin``
+        (float64: the large translations cancel before the cast)."""
         if viewport is not None:
             fbo.viewport = viewport
         fbo.use()  # moderngl applies a framebuffer's viewport when it is bound
@@ -46,14 +47,15 @@ class DepthDrawer:
             fbo.clear(depth=1.0, viewport=viewport)
         o = np.asarray(origin, dtype=np.float64)
         self.program["u_view_proj"].write(mat4_bytes(relative_to(view_proj, o)))  # type: ignore[union-attr]
-        self.scene.draw(self.program, time, static=static, dynamic=dynamic, world_to_frame=translation(-o))
-        self._count(static, dynamic)
+        self.scene.draw(self.program, time, static=static, dynamic=dynamic, only_dynamic=only_dynamic,
+                        world_to_frame=translation(-o))
+        self._count(static and only_dynamic is None, dynamic, only_dynamic)
 
-    def _count(self, static: bool, dynamic: bool) -> None:
+    def _count(self, static: bool, dynamic: bool, only: int | None) -> None:
         c, scene = self.counts, self.scene
         if static and scene.static.index_count:
             c["static_draws"] += 1
             c["static_triangles"] += scene.static.index_count // 3
-        if dynamic:
-            c["dynamic_draws"] += len(scene.dynamic)
-            c["dynamic_triangles"] += sum(b.index_count // 3 for b in scene.dynamic)
+        drawn = [scene.dynamic[only]] if only is not None else scene.dynamic if dynamic else []
+        c["dynamic_draws"] += len(drawn)
+        c["dynamic_triangles"] += sum(b.index_count // 3 for b in drawn)
