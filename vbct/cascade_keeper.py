@@ -15,6 +15,13 @@
     cascade that holds it (shaders/common/sun_cascades.glsl), so it falls through to a coarser one, and the
     last cascade is refitted at once whenever it no longer holds its slice (nothing falls past it).
   A sun change, and the first frame, refit every cascade.
+
+Measured on Sponza's camera path (bench/cascade_refits.py, 4 cascades of 1024^2): ``exact`` redraws 4 static
+cascades a frame; ``cached`` (MARGIN 0.25) 1.00 a frame when the 10 s path is 6 frames (``vbct bench
+--frames 4``: every frame a jump), 0.61 at 60 frames, 0.15 at 300 (30 fps); MARGIN 0.1 / 0.5 give 0.37 / 0.08
+at 300. Accuracy of a still frame (bench/shadow_accuracy.py, 640x360, 2048^2): the direct term's image mean
+is 0.9937 of the path-traced one in ``cached`` mode, 0.9932 in ``exact`` (the near cascades' texels are 25 %
+larger, the last one is the scene's square, finer than its slice's).
 """
 
 from __future__ import annotations
