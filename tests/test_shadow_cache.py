@@ -204,3 +204,16 @@ def test_presets_pick_the_shadow_mode() -> None:
     assert (interactive.shadow_mode, interactive.shadow_size) == ("cached", 1024)
     assert RenderSettings.create(preset="interactive", shadow_size=2048).shadow_size == 2048  # a flag wins
     assert RenderSettings.create(preset="quality").shadow_mode == "cached"
+
+
+def test_static_layers_are_accounted_and_released_with_the_passes(gpu: Gpu) -> None:
+    s = RenderSettings.create("dense", width=16, height=16, voxels=16, shadow_size=64, terms=("direct", "diffuse"))
+
+    def layers() -> dict[str, int]:
+        return {k[2]: e.bytes for k, e in gpu.memory.entries.items() if k[1] == "shadow" and "_static" in k[2]}
+
+    with Renderer(slab_scene(TOP, moving=True), s, gpu=gpu) as r:
+        r.render(0.0)
+        size = r.resource("shadow_maps").injection.stats()[0]["size"]
+        assert layers() == {"sun_cascades_static": 128 * 128 * 4, "inject_sun_0_static": size * size * 4}
+    assert not layers()
