@@ -63,9 +63,9 @@ class ShadowPass(RenderPass):
         self.lo, self.hi = s.bounds()
         self.diagonal = float(np.linalg.norm(self.hi - self.lo))
         mem = gpu.memory
-        self.injection = InjectionMaps(gpu, scene, ctx.settings.inject_shadow_texels, self.drawer)
         self._object_boxes: list[tuple[np.ndarray, np.ndarray]] | None = None
         self.movers = MoverBoxes(scene)  # the dynamic objects' bounds, scanned once
+        self.injection = InjectionMaps(gpu, scene, ctx.settings.inject_shadow_texels, self.drawer, self.movers)
         self.point_caches: list[CachedDepth] = []  # static layer + the sampled one (vbct/shadow_cache.py)
         self.point_faces: list[list[np.ndarray | None]] = []  # world -> clip per face (float64)
         self.point_face_rotations: list[list[np.ndarray | None]] = []  # light-relative world -> clip

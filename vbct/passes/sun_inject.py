@@ -54,13 +54,14 @@ class InjectionMap:
 
 
 class InjectionMaps:
-    def __init__(self, gpu: Any, scene: Any, texels_per_voxel: float, drawer: DepthDrawer) -> None:
+    def __init__(self, gpu: Any, scene: Any, texels_per_voxel: float, drawer: DepthDrawer,
+                 movers: MoverBoxes | None = None) -> None:
         self.gpu, self.scene, self.texels_per_voxel, self.drawer = gpu, scene, float(texels_per_voxel), drawer
         self.lo, self.hi = scene.scene.bounds()
         self.maps: dict[tuple[float, tuple[int, int, int]], InjectionMap] = {}
         self.generation, self.time, self.draws = 0, 0.0, 0
         self.static_generation, self.static_draws = 0, 0
-        self.movers = MoverBoxes(scene)
+        self.movers = movers or MoverBoxes(scene)  # the dynamic objects' boxes (the ShadowPass's)
         # Maps are made while a structure injects, but belong to the ShadowPass: its namespace, not the
         # structure's (a rebuilt structure must not free them under us; the Renderer frees them with the passes).
         self.namespace = gpu.memory.namespace
