@@ -172,6 +172,41 @@ def test_cached_cascades_follow_a_moving_camera(gpu: Gpu) -> None:
                    enumerate(zip(p.fits, spheres, strict=True)))  # converged
 
 
+def test_a_scrolled_static_layer_equals_a_fresh_draw(gpu: Gpu) -> None:
+    """A cached refit that moves a cascade by whole texels keeps the overlap of its static layer and draws the
+    exposed strips only. It equals drawing that tile afresh up to float32 rounding: the copied texels were
+    rasterized with a matrix that differs only in a whole-texel translation, so depths move by a few ulps (the
+    24-bit depth's step is 6e-8) and a texel whose centre lies on a triangle's edge may flip; we allow 1e-5
+    everywhere but 0.1 % of the texels."""
+    s = RenderSettings.create(width=32, height=32, shadow_size=256, terms=("direct",), shadow_mode="cached")
+    scene = slab_scene(TOP)
+    with Renderer(scene, s, gpu=gpu) as r:
+        p, scrolled = r.pass_named("cascades"), []
+        for x in np.arange(0.0, 3.0, 0.15):
+            scene.camera = dataclasses.replace(TOP, eye=(x, 9.0, 3.0), target=(x, 0.0, 0.0))
+            scrolled = r.render(0.0).stats.get("sun_cascades", {}).get("scrolled", [])
+            if scrolled:
+                break
+        assert scrolled, "no refit scrolled: the test moved the camera too far or too little"
+        tiles = _cascade_tiles(r)
+        i = scrolled[0]
+        x0, y0, n, _ = tiles[i].viewport
+        with gpu.memory.subscope("test_fresh"):
+            tex = gpu.memory.depth_texture("test", "fresh", p.cache.size)
+            fbo = gpu.memory.framebuffer("test", depth=tex)
+            fbo.clear(depth=1.0)
+            p.drawer.begin()
+            p.drawer.draw(fbo, tiles[i].view_proj, tiles[i].origin, 0.0, viewport=tiles[i].viewport, clear=False,
+                          dynamic=False)
+            p.drawer.end()
+            fresh = _depth(tex)[y0:y0 + n, x0:x0 + n].copy()
+            gpu.memory.release_namespace()
+        got = _depth(p.cache.static)[y0:y0 + n, x0:x0 + n]
+        covered = (fresh < 1.0) | (got < 1.0)
+        assert covered.sum() > 2000  # the tile holds geometry (the near slices are mostly above the floor)
+        assert np.mean(np.abs(got - fresh)[covered] > 1e-5) <= 1e-3
+
+
 def test_keeper_refits_at_most_one_cascade_a_frame() -> None:
     lo, hi = np.array([-50.0, 0.0, -50.0]), np.array([50.0, 10.0, 50.0])
     k = CascadeKeeper("cached", 4, 512, lo, hi)

@@ -14,12 +14,15 @@
     the others keep their fits even if the slice left them. The image stays correct: a pixel uses the first
     cascade that holds it (shaders/common/sun_cascades.glsl), so it falls through to a coarser one, and the
     last cascade is refitted at once whenever it no longer holds its slice (nothing falls past it).
+  - **Scroll.** A refit keeps the cascade's texel size while it is near what the slice asks for, so the new
+    map is the old one moved by whole texels and its static layer scrolls (vbct/shadow_cache.py).
   A sun change, and the first frame, refit every cascade.
 
 Measured on Sponza's camera path (bench/cascade_refits.py, 4 cascades of 1024^2): ``exact`` redraws 4 static
 cascades a frame; ``cached`` (MARGIN 0.25) 1.00 a frame when the 10 s path is 6 frames (``vbct bench
---frames 4``: every frame a jump), 0.61 at 60 frames, 0.15 at 300 (30 fps); MARGIN 0.1 / 0.5 give 0.37 / 0.08
-at 300. Accuracy of a still frame (bench/shadow_accuracy.py, 640x360, 2048^2): the direct term's image mean
+--frames 4``: every frame a jump), 0.59 at 60 frames, 0.14 at 300 (30 fps); MARGIN 0.1 / 0.5 give 0.39 / 0.05
+at 300. At 60 frames most refits scroll (0.4-0.5x the cost of a full tile redraw); the bench's jumps do not.
+Accuracy of a still frame (bench/shadow_accuracy.py, 640x360, 2048^2): the direct term's image mean
 is 0.9937 of the path-traced one in ``cached`` mode, 0.9932 in ``exact`` (the near cascades' texels are 25 %
 larger, the last one is the scene's square, finer than its slice's).
 """
@@ -82,6 +85,12 @@ class CascadeKeeper:
         fits, stale = [], []
         for i, (c, half, scene) in enumerate(wanted):
             if i in refit:
+                k = self.kept[i]
+                if k is not None and not scene and not self.on_scene[i]:
+                    # Keep the texel size when it is near what the slice asks for: the refit is then the old map
+                    # moved by whole texels, and its static layer scrolls (vbct/shadow_cache.py).
+                    kept_half = 0.5 * k.texel_world * k.size
+                    half = kept_half if half / (1.0 + 0.5 * MARGIN) <= kept_half <= half * (1.0 + MARGIN) else half
                 fits.append(fit_square(sun, c, half, self.size, self.lo, self.hi))
                 self.waiting[i], self.on_scene[i] = 0, scene
             else:

@@ -11,6 +11,13 @@ which only objects moved copies a few small rectangles and draws the objects alo
 
 Exactness: the working layer then holds what clearing it and drawing static then dynamic geometry would
 (the same draws, in the same order, into the same depth values), bit for bit: tests/test_shadow_cache.py.
+
+Scrolling: a refitted tile whose new map is the old one moved by whole texels of the same grid (``texel_shift``:
+the cached cascades keep their texel size across refits) keeps the overlap of its static layer, moved through
+the working layer (a copy may not overlap itself), and draws the static geometry only into the exposed strips
+(scissored): on Sponza's camera path at 60 frames a refit then costs 0.4-0.5x a full tile redraw. The result
+equals a fresh draw up to float32 rounding (the copied texels were drawn with a matrix a whole-texel translation
+apart): a few depth ulps, and rarely a texel on a triangle's edge.
 """
 
 from __future__ import annotations
@@ -32,14 +39,16 @@ Box = tuple[np.ndarray, np.ndarray]
 GL_TEXTURE_2D = 0x0DE1
 
 
-def copy_depth(src: moderngl.Texture, dst: moderngl.Texture, rect: Rect) -> None:
-    """Copy the texels ``rect`` of ``src`` into the same place of ``dst`` (same format), on the GPU."""
+def copy_depth(src: moderngl.Texture, dst: moderngl.Texture, rect: Rect, to: tuple[int, int] | None = None) -> None:
+    """Copy the texels ``rect`` of ``src`` into ``dst`` (same format) at ``to`` (default: the same place), on
+    the GPU."""
     x, y, w, h = rect
     if w <= 0 or h <= 0:
         return
+    tx, ty = (x, y) if to is None else to
     target = ctypes.c_uint(GL_TEXTURE_2D)
     raw_gl().glCopyImageSubData(ctypes.c_uint(src.glo), target, 0, x, y, 0,
-                                ctypes.c_uint(dst.glo), target, 0, x, y, 0, w, h, 1)
+                                ctypes.c_uint(dst.glo), target, 0, tx, ty, 0, w, h, 1)
 
 
 def footprint(view_proj: np.ndarray, boxes: Sequence[Box], viewport: Rect) -> Rect | None:
@@ -60,6 +69,21 @@ def footprint(view_proj: np.ndarray, boxes: Sequence[Box], viewport: Rect) -> Re
     y0 = max(vy, math.floor(vy + (xy[:, 1].min() * 0.5 + 0.5) * vh) - 1)
     y1 = min(vy + vh, math.ceil(vy + (xy[:, 1].max() * 0.5 + 0.5) * vh) + 1)
     return (x0, y0, x1 - x0, y1 - y0) if x1 > x0 and y1 > y0 else None
+
+
+def texel_shift(old: np.ndarray, new: np.ndarray, size: int) -> tuple[int, int] | None:
+    """Whole texels (dx, dy) by which the orthographic map ``new`` (world -> clip) is ``old`` moved across its
+    own grid (same rotation, scale and depth range: new texel u holds what old texel u + (dx, dy) held), or
+    None if it is not such a move."""
+    old, new = np.asarray(old, np.float64), np.asarray(new, np.float64)
+    # The scale is 2 / ((cx + h) - (cx - h)): equal up to the rounding of that difference, not bit for bit.
+    if not (np.allclose(old[:2, :3], new[:2, :3], rtol=1e-12, atol=0.0) and np.array_equal(old[2:], new[2:])):
+        return None
+    d = (old[:2, 3] - new[:2, 3]) * (size / 2.0)
+    r = np.round(d)
+    if np.any(np.abs(d - r) > 1e-3):
+        return None
+    return int(r[0]), int(r[1])
 
 
 class MoverBoxes:
@@ -98,20 +122,26 @@ class CachedDepth:
         self.copied_texels = 0  # cumulative, for the counters
 
     def update(self, drawer: Any, tiles: Sequence[DepthTile], stale: Sequence[bool], boxes: Sequence[Box],
-               time: float) -> bool:
-        """Redraw the static layer of the ``stale`` tiles; then, if that or a mover changed anything (the caller
-        says so by calling), restore the working layer from the static one where it differs and draw the
-        dynamic objects (``boxes``: their world boxes at ``time``) over it. Returns whether anything was drawn."""
+               time: float, shifts: Sequence[tuple[int, int] | None] | None = None) -> bool:
+        """Redraw the static layer of the ``stale`` tiles (a tile whose new map is its old one moved by whole
+        texels, ``shifts``, keeps the overlap and draws the exposed strips only); then restore the working
+        layer from the static one where it differs and draw the dynamic objects (``boxes``: their world boxes
+        at ``time``) over it. The caller calls only when a tile is stale or a mover moved. Returns whether
+        anything was drawn."""
         drew = False
-        for tile, redraw in zip(tiles, stale, strict=True):
+        for k, (tile, redraw) in enumerate(zip(tiles, stale, strict=True)):
             if redraw:
-                drawer.draw(self.static_fbo, tile.view_proj, tile.origin, time, viewport=tile.viewport,
-                            clear=True, dynamic=False)
+                shift = shifts[k] if shifts is not None else None
+                strips = self._scroll(tile.viewport, shift) if shift is not None else self._cleared([tile.viewport])
+                for strip in strips:  # the texels no copy can fill: all of the tile unless it scrolled
+                    self.static_fbo.scissor = strip
+                    drawer.draw(self.static_fbo, tile.view_proj, tile.origin, time, viewport=tile.viewport,
+                                clear=False, dynamic=False)
+                    self.static_fbo.scissor = None
                 self._dirty.append(tile.viewport)
                 drew = True
         for rect in self._dirty:
-            copy_depth(self.static, self.texture, rect)
-            self.copied_texels += rect[2] * rect[3]
+            self._copy(self.static, self.texture, rect, rect[:2])
         self._dirty = []
         for tile in tiles:
             for i, box in enumerate(boxes):  # each object only where it can cover texels: vertex work is the cost
@@ -122,6 +152,30 @@ class CachedDepth:
                     self._dirty.append(rect)
                     drew = True
         return drew
+
+    def _scroll(self, tile: Rect, shift: tuple[int, int]) -> list[Rect]:
+        """Move the static tile's content by ``shift`` (through the same place of the working layer: no copy
+        may overlap itself), clear what is left and return those strips; the whole tile if nothing overlaps."""
+        (x, y, w, h), (dx, dy) = tile, shift
+        ow, oh = w - abs(dx), h - abs(dy)
+        if ow <= 0 or oh <= 0:
+            return self._cleared([tile])
+        ux, uy = x + max(0, -dx), y + max(0, -dy)  # the overlap in the new map
+        self._copy(self.static, self.texture, (ux + dx, uy + dy, ow, oh), (ux, uy))
+        self._copy(self.texture, self.static, (ux, uy, ow, oh), (ux, uy))
+        strips = [r for r in ((x + ow if dx > 0 else x, y, abs(dx), h),  # exposed columns, full height
+                              (ux, y + oh if dy > 0 else y, ow, abs(dy)))  # exposed rows above the overlap
+                  if r[2] > 0 and r[3] > 0]
+        return self._cleared(strips)
+
+    def _cleared(self, rects: list[Rect]) -> list[Rect]:
+        for r in rects:
+            self.static_fbo.clear(depth=1.0, viewport=r)
+        return rects
+
+    def _copy(self, src: moderngl.Texture, dst: moderngl.Texture, rect: Rect, to: tuple[int, int]) -> None:
+        copy_depth(src, dst, rect, to)
+        self.copied_texels += rect[2] * rect[3]
 
     def invalidate(self) -> None:
         """The whole working layer must come from the static one again (it was cleared or drawn over)."""

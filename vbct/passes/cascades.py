@@ -26,7 +26,7 @@ from vbct.cascade_keeper import CascadeKeeper
 from vbct.gpu_scene import set_uniforms
 from vbct.passes.base import Frame, PassContext, RenderPass
 from vbct.passes.shadow_draw import DepthDrawer
-from vbct.shadow_cache import CachedDepth, DepthTile, MoverBoxes
+from vbct.shadow_cache import CachedDepth, DepthTile, MoverBoxes, texel_shift
 from vbct.shadow_fit import CLIP_TO_TEXTURE, SunFit, cascade_spheres, cascade_splits, shadow_distance
 from vbct.transforms import normalize, relative_to
 from vbct.units import Units
@@ -123,24 +123,30 @@ class CascadePass(RenderPass):
             frame.write("sun_cascades", SunCascades(None, [], [], []))
             return False
         sun = np.asarray(self.scene.scene.sun.direction, np.float64)  # type: ignore[union-attr]
+        old = self.fits
         self.fits, stale = self.keeper.choose(sun, self.spheres(frame), motion.lights_changed)
+        # A refit that moved its map by whole texels keeps the overlap of its static layer (and its origin).
+        scroll = self.keeper.mode == "cached" and bool(old) and not motion.lights_changed  # exact: true redraws
+        shifts = [texel_shift(a.view_proj, b.view_proj, self.size) if s and scroll else None
+                  for a, b, s in zip(old or self.fits, self.fits, stale, strict=True)]
         self.redrawn = [i for i, x in enumerate(stale) if x]  # cascades whose static layer this frame redraws
         frame.write("sun_cascades", SunCascades(self.atlas, self.fits, self.tiles, self.splits, NORMAL_OFFSET_TEXELS))
         if not any(stale) and not motion.moved:
             return False  # no fit, light or caster changed: the atlas is current
         before = dict(self.drawer.counts)
         for i in range(self.count):
-            if stale[i]:
+            if stale[i] and shifts[i] is None:
                 self.origins[i] = np.array(frame.eye, np.float64)
         tiles = [DepthTile(f.view_proj, self.origins[i], (i % self.cols * self.size, i // self.cols * self.size,
                                                             self.size, self.size)) for i, f in enumerate(self.fits)]
         self.drawer.begin()
         try:
-            self.cache.update(self.drawer, tiles, stale, self.movers.at(frame.time), frame.time)
+            self.cache.update(self.drawer, tiles, stale, self.movers.at(frame.time), frame.time, shifts)
         finally:
             self.drawer.end()
         frame.stats["sun_cascades"] = {"splits": [round(x, 6) for x in self.splits],
                                        "texel_world": [f.texel_world for f in self.fits],
                                        "redrawn": self.redrawn,
+                                       "scrolled": [i for i, x in enumerate(shifts) if x is not None],
                                        **{k: v - before[k] for k, v in self.drawer.counts.items()}}
         return True
