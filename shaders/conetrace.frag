@@ -1,11 +1,15 @@
 // Indirect light for every G-buffer pixel: N diffuse cones (cosine-distributed directions, equal weights),
 // one specular cone along the mirror direction (aperture from roughness), AO from the diffuse cones.
 // Outputs: t_indirect = (mean diffuse-cone radiance = E / pi, AO), t_specular = (specular * cone radiance).
+// With a sky (common/sky.glsl) every cone adds its remaining transmittance x the sky along its axis; the
+// diffuse cones are cosine-distributed with equal weights, so their mean is the sky's irradiance / pi. Then
+// u_voxel_diffuse 0 (the diffuse term off, AO on) keeps only the sky part of the diffuse cones.
 // Everything is camera-relative: G-buffer positions are world - eye, and the structure's uniforms are bound
 // relative to the eye (VoxelStructure.bind's origin), so the eye is the origin here.
 #include "common/brdf.glsl"
 #include "structure.glsl"
 #include "conetrace.glsl"
+#include "common/sky.glsl"
 in vec2 v_texcoord;
 uniform sampler2D g_albedo;
 uniform sampler2D g_normal;
@@ -19,6 +23,7 @@ uniform float u_diffuse_step;
 uniform float u_specular_step;
 uniform int u_trace_diffuse;
 uniform int u_trace_specular;
+uniform int u_voxel_diffuse;     // with a sky: 1 = the voxels' light is part of the diffuse output
 uniform mat4 u_inv_view_proj;    // clip -> camera-relative world
 uniform float u_view_level_diameter;
 layout(location = 0) out vec4 out_indirect;
@@ -63,7 +68,8 @@ void main() {
             if (dot(d, Ng) < 0.05) d = normalize(d + Ng * (0.05 - dot(d, Ng)));  // never into the surface
             ConeResult r = traceCone(origin, d, u_diffuse_tan_half, voxel, u_diffuse_step, u_max_distance,
                                      pos.xyz, Ng);
-            diffuse += r.radiance;
+            if (u_sky_kind == 0) diffuse += r.radiance;
+            else diffuse += float(u_voxel_diffuse) * r.radiance + skyTransmittance(r.opacity) * skyRadiance(d);
             occlusion += r.occlusion;
         }
         diffuse /= float(u_cone_count);
@@ -78,6 +84,7 @@ void main() {
         float tan_half = clamp(alpha, 0.01, 1.0);
         ConeResult r = traceCone(origin, R, tan_half, voxel, u_specular_step, u_max_distance, pos.xyz, Ng);
         spec = specular * r.radiance;
+        if (u_sky_kind != 0) spec += specular * skyTransmittance(r.opacity) * skyRadiance(R);
     }
     out_indirect = vec4(diffuse, ao);
     out_specular = vec4(spec, 0.0);

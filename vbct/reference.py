@@ -36,8 +36,9 @@ Translation of the scene model (see vbct/scene/model.py):
 - Lights: Sun -> ``directional`` (irradiance = intensity * colour, direction = -sun.direction). Point
   'isotropic' -> ``point``; 'spot' -> ``spot`` (cutoff_angle = outer, beam_width = inner); 'cosine' without
   a quad -> a tiny one-sided square area light facing ``axis`` (side 1e-4 of the scene diagonal, radiance
-  I / side^2), which has exactly I(theta) = I cos(theta) in the far field. scene.ambient -> ``constant``
-  environment (omitted when 0).
+  I / side^2), which has exactly I(theta) = I cos(theta) in the far field. scene.sky -> ``constant`` or an
+  equirectangular ``envmap`` for the gradient (vbct/reference_sky.py); without a sky, scene.ambient ->
+  ``constant`` environment (omitted when 0).
 - Camera: ``perspective``, fov_axis 'y', look_at(eye, target, up), near/far clip; box pixel filter (each
   pixel is its area average). Integrator: ``path``, or ``volpath`` when any material has an alpha mask
   (``path`` treats cut-out texels as solid for shadow rays); hide_emitters False. Bounces: 0 = direct only
@@ -58,7 +59,7 @@ Known mismatches with the rasterizer (part of what the comparison measures, or d
   smoothstep in cos(theta) (rasterizer). Shadow-map bias, PCF and resolution have no counterpart here.
 - Emission: Mitsuba area emitters emit only on the side of their normal.
 - One-sided materials (two_sided False) are black seen from behind here.
-- Background: camera rays that miss show the ``constant`` ambient radiance (black without ambient).
+- Background: camera rays that miss show the sky (or the ``constant`` ambient radiance; black without either).
 """
 
 from __future__ import annotations
@@ -141,6 +142,8 @@ def reference_cache_key(scene: Scene, width: int, height: int, spp: int, bounces
             "points": [asdict(p) for p in scene.point_lights],
             "materials": [{f.name: getattr(m, f.name) for f in fields(m) if not f.name.endswith("_texture")}
                           for m in scene.materials]}
+    if scene.sky is not None:  # only then: the keys of scenes without a sky stay what they were
+        head["sky"] = asdict(scene.sky)
     h.update(json.dumps(head, sort_keys=True, default=str).encode())
     for m in scene.materials:
         for tex in (m.base_color_texture, m.alpha_texture, m.normal_texture, m.specular_texture):

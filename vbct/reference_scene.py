@@ -9,6 +9,7 @@ import numpy as np
 from vbct.errors import VbctError
 from vbct.metrics import srgb_to_linear
 from vbct.mitsuba_probe import mitsuba as _mi
+from vbct.reference_sky import sky_emitter_dict
 from vbct.scene.materials import with_materials
 from vbct.scene.model import Camera, Material, MeshPart, PointLight, Scene, Texture
 
@@ -293,7 +294,9 @@ def build_mitsuba_scene(scene: Scene, width: int, height: int, bounces: int | st
         s = scene.sun
         d["sun"] = {"type": "directional", "direction": [-float(c) for c in s.direction],
                     "irradiance": _rgb([float(c) * float(s.intensity) for c in s.color])}
-    if _emissive(scene.ambient):
+    if scene.sky is not None:  # the sky replaces the ambient term (vbct/scene/sky.py)
+        d["sky"] = sky_emitter_dict(mi, scene.sky)
+    elif _emissive(scene.ambient):
         d["ambient"] = {"type": "constant", "radiance": _rgb(scene.ambient)}
     d["sensor"] = _sensor(mi, camera or scene.camera, width, height)
     integrator = "volpath" if _needs_volpath(scene) else "path"

@@ -17,6 +17,7 @@ import numpy as np
 from vbct.gpu_scene import mat4_bytes, set_uniforms
 from vbct.passes.base import Frame, PassContext, RenderPass, lighting_target
 from vbct.passes.gi_lowres import lowres_size, splits_diffuse
+from vbct.scene.sky import sky_uniforms
 from vbct.units import Units
 
 MAX_CONES = 32
@@ -55,6 +56,9 @@ class ConeTracePass(RenderPass):
             traced = {t for t in s.terms if t in ("diffuse", "specular", "ao")}
         self.trace_diffuse = bool(traced & {"diffuse", "ao"})
         self.trace_specular = "specular" in traced
+        # With a sky the diffuse cones also carry the sky (what AO used to scale): their voxel light only
+        # when the diffuse term is on (shaders/conetrace.frag u_voxel_diffuse).
+        self.voxel_diffuse = "diffuse" in traced
         if splits_diffuse(s):  # the diffuse cones are LowResConeTracePass's
             self.trace_diffuse = False
             self.writes = ("specular",)
@@ -117,7 +121,8 @@ class ConeTracePass(RenderPass):
                      u_trace_diffuse=int(self.trace_diffuse), u_trace_specular=int(self.trace_specular),
                      u_trace_min=tuple(float(x) for x in lo), u_trace_max=tuple(float(x) for x in hi),
                      u_radiance_unscale=1.0 / float(voxels.radiance_scale),
-                     u_view_level_diameter=voxel * 2.0 ** self.view_level)
+                     u_view_level_diameter=voxel * 2.0 ** self.view_level, u_voxel_diffuse=int(self.voxel_diffuse),
+                     **sky_uniforms(self.scene.scene.sky))
         if "u_inv_view_proj" in prog:
             inv = np.linalg.inv(frame.relative_view_proj)  # clip -> camera-relative world
             prog["u_inv_view_proj"].write(mat4_bytes(inv))  # type: ignore[union-attr]

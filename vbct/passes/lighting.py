@@ -8,9 +8,10 @@ from typing import Any
 import moderngl
 import numpy as np
 
-from vbct.gpu_scene import set_uniforms
+from vbct.gpu_scene import mat4_bytes, set_uniforms
 from vbct.passes.base import Frame, Fullscreen, PassContext, RenderPass, lighting_target, read_rgb
 from vbct.passes.downsample import SUPERSAMPLED
+from vbct.scene.sky import sky_uniforms
 from vbct.settings import TERMS, VIEWS
 from vbct.units import Units
 
@@ -51,6 +52,8 @@ class CompositePass(RenderPass):
         self.size = s.render_size
         self.traced = bool(s.traced_terms)
         self.reads = ("gbuffer", "direct", "indirect", "specular") if self.traced else ("gbuffer", "direct")
+        # With a sky the diffuse cones (traced for the diffuse or the AO term) carry it; else it is unoccluded.
+        self.sky_traced = bool(set(s.traced_terms) & {"diffuse", "ao"})
         # Supersampled (ssaa > 1): the downsample pass (vbct/passes/downsample.py) makes ``hdr`` from this.
         self.writes = ("hdr",) if s.ssaa == 1 else (SUPERSAMPLED,)
         self.target = ctx.gpu.memory.texture("lighting", self.writes[0], self.size, 4, "f4")
@@ -75,6 +78,10 @@ class CompositePass(RenderPass):
             unit = units.texture()
             tex.use(unit)
             set_uniforms(prog, **{name: unit})
+        sky_traced = int(self.sky_traced and indirect is not None)
+        set_uniforms(prog, **sky_uniforms(self.scene.scene.sky), u_sky_traced=sky_traced)
+        if "u_inv_view_proj" in prog:  # the background's sky direction per pixel
+            prog["u_inv_view_proj"].write(mat4_bytes(np.linalg.inv(frame.relative_view_proj)))  # type: ignore[union-attr]
         set_uniforms(prog, u_ambient=tuple(float(c) for c in self.scene.scene.ambient),
                      u_terms=tuple(float(t in self.terms) for t in TERMS), u_has_indirect=int(indirect is not None),
                      u_view=VIEW_IDS[self.view])

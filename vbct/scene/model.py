@@ -19,6 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
+from vbct.scene.sky import Sky
 from vbct.transforms import trs
 
 Vec3 = tuple[float, float, float]
@@ -232,7 +233,9 @@ class Scene:
     point_lights: list[PointLight] = field(default_factory=list)
     dynamic_objects: list[DynamicObject] = field(default_factory=list)
     camera_path: CameraPath | None = None
-    ambient: Vec3 = (0.0, 0.0, 0.0)  # constant sky radiance; the only term AO multiplies
+    ambient: Vec3 = (0.0, 0.0, 0.0)  # constant sky radiance; the only term AO multiplies (only without ``sky``)
+    # The sky (vbct/scene/sky.py): traced by every cone with its visibility; replaces ``ambient`` x AO.
+    sky: Sky | None = None
     # Emissive surfaces already represented by a point light are drawn as emissive but never injected
     # into voxels (so their light is not counted twice).
     emission_is_light_proxy: bool = False

@@ -5,7 +5,7 @@ and the key path, e.g. ``sun.colour`` or ``dynamic_objects[1].keys[0].rotate``):
 
     name = "sponza"                      # optional, default: the file's stem
     camera_path = "sponza_path.json"     # optional camera-path JSON (vbct.scene.camera_path)
-    ambient = [0, 0, 0]                  # optional constant sky radiance
+    ambient = [0, 0, 0]                  # optional constant radiance x AO (scenes without [sky] only)
     emission_is_light_proxy = false      # optional: emissive surfaces stand for the point lights
 
     [camera]                             # required
@@ -20,6 +20,13 @@ and the key path, e.g. ``sun.colour`` or ``dynamic_objects[1].keys[0].rotate``):
     direction = [x, y, z]                # towards the sun; normalised at load
     color = [1, 1, 1]
     intensity = 1.0                      # irradiance at normal incidence = intensity * color
+
+    [sky]                                # optional (vbct/scene/sky.py); replaces ambient
+    kind = "gradient"                    # "none" | "constant" | "gradient"
+    radiance = [r, g, b]                 # constant: the radiance from every direction
+    zenith = [r, g, b]                   # gradient: straight up              } linear in the direction's y
+    horizon = [r, g, b]                  # gradient: at the horizon           } between them
+    ground = [r, g, b]                   # gradient, optional: straight down (default: horizon)
 
     [[point_lights]]                     # any number
     position = [x, y, z]                 # required
@@ -87,15 +94,18 @@ from vbct.scene.model import (
     Scene,
     SunLight,
 )
+from vbct.scene.sky import Sky
 from vbct.transforms import trs
 
 ASSET_PREFIX = "@assets/"
 MAX_POINT_LIGHTS = 4  # shaders/common/lights.glsl (vbct.passes.shadow.MAX_POINT_LIGHTS)
 
-_TOP = ("name", "camera", "camera_path", "ambient", "emission_is_light_proxy", "sun", "point_lights", "meshes",
-        "dynamic_objects")
+_TOP = ("name", "camera", "camera_path", "ambient", "emission_is_light_proxy", "sun", "sky", "point_lights",
+        "meshes", "dynamic_objects")
 _CAMERA = ("eye", "target", "up", "fov", "near", "far")
 _SUN = ("direction", "color", "intensity")
+_SKY = ("kind", "radiance", "zenith", "horizon", "ground")
+_SKY_KEYS = {"none": (), "constant": ("radiance",), "gradient": ("zenith", "horizon", "ground")}
 _POINT = ("position", "color", "intensity", "profile", "axis", "inner_angle", "outer_angle", "area_quad",
           "area_radiance")
 _TRANSFORM = ("scale", "rotate_deg", "translate")
@@ -316,6 +326,36 @@ def _sun(top: _Table) -> SunLight | None:
                     intensity=sun_t.number("intensity", 1.0, lo=0.0))
 
 
+def _sky(top: _Table) -> Sky | None:
+    sky_t = top.table("sky", _SKY)
+    if sky_t is None:
+        return None
+    if not sky_t.has("kind"):
+        raise sky_t.error("sky.kind", f"missing; set kind = one of {', '.join(_SKY_KEYS)}")
+    kind = sky_t.string("kind")
+    if kind not in _SKY_KEYS:
+        raise sky_t.error("sky.kind", f"{kind!r} is not one of {', '.join(_SKY_KEYS)}")
+    for key in sky_t.data:
+        if key != "kind" and key not in _SKY_KEYS[kind]:
+            takes = ", ".join(_SKY_KEYS[kind]) or "no other key"
+            raise sky_t.error(sky_t.path(key), f"not used by kind = {kind!r}, which takes {takes}; remove it")
+    if kind != "none" and top.has("ambient"):
+        raise top.error("ambient", "a scene with a [sky] has no ambient term (the cones see the sky); remove "
+                                   "'ambient' or set sky.kind = \"none\"")
+
+    def radiance(key: str) -> tuple[float, float, float]:
+        v = sky_t.vec3(key)
+        if min(v) < 0.0:
+            raise sky_t.error(sky_t.path(key), f"{list(v)}: a radiance must not be negative")
+        return v
+
+    if kind == "none":
+        return None
+    if kind == "constant":
+        return Sky.constant(radiance("radiance"))
+    return Sky.gradient(radiance("zenith"), radiance("horizon"), radiance("ground") if sky_t.has("ground") else None)
+
+
 def _point_light(lt: _Table) -> PointLight:
     profile = lt.string("profile", "isotropic")
     if profile not in PointLight.PROFILES:
@@ -382,7 +422,7 @@ def load_scene_file(path: Path, assets: Path | None = None, strict: bool = False
     file = Path(path)
     top = _Table(file, _read_toml(file), "", _TOP)
     # Validate every table before loading meshes, so a typo is reported in milliseconds, not after Sponza.
-    camera, sun, lights = _camera(top), _sun(top), _point_lights(top)
+    camera, sun, sky, lights = _camera(top), _sun(top), _sky(top), _point_lights(top)
     mesh_tables = top.tables("meshes", _MESH)
     dyn_tables = top.tables("dynamic_objects", _DYNAMIC)
     for t in (*mesh_tables, *dyn_tables):  # check nested tables and paths up front too
@@ -397,5 +437,5 @@ def load_scene_file(path: Path, assets: Path | None = None, strict: bool = False
     name = top.string("name", file.stem)
     materials, parts, dynamic = _geometry(file, assets, mesh_tables, dyn_tables, animations, strict)
     return Scene(name=name, materials=materials, parts=parts, camera=camera, sun=sun, point_lights=lights,
-                 dynamic_objects=dynamic, camera_path=camera_path, ambient=ambient,
+                 dynamic_objects=dynamic, camera_path=camera_path, ambient=ambient, sky=sky,
                  emission_is_light_proxy=proxy, source=file)
