@@ -28,6 +28,7 @@ SKIP_BUDGET: dict[str, ExpectedSkip] = {
     "tests/test_materials_reference.py::test_report_with_diffuse_materials_and_ssaa": ExpectedSkip(REFERENCE, 1,
                                                                                                     in_ci=False),
     "tests/test_vct_vs_reference.py": ExpectedSkip(REFERENCE, 1, in_ci=False),
+    "tests/test_sky_reference.py": ExpectedSkip(REFERENCE, 1, in_ci=False),
     "tests/test_cli.py::test_reference_command": ExpectedSkip(REFERENCE, 1, in_ci=False),
     "tests/test_metrics.py::*": ExpectedSkip(REFERENCE, 3, in_ci=False),
     # Khronos' GLSL front end not installed (Debian glslang-tools; .ci/run installs it)

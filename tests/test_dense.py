@@ -112,7 +112,7 @@ def test_sun_sweep_gives_a_linear_finite_response(gpu: Gpu) -> None:
     results = {}
     for intensity in SUN_SWEEP:
         scene = atrium_static()
-        scene.ambient = (0.0, 0.0, 0.0)  # ambient does not scale with the sun
+        scene.ambient, scene.sky = (0.0, 0.0, 0.0), None  # neither the ambient nor the sky scales with the sun
         assert scene.sun is not None
         scene.sun.intensity = intensity
         settings = RenderSettings.create(width=48, height=32, structure="dense", voxels=32, shadow_size=512)

@@ -25,6 +25,7 @@ from vbct.errors import SceneError
 from vbct.gpu_scene import set_uniforms
 from vbct.passes.base import Frame, PassContext, RenderPass
 from vbct.passes.shadow_draw import DepthDrawer
+from vbct.passes.sky_inject import SkyInjectionMaps
 from vbct.passes.sun_inject import InjectionMaps
 from vbct.scene.model import PointLight
 from vbct.shadow_cache import CachedDepth, DepthTile, MoverBoxes
@@ -66,6 +67,7 @@ class ShadowPass(RenderPass):
         self._object_boxes: list[tuple[np.ndarray, np.ndarray]] | None = None
         self.movers = MoverBoxes(scene)  # the dynamic objects' bounds, scanned once
         self.injection = InjectionMaps(gpu, scene, ctx.settings.inject_shadow_texels, self.drawer, self.movers)
+        self.sky_injection = SkyInjectionMaps(gpu, scene, self.drawer)  # the sky's K visibility maps per lattice
         self.point_caches: list[CachedDepth] = []  # static layer + the sampled one (vbct/shadow_cache.py)
         self.point_faces: list[list[np.ndarray | None]] = []  # world -> clip per face (float64)
         self.point_face_rotations: list[list[np.ndarray | None]] = []  # light-relative world -> clip
@@ -152,7 +154,9 @@ class ShadowPass(RenderPass):
         vbct.passes.voxelize.Lattice; drawn first if it is not current)."""
         units = units or Units.for_program("lights")
         origin = np.asarray(lattice.origin, dtype=np.float64)  # type: ignore[attr-defined]
+        self.sky_injection.prepare(lattice)  # draws first: drawing binds the scene's material textures
         self.injection.bind(program, units, lattice, origin)
+        self.sky_injection.bind(program, units, lattice, origin)
         self.bind_lights(program, units, origin)
 
     def bind_lights(self, program: moderngl.Program | moderngl.ComputeShader, units: Units | None = None,

@@ -13,6 +13,7 @@ w = emission relative to the emission scale, 8 bits per channel.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 from dataclasses import dataclass
 
@@ -224,6 +225,8 @@ def radiance_scale(scene: GpuScene) -> float:
         ref = max(ref, light.intensity * max(light.color) / (0.05 * diag) ** 2)
     if scene_has_injected_emission(scene):
         ref = max(ref, max(emission_scale(scene)))
+    if s.sky is not None:  # the irradiance of the brightest sky direction over a whole hemisphere
+        ref = max(ref, math.pi * max(max(s.sky.zenith), max(s.sky.horizon), max(s.sky.ground)))
     return 1.0 / ref if ref > 0 else 1.0
 
 

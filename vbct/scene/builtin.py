@@ -26,6 +26,7 @@ from vbct.scene.model import (
     SunLight,
     Texture,
 )
+from vbct.scene.sky import Sky
 
 Y = np.array([0.0, 1.0, 0.0])
 
@@ -370,6 +371,12 @@ def _atrium_mover(mi: dict[str, int]) -> DynamicObject:
     return DynamicObject("mover", [b.part(mi["mover"], "mover")], Animation(keys, loop=True))
 
 
+# A clear-sky gradient: irradiance on open ground pi x (h + 2/3 (z - h)) = (0.25, 0.36, 0.59), 1/20-1/8 of the
+# sun's 5 (a clear day's sky-to-sun ratio is about 1/10-1/5 in the blue, less in the red). It replaced the
+# constant ambient (0.05, 0.07, 0.1) x AO: the sky now enters through the cones' visibility.
+ATRIUM_SKY = Sky.gradient(zenith=(0.06, 0.10, 0.20), horizon=(0.12, 0.14, 0.16))
+
+
 def _atrium_build(with_mover: bool) -> Scene:
     mats = _atrium_materials()
     mi = {m.name: i for i, m in enumerate(mats)}
@@ -382,7 +389,7 @@ def _atrium_build(with_mover: bool) -> Scene:
         materials=mats, parts=parts, dynamic_objects=dynamic,
         camera=Camera(eye=(9.0, 1.7, -0.6), target=(-10.0, 3.2, 0.4), fov_y_deg=65.0, near=0.05, far=100.0),
         sun=SunLight(tuple(float(v) for v in sun_dir), color=(1.0, 0.95, 0.85), intensity=5.0),
-        ambient=(0.05, 0.07, 0.1),
+        sky=ATRIUM_SKY,
     )
 
 
