@@ -16,6 +16,7 @@ from vbct.errors import SceneError
 from vbct.renderer import Renderer, RenderSettings
 from vbct.report import read_gbuffer
 from vbct.scene.builtin import atrium
+from vbct.scene.model import Material
 from vbct.scene.scenefile import load_scene_file
 from vbct.scene.sky import Sky
 
@@ -156,6 +157,20 @@ def test_open_floor_sees_the_whole_sky_on_every_structure() -> None:
         m = (P[..., 3] > 0) & (np.abs(P[..., 0]) < 1.0) & (np.abs(P[..., 2]) < 2.0) & (np.abs(P[..., 1]) < 0.01)
         ratio = img[m].mean(axis=0) / (0.8 * np.asarray(sky.zenith))
         assert np.all(np.abs(ratio - 1.0) <= 5e-3), (kw, ratio)
+
+
+def test_specular_cone_sees_the_sky() -> None:
+    """A black mirror-like floor (albedo 0, specular 1, roughness 0.1) under a constant sky: all it shows is
+    the specular cone's sky, specular x L (no Fresnel in the model); bound 0.5 % (measured 1.0000000: the cone
+    leaves the volume unoccluded)."""
+    sky = Sky.constant((0.5, 0.6, 0.8))
+    mirror = dataclasses.replace(open_floor(sky), materials=[Material("mirror", (0.0, 0.0, 0.0), roughness=0.1,
+                                                                      specular=1.0)])
+    img, P, _, _ = _render(mirror, structure="dense", voxels=64)
+    m = (P[..., 3] > 0) & (np.abs(P[..., 0]) < 1.0) & (np.abs(P[..., 2]) < 2.0) & (np.abs(P[..., 1]) < 0.01)
+    assert m.sum() > 200
+    ratio = img[m].mean(axis=0) / np.asarray(sky.zenith)
+    assert np.all(np.abs(ratio - 1.0) <= 5e-3), ratio
 
 
 def _room_indirect(scene, terms: tuple[str, ...], structure: str = "dense") -> float:
