@@ -207,6 +207,40 @@ def test_sky_injection_is_shadowed_in_a_sealed_room(yaw: float) -> None:
     assert sky_only <= 0.15, (yaw, sky_only)
 
 
+def _floor_indirect(scene) -> tuple[np.ndarray, np.ndarray]:
+    """Per-pixel traced diffuse output (mean of RGB) and world positions, thin-wall size (64 x 64, 64^3)."""
+    settings = RenderSettings.create(width=64, height=64, structure="dense", voxels=64, terms=("diffuse",),
+                                     preset="reference")
+    with Renderer(scene, settings) as r:
+        r.render()
+        tex = r.pass_named("conetrace").indirect
+        w, h = tex.size
+        e = np.frombuffer(tex.read(), np.float32).reshape(h, w, 4)[..., :3].mean(axis=-1)
+        return e, r.pass_named("gbuffer").gbuffer.world_positions()
+
+
+@pytest.mark.parametrize("yaw", [0.0, 45.0])
+@pytest.mark.parametrize("kind", ["slab", "quad"])
+def test_thin_wall_keeps_the_suns_far_side_dark_with_the_sky_on(kind: str, yaw: float) -> None:
+    """tests/test_directional.py's thin wall with a sky (L = 0.3) on: the sun's light on the far side, (sun +
+    sky) - (sky only), over the lit side's, within that test's bounds (2 % / 5 % at 45 degrees). Measured with
+    the sky on 0.0003 / 0.037 (slab), 0.0009 / 0.044 (quad), as with the sky off."""
+    from leak_scenes import thin_wall, yaw_matrix
+
+    base = dataclasses.replace(thin_wall(64, kind, yaw), sky=Sky.constant((0.3, 0.3, 0.3)))
+    both, pos = _floor_indirect(base)
+    sky_only, _ = _floor_indirect(dataclasses.replace(base, sun=None))
+    sun = both - sky_only
+    voxel = float(np.max(np.subtract(*base.bounds()[::-1]))) / (64 - 5)  # Lattice.cube_around's voxel
+    local = pos[..., :3] @ yaw_matrix(yaw)
+    floor = (pos[..., 3] > 0) & (np.abs(local[..., 1]) < 1e-3) & (np.abs(local[..., 2]) <= 3.0)
+    x = local[..., 0]
+    lit, far = floor & (x < -2 * voxel) & (x > -3.8), floor & (x > 2 * voxel) & (x < 3.8)
+    assert lit.sum() > 300 and far.sum() > 300
+    leak = float(sun[far].mean() / sun[lit].mean())
+    assert leak <= (0.02 if yaw == 0.0 else 0.05), (kind, yaw, leak)
+
+
 def test_builtin_atrium_has_a_gradient_sky() -> None:
     s = atrium()
     assert s.sky is not None and s.sky.kind == "gradient" and s.ambient == (0.0, 0.0, 0.0)
