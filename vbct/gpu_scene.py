@@ -1,8 +1,11 @@
 """The scene on the GPU: geometry uploaded once, materials in one SSBO, textures in three texture arrays.
 
-All static geometry is one vertex buffer drawn with a single call (the material index is a vertex
-attribute); each dynamic object is one more draw with its model matrix. Every pass that draws the scene
-(shadow maps, G-buffer, voxelization) uses ``draw`` and the shared vertex layout of shaders/common/scene.vert.
+All static geometry is one vertex buffer (the material index is a vertex attribute) whose index buffer is
+ordered in spatial chunks (vbct/scene_chunks.py); each dynamic object is one more draw with its model matrix.
+Every pass that draws the scene (shadow maps, G-buffer, voxelization) uses ``draw`` and the shared vertex
+layout of shaders/common/scene.vert, and passes ``draw`` its cull volume (its frustum, its light's clip volume,
+its clip box): static chunks and dynamic objects outside it are not drawn (the visible chunks in few merged
+ranges), which never changes an image. ``draw_counts`` counts what was drawn.
 
 Precision: each vertex buffer holds float32 positions relative to its own origin (the centre of its
 bounds, float64 on the CPU). ``draw`` takes the pass's world -> frame matrix (camera-relative, light-relative
@@ -21,10 +24,12 @@ import numpy as np
 
 from vbct.gl import Gpu
 from vbct.scene.model import MeshPart, Scene, Texture
+from vbct.scene_chunks import CullVolume, box_corners_many, build_chunks, padded, visible_ranges
 from vbct.transforms import translation
 
 VERTEX_FORMAT = "3f 3f 2f 1i"
 VERTEX_ATTRIBUTES = ("in_position", "in_normal", "in_uv", "in_material")
+VERTEX_DTYPE = np.dtype([("p", "f4", 3), ("n", "f4", 3), ("uv", "f4", 2), ("m", "i4")])
 MATERIAL_STRUCT_BYTES = 64  # std430 layout of `Material` in shaders/common/material.glsl
 
 # Material flag bits (shaders/common/material.glsl has the same numbers).
@@ -67,19 +72,21 @@ def buffer_origin(parts: list[MeshPart]) -> np.ndarray:
     return (np.asarray(lo, np.float64) + np.asarray(hi, np.float64)) / 2
 
 
-def _interleave(parts: list[MeshPart], origin: np.ndarray) -> tuple[bytes, bytes, int]:
+def _interleave(parts: list[MeshPart], origin: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(interleaved vertices, (T, 3) uint32 triangles) of the parts, positions relative to ``origin``."""
     vertex_chunks, index_chunks, base = [], [], 0
     for part in parts:
         n = part.positions.shape[0]
-        v = np.zeros(n, dtype=[("p", "f4", 3), ("n", "f4", 3), ("uv", "f4", 2), ("m", "i4")])
+        v = np.zeros(n, dtype=VERTEX_DTYPE)
         shift = np.asarray(part.origin, np.float64) - origin  # float64: small once both origins are subtracted
         v["p"] = part.positions if not shift.any() else np.asarray(part.positions, np.float64) + shift
         v["n"], v["uv"], v["m"] = part.normals, part.uvs, part.material
-        vertex_chunks.append(v.tobytes())
-        index_chunks.append((part.indices.astype(np.uint32) + base).tobytes())
+        vertex_chunks.append(v)
+        index_chunks.append(part.indices.astype(np.uint32).reshape(-1) + np.uint32(base))
         base += n
-    count = sum(p.indices.size for p in parts)
-    return b"".join(vertex_chunks), b"".join(index_chunks), count
+    if not vertex_chunks:
+        return np.zeros(0, VERTEX_DTYPE), np.zeros((0, 3), np.uint32)
+    return np.concatenate(vertex_chunks), np.concatenate(index_chunks).reshape(-1, 3)
 
 
 @dataclass
@@ -89,6 +96,21 @@ class MeshBuffers:
     index_count: int
     vaos: dict[int, moderngl.VertexArray]
     origin: np.ndarray  # float64 point the buffer's positions are relative to
+    corners: np.ndarray  # (8, 3) float64 corners of the padded bounds, buffer coordinates
+
+
+@dataclass
+class DrawCounts:
+    """What ``GpuScene.draw`` drew since the last reset (tests and benchmarks read it)."""
+
+    static_triangles: int = 0
+    static_chunks: int = 0
+    draw_calls: int = 0
+    dynamic_objects: int = 0
+    dynamic_culled: int = 0
+
+    def reset(self) -> None:
+        self.__init__()  # type: ignore[misc]
 
 
 class TextureArrayPacker:
@@ -156,21 +178,27 @@ class GpuScene:
             self._upload(scene, texture_size)
 
     def _upload(self, scene: Scene, texture_size: int) -> None:
-        gpu = self.gpu
-        mem = gpu.memory
         self._vaos: dict[tuple[int, int], moderngl.VertexArray] = {}
-
+        self.draw_counts = DrawCounts()
         origin = buffer_origin(scene.parts)
-        data, indices, count = _interleave(scene.parts, origin)
-        self.static = MeshBuffers(mem.buffer("scene", "static_vertices", data),
-                                  mem.buffer("scene", "static_indices", indices), count, {}, origin)
+        vertices, triangles = _interleave(scene.parts, origin)
+        # Chunk by chunk: each chunk one contiguous range of the index buffer (vbct/scene_chunks.py).
+        triangles, self.chunks = build_chunks(vertices["p"], triangles, origin)
+        self.static = self._buffers("static", vertices, triangles, origin)
         self.dynamic: list[MeshBuffers] = []
         for i, obj in enumerate(scene.dynamic_objects):
             origin = buffer_origin(obj.parts)
-            d, ix, c = _interleave(obj.parts, origin)
-            self.dynamic.append(MeshBuffers(mem.buffer("scene", f"dynamic{i}_vertices", d),
-                                            mem.buffer("scene", f"dynamic{i}_indices", ix), c, {}, origin))
+            self.dynamic.append(self._buffers(f"dynamic{i}", *_interleave(obj.parts, origin), origin))
         self._upload_materials(texture_size)
+
+    def _buffers(self, name: str, vertices: np.ndarray, triangles: np.ndarray, origin: np.ndarray) -> MeshBuffers:
+        mem = self.gpu.memory
+        p = vertices["p"].astype(np.float64)
+        lo, hi = (p.min(axis=0), p.max(axis=0)) if len(p) else (np.zeros(3), np.zeros(3))
+        lo, hi = padded(lo[None], hi[None], 0.0)
+        return MeshBuffers(mem.buffer("scene", f"{name}_vertices", vertices.tobytes()),
+                           mem.buffer("scene", f"{name}_indices", np.ascontiguousarray(triangles).tobytes()),
+                           int(triangles.size), {}, origin, box_corners_many(lo, hi)[0])
 
     # --- materials and textures ---------------------------------------------------------------------
     def _upload_materials(self, texture_size: int) -> None:
@@ -242,25 +270,49 @@ class GpuScene:
     def draw(self, program: moderngl.Program, time: float = 0.0, static: bool = True, dynamic: bool = True,
              mode: int = moderngl.TRIANGLES, only_dynamic: int | None = None,
              world_to_frame: np.ndarray | None = None,
-             previous: tuple[np.ndarray, Sequence[np.ndarray]] | None = None) -> None:
+             previous: tuple[np.ndarray, Sequence[np.ndarray]] | None = None,
+             cull: CullVolume | None = None) -> None:
         """Draw the static geometry and/or the dynamic objects at ``time`` with ``program``. ``u_model`` maps
         buffer coordinates into the pass's frame: ``world_to_frame`` (float64; default identity = world).
         ``previous`` = (world -> the previous frame's clip, each dynamic object's previous transform) also sets
-        ``u_prev_model_clip`` and ``u_object_id`` per draw (the G-buffer's motion vectors)."""
+        ``u_prev_model_clip`` and ``u_object_id`` per draw (the G-buffer's motion vectors). ``cull``: the
+        world-space volume outside which nothing the pass draws can land (vbct/scene_chunks.py); static chunks
+        and dynamic objects wholly outside it are skipped."""
         frame = np.eye(4) if world_to_frame is None else np.asarray(world_to_frame, np.float64)
         if static and only_dynamic is None and self.static.index_count:
-            self._set_model(program, frame @ translation(self.static.origin))
-            if previous is not None:
-                self._set_previous(program, previous[0] @ translation(self.static.origin), 0)
-            self._vao(program, self.static).render(mode, vertices=self.static.index_count)
+            self._draw_static(program, frame, previous, mode, cull)
         if dynamic or only_dynamic is not None:
             for i, (buffers, m) in enumerate(zip(self.dynamic, self.model_matrices(time), strict=True)):
                 if only_dynamic is not None and i != only_dynamic:
                     continue
-                self._set_model(program, frame @ m @ translation(buffers.origin))
+                model = m @ translation(buffers.origin)
+                if cull is not None and not cull.overlaps((buffers.corners @ model[:3, :3].T + model[:3, 3])[None])[0]:
+                    self.draw_counts.dynamic_culled += 1
+                    continue
+                self._set_model(program, frame @ model)
                 if previous is not None:
                     self._set_previous(program, previous[0] @ previous[1][i] @ translation(buffers.origin), i + 1)
                 self._vao(program, buffers).render(mode, vertices=buffers.index_count)
+                self.draw_counts.dynamic_objects += 1
+                self.draw_counts.draw_calls += 1
+
+    def _draw_static(self, program: moderngl.Program, frame: np.ndarray,
+                     previous: tuple[np.ndarray, Sequence[np.ndarray]] | None, mode: int,
+                     cull: CullVolume | None) -> None:
+        """The static chunks that may reach ``cull``, adjacent ones merged into one draw each."""
+        first, count, chunks = visible_ranges(self.chunks, cull)
+        if not chunks:
+            return
+        self._set_model(program, frame @ translation(self.static.origin))
+        if previous is not None:
+            self._set_previous(program, previous[0] @ translation(self.static.origin), 0)
+        vao = self._vao(program, self.static)
+        for f, c in zip(first.tolist(), count.tolist(), strict=True):
+            vao.render(mode, vertices=c, first=f)
+        counts = self.draw_counts
+        counts.static_triangles += int(count.sum()) // 3
+        counts.static_chunks += chunks
+        counts.draw_calls += len(first)
 
     @staticmethod
     def _set_previous(program: moderngl.Program, buffer_to_clip: np.ndarray, object_id: int) -> None:

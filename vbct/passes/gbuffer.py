@@ -12,6 +12,7 @@ import numpy as np
 from vbct.gl import Gpu
 from vbct.gpu_scene import mat4_bytes, set_uniforms
 from vbct.passes.base import Frame, PassContext, RenderPass
+from vbct.scene_chunks import ClipVolume
 from vbct.units import Units
 
 # name -> (components, dtype); location order matches shaders/gbuffer.frag
@@ -83,7 +84,8 @@ class GBufferPass(RenderPass):
         set_uniforms(self.program, **self.scene.material_uniforms())
         self.program["u_view_proj"].write(mat4_bytes(frame.relative_view_proj))  # type: ignore[union-attr]
         previous = self._previous(frame, frame.read("scene_motion")) if self.motion else None
-        self.scene.draw(self.program, frame.time, world_to_frame=frame.world_to_camera_relative, previous=previous)
+        self.scene.draw(self.program, frame.time, world_to_frame=frame.world_to_camera_relative, previous=previous,
+                        cull=ClipVolume(frame.view_proj))  # only what the camera sees
         self.gbuffer.eye = frame.eye
         frame.write("gbuffer", self.gbuffer)
         return True

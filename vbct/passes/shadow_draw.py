@@ -9,6 +9,7 @@ import moderngl
 import numpy as np
 
 from vbct.gpu_scene import mat4_bytes, set_uniforms
+from vbct.scene_chunks import ClipVolume
 from vbct.transforms import relative_to, translation
 
 
@@ -47,8 +48,9 @@ class DepthDrawer:
             fbo.clear(depth=1.0, viewport=viewport)
         o = np.asarray(origin, dtype=np.float64)
         self.program["u_view_proj"].write(mat4_bytes(relative_to(view_proj, o)))  # type: ignore[union-attr]
+        # Only what lies in the map's clip volume (no depth clamp here: the near and far planes clip too).
         self.scene.draw(self.program, time, static=static, dynamic=dynamic, only_dynamic=only_dynamic,
-                        world_to_frame=translation(-o))
+                        world_to_frame=translation(-o), cull=ClipVolume(view_proj))
         self._count(static and only_dynamic is None, dynamic, only_dynamic)
 
     def _count(self, static: bool, dynamic: bool, only: int | None) -> None:

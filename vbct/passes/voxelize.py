@@ -23,6 +23,7 @@ import numpy as np
 from vbct.errors import VbctError
 from vbct.gl import Gpu
 from vbct.gpu_scene import GpuScene, set_uniforms
+from vbct.scene_chunks import BoxVolume
 from vbct.structures.lattice import (  # noqa: F401  (re-exported: the voxel passes' storage)
     ACC_CHANNELS_BASE,
     ACC_CHANNELS_DIRECTIONAL,
@@ -43,6 +44,9 @@ OUTPUTS = ("accumulate", "count", "append")
 MAX_APPEND_LATTICE = 1024  # 10 bits per axis in the packed fragment position
 # Image units of voxel_resolve.comp / voxel_inject.comp (the accumulators take 0 and 1): all below GL's 8.
 IMAGE_UNIT_ALBEDO, IMAGE_UNIT_NORMAL, IMAGE_UNIT_EMISSION, IMAGE_UNIT_RADIANCE = 2, 3, 4, 5
+# Chunks and objects are culled against the clip box grown by this many voxels: the geometry stage keeps every
+# triangle within 2 voxels of the box (shaders/voxelize.geom), so anything 3 voxels out draws nothing.
+CULL_MARGIN_VOXELS = 3.0
 
 
 @dataclass
@@ -181,9 +185,12 @@ class Voxelizer:
         prog["u_view_proj"].write(identity.tobytes())  # type: ignore[union-attr]
         # The vertex stage outputs lattice coordinates (buffer -> world -> lattice composed in float64).
         to_lattice = world_to_lattice(lattice.origin, lattice.voxel_size)
+        box_lo = tuple(float(c) for c in (clip_min or (0.0, 0.0, 0.0)))
+        box_hi = tuple(float(c) for c in (clip_max or lattice.dims))
+        cull = BoxVolume(to_lattice, tuple(c - CULL_MARGIN_VOXELS for c in box_lo),
+                         tuple(c + CULL_MARGIN_VOXELS for c in box_hi))
         set_uniforms(prog, **lattice.uniforms(relative_to=lattice.origin), **self.scene.material_uniforms(),
-                     u_clip_min=tuple(float(c) for c in (clip_min or (0.0, 0.0, 0.0))),
-                     u_clip_max=tuple(float(c) for c in (clip_max or lattice.dims)),
+                     u_clip_min=box_lo, u_clip_max=box_hi,
                      u_raster_size=float(raster), u_emission_scale=tuple(self.emission_scale),
                      u_subtract=int(subtract), u_capacity=int(capacity), **acc_uniforms)
         clip_planes = 0 if exact_clip else 6
@@ -191,7 +198,7 @@ class Voxelizer:
             ctx.enable_direct(0x3000 + i)  # GL_CLIP_DISTANCE0..5: the sub-box clip
         try:
             self.scene.draw(prog, time, static=static, dynamic=dynamic, only_dynamic=only_dynamic,
-                            world_to_frame=to_lattice)
+                            world_to_frame=to_lattice, cull=cull)
         finally:
             for i in range(clip_planes):
                 ctx.disable_direct(0x3000 + i)

@@ -1,0 +1,142 @@
+"""Static geometry in spatial chunks, and culling them against what a pass draws into.
+
+At upload the static triangles are sorted by their centroids' Morton code and cut into equal chunks (all in
+numpy), and the index buffer is reordered so that each chunk is one contiguous range; inside a chunk the
+triangles keep their original order. Chunks follow the Z-order curve, so chunks near each other in space are
+mostly near each other in the buffer and the visible ones merge into few draw calls.
+
+A pass says what it draws into with a cull volume (world-space test of boxes given as their 8 corners):
+
+- ``ClipVolume(world -> clip)``: the rasterizer's clip volume -w <= x, y, z <= w (a camera frustum, a light's
+  ortho box, a cube-map face). A box is culled when all its corners lie outside one of the six planes: the
+  planes are linear in homogeneous space, so the whole box is then outside and the clipper leaves nothing.
+- ``BoxVolume(world -> frame, lo, hi)``: an axis-aligned box in an affine frame (the voxelizer's clip box in
+  lattice voxels). A box is culled when its corners' frame-space bounds miss [lo, hi].
+
+Culling only ever drops triangles that produce no fragment, so a culled render equals the unculled one bit
+for bit (tests/test_culling.py): chunk boxes are padded for the float32 the GPU computes in (PAD_RELATIVE).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+TARGET_TRIANGLES = 256  # per chunk: ~1000 chunks for Sponza's 262k triangles
+MAX_CHUNKS = 2048  # the numpy tests stay ~0.1 ms, the ranges few
+# Chunk boxes grow by this fraction of the static bounds' extent (and of the chunk's own): the GPU transforms
+# in float32 (~1e-7 relative), so 1e-4 is a thousandfold margin that costs no visible culling.
+PAD_RELATIVE = 1e-4
+
+
+@dataclass(frozen=True)
+class Chunks:
+    """Contiguous index ranges of the reordered static index buffer, each with a padded world box."""
+
+    first: np.ndarray  # (C,) int64 first index (not triangle) of each chunk
+    count: np.ndarray  # (C,) int64 indices in each chunk
+    corners: np.ndarray  # (C, 8, 3) float64 world corners of each chunk's padded box
+
+    @property
+    def triangles(self) -> np.ndarray:
+        return self.count // 3
+
+
+def morton_chunks(centroids: np.ndarray, target: int = TARGET_TRIANGLES) -> np.ndarray:
+    """Chunk number of each point: points sorted along a Morton (Z-order) curve over cubic cells, cut into
+    equal runs of about ``target`` (chunk numbers follow the curve, so they are spatially coherent). One
+    integer sort (a k-d split needed one sort per level: ~10x the load time on Sponza)."""
+    t = len(centroids)
+    lo = centroids.min(axis=0)
+    extent = float((centroids.max(axis=0) - lo).max()) or 1.0
+    q = np.clip((centroids - lo) / extent * 1024.0, 0, 1023).astype(np.uint32)  # 10 bits per axis, cubic cells
+    code = spread_bits(q[:, 0]) | (spread_bits(q[:, 1]) << 1) | (spread_bits(q[:, 2]) << 2)
+    n = int(np.clip(round(t / target), 1, MAX_CHUNKS))
+    chunk = np.empty(t, np.int64)
+    chunk[np.argsort(code, kind="stable")] = (np.arange(t) * n) // t
+    return chunk
+
+
+def spread_bits(x: np.ndarray) -> np.ndarray:
+    """10-bit integers with two zero bits inserted after each bit (the Morton interleave, by magic masks)."""
+    x = x.astype(np.uint32) & np.uint32(0x3FF)
+    for shift, mask in ((16, 0x030000FF), (8, 0x0300F00F), (4, 0x030C30C3), (2, 0x09249249)):
+        x = (x | (x << np.uint32(shift))) & np.uint32(mask)
+    return x
+
+
+def box_corners_many(lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+    """(N, 8, 3) corners of N boxes [lo, hi] ((N, 3) each)."""
+    sel = np.array([[x, y, z] for x in (0, 1) for y in (0, 1) for z in (0, 1)], bool)  # (8, 3)
+    return np.where(sel[None], hi[:, None, :], lo[:, None, :])
+
+
+def padded(lo: np.ndarray, hi: np.ndarray, extent: float) -> tuple[np.ndarray, np.ndarray]:
+    pad = PAD_RELATIVE * (extent + (hi - lo).max(axis=-1, keepdims=True))
+    return lo - pad, hi + pad
+
+
+def build_chunks(positions: np.ndarray, triangles: np.ndarray, origin: np.ndarray,
+                 target: int = TARGET_TRIANGLES) -> tuple[np.ndarray, Chunks]:
+    """(the triangles reordered chunk by chunk, the chunks). ``positions`` are the buffer's float32 vertices
+    (relative to the float64 ``origin``), ``triangles`` (T, 3) vertex indices."""
+    if len(triangles) == 0:
+        empty = np.zeros(0, np.int64)
+        return triangles, Chunks(empty, empty, np.zeros((0, 8, 3)))
+    p = positions.astype(np.float64)[triangles]  # (T, 3, 3): exactly the values the GPU reads
+    leaf = morton_chunks(p.mean(axis=1), target)
+    order = np.argsort(leaf, kind="stable")  # chunk by chunk, original order inside each (stable)
+    leaf, p = leaf[order], p[order]
+    starts = np.flatnonzero(np.r_[True, leaf[1:] != leaf[:-1]])
+    lo = np.minimum.reduceat(p.min(axis=1), starts, axis=0) + origin
+    hi = np.maximum.reduceat(p.max(axis=1), starts, axis=0) + origin
+    extent = float((hi.max(axis=0) - lo.min(axis=0)).max())
+    lo, hi = padded(lo, hi, extent)
+    counts = np.diff(np.r_[starts, len(leaf)]) * 3
+    return triangles[order], Chunks(starts.astype(np.int64) * 3, counts.astype(np.int64), box_corners_many(lo, hi))
+
+
+@dataclass(frozen=True)
+class ClipVolume:
+    """What a rasterizer keeps: -w <= x, y, z <= w for the float64 world -> clip matrix (any projection)."""
+
+    world_to_clip: np.ndarray
+
+    def overlaps(self, corners: np.ndarray) -> np.ndarray:
+        """(N,) bool: which of the N boxes ((N, 8, 3) world corners) may reach the clip volume."""
+        m = np.asarray(self.world_to_clip, np.float64)
+        c = corners @ m[:3, :3].T + m[:3, 3]  # (N, 8, 3) clip xyz
+        w = corners @ m[3, :3] + m[3, 3]  # (N, 8)
+        outside = (np.all(c > w[..., None], axis=1) | np.all(c < -w[..., None], axis=1)).any(axis=1)
+        return ~outside
+
+
+@dataclass(frozen=True)
+class BoxVolume:
+    """The box [lo, hi] in the frame of the float64 affine world -> frame matrix."""
+
+    world_to_frame: np.ndarray
+    lo: tuple[float, ...]
+    hi: tuple[float, ...]
+
+    def overlaps(self, corners: np.ndarray) -> np.ndarray:
+        m = np.asarray(self.world_to_frame, np.float64)
+        f = corners @ m[:3, :3].T + m[:3, 3]  # (N, 8, 3)
+        return np.all((f.max(axis=1) >= np.asarray(self.lo)) & (f.min(axis=1) <= np.asarray(self.hi)), axis=1)
+
+
+CullVolume = ClipVolume | BoxVolume
+
+
+def visible_ranges(chunks: Chunks, volume: CullVolume | None) -> tuple[np.ndarray, np.ndarray, int]:
+    """(first, count) index ranges of the chunks that may reach ``volume`` (None: all), adjacent visible chunks
+    merged into one range, and how many chunks that is."""
+    if volume is None:
+        mask = np.ones(len(chunks.first), bool)
+    else:
+        mask = volume.overlaps(chunks.corners)
+    edges = np.diff(np.r_[0, mask.astype(np.int8), 0])
+    begin, end = np.flatnonzero(edges == 1), np.flatnonzero(edges == -1)
+    first = chunks.first[begin]
+    return first, chunks.first[end - 1] + chunks.count[end - 1] - first, int(mask.sum())
