@@ -24,7 +24,14 @@ import numpy as np
 
 from vbct.gl import Gpu
 from vbct.scene.model import MeshPart, Scene, Texture
-from vbct.scene_chunks import CullVolume, box_corners_many, build_chunks, padded, visible_ranges
+from vbct.scene_chunks import (
+    CullVolume,
+    box_corners_many,
+    build_chunks,
+    chunk_local_vertices,
+    padded,
+    visible_ranges,
+)
 from vbct.transforms import translation
 
 VERTEX_FORMAT = "3f 3f 2f 1i"
@@ -180,10 +187,13 @@ class GpuScene:
     def _upload(self, scene: Scene, texture_size: int) -> None:
         self._vaos: dict[tuple[int, int], moderngl.VertexArray] = {}
         self.draw_counts = DrawCounts()
+        self.culling = True  # False: every draw draws everything (the oracle tests/test_culling.py compares with)
         origin = buffer_origin(scene.parts)
         vertices, triangles = _interleave(scene.parts, origin)
         # Chunk by chunk: each chunk one contiguous range of the index buffer (vbct/scene_chunks.py).
-        triangles, self.chunks = build_chunks(vertices["p"], triangles, origin)
+        triangles, chunk_of, self.chunks = build_chunks(vertices["p"], triangles, origin)
+        source, triangles = chunk_local_vertices(triangles, chunk_of)  # each chunk's vertices in one block
+        vertices = vertices[source]
         self.static = self._buffers("static", vertices, triangles, origin)
         self.dynamic: list[MeshBuffers] = []
         for i, obj in enumerate(scene.dynamic_objects):
@@ -279,6 +289,7 @@ class GpuScene:
         world-space volume outside which nothing the pass draws can land (vbct/scene_chunks.py); static chunks
         and dynamic objects wholly outside it are skipped."""
         frame = np.eye(4) if world_to_frame is None else np.asarray(world_to_frame, np.float64)
+        cull = cull if self.culling else None
         if static and only_dynamic is None and self.static.index_count:
             self._draw_static(program, frame, previous, mode, cull)
         if dynamic or only_dynamic is not None:

@@ -78,12 +78,12 @@ def padded(lo: np.ndarray, hi: np.ndarray, extent: float) -> tuple[np.ndarray, n
 
 
 def build_chunks(positions: np.ndarray, triangles: np.ndarray, origin: np.ndarray,
-                 target: int = TARGET_TRIANGLES) -> tuple[np.ndarray, Chunks]:
-    """(the triangles reordered chunk by chunk, the chunks). ``positions`` are the buffer's float32 vertices
-    (relative to the float64 ``origin``), ``triangles`` (T, 3) vertex indices."""
+                 target: int = TARGET_TRIANGLES) -> tuple[np.ndarray, np.ndarray, Chunks]:
+    """(the triangles reordered chunk by chunk, each one's chunk, the chunks). ``positions`` are the buffer's
+    float32 vertices (relative to the float64 ``origin``), ``triangles`` (T, 3) vertex indices."""
     if len(triangles) == 0:
         empty = np.zeros(0, np.int64)
-        return triangles, Chunks(empty, empty, np.zeros((0, 8, 3)))
+        return triangles, empty, Chunks(empty, empty, np.zeros((0, 8, 3)))
     p = positions.astype(np.float64)[triangles]  # (T, 3, 3): exactly the values the GPU reads
     leaf = morton_chunks(p.mean(axis=1), target)
     order = np.argsort(leaf, kind="stable")  # chunk by chunk, original order inside each (stable)
@@ -94,7 +94,20 @@ def build_chunks(positions: np.ndarray, triangles: np.ndarray, origin: np.ndarra
     extent = float((hi.max(axis=0) - lo.min(axis=0)).max())
     lo, hi = padded(lo, hi, extent)
     counts = np.diff(np.r_[starts, len(leaf)]) * 3
-    return triangles[order], Chunks(starts.astype(np.int64) * 3, counts.astype(np.int64), box_corners_many(lo, hi))
+    return triangles[order], leaf, Chunks(starts.astype(np.int64) * 3, counts.astype(np.int64),
+                                          box_corners_many(lo, hi))
+
+
+def chunk_local_vertices(triangles: np.ndarray, chunk_of_triangle: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(source vertex of each new vertex, the triangles renumbered): every chunk gets its own copy of the
+    vertices it uses, in one contiguous block. A draw of a few chunks then spans a small vertex range: llvmpipe
+    shades the whole [min, max] index range of an indexed draw, and chunks sharing the original vertex order
+    made every ranged draw shade nearly the whole buffer (cascades 3.4x slower). The copies are the same
+    bytes, so the vertex stage computes the same values and images do not change."""
+    v = np.int64(triangles.max()) + 1 if triangles.size else np.int64(1)
+    key = chunk_of_triangle.astype(np.int64)[:, None] * v + triangles.astype(np.int64)
+    unique, inverse = np.unique(key.reshape(-1), return_inverse=True)
+    return unique % v, inverse.reshape(triangles.shape).astype(np.uint32)
 
 
 @dataclass(frozen=True)
