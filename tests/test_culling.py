@@ -50,10 +50,16 @@ def unculled(scene: GpuScene, run: Any) -> Any:
 
 
 # --- chunks and cull volumes (numpy) ------------------------------------------------------------------------
-def test_chunks_partition_the_static_triangles(atrium: Any) -> None:
+@pytest.mark.parametrize("shuffled", [False, True])
+def test_chunks_partition_the_static_triangles(atrium: Any, shuffled: bool) -> None:
+    """Source order kept where its runs are compact (the atrium's are); a shuffled triangle soup gets Morton
+    chunks instead. Either way: contiguous ranges, each triangle once, source order inside a chunk."""
     origin = buffer_origin(atrium.parts)
     vertices, triangles = _interleave(atrium.parts, origin)
+    if shuffled:
+        triangles = triangles[np.random.default_rng(11).permutation(len(triangles))]
     ordered, _, chunks = build_chunks(vertices["p"], triangles, origin)
+    assert np.array_equal(ordered, triangles) != shuffled
     assert len(chunks.first) == 32  # 8172 triangles / 256
     # Contiguous ranges covering the buffer, every triangle exactly once.
     assert chunks.first[0] == 0 and np.array_equal(chunks.first[1:], chunks.first[:-1] + chunks.count[:-1])
@@ -154,8 +160,8 @@ def test_shadow_depth_culled_equals_unculled(gpu: Gpu, scene: GpuScene) -> None:
     depth = gpu.memory.depth_texture("test_culling", "depth", (128, 128))
     fbo = gpu.memory.framebuffer("test_culling", depth=depth)
     drawer = DepthDrawer(gpu, scene)
-    centre = np.array([-7.0, 2.0, 3.5])
-    view_proj = ortho(-3.5, 3.5, -3.5, 3.5, 0.5, 30.0) @ look_at(centre + 15.0 * np.array([0.32, 0.91, 0.27]),
+    centre = np.array([-9.0, 1.0, 5.0])
+    view_proj = ortho(-2.0, 2.0, -2.0, 2.0, 0.5, 30.0) @ look_at(centre + 15.0 * np.array([0.32, 0.91, 0.27]),
                                                                 centre)
 
     def run() -> list[bytes]:
@@ -181,7 +187,7 @@ def test_region_voxelization_culled_equals_unculled(gpu: Gpu, scene: GpuScene, a
     counters = Counters(gpu, "test_culling", f"counters_{coverage}_{exact_clip}")
     acc = VoxelAccumulators(gpu, "test_culling", (32, 32, 32), False, prefix=f"{coverage}_{exact_clip}_",
                             directional=True)
-    box = ((2, 2, 2), (10, 10, 12))  # a corner of the hall: 6 of 32 chunks reach it (19 % of the triangles)
+    box = ((2, 2, 2), (10, 10, 12))  # a corner of the hall: 7 of 32 chunks reach it (22 % of the triangles)
 
     def run() -> list[bytes]:
         acc.clear()

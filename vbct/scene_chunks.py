@@ -1,9 +1,10 @@
 """Static geometry in spatial chunks, and culling them against what a pass draws into.
 
-At upload the static triangles are sorted by their centroids' Morton code and cut into equal chunks (all in
-numpy), and the index buffer is reordered so that each chunk is one contiguous range; inside a chunk the
-triangles keep their original order. Chunks follow the Z-order curve, so chunks near each other in space are
-mostly near each other in the buffer and the visible ones merge into few draw calls.
+At upload the static triangles are cut into chunks of ~256 (all in numpy), each one contiguous range of the
+index buffer with its own vertices: runs of the source order where those are compact (Sponza's are), else
+chunks along the centroids' Morton curve, laid out in source order (``build_chunks``). Draw order matters to
+llvmpipe's early depth test: Morton-ordered chunks made Sponza's depth maps 2-2.6x slower than its source
+order. Visible chunks that are adjacent in the buffer are drawn as one range.
 
 A pass says what it draws into with a cull volume (world-space test of boxes given as their 8 corners):
 
@@ -25,6 +26,7 @@ import numpy as np
 
 TARGET_TRIANGLES = 256  # per chunk: ~1000 chunks for Sponza's 262k triangles
 MAX_CHUNKS = 2048  # the numpy tests stay ~0.1 ms, the ranges few
+SOURCE_RUN_SLACK = 2.0  # runs of the source order are kept while their mean box is at most this x Morton's
 # Chunk boxes grow by this fraction of the static bounds' extent (and of the chunk's own): the GPU transforms
 # in float32 (~1e-7 relative), so 1e-4 is a thousandfold margin that costs no visible culling.
 PAD_RELATIVE = 1e-4
@@ -58,6 +60,19 @@ def morton_chunks(centroids: np.ndarray, target: int = TARGET_TRIANGLES) -> np.n
     return chunk
 
 
+def source_ordered(chunk: np.ndarray) -> np.ndarray:
+    """Chunks renumbered by the mean source position of their triangles: the buffer then keeps the source's
+    draw order at chunk granularity. Draw order decides how many fragments llvmpipe's early depth test rejects
+    before shading; chunks laid out along the Morton curve made Sponza's depth maps 2-2.6x slower than the
+    source order (which is about as good as front-to-back chunks for the sun), this order 1.0-1.2x."""
+    n = int(chunk.max()) + 1
+    mean = np.bincount(chunk, weights=np.arange(len(chunk), dtype=np.float64), minlength=n) / np.maximum(
+        np.bincount(chunk, minlength=n), 1)
+    rank = np.empty(n, np.int64)
+    rank[np.argsort(mean, kind="stable")] = np.arange(n)
+    return rank[chunk]
+
+
 def spread_bits(x: np.ndarray) -> np.ndarray:
     """10-bit integers with two zero bits inserted after each bit (the Morton interleave, by magic masks)."""
     x = x.astype(np.uint32) & np.uint32(0x3FF)
@@ -77,25 +92,47 @@ def padded(lo: np.ndarray, hi: np.ndarray, extent: float) -> tuple[np.ndarray, n
     return lo - pad, hi + pad
 
 
+def _boxes(p: np.ndarray, chunk: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """(order, starts, lo, hi): the triangles sorted chunk by chunk (stable: source order inside each), where
+    each chunk starts in that order, and each chunk's bounds ((T, 3, 3) triangle vertices ``p``)."""
+    order = np.argsort(chunk, kind="stable")
+    sorted_chunk = chunk[order]
+    starts = np.flatnonzero(np.r_[True, sorted_chunk[1:] != sorted_chunk[:-1]])
+    q = p[order]
+    return order, starts, np.minimum.reduceat(q.min(axis=1), starts, axis=0), \
+        np.maximum.reduceat(q.max(axis=1), starts, axis=0)
+
+
+def _mean_volume(lo: np.ndarray, hi: np.ndarray) -> float:
+    return float(np.prod(hi - lo, axis=1).mean())
+
+
 def build_chunks(positions: np.ndarray, triangles: np.ndarray, origin: np.ndarray,
                  target: int = TARGET_TRIANGLES) -> tuple[np.ndarray, np.ndarray, Chunks]:
     """(the triangles reordered chunk by chunk, each one's chunk, the chunks). ``positions`` are the buffer's
-    float32 vertices (relative to the float64 ``origin``), ``triangles`` (T, 3) vertex indices."""
+    float32 vertices (relative to the float64 ``origin``), ``triangles`` (T, 3) vertex indices.
+
+    Two layouts, the first kept unless its chunks are much larger: equal runs of the source order (nothing
+    moves: the unculled draw is the one of before, bit for bit and as fast; mesh files list neighbouring faces
+    together, and Sponza's runs are as compact as Morton chunks, median box 0.8x their volume), else Morton
+    chunks in source order (``source_ordered``)."""
     if len(triangles) == 0:
         empty = np.zeros(0, np.int64)
         return triangles, empty, Chunks(empty, empty, np.zeros((0, 8, 3)))
     p = positions.astype(np.float64)[triangles]  # (T, 3, 3): exactly the values the GPU reads
-    leaf = morton_chunks(p.mean(axis=1), target)
-    order = np.argsort(leaf, kind="stable")  # chunk by chunk, original order inside each (stable)
-    leaf, p = leaf[order], p[order]
-    starts = np.flatnonzero(np.r_[True, leaf[1:] != leaf[:-1]])
-    lo = np.minimum.reduceat(p.min(axis=1), starts, axis=0) + origin
-    hi = np.maximum.reduceat(p.max(axis=1), starts, axis=0) + origin
-    extent = float((hi.max(axis=0) - lo.min(axis=0)).max())
-    lo, hi = padded(lo, hi, extent)
-    counts = np.diff(np.r_[starts, len(leaf)]) * 3
-    return triangles[order], leaf, Chunks(starts.astype(np.int64) * 3, counts.astype(np.int64),
-                                          box_corners_many(lo, hi))
+    t = len(triangles)
+    n = int(np.clip(round(t / target), 1, MAX_CHUNKS))
+    chunk = (np.arange(t) * n) // t  # runs of the source order
+    order, starts, lo, hi = _boxes(p, chunk)
+    morton = source_ordered(morton_chunks(p.mean(axis=1), target))
+    m_order, m_starts, m_lo, m_hi = _boxes(p, morton)
+    if _mean_volume(lo, hi) > SOURCE_RUN_SLACK * _mean_volume(m_lo, m_hi):
+        chunk, order, starts, lo, hi = morton, m_order, m_starts, m_lo, m_hi
+    lo, hi = lo + origin, hi + origin
+    lo, hi = padded(lo, hi, float((hi.max(axis=0) - lo.min(axis=0)).max()))
+    counts = np.diff(np.r_[starts, t]) * 3
+    return triangles[order], chunk[order], Chunks(starts.astype(np.int64) * 3, counts.astype(np.int64),
+                                                  box_corners_many(lo, hi))
 
 
 def chunk_local_vertices(triangles: np.ndarray, chunk_of_triangle: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
