@@ -5,7 +5,6 @@ counters show the work fell: G-buffer, voxel lattice after a region update, shad
 
 from __future__ import annotations
 
-import itertools
 from typing import Any
 
 import numpy as np
@@ -19,7 +18,7 @@ from vbct.passes.shadow_draw import DepthDrawer
 from vbct.passes.voxelize import Lattice, Voxelizer
 from vbct.renderer import Renderer
 from vbct.scene.model import Camera
-from vbct.scene_chunks import BoxVolume, ClipVolume, box_corners_many, build_chunks, chunk_local_vertices
+from vbct.scene_chunks import BoxVolume, ClipVolume, box_corners_many, build_chunks
 from vbct.scenes import load_scene
 from vbct.settings import RenderSettings
 from vbct.structures.lattice import Counters, VoxelAccumulators
@@ -78,19 +77,6 @@ def test_chunks_partition_the_static_triangles(atrium: Any, shuffled: bool) -> N
     scene_extent = np.ptp(p.reshape(-1, 3), axis=0)
     chunk_extent = chunks.corners.max(axis=1) - chunks.corners.min(axis=1)
     assert np.median(np.prod(chunk_extent / scene_extent, axis=1)) < 0.1
-
-
-def test_each_chunk_has_its_own_vertex_block(atrium: Any) -> None:
-    """A ranged draw must span few vertices (llvmpipe shades an indexed draw's whole index range)."""
-    origin = buffer_origin(atrium.parts)
-    vertices, triangles = _interleave(atrium.parts, origin)
-    ordered, chunk_of, chunks = build_chunks(vertices["p"], triangles, origin)
-    source, renumbered = chunk_local_vertices(ordered, chunk_of)
-    assert np.array_equal(source[renumbered], ordered)  # the same vertices, renumbered
-    blocks = [renumbered[f // 3:(f + c) // 3] for f, c in zip(chunks.first, chunks.count, strict=True)]
-    assert all(a.max() < b.min() for a, b in itertools.pairwise(blocks))
-    assert blocks[0].min() == 0 and blocks[-1].max() == len(source) - 1
-    assert len(source) < 1.5 * len(vertices)  # few vertices are copied into two chunks
 
 
 def _points_inside_clip(points: np.ndarray, m: np.ndarray) -> np.ndarray:

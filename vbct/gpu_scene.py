@@ -28,7 +28,6 @@ from vbct.scene_chunks import (
     CullVolume,
     box_corners_many,
     build_chunks,
-    chunk_local_vertices,
     padded,
     visible_ranges,
 )
@@ -191,9 +190,7 @@ class GpuScene:
         origin = buffer_origin(scene.parts)
         vertices, triangles = _interleave(scene.parts, origin)
         # Chunk by chunk: each chunk one contiguous range of the index buffer (vbct/scene_chunks.py).
-        triangles, chunk_of, self.chunks = build_chunks(vertices["p"], triangles, origin)
-        source, triangles = chunk_local_vertices(triangles, chunk_of)  # each chunk's vertices in one block
-        vertices = vertices[source]
+        triangles, _, self.chunks = build_chunks(vertices["p"], triangles, origin)
         self.static = self._buffers("static", vertices, triangles, origin)
         self.dynamic: list[MeshBuffers] = []
         for i, obj in enumerate(scene.dynamic_objects):

@@ -1,7 +1,7 @@
 """Static geometry in spatial chunks, and culling them against what a pass draws into.
 
 At upload the static triangles are cut into chunks of ~256 (all in numpy), each one contiguous range of the
-index buffer with its own vertices: runs of the source order where those are compact (Sponza's are), else
+index buffer: runs of the source order where those are compact (Sponza's are), else
 chunks along the centroids' Morton curve, laid out in source order (``build_chunks``). Draw order matters to
 llvmpipe's early depth test: Morton-ordered chunks made Sponza's depth maps 2-2.6x slower than its source
 order. Visible chunks that are adjacent in the buffer are drawn as one range.
@@ -48,7 +48,7 @@ class Chunks:
 def morton_chunks(centroids: np.ndarray, target: int = TARGET_TRIANGLES) -> np.ndarray:
     """Chunk number of each point: points sorted along a Morton (Z-order) curve over cubic cells, cut into
     equal runs of about ``target`` (chunk numbers follow the curve, so they are spatially coherent). One
-    integer sort (a k-d split needed one sort per level: ~10x the load time on Sponza)."""
+    integer sort (a k-d split needs one per level: twice the load time on Sponza)."""
     t = len(centroids)
     lo = centroids.min(axis=0)
     extent = float((centroids.max(axis=0) - lo).max()) or 1.0
@@ -133,18 +133,6 @@ def build_chunks(positions: np.ndarray, triangles: np.ndarray, origin: np.ndarra
     counts = np.diff(np.r_[starts, t]) * 3
     return triangles[order], chunk[order], Chunks(starts.astype(np.int64) * 3, counts.astype(np.int64),
                                                   box_corners_many(lo, hi))
-
-
-def chunk_local_vertices(triangles: np.ndarray, chunk_of_triangle: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """(source vertex of each new vertex, the triangles renumbered): every chunk gets its own copy of the
-    vertices it uses, in one contiguous block. A draw of a few chunks then spans a small vertex range: llvmpipe
-    shades the whole [min, max] index range of an indexed draw, and chunks sharing the original vertex order
-    made every ranged draw shade nearly the whole buffer (cascades 3.4x slower). The copies are the same
-    bytes, so the vertex stage computes the same values and images do not change."""
-    v = np.int64(triangles.max()) + 1 if triangles.size else np.int64(1)
-    key = chunk_of_triangle.astype(np.int64)[:, None] * v + triangles.astype(np.int64)
-    unique, inverse = np.unique(key.reshape(-1), return_inverse=True)
-    return unique % v, inverse.reshape(triangles.shape).astype(np.uint32)
 
 
 @dataclass(frozen=True)
