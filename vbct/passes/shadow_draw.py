@@ -21,7 +21,8 @@ class DepthDrawer:
         self.gpu, self.scene, self.slope_bias = gpu, scene, slope_bias
         self.program = gpu.shaders.program("common/scene.vert", "shadow.frag")
         # Cumulative work counters (draw calls and triangles submitted, static and dynamic apart): the shadow
-        # caches' tests and frame stats read differences of these.
+        # caches' tests and frame stats read differences of these. They count what was asked for; what chunk
+        # culling left of it is in GpuScene.draw_counts.
         self.counts = {"static_draws": 0, "static_triangles": 0, "dynamic_draws": 0, "dynamic_triangles": 0}
 
     def begin(self) -> None:
