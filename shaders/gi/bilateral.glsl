@@ -11,7 +11,9 @@ uniform sampler2D lr_position;
 uniform sampler2D lr_normal;
 uniform int u_scale;
 uniform float u_depth_tolerance;  // relative plane distance at which a tap's weight reaches 0
-uniform float u_normal_power;     // p of max(0, n.n_i)^p
+// p of max(0, n.n_i)^p is 2^NORMAL_SQUARINGS = 8 (a tap 30 degrees off weighs 0.32, 60 degrees off 0.004), taken
+// by squaring: llvmpipe's pow (exp2 of log2) was a third of gi_temporal's time at 640x360 (105 -> 70 ms).
+const int NORMAL_SQUARINGS = 3;
 uniform vec3 u_forward;           // camera forward (view depth)
 
 // The tap of the 4 x 4 low-res texels around the pixel (its bilinear footprint and one ring more) closest to
@@ -45,7 +47,8 @@ vec4 bilateralUpsample(sampler2D lowres, ivec2 px, vec3 pos, vec3 n, vec3 ng) {
         if (lp.w == 0.0) continue;  // no geometry sampled there
         float wb = (o.x == 1 ? t.x : 1.0 - t.x) * (o.y == 1 ? t.y : 1.0 - t.y);
         float wz = max(0.0, 1.0 - abs(dot(lp.xyz - pos, ng)) / z / u_depth_tolerance);
-        float wn = pow(max(0.0, dot(n, texelFetch(lr_normal, q, 0).xyz)), u_normal_power);
+        float wn = max(0.0, dot(n, texelFetch(lr_normal, q, 0).xyz));
+        for (int i = 0; i < NORMAL_SQUARINGS; ++i) wn *= wn;
         float w = wb * wz * wn;
         sum += w * texelFetch(lowres, q, 0);
         wsum += w;

@@ -27,7 +27,6 @@ from vbct.units import Units
 # Low-res target name (as the cone tracer samples it) -> (components, dtype), as the full-res G-buffer's.
 LOWRES_TARGETS = {"lr_position": (4, "f4"), "lr_normal": (4, "f2"), "lr_geometric": (4, "f2")}
 DEPTH_TOLERANCE = 0.02  # relative plane distance where a tap's weight reaches 0 (2 % of the view depth)
-NORMAL_POWER = 8.0  # max(0, n.n_i)^8: a tap 30 degrees off weighs 0.32, 60 degrees off 0.004
 
 
 def splits_diffuse(settings: Any) -> bool:
@@ -130,7 +129,7 @@ def bind_upsampling(prog: Any, units: Units, gbuffer: Any, lowres: LowResGBuffer
     unit = units.texture()
     term.use(unit)
     set_uniforms(prog, t_lowres=unit, u_scale=lowres.scale, u_depth_tolerance=DEPTH_TOLERANCE,
-                 u_normal_power=NORMAL_POWER, u_forward=camera_forward(frame))
+                 u_forward=camera_forward(frame))
 
 
 class GiUpsamplePass(RenderPass):
