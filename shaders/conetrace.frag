@@ -51,7 +51,13 @@ void main() {
     if (pos.w == 0.0) { out_indirect = vec4(0.0, 0.0, 0.0, 1.0); out_specular = vec4(0.0); return; }
     vec3 N = texelFetch(g_normal, px, 0).xyz;
     float roughness = texelFetch(g_normal, px, 0).w;
+#ifdef SPECULAR_DEMODULATED
+    // Low-res specular (--specular-rate gi): the cone's radiance alone; specular_upsample multiplies each
+    // full-res pixel's own specular weight back in, so a specular map stays as sharp as at full rate.
+    float specular = 1.0;
+#else
     float specular = texelFetch(g_albedo, px, 0).a;
+#endif
     vec3 Ng = texelFetch(g_geometric, px, 0).xyz;
     // Start off the surface (along the geometric normal) by the voxel size the structure resolves here, and
     // first sample another voxel out, against self-occlusion.

@@ -7,6 +7,10 @@ bilateral upsampling on the real GL passes.
   to black would zero them), at scales 2 and 4.
 - Cornell, the whole frame: the upsampled indirect term on smooth regions is within the full-rate image's own
   variation over one block; the specular cone stays full-rate (bit-identical to gi-scale 1).
+- The specular cone's own test (``--specular-rate gi``: traced with the diffuse cones at 1/S, upsampled the same
+  way): the same edge G-buffer through ``specular_upsample``, and on the atrium (specular floor, columns and
+  mover) the same bound against the full-rate specular term, with and without temporal accumulation (whose
+  jittered low-res samples it upsamples as they are).
 """
 
 from __future__ import annotations
@@ -17,7 +21,7 @@ import pytest
 from vbct.gl import Gpu
 from vbct.passes.base import Frame, PassContext
 from vbct.passes.gbuffer import GBuffer
-from vbct.passes.gi_lowres import GiDownsamplePass, GiUpsamplePass, read_rgba
+from vbct.passes.gi_lowres import GiDownsamplePass, GiUpsamplePass, SpecularUpsamplePass, read_rgba
 from vbct.renderer import Renderer, RenderSettings
 from vbct.scene.builtin import cornell
 from vbct.scene.model import Camera
@@ -48,12 +52,21 @@ def _edge_gbuffer(gpu: Gpu) -> tuple[GBuffer, np.ndarray, Camera]:
     return gb, np.where(background, -1, near.astype(int)), cam
 
 
+SPECULAR_WEIGHT = 128  # of 255: the edge G-buffer's specular weight, which specular_upsample multiplies in
+
+
+@pytest.mark.parametrize("term", ["indirect", "specular"])
 @pytest.mark.parametrize("scale", [2, 4])
-def test_upsample_never_bleeds_across_a_depth_edge_and_is_never_black(gpu: Gpu, scale: int) -> None:
-    with gpu.memory.scope(f"test_gi_edge{scale}"):
+def test_upsample_never_bleeds_across_a_depth_edge_and_is_never_black(gpu: Gpu, scale: int, term: str) -> None:
+    """Both upsampling passes: the diffuse term's, and the low-res specular cone's (times the pixel's weight)."""
+    with gpu.memory.scope(f"test_gi_edge{scale}{term}"):
         gb, surface, cam = _edge_gbuffer(gpu)
-        ctx = PassContext(gpu, None, RenderSettings.create("dense", width=W, height=H, gi_scale=scale))
-        down, up = GiDownsamplePass(ctx), GiUpsamplePass(ctx)
+        albedo = np.zeros((H, W, 4), np.uint8)
+        albedo[..., 3] = SPECULAR_WEIGHT
+        gb.textures["g_albedo"].write(albedo.tobytes())
+        ctx = PassContext(gpu, None, RenderSettings.create("dense", width=W, height=H, gi_scale=scale,
+                                                           specular_rate="gi"))
+        down, up = GiDownsamplePass(ctx), (GiUpsamplePass if term == "indirect" else SpecularUpsamplePass)(ctx)
         frame = Frame(time=0.0, camera=cam, size=(W, H), resources={"gbuffer": gb})
         down.execute(frame)
         lr = frame.resources["gbuffer_lowres"]
@@ -64,16 +77,17 @@ def test_upsample_never_bleeds_across_a_depth_edge_and_is_never_black(gpu: Gpu, 
             block = full_pos[j * scale:(j + 1) * scale, i * scale:(i + 1) * scale].reshape(-1, 4)
             assert (block == lr_pos[j, i]).all(axis=1).any()
         lr_near = (lr_pos[..., 3] != 0) & (-lr_pos[..., 2] < 0.5 * (NEAR + FAR))
-        term = np.zeros(lr_pos.shape, "f4")
-        term[lr_near] = (1.0, 0.0, 0.0, 0.25)
-        term[~lr_near] = (0.0, 1.0, 0.0, 0.75)
-        lowres_term = gpu.memory.texture("lighting", "test_term", lr.size, 4, "f4", data=term.tobytes())
-        frame.resources["indirect_lowres"] = lowres_term
+        values = np.zeros(lr_pos.shape, "f4")
+        values[lr_near] = (1.0, 0.0, 0.0, 0.25)
+        values[~lr_near] = (0.0, 1.0, 0.0, 0.75)
+        lowres_term = gpu.memory.texture("lighting", "test_term", lr.size, 4, "f4", data=values.tobytes())
+        frame.resources[f"{term}_lowres"] = lowres_term
         up.execute(frame)
-        out = read_rgba(frame.resources["indirect"])
+        out = read_rgba(frame.resources[term])
+        k = 1.0 if term == "indirect" else SPECULAR_WEIGHT / 255.0
         want = np.zeros((H, W, 4), "f4")
-        want[surface == 1] = (1.0, 0.0, 0.0, 0.25)
-        want[surface == 0] = (0.0, 1.0, 0.0, 0.75)
+        want[surface == 1] = (k, 0.0, 0.0, 0.25)
+        want[surface == 0] = (0.0, k, 0.0, 0.75)
         want[surface == -1] = (0.0, 0.0, 0.0, 1.0)  # background: what the full-rate tracer writes
         # Both sides constant: any mix across the edge or fallback to black is off by >= 0.25; rounding of a
         # normalised weighted mean of equal values is a few float32 ulps.
@@ -119,3 +133,31 @@ def test_upsampled_cornell_is_within_the_full_rate_images_own_block_variation(gp
     print(f"gi-scale {scale}: smooth RMSE {err:.4g}, own block variation {own:.4g}")
     assert err < 0.75 * own, (err, own)
     assert (low[position[..., 3] != 0][:, :3].sum(axis=1) > 0).all()  # no black pixel anywhere
+
+
+def _atrium_specular(gpu: Gpu, **settings: object) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    from vbct.scenes import load_scene
+
+    s = RenderSettings.create("dense", width=96, height=96, voxels=32, shadow_size=512, **settings)
+    with Renderer(load_scene("atrium"), s, gpu=gpu) as r:
+        r.render(0.0)
+        gb = r.resource("gbuffer")
+        return (read_rgba(r.resource("specular")), read_rgba(gb.textures["g_geometric"]),
+                read_rgba(gb.textures["g_position"]))
+
+
+@pytest.mark.parametrize("temporal", ["off", "on"])
+@pytest.mark.parametrize("scale", [2, 4])
+def test_lowres_specular_is_within_the_full_rate_images_own_block_variation(gpu: Gpu, scale: int,
+                                                                            temporal: str) -> None:
+    """The bound of the diffuse test above, for the specular term (measured on llvmpipe: 0.36x / 0.46x of the
+    block variation at S=2 without / with temporal, 0.54x / 0.68x at S=4)."""
+    full, geometric, position = _atrium_specular(gpu)
+    low, _, _ = _atrium_specular(gpu, gi_scale=scale, temporal=temporal, specular_rate="gi")
+    smooth = _smooth(geometric, position, scale + 1)
+    assert smooth.sum() > 0.1 * smooth.size  # floor, walls and columns away from edges (16 % of it at S=4)
+    assert full[smooth][:, :3].mean() > 0  # there is a specular term to get wrong
+    err = float(np.sqrt(np.mean((low - full)[smooth][:, :3] ** 2)))
+    own = np.sqrt(np.mean([(np.roll(full, scale, a) - full)[smooth][:, :3] ** 2 for a in (0, 1)]))
+    print(f"gi-scale {scale}, temporal {temporal}: specular smooth RMSE {err:.4g}, own block variation {own:.4g}")
+    assert err < 0.75 * own, (err, own)

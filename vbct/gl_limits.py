@@ -337,6 +337,7 @@ def _variants() -> Iterator[Variant]:
     for frag in ("direct.frag", "composite.frag", "box_downsample.frag", "present.frag", "gi/downsample.frag",
                  "gi/upsample.frag", "gi/temporal.frag"):
         yield _v((fullscreen, frag))
+    yield _v((fullscreen, "gi/upsample.frag"), SPECULAR_WEIGHT=1)  # specular_upsample
     yield _v(("imgui.vert", "imgui.frag"))  # the viewer's HUD (vbct/viewer_imgui.py)
     for output in ("ACCUMULATE", "COUNT", "APPEND"):  # vbct/passes/voxelize.py Voxelizer.program
         for coverage in ("BINARY", "MSAA", "CONSERVATIVE"):
@@ -379,6 +380,7 @@ def _variants() -> Iterator[Variant]:
         for defines in define_sets:
             yield _v((fullscreen, "conetrace.frag"), alias, **defines)
             yield _v((fullscreen, "conetrace.frag"), alias, **defines, VIEW_VOXELS=1)
+            yield _v((fullscreen, "conetrace.frag"), alias, **defines, SPECULAR_DEMODULATED=1)  # low-res specular
             yield _v(("probe_samples.comp",), alias, **defines)
             if structure == "svo":
                 yield _v(("svo_probe.comp",), alias, **defines)

@@ -21,6 +21,10 @@ class Preset:
     gi_scale: int
     temporal: str
     cones: int
+    specular_rate: str = "full"  # the specular cone per pixel, or with the diffuse cones at the GI scale ("gi")
+    # The viewer's smallest render size (vbct view scales the window down to it, keeping its aspect, and upscales
+    # the image to the window); None = the render size is the window's.
+    view_size: tuple[int, int] | None = None
     # Hooks for the directional-voxels and shadow work: a voxel model (dense's --voxel-model) / shadow mode a
     # preset picks, applied to the structures whose settings declare the key. None = not part of the bundle
     # (the settings' own default applies: every preset renders the default voxel model today).
@@ -29,7 +33,8 @@ class Preset:
     shadow_size: int | None = None  # texels per side of each sun cascade
 
     def settings(self) -> dict[str, Any]:
-        out: dict[str, Any] = {"gi_scale": self.gi_scale, "temporal": self.temporal, "cones": self.cones}
+        out: dict[str, Any] = {"gi_scale": self.gi_scale, "temporal": self.temporal, "cones": self.cones,
+                               "specular_rate": self.specular_rate}
         for key in ("voxel_model", "shadow_mode", "shadow_size"):
             if getattr(self, key) is not None:
                 out[key] = getattr(self, key)

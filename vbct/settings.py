@@ -38,6 +38,8 @@ class TraceSettings(Options):
                            lo=1, hi=4, power_of_two=True)
     temporal: str = option("off", "temporal accumulation of the diffuse cones (rotated cones, jittered samples)",
                            choices=("on", "off"))
+    specular_rate: str = option("full", "the specular cone per pixel (full), or with the diffuse cones at the GI "
+                                "scale, bilaterally upsampled (gi; needs --gi-scale 2 or 4)", choices=("full", "gi"))
 
 
 def _aliases(cls: type) -> dict[str, str]:

@@ -16,7 +16,7 @@ import numpy as np
 
 from vbct.gpu_scene import mat4_bytes, set_uniforms
 from vbct.passes.base import Frame, PassContext, RenderPass, lighting_target
-from vbct.passes.gi_lowres import lowres_size, splits_diffuse
+from vbct.passes.gi_lowres import lowres_size, lowres_wanted, splits_diffuse, splits_specular
 from vbct.scene.sky import sky_uniforms
 from vbct.units import Units
 
@@ -43,6 +43,7 @@ class ConeTracePass(RenderPass):
     name = "conetrace"
     reads = ("gbuffer", "voxels")
     writes = ("indirect", "specular")
+    lowres = False  # traces on the low-res G-buffer
 
     def __init__(self, ctx: PassContext) -> None:
         super().__init__(ctx.gpu, ctx.scene)
@@ -61,7 +62,12 @@ class ConeTracePass(RenderPass):
         self.voxel_diffuse = "diffuse" in traced
         if splits_diffuse(s):  # the diffuse cones are LowResConeTracePass's
             self.trace_diffuse = False
-            self.writes = ("specular",)
+        if splits_specular(s):  # ... and the specular cone too (--specular-rate gi)
+            self.trace_specular = False
+        self.writes = tuple(n for n, split in (("indirect", splits_diffuse(s)), ("specular", splits_specular(s)))
+                            if not split)
+        # The low-res tracer's specular cone: its radiance without the low-res pixel's specular weight.
+        self.specular_demodulated = self.lowres and splits_specular(s)
         self.dirs = diffuse_cone_directions(s.trace.cones)
         lo, hi = ctx.scene.scene.bounds()
         self.diagonal = float(np.linalg.norm(hi - lo))
@@ -70,7 +76,7 @@ class ConeTracePass(RenderPass):
 
     @classmethod
     def wanted(cls, settings: Any) -> bool:
-        return bool(settings.traced_terms)
+        return bool(settings.traced_terms) and not (splits_diffuse(settings) and splits_specular(settings))
 
     def _targets(self, ctx: PassContext) -> None:
         """Full-res indirect (diffuse, AO) and specular targets; with the diffuse cones split off the first is
@@ -88,13 +94,15 @@ class ConeTracePass(RenderPass):
         defines = dict(voxels.glsl_defines())
         if self.view_voxels:
             defines["VIEW_VOXELS"] = 1
+        if self.specular_demodulated:
+            defines["SPECULAR_DEMODULATED"] = 1
         return self.gpu.shaders.program("common/fullscreen.vert", "conetrace.frag", defines=defines,
                                         aliases={"structure.glsl": voxels.sampler_glsl})
 
     def execute(self, frame: Frame) -> bool:
         self._trace(frame, frame.read("gbuffer"), self.dirs)
         outputs = {"indirect": self.indirect, "specular": self.specular}
-        for name in self.writes:  # "specular" alone when the diffuse cones are traced at low res
+        for name in self.writes:  # one of them alone when the other's cones are traced at low res
             frame.write(name, outputs[name])
         return True
 
@@ -145,31 +153,44 @@ def rotated_about_normal(dirs: np.ndarray, angle: float) -> np.ndarray:
 
 
 class LowResConeTracePass(ConeTracePass):
-    """The diffuse cones (and AO) on the low-res G-buffer, into ``indirect_lowres``; no specular cone. Frame k
-    of temporal accumulation turns the cone set by k x the golden angle, so a still view integrates ever new
+    """The cones that left the full-rate tracer, on the low-res G-buffer: the diffuse ones (and AO) into
+    ``indirect_lowres``, the specular one (``--specular-rate gi``) into ``specular_lowres``. Frame k of temporal
+    accumulation turns the diffuse cone set by k x the golden angle, so a still view integrates ever new
     directions."""
 
     name = "conetrace_lowres"
     reads = ("gbuffer_lowres", "voxels")
-    writes = ("indirect_lowres",)
+    writes = ("indirect_lowres", "specular_lowres")
+    lowres = True
 
     def __init__(self, ctx: PassContext) -> None:
         super().__init__(ctx)
-        self.writes = ("indirect_lowres",)
-        self.trace_diffuse, self.trace_specular = True, False
+        s = ctx.settings
+        self.trace_diffuse, self.trace_specular = splits_diffuse(s), splits_specular(s)
+        self.writes = tuple(n for n, on in (("indirect_lowres", self.trace_diffuse),
+                                            ("specular_lowres", self.trace_specular)) if on)
 
     def _targets(self, ctx: PassContext) -> None:
         s = ctx.settings
         size = lowres_size(s.render_size, int(s.trace.gi_scale))
-        self.indirect, self.fbo = lighting_target(ctx.gpu, "indirect_lowres", size)
+        if not splits_specular(s):
+            self.indirect, self.fbo = lighting_target(ctx.gpu, "indirect_lowres", size)
+            return
+        mem = ctx.gpu.memory
+        self.indirect, self.specular = (mem.texture("lighting", n, size, 4, "f4") for n in ("indirect_lowres",
+                                                                                             "specular_lowres"))
+        for t in (self.indirect, self.specular):
+            t.filter = (moderngl.NEAREST, moderngl.NEAREST)
+        self.fbo = mem.framebuffer("lighting", [self.indirect, self.specular])
 
     @classmethod
     def wanted(cls, settings: Any) -> bool:
-        return splits_diffuse(settings)
+        return lowres_wanted(settings)
 
     def execute(self, frame: Frame) -> bool:
         lowres = frame.read("gbuffer_lowres")
         dirs = rotated_about_normal(self.dirs, lowres.rotation * GOLDEN_ANGLE) if lowres.rotation else self.dirs
         self._trace(frame, lowres, dirs)
-        frame.write("indirect_lowres", self.indirect)
+        for name in self.writes:  # the diffuse term, the specular one or both
+            frame.write(name, self.indirect if name == "indirect_lowres" else self.specular)
         return True

@@ -2,8 +2,9 @@
 
 - ``gi_downsample`` (reads ``gbuffer``, writes ``gbuffer_lowres``): one full-res pixel per S x S block, the
   nearest (or this frame's jittered one), copied as it is (shaders/gi/downsample.frag);
-- the diffuse cones are traced on it (vbct.passes.conetrace.LowResConeTracePass -> ``indirect_lowres``), the
-  specular cone stays full-rate;
+- the diffuse cones are traced on it (vbct.passes.conetrace.LowResConeTracePass -> ``indirect_lowres``); the
+  specular cone stays full-rate unless ``--specular-rate gi`` (then it is traced there too, ``specular_lowres``,
+  and ``specular_upsample`` upsamples it as ``gi_upsample`` does the diffuse term);
 - ``gi_upsample`` (reads both G-buffers and ``indirect_lowres``, writes ``indirect``): joint bilateral
   upsampling (shaders/gi/bilateral.glsl). With ``--temporal on`` vbct.passes.temporal does this instead.
 
@@ -13,7 +14,7 @@ At ``--gi-scale 1 --temporal off`` none of these passes is in the graph: the fra
 from __future__ import annotations
 
 import math
-from typing import Any
+from typing import Any, ClassVar
 
 import moderngl
 import numpy as np
@@ -35,6 +36,20 @@ def splits_diffuse(settings: Any) -> bool:
     t = settings.trace
     return ((t.gi_scale > 1 or t.temporal == "on") and settings.view != "voxels"
             and bool(set(settings.traced_terms) & {"diffuse", "ao"}))
+
+
+def splits_specular(settings: Any) -> bool:
+    """Whether the specular cone leaves the full-rate tracer too (``--specular-rate gi`` at a GI scale above 1,
+    the specular term traced): traced with the diffuse cones on the low-res G-buffer, upsampled by
+    ``specular_upsample``. A rough cone's radiance varies as slowly over the image as a diffuse cone's."""
+    t = settings.trace
+    return (t.specular_rate == "gi" and t.gi_scale > 1 and settings.view != "voxels"
+            and "specular" in settings.traced_terms)
+
+
+def lowres_wanted(settings: Any) -> bool:
+    """Whether the low-res G-buffer and tracer are in the graph: some cone leaves the full-rate tracer."""
+    return splits_diffuse(settings) or splits_specular(settings)
 
 
 def lowres_size(size: tuple[int, int], scale: int) -> tuple[int, int]:
@@ -100,7 +115,7 @@ class GiDownsamplePass(RenderPass):
 
     @classmethod
     def wanted(cls, settings: Any) -> bool:
-        return splits_diffuse(settings)
+        return lowres_wanted(settings)
 
     def execute(self, frame: Frame) -> bool:
         gbuffer = frame.read("gbuffer")
@@ -133,15 +148,19 @@ def bind_upsampling(prog: Any, units: Units, gbuffer: Any, lowres: LowResGBuffer
 
 
 class GiUpsamplePass(RenderPass):
+    """Joint bilateral upsampling of a low-res term (``reads[2]``) into the full-res resource ``writes[0]``."""
+
     name = "gi_upsample"
     reads = ("gbuffer", "gbuffer_lowres", "indirect_lowres")
     writes = ("indirect",)
+    target_name = "indirect_upsampled"
+    defines: ClassVar[dict[str, object] | None] = None
 
     def __init__(self, ctx: PassContext) -> None:
         super().__init__(ctx.gpu, ctx.scene)
         size = ctx.settings.render_size
-        self.target, self.fbo = lighting_target(ctx.gpu, "indirect_upsampled", size)
-        self.quad = Fullscreen(ctx.gpu, "gi/upsample.frag")
+        self.target, self.fbo = lighting_target(ctx.gpu, self.target_name, size)
+        self.quad = Fullscreen(ctx.gpu, "gi/upsample.frag", defines=self.defines)
 
     @classmethod
     def wanted(cls, settings: Any) -> bool:
@@ -152,10 +171,26 @@ class GiUpsamplePass(RenderPass):
         self.fbo.use()
         self.gpu.ctx.disable(moderngl.DEPTH_TEST)
         bind_upsampling(prog, Units.for_program(self.name), frame.read("gbuffer"), frame.read("gbuffer_lowres"),
-                        frame.read("indirect_lowres"), frame)
+                        frame.read(self.reads[2]), frame)
         self.quad.draw()
-        frame.write("indirect", self.target)
+        frame.write(self.writes[0], self.target)
         return True
+
+
+class SpecularUpsamplePass(GiUpsamplePass):
+    """The low-res specular cone (``--specular-rate gi``) brought to full resolution the same way, with or
+    without temporal accumulation (the specular term keeps no history: it changes with the view)."""
+
+    name = "specular_upsample"
+    reads = ("gbuffer", "gbuffer_lowres", "specular_lowres")
+    writes = ("specular",)
+    target_name = "specular_upsampled"
+    # The pixel's specular weight, which the low-res cone is traced without (conetrace.frag).
+    defines: ClassVar[dict[str, object] | None] = {"SPECULAR_WEIGHT": 1}
+
+    @classmethod
+    def wanted(cls, settings: Any) -> bool:
+        return splits_specular(settings)
 
 
 def read_rgba(tex: moderngl.Texture) -> np.ndarray:

@@ -11,7 +11,7 @@ from vbct.passes.cascades import CascadePass
 from vbct.passes.conetrace import ConeTracePass, LowResConeTracePass
 from vbct.passes.downsample import DownsamplePass
 from vbct.passes.gbuffer import GBufferPass
-from vbct.passes.gi_lowres import GiDownsamplePass, GiUpsamplePass
+from vbct.passes.gi_lowres import GiDownsamplePass, GiUpsamplePass, SpecularUpsamplePass
 from vbct.passes.lighting import CompositePass, DirectLightingPass
 from vbct.passes.motion import MotionPass
 from vbct.passes.shadow import ShadowPass
@@ -27,6 +27,7 @@ SHARED_PASSES: list[type] = [
     GiDownsamplePass,
     LowResConeTracePass,
     GiUpsamplePass,
+    SpecularUpsamplePass,
     TemporalPass,
     CompositePass,
     DownsamplePass,
