@@ -67,3 +67,16 @@ def test_a_presets_voxel_model_reaches_only_structures_that_have_one(monkeypatch
                         dataclasses.replace(presets.PRESETS["interactive"], voxel_model="isotropic"))
     assert RenderSettings.create("dense", preset="interactive").voxel.voxel_model == "isotropic"
     assert RenderSettings.create("svo", preset="interactive").trace.gi_scale == 2
+
+
+def test_the_viewer_renders_the_interactive_preset_at_640x360_at_least_and_full_size_otherwise() -> None:
+    """The window scaled down (aspect kept) until a side reaches 640x360, never above the window; the other
+    presets render at the window's size (on a GPU the default is ``quality``: full quality)."""
+    from vbct.presets import view_render_size
+
+    assert view_render_size("interactive", (960, 540)) == (640, 360)  # the viewer's default window
+    assert view_render_size("interactive", (1280, 800)) == (640, 400)  # 16:10: the width reaches 640 first
+    assert view_render_size("interactive", (640, 400)) == (640, 400)  # already small: not below the window
+    assert view_render_size("interactive", (320, 180)) == (320, 180)
+    assert view_render_size("quality", (960, 540)) == (960, 540)
+    assert view_render_size("reference", (1280, 720)) == (1280, 720)

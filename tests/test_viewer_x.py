@@ -217,3 +217,37 @@ def test_recording_played_back_reproduces_its_poses(session: dict[str, Any], dis
         assert np.allclose(pose["eye"], want, rtol=0, atol=1e-9 * np.abs(want).max())
     assert np.array_equal(played[0]["eye"], keys[0].eye)  # starts at the first recorded pose
     assert np.allclose(played[-1]["eye"], keys[-1].eye, rtol=0, atol=1e-9 * np.abs(keys[-1].eye).max())
+
+
+def test_interactive_preset_renders_at_least_640x360_scaled_to_the_window(display: dict[str, str],
+                                                                          tmp_path: Path) -> None:
+    """`vbct view` at its default 960x540 window with the interactive preset renders 640x360 (the preset's
+    view size, the window's aspect kept) and shows it upscaled to the whole window; the HUD names both."""
+    shot = tmp_path / "shot.png"
+    cmd = [sys.executable, "-m", "vbct.cli", "view", "--scene", "cornell", "--structure", "none", "--preset",
+           "interactive", "--frames", "3", "--pose-log", str(tmp_path / "poses.jsonl"), "--screenshot", str(shot)]
+    proc = subprocess.run(cmd, env=display, capture_output=True, text=True, timeout=180)
+    assert proc.returncode == 0, (proc.stdout + proc.stderr)[-3000:]
+    last = _poses(tmp_path / "poses.jsonl")[-1]
+    assert (last["preset"], last["size"]) == ("interactive", [640, 360])
+    assert last["hud_preset"].startswith("preset interactive   render 640x360 -> window 960x540")
+    plain = np.asarray(Image.open(shot))
+    assert plain.shape == (540, 960, 3)
+    # The 640x360 image upscaled 1.5x to fill the window (same aspect, no bars): what it shows spans 1.5x the
+    # pixels of the headless 640x360 render of the same camera, to within the bilinear filter's reach (2 px).
+    from vbct.metrics import to_srgb8
+    from vbct.renderer import Renderer
+    from vbct.scene.model import Camera
+    from vbct.scenes import load_scene
+    from vbct.settings import RenderSettings
+
+    camera = Camera(tuple(last["eye"]), tuple(last["target"]), tuple(last["up"]), last["fov"], last["near"],
+                    last["far"])
+    with Renderer(load_scene("cornell"), RenderSettings.create("none", width=640, height=360)) as r:
+        headless = to_srgb8(r.render(time=last["anim_time"], camera=camera).hdr)
+
+    def extent(img: np.ndarray) -> np.ndarray:
+        ys, xs = np.nonzero(img.max(axis=2) > 0)
+        return np.array([xs.min(), xs.max() + 1, ys.min(), ys.max() + 1], float)
+
+    assert np.abs(extent(plain) - 1.5 * extent(headless)).max() <= 2.0, (extent(plain), extent(headless))

@@ -42,12 +42,18 @@ class Preset:
 
 
 PRESETS: dict[str, Preset] = {
-    # Diffuse cones at half resolution, accumulated over frames with rotated cones and jittered samples.
+    # Diffuse cones at half resolution, accumulated over frames with rotated cones and jittered samples; the
+    # specular cone traced with them and upsampled (at full rate it cost as much as the 6 low-res diffuse cones:
+    # Sponza 640x360, 139 against 145 ms). GI scale 4 was measured and left out: on the atrium (dense 32^3,
+    # 128x72, bench/stability.py) its flicker is 0.087 against the reference preset's 0.060 (scale 2: 0.062),
+    # its indirect RMSE 1.47-1.49x the reference's on a cut and 1.05-1.14x after 16 frames (scale 2: 1.17-1.19x,
+    # 0.68-0.75x). In the viewer it renders at 640x360 at least, scaled to the window.
     # Cascades kept while the camera stays inside their margin (vbct/cascade_keeper.py), 1024^2 each: a
     # cascade's static redraw is fill-bound on llvmpipe (Sponza: ~2.7x faster than at 2048^2), and the sun's
     # direct term on Sponza stays within 0.3 % of the path-traced one (bench/results/shadow_accuracy.md).
-    "interactive": Preset("half-resolution diffuse cones, temporally accumulated; cached 1024^2 sun cascades",
-                          gi_scale=2, temporal="on", cones=6, shadow_mode="cached", shadow_size=1024),
+    "interactive": Preset("half-resolution diffuse and specular cones, diffuse temporally accumulated; cached "
+                          "1024^2 sun cascades", gi_scale=2, temporal="on", cones=6, specular_rate="gi",
+                          view_size=(640, 360), shadow_mode="cached", shadow_size=1024),
     # Full rate with more cones and no history: temporal accumulation at full resolution flickered 2.4x the
     # reference (vbct.stability on the atrium: 0.097 against 0.040; its 3 x 3 clamp box is too small for the
     # frame-wide change of a cone rotation), so a GPU spends its time on cones instead.
@@ -69,3 +75,14 @@ def preset_settings(name: str) -> dict[str, Any]:
 def default_preset(caps: Any) -> str:
     """``interactive`` on a software renderer (vbct.gl.Capabilities.is_llvmpipe), ``quality`` on a GPU."""
     return "interactive" if caps.is_llvmpipe else "quality"
+
+
+def view_render_size(name: str, window: tuple[int, int]) -> tuple[int, int]:
+    """The viewer's render size for a window under preset ``name``: the window scaled down, keeping its aspect,
+    until one side reaches the preset's ``view_size`` (so both are at least that; never above the window);
+    the window's own size for a preset without one (``quality`` and ``reference``: full quality)."""
+    want = PRESETS[name].view_size if name in PRESETS else None
+    if want is None:
+        return window
+    scale = min(1.0, max(want[0] / window[0], want[1] / window[1]))
+    return (max(1, round(window[0] * scale)), max(1, round(window[1] * scale)))

@@ -84,6 +84,7 @@ class _Viewer:
         self.poses: list[dict[str, Any]] = []
         self.hud_rect: tuple[int, int, int, int] | None = None
         self.hud_ms = 0.0  # building and drawing the HUD this frame
+        self.hud_preset = ""  # the HUD's preset / render size line as last drawn
         self.events_this_frame: list[str] = []
         if args.play:
             self.controls.play()
@@ -204,6 +205,8 @@ class _Viewer:
         import glfw
 
         t0 = time.perf_counter()
+        if "preset" in self.controls.pending and self.args.resize == "scale":  # the new preset's render size
+            self.controls.change(**_render_size(self.controls.pending["preset"], tuple(self.args.size)))
         apply_ms = self.controls.apply()
         camera = self._camera(dt, now)
         result = self._render(camera)
@@ -230,7 +233,7 @@ class _Viewer:
     def _present(self, result: Any, camera: Any, now: float, done: bool) -> None:
         import glfw
 
-        from vbct.viewer_hud import draw_hud
+        from vbct.viewer_hud import draw_hud, preset_line
 
         ctx, s = self.gpu.ctx, self.renderer.settings
         fb = glfw.get_framebuffer_size(self.window)
@@ -257,6 +260,7 @@ class _Viewer:
             info = {"scene": self.scene.name, "render_size": s.render_size, "window_size": fb, "preset": s.preset,
                     "resize": self.args.resize, "eye": camera.eye, "speed": self.fly.speed}
             self.hud_rect = draw_hud(self.controls, self.history, info, now)
+            self.hud_preset = preset_line(info)
             self.imgui.render()
             ctx.finish()
             self.hud_ms = (time.perf_counter() - t_hud) * 1000.0
@@ -275,7 +279,8 @@ class _Viewer:
                            "fov": camera.fov_y_deg, "near": camera.near, "far": camera.far,
                            "structure": s.structure, "terms": list(s.terms), "view": s.view, "hud": st.hud,
                            "size": [s.width, s.height], "speed": self.fly.speed, "events": self.events_this_frame,
-                           "hud_rect": self.hud_rect if st.hud else None, "hud_ms": self.hud_ms})
+                           "hud_rect": self.hud_rect if st.hud else None, "hud_ms": self.hud_ms,
+                           "preset": s.preset, "hud_preset": self.hud_preset if st.hud else None})
 
     def _title(self, result: Any) -> str:
         head = f"vbct - {self.scene.name} - {self.renderer.settings.structure}"
@@ -320,6 +325,8 @@ def run_viewer(args: argparse.Namespace) -> int:
         glfw.swap_interval(0)
         gpu = Gpu.create(moderngl.create_context(require=450))
         settings = render_settings(start_args, gpu.caps)  # the default preset depends on the renderer
+        if args.resize == "scale":  # the preset's render size (interactive: >= 640x360), scaled to the window
+            settings = settings.replace(**_render_size(settings.preset, tuple(args.size)))
         Session(gpu).compile(scene, settings)  # the harness's warm-up rule, step 1: shaders compiled first
         lo, hi = scene.bounds()
         cam = scene.camera
@@ -330,6 +337,13 @@ def run_viewer(args: argparse.Namespace) -> int:
         glfw.destroy_window(window)
         glfw.terminate()
     return 0
+
+
+def _render_size(preset: str, window: tuple[int, int]) -> dict[str, int]:
+    from vbct.presets import view_render_size
+
+    w, h = view_render_size(preset, window)
+    return {"width": w, "height": h}
 
 
 def _start_args(args: argparse.Namespace) -> tuple[argparse.Namespace, dict[str, Any]]:

@@ -41,13 +41,18 @@ def _col(imgui: Any, rgb: tuple[int, int, int], alpha: int = 255) -> int:
     return imgui.IM_COL32(rgb[0], rgb[1], rgb[2], alpha)
 
 
+def preset_line(info: dict[str, Any]) -> str:
+    """The HUD's line naming the active preset and render size (and the window it is scaled to)."""
+    return (f"preset {info['preset']}   render {info['render_size'][0]}x{info['render_size'][1]} -> window "
+            f"{info['window_size'][0]}x{info['window_size'][1]} ({info['resize']})")
+
+
 def _timing(imgui: Any, hist: FrameHistory, info: dict[str, Any]) -> None:
     wall = hist.median_wall_ms()
     fps = 1000.0 / wall if wall > 0 else 0.0
     last = hist.frames[-1][1] if hist.frames else {}
     imgui.text(f"{fps:.2f} fps   frame {wall:.1f} ms (median of 30)   passes {sum(last.values()):.1f} ms")
-    imgui.text(f"preset {info['preset']}   render {info['render_size'][0]}x{info['render_size'][1]} -> window "
-               f"{info['window_size'][0]}x{info['window_size'][1]} ({info['resize']})")
+    imgui.text(preset_line(info))
     frames = list(hist.frames)
     top = max((sum(p.values()) for _, p in frames), default=1.0) or 1.0
     draw = imgui.get_window_draw_list()
