@@ -19,39 +19,61 @@ uniform vec3 u_forward;           // camera forward (view depth)
 // The tap of the 4 x 4 low-res texels around the pixel (its bilinear footprint and one ring more) closest to
 // the pixel's tangent plane: the fallback where the bilinear taps all sampled other surfaces (at S = 4 the
 // nearest-depth pick of every block around a background pixel next to a foreground edge can be foreground).
-vec4 nearestTap(sampler2D lowres, ivec2 b, vec3 pos, vec3 ng, float z) {
+// ivec2(-1): none has geometry.
+ivec2 nearestTap(ivec2 b, vec3 pos, vec3 ng, float z) {
     ivec2 lsize = textureSize(lr_position, 0);
-    vec4 nearest = vec4(0.0, 0.0, 0.0, 1.0);
+    ivec2 nearest = ivec2(-1);
     float nearest_d = 3.0e38;
     for (int k = 0; k < 16; ++k) {
         ivec2 q = clamp(b + ivec2(k & 3, k >> 2) - 1, ivec2(0), lsize - 1);
         vec4 lp = texelFetch(lr_position, q, 0);
         float d = abs(dot(lp.xyz - pos, ng)) / z;
-        if (lp.w != 0.0 && d < nearest_d) { nearest_d = d; nearest = texelFetch(lowres, q, 0); }
+        if (lp.w != 0.0 && d < nearest_d) { nearest_d = d; nearest = q; }
     }
     return nearest;
 }
 
-vec4 bilateralUpsample(sampler2D lowres, ivec2 px, vec3 pos, vec3 n, vec3 ng) {
+// One full-res pixel's upsampling taps, the same for every low-res term upsampled there (gi_temporal does
+// the diffuse and the specular term with one set): the four texels' weights, or the nearest texel where they
+// all vanish.
+struct Taps { ivec2 q[4]; vec4 w; float wsum; ivec2 nearest; };
+
+Taps bilateralTaps(ivec2 px, vec3 pos, vec3 n, vec3 ng) {
     ivec2 lsize = textureSize(lr_position, 0);
     vec2 f = (vec2(px) + 0.5) / float(u_scale) - 0.5;
     ivec2 b = ivec2(floor(f));
     vec2 t = f - vec2(b);
     float z = max(dot(pos, u_forward), 1e-30);
-    vec4 sum = vec4(0.0);
-    float wsum = 0.0;
+    Taps taps;
+    taps.wsum = 0.0;
     for (int k = 0; k < 4; ++k) {
         ivec2 o = ivec2(k & 1, k >> 1);
         ivec2 q = clamp(b + o, ivec2(0), lsize - 1);
+        taps.q[k] = q;
+        taps.w[k] = 0.0;
         vec4 lp = texelFetch(lr_position, q, 0);
         if (lp.w == 0.0) continue;  // no geometry sampled there
         float wb = (o.x == 1 ? t.x : 1.0 - t.x) * (o.y == 1 ? t.y : 1.0 - t.y);
         float wz = max(0.0, 1.0 - abs(dot(lp.xyz - pos, ng)) / z / u_depth_tolerance);
         float wn = max(0.0, dot(n, texelFetch(lr_normal, q, 0).xyz));
         for (int i = 0; i < NORMAL_SQUARINGS; ++i) wn *= wn;
-        float w = wb * wz * wn;
-        sum += w * texelFetch(lowres, q, 0);
-        wsum += w;
+        taps.w[k] = wb * wz * wn;
+        taps.wsum += taps.w[k];
     }
-    return wsum > 1e-3 ? sum / wsum : nearestTap(lowres, b, pos, ng, z);
+    taps.nearest = taps.wsum > 1e-3 ? ivec2(-1) : nearestTap(b, pos, ng, z);
+    return taps;
+}
+
+vec4 upsampled(sampler2D lowres, Taps taps) {
+    if (taps.wsum > 1e-3) {
+        vec4 sum = vec4(0.0);
+        for (int k = 0; k < 4; ++k)
+            if (taps.w[k] > 0.0) sum += taps.w[k] * texelFetch(lowres, taps.q[k], 0);
+        return sum / taps.wsum;
+    }
+    return taps.nearest.x >= 0 ? texelFetch(lowres, taps.nearest, 0) : vec4(0.0, 0.0, 0.0, 1.0);
+}
+
+vec4 bilateralUpsample(sampler2D lowres, ivec2 px, vec3 pos, vec3 n, vec3 ng) {
+    return upsampled(lowres, bilateralTaps(px, pos, n, ng));
 }

@@ -27,6 +27,13 @@ uniform float u_history_normal_cos;
 layout(location = 0) out vec4 o_color;   // rgb indirect (E / pi), a AO: the frame's `indirect`
 layout(location = 1) out vec4 o_geo;     // x view depth, y object ID (-1: background), z history length n
 layout(location = 2) out vec4 o_normal;  // xyz shading normal
+#ifdef TEMPORAL_SPECULAR
+// --specular-rate gi: the low-res specular cone upsampled with the diffuse term's taps (no history: it changes
+// with the view), times the pixel's specular weight (it was traced without it): the frame's `specular`.
+uniform sampler2D t_specular_lowres;
+uniform sampler2D g_albedo;
+layout(location = 3) out vec4 o_specular;
+#endif
 
 vec3 toYCoCg(vec3 c) {
     return vec3(0.25 * c.r + 0.5 * c.g + 0.25 * c.b, 0.5 * c.r - 0.5 * c.b, -0.25 * c.r + 0.5 * c.g - 0.25 * c.b);
@@ -86,6 +93,9 @@ void main() {
         o_color = vec4(0.0, 0.0, 0.0, 1.0);
         o_geo = vec4(0.0, -1.0, 0.0, 0.0);
         o_normal = vec4(0.0);
+#ifdef TEMPORAL_SPECULAR
+        o_specular = vec4(0.0);
+#endif
         return;
     }
     vec3 n = texelFetch(g_normal, px, 0).xyz;
@@ -93,7 +103,12 @@ void main() {
     vec4 motion = texelFetch(g_motion, px, 0);
     ivec2 q = px / u_scale;
     bool exact = texelFetch(lr_position, q, 0) == pos;
-    vec4 current = exact ? texelFetch(t_lowres, q, 0) : bilateralUpsample(t_lowres, px, pos.xyz, n, ng);
+    Taps taps = bilateralTaps(px, pos.xyz, n, ng);
+    vec4 current = exact ? texelFetch(t_lowres, q, 0) : upsampled(t_lowres, taps);
+#ifdef TEMPORAL_SPECULAR
+    vec3 spec = exact ? texelFetch(t_specular_lowres, q, 0).rgb : upsampled(t_specular_lowres, taps).rgb;
+    o_specular = vec4(spec * texelFetch(g_albedo, px, 0).a, 0.0);
+#endif
 
     float hw = 0.0, len = 0.0;
     vec4 history = vec4(0.0);

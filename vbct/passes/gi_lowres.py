@@ -178,8 +178,8 @@ class GiUpsamplePass(RenderPass):
 
 
 class SpecularUpsamplePass(GiUpsamplePass):
-    """The low-res specular cone (``--specular-rate gi``) brought to full resolution the same way, with or
-    without temporal accumulation (the specular term keeps no history: it changes with the view)."""
+    """The low-res specular cone (``--specular-rate gi``) brought to full resolution the same way, without
+    temporal accumulation (with it, gi_temporal upsamples it with the diffuse term's taps)."""
 
     name = "specular_upsample"
     reads = ("gbuffer", "gbuffer_lowres", "specular_lowres")
@@ -190,7 +190,7 @@ class SpecularUpsamplePass(GiUpsamplePass):
 
     @classmethod
     def wanted(cls, settings: Any) -> bool:
-        return splits_specular(settings)
+        return splits_specular(settings) and settings.trace.temporal != "on"  # else gi_temporal does it
 
 
 def read_rgba(tex: moderngl.Texture) -> np.ndarray:

@@ -4,7 +4,8 @@
 samples) and ``indirect_lowres`` (their cones, rotated this frame), and writes ``indirect``: the upsampled
 current frame blended with the reprojected, validated and clamped history. The history (colour, view depth +
 object ID + history length, normal) is two sets of full-res textures made through GpuMemory, written and read
-in turn; the set written this frame is next frame's history.
+in turn; the set written this frame is next frame's history. With ``--specular-rate gi`` it also reads
+``specular_lowres`` and writes ``specular``: the low-res specular cone upsampled with the same taps, no history.
 """
 
 from __future__ import annotations
@@ -16,7 +17,7 @@ import numpy as np
 
 from vbct.gpu_scene import set_uniforms
 from vbct.passes.base import Frame, Fullscreen, PassContext, RenderPass
-from vbct.passes.gi_lowres import bind_upsampling, read_rgba, splits_diffuse
+from vbct.passes.gi_lowres import bind_upsampling, read_rgba, splits_diffuse, splits_specular
 from vbct.units import Units
 
 HISTORY_TARGETS = {"h_color": "f4", "h_geo": "f4", "h_normal": "f2"}  # shaders/gi/temporal.frag outputs
@@ -50,8 +51,18 @@ class TemporalPass(RenderPass):
             for tex in textures.values():
                 tex.filter = (moderngl.NEAREST, moderngl.NEAREST)
             self.sets.append(textures)
-        self.fbos = [mem.framebuffer("lighting", list(t.values())) for t in self.sets]
-        self.quad = Fullscreen(ctx.gpu, "gi/temporal.frag")
+        # --specular-rate gi: the low-res specular cone is upsampled here too, with the diffuse term's taps (one
+        # pass instead of a specular_upsample that computes the same weights again), into a 4th target.
+        self.specular: moderngl.Texture | None = None
+        extra: list[moderngl.Texture] = []
+        if splits_specular(ctx.settings):
+            self.reads = (*self.reads, "specular_lowres")
+            self.writes = ("indirect", "specular")
+            self.specular = mem.texture("lighting", "specular_upsampled", size, 4, "f4")
+            self.specular.filter = (moderngl.NEAREST, moderngl.NEAREST)
+            extra = [self.specular]
+        self.fbos = [mem.framebuffer("lighting", [*t.values(), *extra]) for t in self.sets]
+        self.quad = Fullscreen(ctx.gpu, "gi/temporal.frag", defines={"TEMPORAL_SPECULAR": 1} if extra else None)
         self.frames = 0
 
     @classmethod
@@ -66,7 +77,10 @@ class TemporalPass(RenderPass):
         units = Units.for_program(self.name)
         bind_upsampling(prog, units, frame.read("gbuffer"), frame.read("gbuffer_lowres"),
                         frame.read("indirect_lowres"), frame)
-        for name, tex in self.sets[read].items():
+        textures = dict(self.sets[read])
+        if self.specular is not None:
+            textures["t_specular_lowres"] = frame.read(self.reads[-1])  # "specular_lowres"
+        for name, tex in textures.items():
             unit = units.texture()
             tex.use(unit)
             set_uniforms(prog, **{name: unit})
@@ -77,6 +91,8 @@ class TemporalPass(RenderPass):
         self.quad.draw()
         self.frames += 1
         frame.write("indirect", self.sets[write]["h_color"])
+        for name in self.writes[1:]:  # "specular", with --specular-rate gi
+            frame.write(name, self.specular)
         return True
 
     def reset(self) -> None:
