@@ -52,7 +52,7 @@ void main() {
     vec3 N = texelFetch(g_normal, px, 0).xyz;
     float roughness = texelFetch(g_normal, px, 0).w;
 #ifdef SPECULAR_DEMODULATED
-    // Low-res specular (--specular-rate gi): the cone's radiance alone; specular_upsample multiplies each
+    // Low-res specular (--specular-rate gi): the cone's radiance alone; gi_specular_upsample multiplies each
     // full-res pixel's own specular weight back in, so a specular map stays as sharp as at full rate.
     float specular = 1.0;
 #else

@@ -8,7 +8,7 @@ bilateral upsampling on the real GL passes.
 - Cornell, the whole frame: the upsampled indirect term on smooth regions is within the full-rate image's own
   variation over one block; the specular cone stays full-rate (bit-identical to gi-scale 1).
 - The specular cone's own test (``--specular-rate gi``: traced with the diffuse cones at 1/S, upsampled the same
-  way): the same edge G-buffer through ``specular_upsample``, and on the atrium (specular floor, columns and
+  way): the same edge G-buffer through ``gi_specular_upsample``, and on the atrium (specular floor, columns and
   mover) the same bound against the full-rate specular term, with and without temporal accumulation (whose
   jittered low-res samples it upsamples as they are).
 """
@@ -52,7 +52,7 @@ def _edge_gbuffer(gpu: Gpu) -> tuple[GBuffer, np.ndarray, Camera]:
     return gb, np.where(background, -1, near.astype(int)), cam
 
 
-SPECULAR_WEIGHT = 128  # of 255: the edge G-buffer's specular weight, which specular_upsample multiplies in
+SPECULAR_WEIGHT = 128  # of 255: the edge G-buffer's specular weight, which gi_specular_upsample multiplies in
 
 
 @pytest.mark.parametrize("term", ["indirect", "specular"])

@@ -337,7 +337,7 @@ def _variants() -> Iterator[Variant]:
     for frag in ("direct.frag", "composite.frag", "box_downsample.frag", "present.frag", "gi/downsample.frag",
                  "gi/upsample.frag", "gi/temporal.frag"):
         yield _v((fullscreen, frag))
-    yield _v((fullscreen, "gi/upsample.frag"), SPECULAR_WEIGHT=1)  # specular_upsample
+    yield _v((fullscreen, "gi/upsample.frag"), SPECULAR_WEIGHT=1)  # gi_specular_upsample
     yield _v((fullscreen, "gi/temporal.frag"), TEMPORAL_SPECULAR=1)  # gi_temporal with --specular-rate gi
     yield _v(("imgui.vert", "imgui.frag"))  # the viewer's HUD (vbct/viewer_imgui.py)
     for output in ("ACCUMULATE", "COUNT", "APPEND"):  # vbct/passes/voxelize.py Voxelizer.program

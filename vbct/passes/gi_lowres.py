@@ -4,7 +4,7 @@
   nearest (or this frame's jittered one), copied as it is (shaders/gi/downsample.frag);
 - the diffuse cones are traced on it (vbct.passes.conetrace.LowResConeTracePass -> ``indirect_lowres``); the
   specular cone stays full-rate unless ``--specular-rate gi`` (then it is traced there too, ``specular_lowres``,
-  and ``specular_upsample`` upsamples it as ``gi_upsample`` does the diffuse term);
+  and ``gi_specular_upsample`` upsamples it as ``gi_upsample`` does the diffuse term);
 - ``gi_upsample`` (reads both G-buffers and ``indirect_lowres``, writes ``indirect``): joint bilateral
   upsampling (shaders/gi/bilateral.glsl). With ``--temporal on`` vbct.passes.temporal does this instead.
 
@@ -41,7 +41,7 @@ def splits_diffuse(settings: Any) -> bool:
 def splits_specular(settings: Any) -> bool:
     """Whether the specular cone leaves the full-rate tracer too (``--specular-rate gi`` at a GI scale above 1,
     the specular term traced): traced with the diffuse cones on the low-res G-buffer, upsampled by
-    ``specular_upsample``. A rough cone's radiance varies as slowly over the image as a diffuse cone's."""
+    ``gi_specular_upsample``. A rough cone's radiance varies as slowly over the image as a diffuse cone's."""
     t = settings.trace
     return (t.specular_rate == "gi" and t.gi_scale > 1 and settings.view != "voxels"
             and "specular" in settings.traced_terms)
@@ -181,7 +181,7 @@ class SpecularUpsamplePass(GiUpsamplePass):
     """The low-res specular cone (``--specular-rate gi``) brought to full resolution the same way, without
     temporal accumulation (with it, gi_temporal upsamples it with the diffuse term's taps)."""
 
-    name = "specular_upsample"
+    name = "gi_specular_upsample"
     reads = ("gbuffer", "gbuffer_lowres", "specular_lowres")
     writes = ("specular",)
     target_name = "specular_upsampled"

@@ -52,7 +52,7 @@ class TemporalPass(RenderPass):
                 tex.filter = (moderngl.NEAREST, moderngl.NEAREST)
             self.sets.append(textures)
         # --specular-rate gi: the low-res specular cone is upsampled here too, with the diffuse term's taps (one
-        # pass instead of a specular_upsample that computes the same weights again), into a 4th target.
+        # pass instead of a gi_specular_upsample that computes the same weights again), into a 4th target.
         self.specular: moderngl.Texture | None = None
         extra: list[moderngl.Texture] = []
         if splits_specular(ctx.settings):
