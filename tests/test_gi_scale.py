@@ -161,3 +161,21 @@ def test_lowres_specular_is_within_the_full_rate_images_own_block_variation(gpu:
     own = np.sqrt(np.mean([(np.roll(full, scale, a) - full)[smooth][:, :3] ** 2 for a in (0, 1)]))
     print(f"gi-scale {scale}, temporal {temporal}: specular smooth RMSE {err:.4g}, own block variation {own:.4g}")
     assert err < 0.75 * own, (err, own)
+
+
+@pytest.mark.parametrize("terms", [("direct", "specular"), ("direct", "diffuse", "specular", "ao")])
+@pytest.mark.parametrize("temporal", ["off", "on"])
+def test_lowres_specular_is_upsampled_whichever_diffuse_terms_are_on(gpu: Gpu, terms: tuple[str, ...],
+                                                                     temporal: str) -> None:
+    """Someone writes ``specular`` in every graph with ``--specular-rate gi``: gi_temporal when it runs (the
+    diffuse cones temporally accumulated), else gi_specular_upsample (also under --temporal on when no diffuse
+    term is traced, so gi_temporal is not in the graph); and it is the low-res cone's, near the full-rate one."""
+    full, _, position = _atrium_specular(gpu, terms=terms)
+    low, _, _ = _atrium_specular(gpu, terms=terms, gi_scale=2, temporal=temporal, specular_rate="gi")
+    lit = position[..., 3] != 0
+    assert not np.array_equal(low, full)  # traced at low res, not by the full-rate pass
+    mean_full, mean_low = full[lit][:, :3].mean(), low[lit][:, :3].mean()
+    print(f"{terms} temporal {temporal}: specular mean {mean_low:.5g} against {mean_full:.5g} at full rate")
+    # Measured on llvmpipe: within 0.5 %; 5 % leaves room for another rasterizer's rounding, and a term missing
+    # or traced with the weight twice (or none) is off by far more.
+    assert mean_full > 0 and abs(mean_low - mean_full) < 0.05 * mean_full

@@ -178,8 +178,8 @@ class GiUpsamplePass(RenderPass):
 
 
 class SpecularUpsamplePass(GiUpsamplePass):
-    """The low-res specular cone (``--specular-rate gi``) brought to full resolution the same way, without
-    temporal accumulation (with it, gi_temporal upsamples it with the diffuse term's taps)."""
+    """The low-res specular cone (``--specular-rate gi``) brought to full resolution the same way, unless
+    gi_temporal is in the graph (then it upsamples it with the diffuse term's taps)."""
 
     name = "gi_specular_upsample"
     reads = ("gbuffer", "gbuffer_lowres", "specular_lowres")
@@ -190,7 +190,8 @@ class SpecularUpsamplePass(GiUpsamplePass):
 
     @classmethod
     def wanted(cls, settings: Any) -> bool:
-        return splits_specular(settings) and settings.trace.temporal != "on"  # else gi_temporal does it
+        # With temporal accumulation of the diffuse cones gi_temporal upsamples it (vbct.passes.temporal).
+        return splits_specular(settings) and not (splits_diffuse(settings) and settings.trace.temporal == "on")
 
 
 def read_rgba(tex: moderngl.Texture) -> np.ndarray:

@@ -55,7 +55,7 @@ class TemporalPass(RenderPass):
         # pass instead of a gi_specular_upsample that computes the same weights again), into a 4th target.
         self.specular: moderngl.Texture | None = None
         extra: list[moderngl.Texture] = []
-        if splits_specular(ctx.settings):
+        if splits_specular(ctx.settings):  # (this pass is in the graph only when the diffuse cones split too)
             self.reads = (*self.reads, "specular_lowres")
             self.writes = ("indirect", "specular")
             self.specular = mem.texture("lighting", "specular_upsampled", size, 4, "f4")
