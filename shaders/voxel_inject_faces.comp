@@ -1,9 +1,13 @@
+// FACE_MEAN (the dense grid): per-face opacity, as below, read by common/voxel_faces.glsl face_blend; without it
+// (the clipmap, for now) the voxel's coverage on all six faces and faces in front of their surface transparent.
 // Directional injection over the box u_box_min..u_box_max, straight from the exact sums
 // (common/voxel_accumulators.glsl, ACC_DIRECTIONAL): each of the six faces is lit with its own mean normal and
 // its own shadow lookup, offset along that normal, so the dark face of a wall thinner than a voxel is looked
-// up behind the wall and stays dark. A face no fragment faces carries no radiance. Opacity is the voxel's
-// coverage on all six faces: a surface blocks rays from either side, a one-sided quad is not transparent from
-// behind. Output: premultiplied radiance * u_radiance_scale and opacity, face f at atlas texel
+// up behind the wall and stays dark. Opacity is per face (common/voxel_faces.glsl): what shows on the face --
+// a surface facing it (its light; opaque by the voxel's coverage, or by the light itself where the faces lie
+// in front of their surface, voxelize.frag face_sums), or the back of a covered surface (black, opaque: a
+// one-sided quad is not transparent from behind). A face nothing shows on, a wall's edge-on faces, holds
+// nothing. Output: premultiplied radiance * u_radiance_scale and opacity, face f at atlas texel
 // t + face_block(f) * u_face_stride + u_out_offset (common/voxel_faces.glsl).
 #include "common/brdf.glsl"
 #include "common/lights.glsl"
@@ -56,9 +60,8 @@ void main() {
         for (int f = 0; f < 6; ++f) imageStore(u_radiance_out, out_t + face_block(f) * u_face_stride, vec4(0.0));
         return;
     }
-    // Opacity from this voxel's own coverage; the faces' radiance from the fragments whose faces it holds,
-    // which may cover the voxel behind it (voxelize.frag face_sums): stored premultiplied by their coverage,
-    // so a face in front of its surface emits without absorbing.
+    // Coverage from this voxel's own fragments; the faces' light from the fragments whose faces it holds, which
+    // may cover the voxel behind it (voxelize.frag face_sums).
     float opacity = u_fractional != 0 ? min(1.0, float(w) / 4.0) : min(float(w), 1.0);
     float emitting = u_fractional != 0 ? min(1.0, float(wa) / 4.0) : min(float(wa), 1.0);
     float inv = 1.0 / (255.0 * max(float(wa), 1.0));
@@ -69,6 +72,27 @@ void main() {
                * u_emission_scale;
 #endif
     vec3 P = u_lattice_origin + (vec3(v) + 0.5) * u_voxel_size;
+#ifdef FACE_MEAN
+    vec4 normals[6];
+    for (int f = 0; f < 6; ++f) normals[f] = face_normal(f, t, max(w, wa));  // w: the kept faces' fragments
+    for (int f = 0; f < 6; ++f) {
+        vec4 n = normals[f];
+        vec4 stored = vec4(0.0);
+        if (n.w > 0.0) {
+            // A face a surface faces: its light (black without albedo: faces kept where they moved from), opaque
+            // by the coverage, or by the light where it lies in front of its surface (voxelize.frag face_sums).
+            vec3 radiance = vec3(0.0);
+            if (wa > 0u) radiance = albedo / PI * inject_irradiance(P, n.xyz, u_bias_voxels * u_voxel_size) + emission;
+            stored.a = max(opacity, emitting * float(wa > 0u));
+            stored.rgb = min(radiance * u_radiance_scale, vec3(65504.0)) * stored.a;
+        } else if (normals[f ^ 1].w > 0.0) {
+            stored.a = opacity;  // the back of a surface: black, opaque where covered
+        }
+        imageStore(u_radiance_out, out_t + face_block(f) * u_face_stride, stored);
+    }
+#else
+    // The clipmap's faces (no FACE_MEAN): one opacity, the coverage, on all six faces; a face in front of its
+    // surface emits without absorbing.
     for (int f = 0; f < 6; ++f) {
         vec4 n = face_normal(f, t, wa);
         vec3 radiance = vec3(0.0);
@@ -77,4 +101,5 @@ void main() {
         vec3 stored = min(radiance * u_radiance_scale, vec3(65504.0));
         imageStore(u_radiance_out, out_t + face_block(f) * u_face_stride, vec4(stored * emitting, opacity));
     }
+#endif
 }

@@ -44,23 +44,57 @@ bool outside_clip(ivec3 v, float ring) {
 #if defined(VOXELIZE_ACCUMULATE) && defined(ACC_DIRECTIONAL)
 vec3 frag_normal;  // the fragment's unit normal (the directional sums need it unquantised, see face_sums)
 
+// The face weight W and normal sums T of the side of normal n (common/voxel_accumulators.glsl) into texel t.
+void face_normal_sums(ivec3 t, vec3 n, uint weight) {
+    for (int a = 0; a < 3; ++a) {
+        float c = abs(n[a]);
+        uint q = uint(round(255.0 * c));
+        if (q == 0u) continue;
+        int f = 2 * a + (n[a] < 0.0 ? 1 : 0);
+        int t1 = int(round(255.0 * c * n[(a + 1) % 3])), t2 = int(round(255.0 * c * n[(a + 2) % 3]));
+        acc_add(ACC_FACE(f, 0), t, amount(q * weight));
+        acc_add(ACC_FACE(f, 1), t, amount((uint(t1) + (uint(t2) << 16)) * weight));  // two 16-bit lanes
+    }
+}
+
 // The faces of the side of normal n, for the fragment covering `voxel`: per face f facing n (c = n . e_f > 0),
 // the face's weight and the normal's two other components, times c (common/voxel_accumulators.glsl). They go
-// to a voxel whose centre lies in front of the surface: `voxel` itself, or -- when its centre is behind -- the
-// neighbour one step along every axis n leans on (|n_a| >= 0.38: one axis for a wall, two at 45 degrees, three
-// on a cube diagonal; each step moves the centre >= 0.38 voxel along n, enough past the plane). So the lit side
-// of a wall thinner than a voxel is never stored in a voxel reaching through to the dark side, where a cone
-// there would read it. The neighbour gets the albedo (its own weight) but no coverage: the opacity stays the
-// covered voxels' (the light is emitted in front of the surface, absorbed at it).
+// to a voxel whose centre lies FACE_IN_FRONT or more in front of the surface: `voxel` itself, or the neighbour
+// one step along every axis n leans on (|n_a| >= 0.38: one axis for a wall, two at 45 degrees, three on a cube
+// diagonal). So the lit side of a wall thinner than a voxel is never stored in a voxel reaching through to the
+// dark side, where a cone there would read it. The neighbour gets the albedo (its own weight) but no coverage:
+// its faces are opaque by their light alone, to the cones that look at them (voxel_inject_faces.comp).
 // A write lands only in the clip box, by the voxel it writes (`target`), not the fragment's: a box re-voxelized
 // from cleared sums (the clipmap) then gets exactly what a whole-level voxelization gives it, the faces that
 // fragments just outside the box store in it included (they are rasterized: exact_clip culls 2 voxels out).
+// How far (voxels) a centre must lie in front of a surface to hold its faces. With 0 a centre on the plane (a
+// 45-degree wall through voxel centres, a wall on the lattice's mid-voxel bounds) held both sides' faces, the
+// lit one reaching through to the dark side (two-sided quad at 45 degrees: 5.8 % of the lit side's indirect
+// light on the far side), and which side it held flipped with the last bit of rounding. With 0.5 an
+// axis-aligned surface's faces always lie in the voxel in front of the one it covers, whatever the lattice's
+// phase (45-degree quad 4.0 %, sealed room 1.7 % instead of 2.4 %); the neighbour step (>= 0.38 along n for
+// each axis it takes, 0.93 or more in all) lands at least 0.28 voxel in front.
+// FACE_MEAN (the dense grid, vbct/passes/voxelize.py Voxelizer): 0.5, and the covered voxel keeps the back of
+// moved faces; without it (the clipmap) 0 and no back faces: its inner regions are overwritten by the finer
+// level's downsample, and a face moved into one from outside was lost (an emissive panel's lit faces).
+#ifdef FACE_MEAN
+#define FACE_IN_FRONT 0.5
+#else
+#define FACE_IN_FRONT 0.0
+#endif
+
 void face_sums(ivec3 voxel, vec3 point, vec3 n, uint weight, uvec3 albedo, uvec3 emission) {
     ivec3 target = voxel;
-    if (dot(n, vec3(voxel) + 0.5 - point) < 0.0) {
+    if (dot(n, vec3(voxel) + 0.5 - point) < FACE_IN_FRONT) {
         target += ivec3(sign(n) * vec3(greaterThanEqual(abs(n), vec3(0.38))));
         if (any(lessThan(target, ivec3(0))) || any(greaterThanEqual(target, u_lattice_dims))) target = voxel;
     }
+    // When the side's faces move, the covered voxel keeps the faces of its back (-n), without albedo: opaque
+    // to cones from behind (voxel_inject_faces.comp), black unless it holds a real back side (a two-sided
+    // quad's other side, the same normal), and none of the moved side's light reaches through to the far side.
+#ifdef FACE_MEAN
+    if (target != voxel && !outside_clip(voxel, 0.0)) face_normal_sums(storage_texel(voxel), -n, weight);
+#endif
     if (outside_clip(target, 0.0)) return;
     ivec3 t = storage_texel(target);
     acc_add(ACC_ALBEDO_R, t, amount(albedo.r * weight));
@@ -72,15 +106,7 @@ void face_sums(ivec3 voxel, vec3 point, vec3 n, uint weight, uvec3 albedo, uvec3
     acc_add(ACC_EMISSION_G, t, amount(emission.g * weight));
     acc_add(ACC_EMISSION_B, t, amount(emission.b * weight));
 #endif
-    for (int a = 0; a < 3; ++a) {
-        float c = abs(n[a]);
-        uint q = uint(round(255.0 * c));
-        if (q == 0u) continue;
-        int f = 2 * a + (n[a] < 0.0 ? 1 : 0);
-        int t1 = int(round(255.0 * c * n[(a + 1) % 3])), t2 = int(round(255.0 * c * n[(a + 2) % 3]));
-        acc_add(ACC_FACE(f, 0), t, amount(q * weight));
-        acc_add(ACC_FACE(f, 1), t, amount((uint(t1) + (uint(t2) << 16)) * weight));  // two 16-bit lanes
-    }
+    face_normal_sums(t, n, weight);
 }
 #endif
 

@@ -9,8 +9,9 @@ sky (no ambient). Sealed room: the mean over every pixel of a camera inside (all
 sunlit ground's direct term E cos(45) / pi (the same quantity: what a white surface receives, / pi); the
 reference is 0. Bounds from issue 11: 2 % axis-aligned, 5 % turned 45 degrees for the wall (a 45-degree wall
 is a staircase of voxels whose faces the trilinear filter of a cone leaving the wall still reaches), 2 % for
-the room at both angles. Measured at 64^3: wall slab 0.04 % / 3.7 %, quad 0.10 % / 4.5 %, room 1.05 % / 1.6 %
-(isotropic voxels: 21 % / 14 %, 77 % / 66 %, 8.2 % / 5.5 %).
+the room at both angles. Measured at 64^3: wall slab 0.03 % / 3.4 %, quad 0.73 % / 4.0 %, room 1.7 % / 1.4 %
+(before the face mean and per-face opacity: 0.04 % / 3.8 %, 0.10 % / 4.5 %, 1.0 % / 1.6 %; isotropic voxels:
+21 % / 14 %, 77 % / 66 %, 8.2 % / 5.5 %).
 """
 
 from __future__ import annotations
@@ -101,7 +102,11 @@ def _lit_quad() -> Scene:
 def test_face_convention(gpu: Gpu) -> None:
     """Face +x holds the radiance leaving towards +x: a voxel lit on its +x face only is seen by a cone
     travelling -x (at the Lambert value albedo E / pi = 0.509, within 1 %: 8-bit albedo and fp16) and not by one
-    travelling +x, nor along z; it is opaque to all of them (coverage on all six faces)."""
+    travelling +x, nor along z. Opacity is per face (common/voxel_faces.glsl): the lit voxel is opaque (1) to
+    the cone that looks at its light, and, the quad being edge-on to z, transparent (0) along z; a cone from
+    behind (+x) is stopped black -- a one-sided quad is not transparent from behind -- by the lit voxel or by the
+    one behind it, whichever the quad covers (its faces lie in a voxel whose centre is in front of it,
+    voxelize.frag face_sums)."""
     s = RenderSettings.create(width=16, height=16, structure="dense", voxels=16, voxel_model="directional",
                               terms=("diffuse",))
     with Renderer(_lit_quad(), s, gpu=gpu) as r:
@@ -111,13 +116,21 @@ def test_face_convention(gpu: Gpu) -> None:
         lit = faces[..., :3].mean(axis=-1) > 0
         assert lit[0].sum() >= 64 and not lit[1:].any(), [int(lit[f].sum()) for f in range(6)]  # +x face only
         voxel = np.argwhere(lit[0])[len(np.argwhere(lit[0])) // 2]
-        centre = st.lattice.origin + (voxel + 0.5) * st.voxel_size()
-        want = 0.8 * 2.0 / np.pi
-        for direction, expected in (((-1, 0, 0), want), ((1, 0, 0), 0.0), ((0, 0, 1), 0.0), ((0, 0, -1), 0.0)):
+
+        def probe(dx: int, direction: tuple[int, int, int]) -> tuple[np.ndarray, float]:
+            centre = st.lattice.origin + (voxel + (dx, 0, 0) + 0.5) * st.voxel_size()
             got = probe_samples(gpu, st, centre[None], np.array([st.voxel_size()]), direction=direction)[0]
-            radiance = got[:3] / st.radiance_scale
-            assert abs(got[3] - 1.0) < 1e-3, (direction, got)
-            assert np.allclose(radiance, expected, rtol=0.01, atol=1e-6), (direction, radiance, expected)
+            return got[:3] / st.radiance_scale, float(got[3])
+
+        want = 0.8 * 2.0 / np.pi
+        radiance, opacity = probe(0, (-1, 0, 0))
+        assert np.allclose(radiance, want, rtol=0.01) and abs(opacity - 1.0) < 1e-3, (radiance, opacity)
+        for direction in ((0, 0, 1), (0, 0, -1)):
+            radiance, opacity = probe(0, direction)
+            assert np.all(radiance == 0.0) and opacity < 1e-3, (direction, radiance, opacity)
+        behind = [probe(dx, (1, 0, 0)) for dx in (0, -1)]
+        assert all(np.all(rad == 0.0) for rad, _ in behind), behind
+        assert max(op for _, op in behind) > 1.0 - 1e-3, behind
 
 
 def _mip_faces(level0: np.ndarray) -> np.ndarray:
@@ -187,3 +200,26 @@ def test_directional_ao_open_plane_and_closed_box(gpu: Gpu) -> None:
 
     box_ao = _ao(gpu, closed_box())
     assert box_ao.mean() <= 0.05 and box_ao.max() <= 0.15, (float(box_ao.mean()), float(box_ao.max()))
+
+
+def test_lattice_offset_shifts_the_lattice_against_the_geometry(gpu: Gpu) -> None:
+    """``lattice_offset`` (the grid-phase measurement's option, bench/convergence.py) moves the dense lattice by
+    -offset voxels (float64: within 1e-12 of the product) and the clipmap's world anchor by -offset finest
+    voxels; the geometry then lands elsewhere on the lattice (other voxels are covered)."""
+    offset = (0.25, 0.5, -0.75)
+    origins, sums = [], []
+    for off in ((0.0, 0.0, 0.0), offset):
+        s = RenderSettings.create(width=8, height=8, structure="dense", voxels=16, lattice_offset=off)
+        with Renderer(plane(), s, gpu=gpu) as r:
+            r.render(0.0)
+            origins.append(r.structure.lattice.origin.copy())
+            voxel = r.structure.voxel_size()
+            sums.append(r.structure.read_accumulator(3))  # ACC_WEIGHT: the covered voxels
+    assert np.allclose(origins[1] - origins[0], -voxel * np.asarray(offset), rtol=0, atol=1e-12)
+    assert not np.array_equal(sums[0], sums[1])
+    anchors = []
+    for off in ((0.0, 0.0, 0.0), offset):
+        s = RenderSettings.create(width=8, height=8, structure="clipmap", voxels=16, levels=2, lattice_offset=off)
+        with Renderer(plane(), s, gpu=gpu) as r:
+            anchors.append((r.structure.anchor.copy(), r.structure.geometry.voxel0))
+    assert np.allclose(anchors[1][0] - anchors[0][0], -anchors[0][1] * np.asarray(offset), rtol=0, atol=1e-12)

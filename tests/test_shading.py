@@ -269,10 +269,12 @@ def test_emissive_panel_lights_the_floor_through_the_cones(gpu: Gpu, structure: 
       surface-aware footprint, so not asserted);
     - not at all when the scene marks its emission as a light proxy: the floor is black (no light at all).
     The panel itself shows its emission in both cases (drawn, whatever is injected)."""
-    # Dense and clipmap: isotropic voxels, the measured values above. Directional voxels (the default) measure
-    # 0.20 dense, 0.19 clipmap (0.27x, 0.26x): a cone meeting the panel obliquely blends its lit face (d_z^2)
-    # with faces nothing faces (d_y^2), which carry no light but the panel's opacity -- reported in issue 11,
-    # not bounded here.
+    # Dense and clipmap: isotropic voxels, the measured values above. Directional voxels (the default) measured
+    # 0.20 dense, 0.19 clipmap (0.27x, 0.26x) while a sample blended the lit face (d_z^2) with faces nothing
+    # faces (d_y^2, black but opaque); the dense grid's face mean over what the faces hold (common/voxel_faces.glsl
+    # FACE_MEAN) measures 0.93 (1.25x: its faces lie half a voxel or more in front of the panel, and the floor
+    # voxels at the panel's foot share its emission), the clipmap (the plain blend) still 0.19 -- reported in
+    # issue 11, not bounded here.
     modelled = structure in ("dense", "clipmap")
     settings = {"structure": structure, "voxels": 32, **({"voxel_model": "isotropic"} if modelled else {})}
     lit = _render(panel_scene(proxy=False), gpu, **settings)

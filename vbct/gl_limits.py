@@ -321,7 +321,7 @@ def _v(stages: tuple[str, ...], aliases: dict[str, str] | None = None, **defines
 
 # Structure name -> (sampler GLSL, the define sets its glsl_defines() can return).
 _STRUCTURE_SAMPLERS: dict[str, tuple[str, list[dict[str, object]]]] = {
-    "dense": ("structures/dense.glsl", [{}, {"DENSE_ANISOTROPIC": 1}, {"DENSE_FACES": 1}]),
+    "dense": ("structures/dense.glsl", [{}, {"DENSE_ANISOTROPIC": 1}, {"DENSE_FACES": 1, "FACE_MEAN": 1}]),
     "clipmap": ("structures/clipmap.glsl", [{"CLIP_LEVELS": n, **faces} for n in range(1, 9)  # MAX_LEVELS
                                             for faces in ({}, {"CLIP_FACES": 1})]),
     "svo": ("structures/svo.glsl", [{}, {"SVO_TOPDOWN": 1}]),
@@ -348,8 +348,9 @@ def _variants() -> Iterator[Variant]:
                                                                        "ACC_CHANNELS": channels})
     for coverage in ("BINARY", "MSAA", "CONSERVATIVE"):
         for channels in (17, 20):  # directional voxels (vbct/structures/lattice.py ACC_CHANNELS_DIRECTIONAL*)
-            yield _v((scene, "voxelize.frag", "voxelize.geom"), VOXELIZE_ACCUMULATE=1, ACC_DIRECTIONAL=1,
-                     ACC_CHANNELS=channels, **{f"COVERAGE_{coverage}": 1})
+            for mean in ({}, {"FACE_MEAN": 1}):  # the clipmap's faces, the dense grid's
+                yield _v((scene, "voxelize.frag", "voxelize.geom"), VOXELIZE_ACCUMULATE=1, ACC_DIRECTIONAL=1,
+                         ACC_CHANNELS=channels, **{f"COVERAGE_{coverage}": 1}, **mean)
     yield _v(("voxel_clear.comp",))
     for channels in (8, 11):
         yield _v(("voxel_resolve.comp",), ACC_CHANNELS=channels)
@@ -357,7 +358,7 @@ def _variants() -> Iterator[Variant]:
         yield _v(("voxel_resolve.comp",), ACC_CHANNELS=channels, ACC_DIRECTIONAL=1)
         yield _v(("voxel_inject_faces.comp",), ACC_CHANNELS=channels, ACC_DIRECTIONAL=1)
         # the dense grid's changed-region mask (vbct/structures/dense_region.py): one more image, unit 6
-        yield _v(("voxel_inject_faces.comp",), ACC_CHANNELS=channels, ACC_DIRECTIONAL=1, REGION_MASK=1)
+        yield _v(("voxel_inject_faces.comp",), ACC_CHANNELS=channels, ACC_DIRECTIONAL=1, REGION_MASK=1, FACE_MEAN=1)
     yield _v(("dense_mipmap.comp",), FACES=1)
     yield _v(("voxel_inject.comp",))
     yield _v(("voxel_inject.comp",), HAS_EMISSION=1)

@@ -28,6 +28,29 @@ FaceCone face_cone(vec3 direction) {
     return c;
 }
 
+// FACE_MEAN (the dense grid; the clipmap keeps the plain d^2 blend for now). Directional opacity and the
+// weighted mean. A face holds (radiance * alpha, alpha) with alpha the opacity of
+// what shows on it: the covered surfaces facing it (their light), the back of a covered surface (black), or a
+// surface's light in front of it (voxel_inject_faces.comp); a face nothing shows on (a floor's +x face) holds
+// nothing, not even opacity. A sample is then the mean radiance over the faces it reads, weighted by
+// w_a alpha_a -- a Lambertian floor looks equally bright from every angle (the d^2 blend of premultiplied faces
+// gave cos^2 theta of it: 0.75 / 0.25 at 30 / 60 degrees, the Cornell indirect term 0.6x its reference) -- and
+// its opacity is the largest of the three faces' (a d^2 blend of face-on 1 and edge-on 0 would make a wall 0.5
+// opaque to a cone crossing it at 45 degrees). A face only reached with zero weight (an axis-aligned cone)
+// does not count.
+vec4 face_blend(FaceCone cone, vec4 x, vec4 y, vec4 z) {
+    vec3 w = cone.weights;
+#ifndef FACE_MEAN
+    return w.x * x + w.y * y + w.z * z;  // the clipmap's faces (one opacity on all six): the plain d^2 blend
+#endif
+    vec3 alpha = vec3(x.a, y.a, z.a);
+    float held = dot(w, alpha);
+    vec3 seen = alpha * vec3(greaterThan(w, vec3(0.0)));
+    float opacity = max(max(seen.x, seen.y), seen.z);
+    vec3 rgb = w.x * x.rgb + w.y * y.rgb + w.z * z.rgb;
+    return vec4(held > 0.0 ? rgb * (opacity / held) : vec3(0.0), opacity);
+}
+
 // 2x downsample of face f from its 8 children (child i at offset (i & 1, (i >> 1) & 1, i >> 2)): along the
 // face's axis the two children are composited front to back -- face +x holds what leaves towards +x, seen
 // from the +x side, so the child at larger x is in front -- then the 4 pairs across are averaged. The one rule

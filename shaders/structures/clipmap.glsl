@@ -19,7 +19,7 @@ uniform sampler3D u_clip_atlas;           // all levels: level k's (N+2)^3 block
 
 // CLIP_FACES: directional voxels (common/voxel_faces.glsl). The atlas holds each level's six faces, face f's
 // (N+2)^3 block at (f % 3, f / 3, k) blocks: 3 (N+2) x 2 (N+2) x CLIP_LEVELS (N+2). A sample reads the three
-// faces the cone looks at, weighted by d_x^2, d_y^2, d_z^2 (fixed per cone); each block's wrap border keeps
+// faces the cone looks at and blends them by face_blend (fixed per cone); each block's wrap border keeps
 // the trilinear taps inside its face, so no clamp is needed.
 #ifdef CLIP_FACES
 #include "common/voxel_faces.glsl"
@@ -50,7 +50,7 @@ vec4 clipFetch(TraceState s, int k, vec3 p) {
     vec4 x = textureLod(u_clip_atlas, (t + vec3(s.faces.block_x * b, 0.0)) / size, 0.0);
     vec4 y = textureLod(u_clip_atlas, (t + vec3(s.faces.block_y * b, 0.0)) / size, 0.0);
     vec4 z = textureLod(u_clip_atlas, (t + vec3(s.faces.block_z * b, 0.0)) / size, 0.0);
-    return s.faces.weights.x * x + s.faces.weights.y * y + s.faces.weights.z * z;
+    return face_blend(s.faces, x, y, z);
 #else
     return textureLod(u_clip_atlas, t / vec3(u_clip_n + 2.0, u_clip_n + 2.0, float(CLIP_LEVELS) * (u_clip_n + 2.0)),
                       0.0);

@@ -5,9 +5,9 @@
 // whose level 0 is the global level 1); a sample blends the three faces the cone looks through, weighted by
 // the squared direction components, and fades from the isotropic level 0 to them between lod 0 and 1.
 // DENSE_FACES: directional voxels (common/voxel_faces.glsl). u_dense_radiance is the face atlas (3N x 2N x N);
-// a sample reads the three faces the cone looks at, weighted by d_x^2, d_y^2, d_z^2, at the nearest mip level,
-// each clamped half a texel inside its face block so no face bleeds into another. The face triple and
-// weights are fixed per cone (initTraceState).
+// a sample reads the three faces the cone looks at at the nearest mip level, each clamped half a texel inside
+// its face block so no face bleeds into another, and blends them by face_blend (d_x^2, d_y^2, d_z^2 weights,
+// the mean over the faces holding something). The face triple and weights are fixed per cone (initTraceState).
 uniform sampler3D u_dense_radiance;
 uniform vec3 u_dense_origin;
 uniform float u_dense_extent;
@@ -41,7 +41,7 @@ vec4 sampleFaces(TraceState s, vec3 uvw, float lod) {
     // it must still stop: closed-box AO 0.24 with a zero border, 0.04 with the edge). A clamped edge's light
     // showed a whole coarse face to cones that had already left the volume: the far side of a thin two-sided
     // quad read its lit side in the whole-volume texel (9.7 % of the lit side's indirect, 2.1 % without).
-    vec4 v = s.faces.weights.x * x + s.faces.weights.y * y + s.faces.weights.z * z;
+    vec4 v = face_blend(s.faces, x, y, z);
     bool inside = all(greaterThanEqual(uvw, vec3(0.0))) && all(lessThanEqual(uvw, vec3(1.0)));
     return vec4(inside ? v.rgb : vec3(0.0), v.a);
 }

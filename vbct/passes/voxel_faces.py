@@ -31,15 +31,16 @@ class FaceShading:
     """Resolve (overflow check) and directional injection of one lattice's sums into a face atlas."""
 
     def __init__(self, gpu: Gpu, scene: GpuScene, coverage: str, accumulators: VoxelAccumulators,
-                 region_mask: bool = False) -> None:
+                 region_mask: bool = False, face_mean: bool = False) -> None:
         self.gpu = gpu
         self.accumulators = accumulators
         self.fractional = coverage == "msaa"
         defines = accumulators.defines()
         self._resolve = gpu.shaders.compute("voxel_resolve.comp", defines)
         # REGION_MASK: the dense grid's per-voxel changed region (shaders/common/region_mask.glsl)
-        self._inject = gpu.shaders.compute("voxel_inject_faces.comp",
-                                           {**defines, "REGION_MASK": 1} if region_mask else defines)
+        # FACE_MEAN: per-face opacity for shaders/common/voxel_faces.glsl face_blend (the dense grid)
+        inject = {**defines, **({"REGION_MASK": 1} if region_mask else {}), **({"FACE_MEAN": 1} if face_mean else {})}
+        self._inject = gpu.shaders.compute("voxel_inject_faces.comp", inject)
         self.radiance_scale = radiance_scale(scene)
         self.emission_scale = emission_scale(scene)
 

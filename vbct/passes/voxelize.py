@@ -124,7 +124,8 @@ def snap_index(point: np.ndarray, anchor: np.ndarray, voxel_size: float, multipl
 class Voxelizer:
     """Rasterizes triangles onto a lattice. One GLSL path; the output and coverage are defines."""
 
-    def __init__(self, gpu: Gpu, scene: GpuScene, coverage: str = "msaa", directional: bool = False) -> None:
+    def __init__(self, gpu: Gpu, scene: GpuScene, coverage: str = "msaa", directional: bool = False,
+                 face_mean: bool = False) -> None:
         if coverage not in COVERAGES:
             raise VbctError(f"unknown coverage '{coverage}' (choose from {', '.join(COVERAGES)})")
         self.gpu = gpu
@@ -133,6 +134,7 @@ class Voxelizer:
         self.emission = scene_has_injected_emission(scene)
         self.emission_scale = emission_scale(scene)
         self.directional = directional  # accumulate per-face sums (directional voxels)
+        self.face_mean = face_mean  # the dense grid's face model (shaders/common/voxel_faces.glsl FACE_MEAN)
         self._fbos: dict[int, moderngl.Framebuffer] = {}
 
     def program(self, output: str) -> moderngl.Program:
@@ -142,7 +144,7 @@ class Voxelizer:
                                       "ACC_CHANNELS": ACC_CHANNELS_EMISSION if self.emission else ACC_CHANNELS_BASE}
         if self.directional and output == "accumulate":
             defines.update(ACC_DIRECTIONAL=1, ACC_CHANNELS=ACC_CHANNELS_DIRECTIONAL_EMISSION if self.emission
-                           else ACC_CHANNELS_DIRECTIONAL)
+                           else ACC_CHANNELS_DIRECTIONAL, **({"FACE_MEAN": 1} if self.face_mean else {}))
         return self.gpu.shaders.program("common/scene.vert", "voxelize.frag", "voxelize.geom", defines=defines)
 
     def _framebuffer(self, raster: int) -> moderngl.Framebuffer:

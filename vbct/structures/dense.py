@@ -52,7 +52,9 @@ class DenseStructure(LatticeStructure):
         super().__init__(gpu, scene, settings)
         n = int(self.config.voxels)  # DenseSettings: a power of two from 8 to 512
         lo, hi = scene.scene.bounds()
-        self.lattice = Lattice.cube_around(lo, hi, n)
+        lattice = Lattice.cube_around(lo, hi, n)
+        self.lattice = Lattice(origin=lattice.origin + self.config.lattice_shift(lattice.voxel_size),
+                               voxel_size=lattice.voxel_size, dims=lattice.dims)
         self.local_boxes = [parts_bounds(o.parts) for o in scene.scene.dynamic_objects]  # object space, once
         self.n = n
         self.levels = int(math.log2(n)) + 1
@@ -60,7 +62,7 @@ class DenseStructure(LatticeStructure):
         self.model = self.config.model()
         self.coverage = self.config.coverage_used()
         faces = self.model == "directional"
-        self.voxelizer = Voxelizer(gpu, scene, self.coverage, directional=faces)
+        self.voxelizer = Voxelizer(gpu, scene, self.coverage, directional=faces, face_mean=faces)
         self.counters = Counters(gpu, self.name, "counters")
         self.accumulators = VoxelAccumulators(gpu, self.name, size, scene_has_injected_emission(scene),
                                               directional=faces)
@@ -90,7 +92,8 @@ class DenseStructure(LatticeStructure):
         gpu, mem, n = self.gpu, self.gpu.memory, self.n
         self.shading: VoxelShading | FaceShading
         if self.faces:  # six faces in one atlas from level 0 up (vbct/passes/voxel_faces.py)
-            self.shading = FaceShading(gpu, self.scene, self.coverage, self.accumulators, region_mask=True)
+            self.shading = FaceShading(gpu, self.scene, self.coverage, self.accumulators, region_mask=True,
+                                       face_mean=True)
             atlas = (n * FACE_BLOCKS[0], n * FACE_BLOCKS[1], n * FACE_BLOCKS[2])
             self.radiance = mem.texture3d(self.name, "radiance_faces", atlas, 4, "f2", mipmap_levels=self.levels)
         else:
@@ -118,7 +121,7 @@ class DenseStructure(LatticeStructure):
 
     def glsl_defines(self) -> dict[str, object]:
         if self.faces:
-            return {"DENSE_FACES": 1}
+            return {"DENSE_FACES": 1, "FACE_MEAN": 1}
         return {"DENSE_ANISOTROPIC": 1} if self.directional else {}
 
     def bind(self, program: moderngl.Program | moderngl.ComputeShader, units: Units,

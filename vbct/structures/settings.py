@@ -7,6 +7,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import numpy as np
+
 from vbct.options import Options, option
 
 COVERAGES = ("binary", "msaa", "conservative")
@@ -16,17 +18,26 @@ COVERAGES = ("binary", "msaa", "conservative")
 VOXEL_MODELS = ("isotropic", "crassin", "directional")
 
 
-def _anchor(text: str) -> tuple[float, float, float]:
+def _triple(text: str, what: str) -> tuple[float, float, float]:
     import argparse
+    import math
 
     parts = text.split(",")
     try:
         values = tuple(float(p) for p in parts)
     except ValueError:
         values = ()
-    if len(values) != 3:
-        raise argparse.ArgumentTypeError(f"bad anchor '{text}': use X,Y,Z")
+    if len(values) != 3 or not all(math.isfinite(v) for v in values):
+        raise argparse.ArgumentTypeError(f"bad {what} '{text}': use X,Y,Z")
     return values  # type: ignore[return-value]
+
+
+def _anchor(text: str) -> tuple[float, float, float]:
+    return _triple(text, "anchor")
+
+
+def _lattice_offset(text: str) -> tuple[float, float, float]:
+    return _triple(text, "lattice offset")
 
 
 @dataclass
@@ -48,9 +59,18 @@ class ModelledLatticeSettings(LatticeSettings):
     voxel_model: str = option("directional", "what a voxel stores -- one radiance (isotropic, the thesis), six "
                               "directions above level 0 (crassin, dense only) or six faces from level 0 "
                               "(directional)", choices=VOXEL_MODELS)
+    # Grid phase (issue 11): the same scene against a lattice moved by a fraction of a voxel must give the same
+    # indirect light; the dense lattice and the clipmap's world anchor move by -offset voxels (the finest's).
+    lattice_offset: tuple[float, float, float] = option(
+        (0.0, 0.0, 0.0), "shift of the geometry against the voxel lattice, in voxels (X,Y,Z; the clipmap: against "
+        "its world anchor)", parse=_lattice_offset)
 
     def model(self) -> str:
         return self.voxel_model
+
+    def lattice_shift(self, voxel: float) -> np.ndarray:
+        """The lattice's origin shift in world units for voxels of size ``voxel``: -offset voxels."""
+        return -float(voxel) * np.asarray(self.lattice_offset, np.float64)
 
     def coverage_used(self) -> str:
         """The coverage in effect: directional voxels default to conservative coverage, since msaa leaves 48 %

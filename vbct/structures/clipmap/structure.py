@@ -31,6 +31,7 @@ class ClipmapStructure(VoxelStructure):
         cfg = self.config  # ClipmapSettings: N a power of two from 16 to 512, 1 to 8 levels
         self.n, self.levels, self.mode = int(cfg.voxels), int(cfg.levels), str(cfg.update)
         self.geometry = LevelGeometry(scene.scene, self.n, self.levels, cfg.extent, cfg.anchor)
+        self.geometry.anchor = self.geometry.anchor + cfg.lattice_shift(self.geometry.voxel0)
         self.band = float(cfg.blend_voxels)
         self.model, self.coverage = str(cfg.model()), str(cfg.coverage_used())
         if self.model not in ("isotropic", "directional"):
