@@ -12,7 +12,9 @@ SCENES = ("cornell", "atrium")
 
 # name -> RenderSettings keyword arguments (beyond size)
 # The dense entries before directional voxels became the default name their model: their images are the ones
-# recorded before, bit for bit. "dense_directional" (the default) was recorded when it became the default.
+# recorded before, bit for bit. "dense_directional" (the default) was recorded when it became the default, and
+# re-recorded with the face mean and per-face opacity (issue 11 item 5; golden_diff: Cornell 6.95 %, atrium
+# 13.8 % RMSE / mean, every other configuration bit-identical).
 # The clipmap likewise: "clipmap" / "clipmap_full" are the isotropic images recorded before, bit for bit;
 # "clipmap_directional(_full)" were recorded when directional voxels became the clipmap's default.
 ISO = {"structure": "dense", "voxels": 32, "voxel_model": "isotropic"}
