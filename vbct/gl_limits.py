@@ -352,6 +352,7 @@ def _variants() -> Iterator[Variant]:
                 yield _v((scene, "voxelize.frag", "voxelize.geom"), VOXELIZE_ACCUMULATE=1, ACC_DIRECTIONAL=1,
                          ACC_CHANNELS=channels, **{f"COVERAGE_{coverage}": 1}, **mean)
     yield _v(("voxel_clear.comp",))
+    yield _v(("voxel_replay.comp",))  # the dense grid's movers (vbct/structures/dense_movers.py)
     for channels in (8, 11):
         yield _v(("voxel_resolve.comp",), ACC_CHANNELS=channels)
     for channels in (17, 20):

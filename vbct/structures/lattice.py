@@ -200,10 +200,17 @@ class VoxelAccumulators:
             raise VbctError(f"voxel accumulators of {sx}x{sy}x{sz} need a {max(max(s) for s in shapes)}-texel 3D "
                             f"texture, over the {limit} every supported driver allows; use fewer voxels")
         # prefix: memory names are global, so a structure holding several sets (clipmap levels) names them apart
-        self.images = [gpu.memory.texture3d(group, f"{prefix}accumulators{i}", shape, 1, "u4")
-                       for i, shape in enumerate(shapes)]
+        self._names = [(group, f"{prefix}accumulators{i}") for i in range(len(shapes))]
+        self.images = [gpu.memory.texture3d(group, name, shape, 1, "u4")
+                       for (group, name), shape in zip(self._names, shapes, strict=True)]
         self._clear = gpu.shaders.compute("voxel_clear.comp")
         self.clear()
+
+    def release(self) -> None:
+        """Free the images (a set replaced before its owner's group goes: a dense mover's grown records)."""
+        for group, name in self._names:
+            self.gpu.memory.release(name, group)
+        self.images = []
 
     def tile(self, channel: int) -> tuple[int, tuple[int, int, int]]:
         """(image index, texel offset) of a channel's tile (shaders/common/voxel_accumulators.glsl)."""
