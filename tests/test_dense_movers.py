@@ -74,7 +74,7 @@ def test_records_grow_and_release(gpu: Gpu, monkeypatch: pytest.MonkeyPatch) -> 
         assert movers is not None and movers.grown > 0
         names = [name for _, group, name in gpu.memory.live_objects() if group == "dense" and name.startswith("mover")]
         side = movers.records[0].side
-    assert sorted(names) == ["mover0_0_accumulators0", "mover0_1_accumulators0"]  # the replaced ones released
+    assert sorted(names) == ["mover0_record0", "mover0_record1"]  # the replaced ones released
     assert side < N
     want = [a for a, _, _ in run("isotropic", "conservative", gpu, False)]
     for k, (got, ref) in enumerate(zip(replayed, want, strict=True)):

@@ -328,6 +328,16 @@ _STRUCTURE_SAMPLERS: dict[str, tuple[str, list[dict[str, object]]]] = {
 }
 
 
+def _mover_variants(scene: str) -> Iterator[Variant]:
+    """The dense grid's movers (vbct/structures/dense_movers.py): voxelized into a record buffer, replayed."""
+    for channels, directional in ((8, 0), (11, 0), (17, 1), (20, 1)):
+        model = {"ACC_DIRECTIONAL": 1} if directional else {}
+        for coverage in ("BINARY", "MSAA", "CONSERVATIVE"):
+            yield _v((scene, "voxelize.frag", "voxelize.geom"), VOXELIZE_ACCUMULATE=1, ACC_BUFFER=1,
+                     ACC_CHANNELS=channels, **{f"COVERAGE_{coverage}": 1}, **model)
+        yield _v(("voxel_replay.comp",), ACC_CHANNELS=channels, **model)
+
+
 def _variants() -> Iterator[Variant]:
     fullscreen = "common/fullscreen.vert"
     scene = "common/scene.vert"
@@ -352,7 +362,7 @@ def _variants() -> Iterator[Variant]:
                 yield _v((scene, "voxelize.frag", "voxelize.geom"), VOXELIZE_ACCUMULATE=1, ACC_DIRECTIONAL=1,
                          ACC_CHANNELS=channels, **{f"COVERAGE_{coverage}": 1}, **mean)
     yield _v(("voxel_clear.comp",))
-    yield _v(("voxel_replay.comp",))  # the dense grid's movers (vbct/structures/dense_movers.py)
+    yield from _mover_variants(scene)
     for channels in (8, 11):
         yield _v(("voxel_resolve.comp",), ACC_CHANNELS=channels)
     for channels in (17, 20):

@@ -52,6 +52,17 @@
 
 #endif
 
+#ifdef ACC_BUFFER
+// A dense mover's record (vbct/structures/dense_movers.py): the same channels in one SSBO, channel-major over
+// a u_acc_tile box, summed with buffer atomics -- llvmpipe's are much cheaper than its image atomics, and the
+// record only feeds the replay pass (shaders/voxel_replay.comp), which adds it to the images.
+layout(std430, binding = 3) coherent buffer AccRecord { uint acc_record[]; };
+uniform ivec3 u_acc_tile;  // the record's box
+
+void acc_add(int c, ivec3 t, uint value) {
+    atomicAdd(acc_record[((c * u_acc_tile.z + t.z) * u_acc_tile.y + t.y) * u_acc_tile.x + t.x], value);
+}
+#else
 #ifdef ACC_WRITE
 #define ACC_QUALIFIER coherent
 #else
@@ -106,3 +117,5 @@ uint acc_load(int c, ivec3 t) {
     return imageLoad(u_acc, acc_texel(c, t)).r;
 }
 #endif
+
+#endif  // ACC_BUFFER

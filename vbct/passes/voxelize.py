@@ -33,6 +33,7 @@ from vbct.structures.lattice import (  # noqa: F401  (re-exported: the voxel pas
     MAX_FRAGMENTS_PER_VOXEL_MSAA,
     MAX_WEIGHT_PER_VOXEL,
     AccumulatorOverflowError,
+    AccumulatorRecord,
     Counters,
     VoxelAccumulators,
     check_accumulator_overflow,
@@ -137,7 +138,8 @@ class Voxelizer:
         self.face_mean = face_mean  # the dense grid's face model (shaders/common/voxel_faces.glsl FACE_MEAN)
         self._fbos: dict[int, moderngl.Framebuffer] = {}
 
-    def program(self, output: str) -> moderngl.Program:
+    def program(self, output: str, record: bool = False) -> moderngl.Program:
+        """``record``: accumulate into a dense mover's record buffer (ACC_BUFFER), not the images."""
         if output not in OUTPUTS:
             raise ValueError(output)
         defines: dict[str, object] = {f"VOXELIZE_{output.upper()}": 1, f"COVERAGE_{self.coverage.upper()}": 1,
@@ -145,6 +147,8 @@ class Voxelizer:
         if self.directional and output == "accumulate":
             defines.update(ACC_DIRECTIONAL=1, ACC_CHANNELS=ACC_CHANNELS_DIRECTIONAL_EMISSION if self.emission
                            else ACC_CHANNELS_DIRECTIONAL, **({"FACE_MEAN": 1} if self.face_mean else {}))
+        if record and output == "accumulate":
+            defines["ACC_BUFFER"] = 1
         return self.gpu.shaders.program("common/scene.vert", "voxelize.frag", "voxelize.geom", defines=defines)
 
     def _framebuffer(self, raster: int) -> moderngl.Framebuffer:
@@ -155,8 +159,9 @@ class Voxelizer:
         return self._fbos[raster]
 
     def run(self, lattice: Lattice, output: str, counters: Counters, *, time: float = 0.0,
-            accumulators: VoxelAccumulators | None = None, fragment_list: moderngl.Buffer | None = None,
-            capacity: int = 0, clip_min: tuple[float, float, float] | None = None,
+            accumulators: VoxelAccumulators | AccumulatorRecord | None = None,
+            fragment_list: moderngl.Buffer | None = None, capacity: int = 0,
+            clip_min: tuple[float, float, float] | None = None,
             clip_max: tuple[float, float, float] | None = None, static: bool = True, dynamic: bool = True,
             only_dynamic: int | None = None, subtract: bool = False, exact_clip: bool = False) -> None:
         """Voxelize into ``output``. ``clip_min/max`` is a sub-box in lattice voxels (default: the lattice).
@@ -170,7 +175,7 @@ class Voxelizer:
             raise VbctError(f"fragment lists pack 10 bits per axis: lattices up to {MAX_APPEND_LATTICE}^3, "
                             f"asked for {max(lattice.dims)}")
         ctx = self.gpu.ctx
-        prog = self.program(output)
+        prog = self.program(output, record=isinstance(accumulators, AccumulatorRecord))
         raster = int(max(lattice.dims))
         fbo = self._framebuffer(raster)
         fbo.use()

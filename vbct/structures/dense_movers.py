@@ -2,16 +2,19 @@
 integer sums is recorded when it is added, and removed next time by replaying that record, not by
 rasterizing the old pose again -- half the conservative raster work, the part of a mover update that costs.
 
-A record is a box-sized set of accumulators (the grid's channel layout, ``VoxelAccumulators``) that the
-voxelizer writes through the lattice's toroidal addressing: the grid's own lattice (same origin, voxel size
-and dims, hence the same float arithmetic and the same fragments) with storage dims of the record's side and
-a wrap origin putting the clip box's min corner at texel 0. The voxelizer writes only inside its clip box, so
-the record holds exactly the integers the object would have added to the grid. ``shaders/voxel_replay.comp``
-then adds new - old per voxel of the two boxes' union and zeroes the old record: the sums end bit-identical to
-subtracting at the old pose and adding at the new one (modular uint arithmetic, order-independent).
+A record (``AccumulatorRecord``, vbct/structures/lattice.py) holds every channel of the grid's voxel model over
+a box, in one SSBO the voxelizer sums into with buffer atomics (ACC_BUFFER): on llvmpipe they cost less than
+the image atomics into the grid, which dominate a conservative mover's raster (measured: about two thirds of
+it). The voxelizer sees the grid's own lattice (same origin, voxel size and dims, hence the same float
+arithmetic and the same fragments) with storage dims of the record's side and a wrap origin putting the clip
+box's min corner at texel 0; it writes only inside its clip box, so the record holds exactly the integers the
+object would have added to the grid. ``shaders/voxel_replay.comp`` then adds new - old per voxel of the two
+boxes' union and zeroes the old record: the sums end bit-identical to subtracting at the old pose and adding
+at the new one (modular uint arithmetic, order-independent).
 
 Two records per object (old, new) swap each update. Their side is the object's bounding-box diagonal in
-voxels plus the lattice box's margins, which any rotation fits; a scaled-up object grows them.
+voxels plus the lattice box's margins, which any rotation fits; a scaled-up object grows them (the old record
+is replayed out first, the replaced buffers released through GpuMemory).
 """
 
 from __future__ import annotations
@@ -24,8 +27,7 @@ from vbct.gl import Gpu
 from vbct.gpu_scene import set_uniforms
 from vbct.passes.voxelize import Lattice, Voxelizer, dispatch_box
 from vbct.structures.lattice import (
-    ACC_CHANNELS_BASE,
-    ACC_CHANNELS_DIRECTIONAL,
+    AccumulatorRecord,
     Box,
     Counters,
     VoxelAccumulators,
@@ -38,12 +40,11 @@ BOX_SLACK_VOXELS = 4
 
 
 class _Records:
-    """One object's two records (old pose, new pose) and the box each covers."""
+    """One object's two records (old pose, new pose) and the box the old one covers."""
 
-    def __init__(self, gpu: Gpu, group: str, index: int, side: int, emission: bool, directional: bool) -> None:
+    def __init__(self, gpu: Gpu, group: str, index: int, side: int, like: VoxelAccumulators) -> None:
         self.side = side
-        self.sets = [VoxelAccumulators(gpu, group, (side, side, side), emission, prefix=f"mover{index}_{k}_",
-                                       directional=directional) for k in range(2)]
+        self.sets = [AccumulatorRecord(gpu, group, f"mover{index}_record{k}", side, like) for k in range(2)]
         self.old: int = 0  # index into sets of the record holding the object's contribution
         self.box: Box | None = None  # what sets[old] covers (None: nothing recorded)
 
@@ -60,15 +61,15 @@ class MoverRecords:
         self.group = group
         self.voxelizer = voxelizer
         self.accumulators = accumulators
-        self.program = gpu.shaders.compute("voxel_replay.comp")
+        self.program = gpu.shaders.compute("voxel_replay.comp", accumulators.defines())
         self.records: dict[int, _Records] = {}
         self.replayed_voxels = 0  # voxels the replay pass visited (union boxes), in all
         self.grown = 0  # records replaced by larger ones
 
     def update(self, index: int, lattice: Lattice, box: Box, time: float, counters: Counters,
                diagonal_voxels: float) -> None:
-        """Object ``index``: remove its recorded contribution, voxelize it at ``time`` into the spare record
-        (clip box ``box``) and add that, in one replay pass."""
+        """Object ``index``: voxelize it at ``time`` into the spare record (clip box ``box``), then remove its
+        recorded contribution from the sums and add the new one, in one replay pass."""
         side = min(max(lattice.dims), math.ceil(diagonal_voxels) + BOX_SLACK_VOXELS)
         side = max(side, *(hi - lo for lo, hi in zip(box[0], box[1], strict=True)))
         rec = self.records.get(index)
@@ -78,9 +79,7 @@ class MoverRecords:
             rec = None
             self.grown += 1
         if rec is None:
-            acc = self.accumulators
-            rec = self.records[index] = _Records(self.gpu, self.group, index, side, acc.channels > _base(acc),
-                                                 acc.directional)
+            rec = self.records[index] = _Records(self.gpu, self.group, index, side, self.accumulators)
         spare = rec.sets[1 - rec.old]
         self.voxelizer.run(record_lattice(lattice, box, rec.side), "accumulate", counters, accumulators=spare,
                            time=time, only_dynamic=index, clip_min=box[0], clip_max=box[1])
@@ -88,26 +87,21 @@ class MoverRecords:
         rec.old, rec.box = 1 - rec.old, box
 
     def _replay(self, rec: _Records, new_box: Box | None) -> None:
-        """sums += record(new_box) - record(rec.box) over the two boxes' union, channel by channel, zeroing
-        the old record. ``new_box`` None: only remove."""
+        """sums += record(new_box) - record(rec.box) over the two boxes' union, zeroing the old record.
+        ``new_box`` None: only remove."""
         empty: Box = ((0, 0, 0), (0, 0, 0))
         boxes = [b for b in (rec.box, new_box) if b is not None and box_volume(b)]
         if not boxes:
             return
         union = boxes[0] if len(boxes) == 1 else box_union(boxes[0], boxes[1])
         old_box, new = rec.box or empty, new_box or empty
-        old_set, new_set = rec.sets[rec.old], rec.sets[1 - rec.old]
         prog = self.program
+        self.accumulators.bind()
+        rec.sets[rec.old].bind(4)
+        rec.sets[1 - rec.old].bind(5)
         set_uniforms(prog, u_box_min=union[0], u_box_max=union[1], u_old_min=old_box[0], u_old_max=old_box[1],
-                     u_new_min=new[0], u_new_max=new[1])
-        for c in range(self.accumulators.channels):
-            image, offset = self.accumulators.tile(c)
-            record_image, record_offset = old_set.tile(c)
-            self.accumulators.images[image].bind_to_image(0, read=True, write=True)
-            old_set.images[record_image].bind_to_image(1, read=True, write=True)
-            new_set.images[record_image].bind_to_image(2, read=True, write=False)
-            set_uniforms(prog, u_sums_offset=offset, u_record_offset=record_offset)
-            dispatch_box(prog, union[0], union[1])
+                     u_new_min=new[0], u_new_max=new[1], u_record_side=rec.side, **self.accumulators.uniforms())
+        dispatch_box(prog, union[0], union[1])
         self.gpu.ctx.memory_barrier()
         self.replayed_voxels += box_volume(union)
 
@@ -115,11 +109,6 @@ class MoverRecords:
         for rec in self.records.values():
             rec.release()
         self.records.clear()
-
-
-def _base(acc: VoxelAccumulators) -> int:
-    """The channel count without emission for ``acc``'s voxel model."""
-    return ACC_CHANNELS_DIRECTIONAL if acc.directional else ACC_CHANNELS_BASE
 
 
 def record_lattice(lattice: Lattice, box: Box, side: int) -> Lattice:

@@ -200,17 +200,10 @@ class VoxelAccumulators:
             raise VbctError(f"voxel accumulators of {sx}x{sy}x{sz} need a {max(max(s) for s in shapes)}-texel 3D "
                             f"texture, over the {limit} every supported driver allows; use fewer voxels")
         # prefix: memory names are global, so a structure holding several sets (clipmap levels) names them apart
-        self._names = [(group, f"{prefix}accumulators{i}") for i in range(len(shapes))]
-        self.images = [gpu.memory.texture3d(group, name, shape, 1, "u4")
-                       for (group, name), shape in zip(self._names, shapes, strict=True)]
+        self.images = [gpu.memory.texture3d(group, f"{prefix}accumulators{i}", shape, 1, "u4")
+                       for i, shape in enumerate(shapes)]
         self._clear = gpu.shaders.compute("voxel_clear.comp")
         self.clear()
-
-    def release(self) -> None:
-        """Free the images (a set replaced before its owner's group goes: a dense mover's grown records)."""
-        for group, name in self._names:
-            self.gpu.memory.release(name, group)
-        self.images = []
 
     def tile(self, channel: int) -> tuple[int, tuple[int, int, int]]:
         """(image index, texel offset) of a channel's tile (shaders/common/voxel_accumulators.glsl)."""
@@ -266,3 +259,33 @@ class VoxelAccumulators:
 
     def defines(self) -> dict[str, object]:
         return {"ACC_CHANNELS": self.channels, **({"ACC_DIRECTIONAL": 1} if self.directional else {})}
+
+
+class AccumulatorRecord:
+    """A dense mover's record (vbct/structures/dense_movers.py): the channels of ``accumulators``' voxel model
+    over a ``side``^3 box, channel-major in one SSBO (ACC_BUFFER in shaders/common/voxel_accumulators.glsl,
+    binding 3), zero when created. The voxelizer sums into it with buffer atomics instead of image atomics."""
+
+    BINDING = 3  # beside the voxelizer's counters (1) and fragment list (2)
+
+    def __init__(self, gpu: Gpu, group: str, name: str, side: int, like: VoxelAccumulators) -> None:
+        self.side = side
+        self.channels = like.channels
+        self.directional = like.directional
+        self._key = (group, name)
+        self.buffer = gpu.memory.buffer(group, name, data=bytes(4 * self.channels * side ** 3))
+        self.gpu = gpu
+
+    def bind(self, binding: int = BINDING) -> None:
+        self.buffer.bind_to_storage_buffer(binding)
+
+    def uniforms(self) -> dict[str, object]:
+        return {"u_acc_tile": (self.side,) * 3}
+
+    def read(self) -> np.ndarray:
+        """(channel, z, y, x) uint32 sums, box-relative."""
+        s = self.side
+        return np.frombuffer(self.buffer.read(), dtype=np.uint32).reshape(self.channels, s, s, s).copy()
+
+    def release(self) -> None:
+        self.gpu.memory.release(self._key[1], self._key[0])
