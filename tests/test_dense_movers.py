@@ -75,6 +75,7 @@ def test_records_grow_and_release(gpu: Gpu, monkeypatch: pytest.MonkeyPatch) -> 
         names = [name for _, group, name in gpu.memory.live_objects() if group == "dense" and name.startswith("mover")]
         side = movers.records[0].side
     assert sorted(names) == ["mover0_record0", "mover0_record1"]  # the replaced ones released
+    assert not [name for _, _, name in gpu.memory.live_objects() if name.startswith("mover")]  # and with the renderer
     assert side < N
     want = [a for a, _, _ in run("isotropic", "conservative", gpu, False)]
     for k, (got, ref) in enumerate(zip(replayed, want, strict=True)):
