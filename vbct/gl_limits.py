@@ -332,9 +332,10 @@ def _mover_variants(scene: str) -> Iterator[Variant]:
     """The dense grid's movers (vbct/structures/dense_movers.py): voxelized into a record buffer, replayed."""
     for channels, directional in ((8, 0), (11, 0), (17, 1), (20, 1)):
         model = {"ACC_DIRECTIONAL": 1} if directional else {}
+        faces = {"FACE_MEAN": 1} if directional else {}  # the dense grid's face model
         for coverage in ("BINARY", "MSAA", "CONSERVATIVE"):
             yield _v((scene, "voxelize.frag", "voxelize.geom"), VOXELIZE_ACCUMULATE=1, ACC_BUFFER=1,
-                     ACC_CHANNELS=channels, **{f"COVERAGE_{coverage}": 1}, **model)
+                     ACC_CHANNELS=channels, **{f"COVERAGE_{coverage}": 1}, **model, **faces)
         yield _v(("voxel_replay.comp",), ACC_CHANNELS=channels, **model)
 
 
