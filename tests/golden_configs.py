@@ -59,7 +59,41 @@ def record() -> None:
                 for i, t in enumerate(TIMES):
                     arrays[f"{scene_name}/{name}/{i}"] = r.render(time=t).hdr
             print(scene_name, name, flush=True)
-    np.savez_compressed(golden_path(), **arrays)
+    save_golden(arrays)
+
+
+# The HDR images are float32; stored as they are, zlib finds little to share between neighbouring values.
+# Stored as four byte planes (all first bytes, then all second bytes, ...), the exponent bytes compress well:
+# lossless, so the bit-exact check is unchanged, and the file stays under the 2 MiB a tracked file may take.
+SHAPE_SUFFIX = "#shape"
+
+
+def save_golden(arrays: dict[str, Any]) -> None:
+    import numpy as np
+
+    stored: dict[str, Any] = {}
+    for key, value in arrays.items():
+        value = np.asarray(value)
+        if value.dtype == np.float32:
+            stored[key] = np.ascontiguousarray(value).view(np.uint8).reshape(-1, 4).T.copy()
+            stored[key + SHAPE_SUFFIX] = np.array(value.shape, dtype=np.int64)
+        else:
+            stored[key] = value
+    np.savez_compressed(golden_path(), **stored)
+
+
+def load_golden() -> dict[str, Any]:
+    import numpy as np
+
+    with np.load(golden_path()) as data:
+        raw = {k: data[k] for k in data.files}
+    out: dict[str, Any] = {}
+    for key, value in raw.items():
+        if key.endswith(SHAPE_SUFFIX):
+            continue
+        shape = raw.get(key + SHAPE_SUFFIX)
+        out[key] = value if shape is None else value.T.copy().view(np.float32).reshape(tuple(shape))
+    return out
 
 
 if __name__ == "__main__":

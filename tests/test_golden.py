@@ -7,7 +7,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from golden_configs import CONFIGS, SCENES, SIZE, TIMES, golden_path
+from golden_configs import CONFIGS, SCENES, SIZE, TIMES, load_golden
 
 from vbct.renderer import Renderer, RenderSettings
 from vbct.scenes import load_scene
@@ -15,8 +15,7 @@ from vbct.scenes import load_scene
 
 @pytest.fixture(scope="module")
 def golden() -> dict[str, np.ndarray]:
-    with np.load(golden_path()) as data:
-        return {k: data[k] for k in data.files}
+    return load_golden()
 
 
 @pytest.mark.parametrize("scene_name", SCENES)
