@@ -46,13 +46,20 @@ def configs(quick: bool, scene: Any) -> list[dict[str, Any]]:
     sizes = (64, 128) if quick else (64, 128, 256)
     out = [{"structure": "dense", "voxel_model": m, "voxels": n} for m in ("directional", "crassin", "isotropic")
            for n in sizes]
+    # the directional grid's two face readings (DenseSettings.face_model): blend is the default
+    out += [{"structure": "dense", "voxel_model": "directional", "face_model": "mean", "voxels": n} for n in sizes]
     out += [{"structure": "clipmap", "voxel_model": "directional", "voxels": n,
              "clipmap_extent": clipmap_extent(scene)} for n in (64, 128)]
     return out
 
 
+def model_of(cfg: dict[str, Any]) -> str:
+    """The voxel model, with the face reading where it is not the default."""
+    return cfg["voxel_model"] + ("-mean" if cfg.get("face_model") == "mean" else "")
+
+
 def name_of(cfg: dict[str, Any]) -> str:
-    return f"{cfg['structure']}-{cfg['voxel_model']}-{cfg['voxels']}"
+    return f"{cfg['structure']}-{model_of(cfg)}-{cfg['voxels']}"
 
 
 def error_png(path: Path, indirect: np.ndarray, ref: Any) -> None:
@@ -91,8 +98,8 @@ def run(out: Path, quick: bool, phase: bool) -> dict[str, Any]:
 def verdicts(rows: list[dict[str, Any]]) -> dict[str, Any]:
     """Per structure/model: which of the issue's targets hold (None where a size was not measured)."""
     out: dict[str, Any] = {}
-    for key in sorted({(r["structure"], r["voxel_model"]) for r in rows}):
-        mine = {r["voxels"]: r for r in rows if (r["structure"], r["voxel_model"]) == key}
+    for key in sorted({(r["structure"], model_of(r)) for r in rows}):
+        mine = {r["voxels"]: r for r in rows if (r["structure"], model_of(r)) == key}
         v: dict[str, Any] = {f"mean_{n}": abs(r["mean_ratio"] - 1.0) <= MEAN_TOL for n, r in mine.items()}
         v.update({f"rmse_{n}": r["rmse_over_ambient"] <= RMSE_TARGET[n] for n, r in mine.items()})
         if 64 in mine and 256 in mine:

@@ -28,6 +28,7 @@ CONFIGS: dict[str, dict[str, Any]] = {
     "dense_ao_view": {**ISO, "view": "ao"},
     "dense_direct_diffuse": {**ISO, "terms": ("direct", "diffuse")},
     "dense_directional": {"structure": "dense", "voxels": 32},
+    "dense_directional_mean": {"structure": "dense", "voxels": 32, "face_model": "mean"},
     "clipmap": {**CLIP_ISO},
     "clipmap_full": {**CLIP_ISO, "clipmap_update": "full"},
     "clipmap_directional": {"structure": "clipmap", "voxels": 32, "levels": 4},

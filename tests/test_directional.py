@@ -9,9 +9,9 @@ sky (no ambient). Sealed room: the mean over every pixel of a camera inside (all
 sunlit ground's direct term E cos(45) / pi (the same quantity: what a white surface receives, / pi); the
 reference is 0. Bounds from issue 11: 2 % axis-aligned, 5 % turned 45 degrees for the wall (a 45-degree wall
 is a staircase of voxels whose faces the trilinear filter of a cone leaving the wall still reaches), 2 % for
-the room at both angles. Measured at 64^3: wall slab 0.03 % / 3.4 %, quad 0.73 % / 4.0 %, room 1.7 % / 1.4 %
-(before the face mean and per-face opacity: 0.04 % / 3.8 %, 0.10 % / 4.5 %, 1.0 % / 1.6 %; isotropic voxels:
-21 % / 14 %, 77 % / 66 %, 8.2 % / 5.5 %).
+the room at both angles. Measured at 64^3 (the default --face-model blend): wall slab 0.04 % / 3.8 %, quad
+0.10 % / 4.5 %, room 1.0 % / 1.6 % (--face-model mean: 0.03 % / 3.4 %, 0.73 % / 4.0 %, 1.7 % / 1.4 %; isotropic
+voxels: 21 % / 14 %, 77 % / 66 %, 8.2 % / 5.5 %).
 """
 
 from __future__ import annotations
@@ -99,16 +99,18 @@ def _lit_quad() -> Scene:
                  sun=SunLight((1.0, 0.0, 0.0), intensity=2.0), ambient=(0.0, 0.0, 0.0))
 
 
-def test_face_convention(gpu: Gpu) -> None:
+@pytest.mark.parametrize("face_model", ["blend", "mean"])
+def test_face_convention(gpu: Gpu, face_model: str) -> None:
     """Face +x holds the radiance leaving towards +x: a voxel lit on its +x face only is seen by a cone
     travelling -x (at the Lambert value albedo E / pi = 0.509, within 1 %: 8-bit albedo and fp16) and not by one
-    travelling +x, nor along z. Opacity is per face (common/voxel_faces.glsl): the lit voxel is opaque (1) to
-    the cone that looks at its light, and, the quad being edge-on to z, transparent (0) along z; a cone from
-    behind (+x) is stopped black -- a one-sided quad is not transparent from behind -- by the lit voxel or by the
-    one behind it, whichever the quad covers (its faces lie in a voxel whose centre is in front of it,
-    voxelize.frag face_sums)."""
+    travelling +x, nor along z. Opacity, with ``--face-model blend`` (the default): the coverage on all six
+    faces, so the lit voxel is opaque to every cone. With ``mean`` it is per face (common/voxel_faces.glsl): the
+    lit voxel is opaque (1) to the cone that looks at its light, and, the quad being edge-on to z, transparent
+    (0) along z; a cone from behind (+x) is stopped black -- a one-sided quad is not transparent from behind --
+    by the lit voxel or by the one behind it, whichever the quad covers (its faces lie in a voxel whose centre
+    is in front of it, voxelize.frag face_sums)."""
     s = RenderSettings.create(width=16, height=16, structure="dense", voxels=16, voxel_model="directional",
-                              terms=("diffuse",))
+                              face_model=face_model, terms=("diffuse",))
     with Renderer(_lit_quad(), s, gpu=gpu) as r:
         r.render(0.0)
         st = r.structure
@@ -123,6 +125,12 @@ def test_face_convention(gpu: Gpu) -> None:
             return got[:3] / st.radiance_scale, float(got[3])
 
         want = 0.8 * 2.0 / np.pi
+        if face_model == "blend":
+            for direction, expected in (((-1, 0, 0), want), ((1, 0, 0), 0.0), ((0, 0, 1), 0.0), ((0, 0, -1), 0.0)):
+                radiance, opacity = probe(0, direction)
+                assert abs(opacity - 1.0) < 1e-3, (direction, opacity)
+                assert np.allclose(radiance, expected, rtol=0.01, atol=1e-6), (direction, radiance, expected)
+            return
         radiance, opacity = probe(0, (-1, 0, 0))
         assert np.allclose(radiance, want, rtol=0.01) and abs(opacity - 1.0) < 1e-3, (radiance, opacity)
         for direction in ((0, 0, 1), (0, 0, -1)):

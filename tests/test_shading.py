@@ -271,8 +271,8 @@ def test_emissive_panel_lights_the_floor_through_the_cones(gpu: Gpu, structure: 
     The panel itself shows its emission in both cases (drawn, whatever is injected)."""
     # Dense and clipmap: isotropic voxels, the measured values above. Directional voxels (the default) measured
     # 0.20 dense, 0.19 clipmap (0.27x, 0.26x) while a sample blended the lit face (d_z^2) with faces nothing
-    # faces (d_y^2, black but opaque); the dense grid's face mean over what the faces hold (common/voxel_faces.glsl
-    # FACE_MEAN) measures 0.93 (1.25x: its faces lie half a voxel or more in front of the panel, and the floor
+    # faces (d_y^2, black but opaque) -- still the default (--face-model blend); the dense grid's face mean over what
+    # the faces hold (--face-model mean, common/voxel_faces.glsl FACE_MEAN) measures 0.93 (1.25x: its faces lie half a voxel or more in front of the panel, and the floor
     # voxels at the panel's foot share its emission), the clipmap (the plain blend) still 0.19 -- reported in
     # issue 11, not bounded here.
     modelled = structure in ("dense", "clipmap")

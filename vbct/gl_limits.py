@@ -321,7 +321,8 @@ def _v(stages: tuple[str, ...], aliases: dict[str, str] | None = None, **defines
 
 # Structure name -> (sampler GLSL, the define sets its glsl_defines() can return).
 _STRUCTURE_SAMPLERS: dict[str, tuple[str, list[dict[str, object]]]] = {
-    "dense": ("structures/dense.glsl", [{}, {"DENSE_ANISOTROPIC": 1}, {"DENSE_FACES": 1, "FACE_MEAN": 1}]),
+    "dense": ("structures/dense.glsl", [{}, {"DENSE_ANISOTROPIC": 1}, {"DENSE_FACES": 1},
+                                        {"DENSE_FACES": 1, "FACE_MEAN": 1}]),
     "clipmap": ("structures/clipmap.glsl", [{"CLIP_LEVELS": n, **faces} for n in range(1, 9)  # MAX_LEVELS
                                             for faces in ({}, {"CLIP_FACES": 1})]),
     "svo": ("structures/svo.glsl", [{}, {"SVO_TOPDOWN": 1}]),
@@ -332,10 +333,10 @@ def _mover_variants(scene: str) -> Iterator[Variant]:
     """The dense grid's movers (vbct/structures/dense_movers.py): voxelized into a record buffer, replayed."""
     for channels, directional in ((8, 0), (11, 0), (17, 1), (20, 1)):
         model = {"ACC_DIRECTIONAL": 1} if directional else {}
-        faces = {"FACE_MEAN": 1} if directional else {}  # the dense grid's face model
-        for coverage in ("BINARY", "MSAA", "CONSERVATIVE"):
-            yield _v((scene, "voxelize.frag", "voxelize.geom"), VOXELIZE_ACCUMULATE=1, ACC_BUFFER=1,
-                     ACC_CHANNELS=channels, **{f"COVERAGE_{coverage}": 1}, **model, **faces)
+        for faces in ({}, {"FACE_MEAN": 1}) if directional else ({},):  # the dense grid's --face-model
+            for coverage in ("BINARY", "MSAA", "CONSERVATIVE"):
+                yield _v((scene, "voxelize.frag", "voxelize.geom"), VOXELIZE_ACCUMULATE=1, ACC_BUFFER=1,
+                         ACC_CHANNELS=channels, **{f"COVERAGE_{coverage}": 1}, **model, **faces)
         yield _v(("voxel_replay.comp",), ACC_CHANNELS=channels, **model)
 
 
@@ -370,7 +371,8 @@ def _variants() -> Iterator[Variant]:
         yield _v(("voxel_resolve.comp",), ACC_CHANNELS=channels, ACC_DIRECTIONAL=1)
         yield _v(("voxel_inject_faces.comp",), ACC_CHANNELS=channels, ACC_DIRECTIONAL=1)
         # the dense grid's changed-region mask (vbct/structures/dense_region.py): one more image, unit 6
-        yield _v(("voxel_inject_faces.comp",), ACC_CHANNELS=channels, ACC_DIRECTIONAL=1, REGION_MASK=1, FACE_MEAN=1)
+        for mean in ({}, {"FACE_MEAN": 1}):  # --face-model blend | mean
+            yield _v(("voxel_inject_faces.comp",), ACC_CHANNELS=channels, ACC_DIRECTIONAL=1, REGION_MASK=1, **mean)
     yield _v(("dense_mipmap.comp",), FACES=1)
     yield _v(("voxel_inject.comp",))
     yield _v(("voxel_inject.comp",), HAS_EMISSION=1)

@@ -63,7 +63,8 @@ class DenseStructure(LatticeStructure):
         self.model = self.config.model()
         self.coverage = self.config.coverage_used()
         faces = self.model == "directional"
-        self.voxelizer = Voxelizer(gpu, scene, self.coverage, directional=faces, face_mean=faces)
+        self.face_mean = self.config.face_mean()
+        self.voxelizer = Voxelizer(gpu, scene, self.coverage, directional=faces, face_mean=self.face_mean)
         self.counters = Counters(gpu, self.name, "counters")
         self.accumulators = VoxelAccumulators(gpu, self.name, size, scene_has_injected_emission(scene),
                                               directional=faces)
@@ -97,7 +98,7 @@ class DenseStructure(LatticeStructure):
         self.shading: VoxelShading | FaceShading
         if self.faces:  # six faces in one atlas from level 0 up (vbct/passes/voxel_faces.py)
             self.shading = FaceShading(gpu, self.scene, self.coverage, self.accumulators, region_mask=True,
-                                       face_mean=True)
+                                       face_mean=self.face_mean)
             atlas = (n * FACE_BLOCKS[0], n * FACE_BLOCKS[1], n * FACE_BLOCKS[2])
             self.radiance = mem.texture3d(self.name, "radiance_faces", atlas, 4, "f2", mipmap_levels=self.levels)
         else:
@@ -125,7 +126,7 @@ class DenseStructure(LatticeStructure):
 
     def glsl_defines(self) -> dict[str, object]:
         if self.faces:
-            return {"DENSE_FACES": 1, "FACE_MEAN": 1}
+            return {"DENSE_FACES": 1, **({"FACE_MEAN": 1} if self.face_mean else {})}
         return {"DENSE_ANISOTROPIC": 1} if self.directional else {}
 
     def bind(self, program: moderngl.Program | moderngl.ComputeShader, units: Units,
@@ -148,7 +149,7 @@ class DenseStructure(LatticeStructure):
 
     def stats(self) -> dict[str, Any]:
         return {"voxels": self.n, "levels": self.levels, "voxel_size": self.voxel_size(),
-                "anisotropic": bool(self.directional), "voxel_model": self.model,
+                "anisotropic": bool(self.directional), "voxel_model": self.model, "face_model": self.config.face_model,
                 "coverage": self.coverage, "work": dict(self.work)}
 
     # --- passes -------------------------------------------------------------------------------------

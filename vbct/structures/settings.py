@@ -85,6 +85,18 @@ class DenseSettings(ModelledLatticeSettings):
     voxels: int = option(128, "lattice resolution N (N^3 voxels; the SVO's leaves, one clipmap level)",
                          lo=8, hi=512, power_of_two=True, why="the dense grid's mip chain")
     anisotropic: bool = option(False, "deprecated: the same as --voxel-model crassin (and wins over it)")
+    # Two ways to read directional faces (shaders/common/voxel_faces.glsl face_blend), each failing a different
+    # independent check, so both stay selectable until one passes both: "blend" (one opacity on all six faces,
+    # d^2 blend) keeps sky visibility through a canyon within 1 % of its path-traced value but darkens oblique
+    # surfaces (Cornell indirect 0.61 of its reference); "mean" (per-face opacity, the largest seen face's, and
+    # the alpha-weighted mean) gives Cornell 0.90 but over-occludes cones grazing thin walls (canyon sky 0.46).
+    face_model: str = option("blend", "how a cone reads directional faces: blend (d^2 blend, one opacity) or mean "
+                             "(per-face opacity, weighted mean; dense only)", choices=("blend", "mean"),
+                             flag="--face-model")
+
+    def face_mean(self) -> bool:
+        """Whether the directional grid uses the per-face-opacity mean (FACE_MEAN in the shaders)."""
+        return self.model() == "directional" and self.face_model == "mean"
 
     def model(self) -> str:
         """The voxel model in effect (the deprecated ``anisotropic`` flag means crassin)."""
