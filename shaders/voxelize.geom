@@ -16,6 +16,10 @@ flat in int v_material[];
 uniform vec3 u_clip_min;   // sub-box in lattice coordinates (voxel units)
 uniform vec3 u_clip_max;
 uniform float u_raster_size;  // viewport edge in pixels (max lattice dimension)
+// 0 (Voxelizer.run exact_clip): no clipping at all. llvmpipe clips against the distances a shader writes
+// even with GL_CLIP_DISTANCEi disabled, which cut the conservative growth of triangles crossing a box face
+// and lost fragments of the box's boundary voxels (clipmap boxes differed from a whole-level voxelization).
+uniform int u_hardware_clip;
 
 out vec3 g_lattice;      // lattice coordinates (voxel units)
 out vec3 g_normal;
@@ -100,8 +104,8 @@ void main() {
 #endif
         gl_Position = vec4(q.xy / u_raster_size * 2.0 - 1.0, 0.0, 1.0);
         for (int c = 0; c < 3; ++c) {
-            gl_ClipDistance[c] = lat[c] - u_clip_min[c];
-            gl_ClipDistance[c + 3] = u_clip_max[c] - lat[c];
+            gl_ClipDistance[c] = u_hardware_clip != 0 ? lat[c] - u_clip_min[c] : 1.0;
+            gl_ClipDistance[c + 3] = u_hardware_clip != 0 ? u_clip_max[c] - lat[c] : 1.0;
         }
         g_lattice = lat;
         g_normal = v_normal[idx[i]];

@@ -199,7 +199,8 @@ class Voxelizer:
         set_uniforms(prog, **lattice.uniforms(relative_to=lattice.origin), **self.scene.material_uniforms(),
                      u_clip_min=box_lo, u_clip_max=box_hi,
                      u_raster_size=float(raster), u_emission_scale=tuple(self.emission_scale),
-                     u_subtract=int(subtract), u_capacity=int(capacity), **acc_uniforms)
+                     u_subtract=int(subtract), u_capacity=int(capacity), u_hardware_clip=int(not exact_clip),
+                     **acc_uniforms)
         clip_planes = 0 if exact_clip else 6
         for i in range(clip_planes):
             ctx.enable_direct(0x3000 + i)  # GL_CLIP_DISTANCE0..5: the sub-box clip
