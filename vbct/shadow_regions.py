@@ -89,9 +89,16 @@ def sun_volume(direction: np.ndarray, lo: np.ndarray, hi: np.ndarray, scene: Box
     return vol, _clip(pts, scene)
 
 
-def point_volume(light: np.ndarray, lo: np.ndarray, hi: np.ndarray, scene: Box) -> tuple[PointVolume, Box]:
+def point_volume(light: np.ndarray, lo: np.ndarray, hi: np.ndarray, scene: Box, angle: float = 0.0
+                 ) -> tuple[PointVolume, Box]:
+    """``angle``: the lookup footprint (radians) around a point's ray to the light: the box is grown by it at
+    its farthest corner's distance, so a point whose PCF taps see the box is inside."""
     light = np.asarray(light, np.float64)
-    vol = PointVolume(light, np.asarray(lo, np.float64), np.asarray(hi, np.float64))
+    lo, hi = np.asarray(lo, np.float64), np.asarray(hi, np.float64)
+    if angle > 0.0:
+        grow = angle * float(np.linalg.norm(box_corners(lo, hi) - light, axis=1).max())
+        lo, hi = lo - grow, hi + grow
+    vol = PointVolume(light, lo, hi)
     if np.all((light >= lo) & (light <= hi)):
         return vol, (scene[0].copy(), scene[1].copy())  # a light inside the box shadows everything around it
     reach = float(np.linalg.norm(scene[1] - scene[0]))
@@ -105,12 +112,14 @@ def _clip(points: np.ndarray, scene: Box) -> Box:
     return np.maximum(points.min(axis=0), scene[0]), np.minimum(points.max(axis=0), scene[1])
 
 
-def invalidation(boxes: list[Box], sun: np.ndarray | None, lights: list[np.ndarray], scene: Box) -> ShadowInvalidation:
-    """The volumes of each moved box under the sun (direction towards it) and every point light."""
+def invalidation(boxes: list[Box], sun: np.ndarray | None, lights: list[np.ndarray], scene: Box,
+                 point_angle: float = 0.0) -> ShadowInvalidation:
+    """The volumes of each moved box under the sun (direction towards it) and every point light (``point_angle``:
+    their shadow lookups' footprint, radians)."""
     vols, bounds = [], []
     for lo, hi in boxes:
         made = ([sun_volume(sun, lo, hi, scene)] if sun is not None else []) + \
-            [point_volume(p, lo, hi, scene) for p in lights]
+            [point_volume(p, lo, hi, scene, point_angle) for p in lights]
         for v, b in made:
             vols.append(v)
             bounds.append(b)

@@ -145,8 +145,12 @@ class ShadowPass(RenderPass):
             return ShadowInvalidation(True)
         moved = [b for i in motion.moved for b in (old[i], boxes[i])]  # type: ignore[attr-defined]
         sun = None if s.sun is None else np.asarray(s.sun.direction, np.float64)
+        # A point-light lookup's 3x3 PCF taps, each a bilinear 2x2 compare, read texel centres up to 2 texels
+        # away per axis (diagonally 2 sqrt 2), a texel spanning at most 2 / size radians (a 90-degree face's
+        # centre): 6 / size radians around the point's ray. Finer than the voxels of a coarse grid, not of a
+        # clipmap's finest level (0.2 m voxels, 0.15 m texels 9 m from the light at 128 texels a face).
         return invalidation(moved, sun, [np.asarray(p.position, np.float64) for p in s.point_lights],
-                            (self.lo, self.hi))
+                            (self.lo, self.hi), point_angle=6.0 / self.point_size)
 
     def bind_injection(self, program: moderngl.Program | moderngl.ComputeShader, lattice: object,
                        units: Units | None = None) -> None:
