@@ -1,4 +1,4 @@
-"""Dense updates that cost what moved (issue 12, item 1; vbct/structures/dense_region.py): when an object
+"""Dense updates that cost what moved (issue 12, item 1; vbct/structures/region.py): when an object
 moves and no light does, the grid re-injects only the voxels of the moved object's old and new boxes and
 their shadow volumes (per voxel, dilated by one), re-mips only above them, leaves every other voxel as it
 was, and ends where a fresh build at the new pose does -- for the isotropic and the directional voxel model,

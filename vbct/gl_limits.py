@@ -369,7 +369,7 @@ def _variants() -> Iterator[Variant]:
     for channels in (17, 20):
         yield _v(("voxel_resolve.comp",), ACC_CHANNELS=channels, ACC_DIRECTIONAL=1)
         yield _v(("voxel_inject_faces.comp",), ACC_CHANNELS=channels, ACC_DIRECTIONAL=1)
-        # the dense grid's changed-region mask (vbct/structures/dense_region.py): one more image, unit 6
+        # the dense grid's changed-region mask (vbct/structures/region.py): one more image, unit 6
         yield _v(("voxel_inject_faces.comp",), ACC_CHANNELS=channels, ACC_DIRECTIONAL=1, REGION_MASK=1, FACE_MEAN=1)
     yield _v(("dense_mipmap.comp",), FACES=1)
     yield _v(("voxel_inject.comp",))

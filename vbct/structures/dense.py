@@ -7,7 +7,7 @@ Frame work, and only what the scene needs: the static geometry is voxelized once
 old contribution is subtracted exactly (integer sums) and its new one added, inside its bounding box only;
 resolve covers the changed boxes, each voxel once. Injection reruns everywhere on the first frame or when a
 light changed; when only objects moved, it covers the voxels of their old and new boxes and shadow volumes,
-tested per voxel (vbct/structures/dense_region.py), and the mips are re-filtered only above that region's box.
+tested per voxel (vbct/structures/region.py), and the mips are re-filtered only above that region's box.
 A static scene does no voxel work after its first frame.
 """
 
@@ -26,15 +26,14 @@ from vbct.passes.voxel_faces import FACE_BLOCKS, FaceShading, face_block
 from vbct.passes.voxelize import Lattice, Voxelizer, VoxelShading, dispatch_box, scene_has_injected_emission
 from vbct.structures.base import LatticeStructure, LatticeUpdate, StructurePass, relative_origin
 from vbct.structures.dense_movers import MoverRecords
-from vbct.structures.dense_region import Region, RegionMask, invalidated_voxels, mip_boxes
 from vbct.structures.lattice import (
     Box,
     Counters,
     VoxelAccumulators,
-    box_difference,
     box_union,
     box_volume,
     check_accumulator_overflow,
+    disjoint,
     lattice_box,
     object_world_bounds,
     parts_bounds,
@@ -42,6 +41,7 @@ from vbct.structures.lattice import (
     unscaled_radiance,
     whole,
 )
+from vbct.structures.region import Region, RegionMask, invalidated_voxels, mip_boxes
 from vbct.units import Units
 
 
@@ -213,7 +213,7 @@ class DenseStructure(LatticeStructure):
 
     def inject(self, frame: Frame) -> bool:
         """Radiance everywhere on the first frame or when a light changed; when only objects moved, the voxels
-        of their old and new boxes and shadow volumes (vbct/structures/dense_region.py), tested per voxel."""
+        of their old and new boxes and shadow volumes (vbct/structures/region.py), tested per voxel."""
         attributes: LatticeUpdate = frame.read("voxel_attributes")
         full = whole(self.n)
         if not (attributes or frame.read("shadows_changed")):
@@ -308,13 +308,3 @@ class DenseStructure(LatticeStructure):
     def read_accumulator(self, channel: int) -> np.ndarray:
         return self.accumulators.read_lattice_channel(channel)
 
-
-def disjoint(boxes: tuple[Box, ...]) -> list[Box]:
-    """The boxes' union as disjoint boxes (each later box less the earlier ones)."""
-    out: list[Box] = []
-    for box in boxes:
-        pieces = [box]
-        for done in out:
-            pieces = [p for q in pieces for p in box_difference(q, done)]
-        out.extend(pieces)
-    return out

@@ -34,7 +34,7 @@ ACC_CHANNELS_DIRECTIONAL_EMISSION = 20
 MAX_WEIGHT_PER_VOXEL = (2**32 - 1) // 255
 MAX_FRAGMENTS_PER_VOXEL_MSAA = MAX_WEIGHT_PER_VOXEL // 4
 COUNTER_WORDS = 8  # [0] fragments emitted [1] FS invocations [2] list overflow [3] append index
-#                    [4] voxels resolved [5] accumulator overflow [6] voxels injected [7] spare
+#                    [4] voxels resolved [5] accumulator overflow [6] voxels injected [7] voxels filtered (clipmap)
 
 
 # --- boxes ------------------------------------------------------------------------------------------
@@ -76,6 +76,17 @@ def box_difference(a: Box, b: Box) -> list[Box]:
             lo2[axis] = inter[1][axis]
             out.append((tuple(lo2), tuple(hi)))  # type: ignore[arg-type]
         lo[axis], hi[axis] = inter[0][axis], inter[1][axis]
+    return out
+
+
+def disjoint(boxes: tuple[Box, ...] | list[Box]) -> list[Box]:
+    """The boxes' union as disjoint boxes (each later box less the earlier ones): each voxel resolved once."""
+    out: list[Box] = []
+    for box in boxes:
+        pieces = [box]
+        for done in out:
+            pieces = [p for q in pieces for p in box_difference(q, done)]
+        out.extend(pieces)
     return out
 
 

@@ -1,4 +1,5 @@
-"""The dense grid's changed region when objects move and lights do not (issue 12, item 1).
+"""A lattice's changed region when objects move and lights do not (issue 12, item 1): the dense grid's and
+each clipmap level's.
 
 The voxels to re-inject are those inside the moved objects' old and new boxes or their shadow volumes
 (``shadow_invalidation``, vbct/shadow_regions.py), tested per voxel centre -- not the volumes' bounding box,
@@ -8,6 +9,7 @@ just outside a volume can still see the moved caster. The resolved boxes are add
 
 The mask lives in an r8ui image the injection shaders read (shaders/common/region_mask.glsl); only the
 region's bounding box is dispatched and uploaded, and voxels outside the mask return before any work.
+The clipmap also filters its inner regions over a region (``coarsen``: the parents of a finer level's region).
 """
 
 from __future__ import annotations
@@ -20,7 +22,7 @@ from vbct.gl import Gpu
 from vbct.gpu_scene import set_uniforms
 from vbct.passes.voxelize import Lattice
 from vbct.shadow_regions import ShadowInvalidation
-from vbct.structures.lattice import Box, box_union, lattice_box
+from vbct.structures.lattice import Box, box_intersect, box_union, lattice_box
 from vbct.structures.reference import dilate
 
 IMAGE_UNIT_MASK = 6  # beside the injection shaders' 0..5 (at most 8 image uniforms per stage)
@@ -36,6 +38,54 @@ class Region:
     @property
     def voxels(self) -> int:
         return int(self.mask.sum())
+
+    def without(self, boxes: list[Box] | tuple[Box, ...]) -> Region | None:
+        """The region less the voxels of ``boxes`` (work the caller does unmasked); None when nothing is left."""
+        mask = self.mask.copy()
+        for b in boxes:
+            inter = box_intersect(self.box, b)
+            if inter is not None:
+                mask[_local(inter, self.box)] = False
+        return Region(self.box, mask) if mask.any() else None
+
+    def within(self, box: Box) -> Region | None:
+        """The region's voxels inside ``box``; None when none are."""
+        inter = box_intersect(self.box, box)
+        if inter is None:
+            return None
+        mask = self.mask[_local(inter, self.box)]
+        return Region(inter, mask.copy()) if mask.any() else None
+
+
+def _local(box: Box, frame: Box) -> tuple[slice, slice, slice]:
+    """``box`` (inside ``frame``) as slices of an array over ``frame``."""
+    return tuple(slice(a - o, b - o) for a, b, o in zip(box[0], box[1], frame[0], strict=True))  # type: ignore
+
+
+def region_union(a: Region | None, b: Region | None) -> Region | None:
+    """Voxels in either region (over the union of their boxes)."""
+    if a is None or b is None:
+        return a if b is None else b
+    box = box_union(a.box, b.box)
+    mask = np.zeros(tuple(h - lo for lo, h in zip(box[0], box[1], strict=True)), bool)
+    for r in (a, b):
+        mask[_local(r.box, box)] |= r.mask
+    return Region(box, mask)
+
+
+def coarsen(region: Region, offset: tuple[int, int, int]) -> Region:
+    """The voxels of a lattice of twice the voxel size with a child in ``region``; a fine voxel v has the
+    parent v // 2 + offset (the finer lattice's voxel 0 starts a parent: its origin is even in parent units)."""
+    lo = np.asarray(region.box[0])
+    start = lo // 2
+    pad = lo - 2 * start  # 1 where the box starts at an odd voxel: its first parent has one child outside
+    mask = np.pad(region.mask, [(int(p), 0) for p in pad])
+    mask = np.pad(mask, [(0, s % 2) for s in mask.shape])
+    sx, sy, sz = (s // 2 for s in mask.shape)
+    parents = mask.reshape(sx, 2, sy, 2, sz, 2).any(axis=(1, 3, 5))
+    first = start + np.asarray(offset)
+    box = (tuple(int(x) for x in first), tuple(int(x) + s for x, s in zip(first, parents.shape, strict=True)))
+    return Region(box, parents)  # type: ignore[arg-type]
 
 
 def voxel_centres(lattice: Lattice, box: Box) -> np.ndarray:
@@ -75,10 +125,11 @@ def mip_boxes(box: Box, levels: int) -> list[Box]:
 
 
 class RegionMask:
-    """The r8ui mask image the injection shaders test (REGION_MASK); written over the region's box only."""
+    """The r8ui mask image the injection (and clipmap downsample) shaders test (REGION_MASK); written over the
+    region's box only. ``name``: memory names are global (two clipmaps in one context name theirs apart)."""
 
-    def __init__(self, gpu: Gpu, group: str, n: int) -> None:
-        self.texture = gpu.memory.texture3d(group, "region_mask", (n, n, n), 1, "u1")
+    def __init__(self, gpu: Gpu, group: str, n: int, name: str = "region_mask") -> None:
+        self.texture = gpu.memory.texture3d(group, name, (n, n, n), 1, "u1")
         self.region: Region | None = None
 
     def upload(self, region: Region) -> None:
@@ -88,6 +139,6 @@ class RegionMask:
         self.region = region
 
     def bind(self, program: object, use: bool) -> None:
-        """Bind for ``program``; ``use`` False: the shader injects every voxel of its box (a full rebuild)."""
+        """Bind for ``program``; ``use`` False: the shader covers every voxel of its box (a full rebuild)."""
         self.texture.bind_to_image(IMAGE_UNIT_MASK, read=True, write=False)
         set_uniforms(program, u_use_region_mask=int(use))  # type: ignore[arg-type]
