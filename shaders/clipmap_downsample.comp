@@ -3,10 +3,14 @@
 // zero). FACES (directional voxels, common/voxel_faces.glsl): each face by face_downsample, the dense mips'
 // per-face front-to-back rule. Both levels are toroidal: a voxel with global index g (level units) lives at
 // texel g mod N -- of the level's own texture, or (FACES) of each face block of its level's atlas block.
+// REGION_MASK: only the voxels of the changed region's mask (common/region_mask.glsl; the clipmap's moving
+// objects, vbct/structures/clipmap/filtering.py); counters[7] counts the voxels filtered.
 #ifdef FACES
 #include "common/voxel_faces.glsl"
 #endif
+#include "common/region_mask.glsl"
 layout(local_size_x = 4, local_size_y = 4, local_size_z = 4) in;
+layout(std430, binding = 1) coherent buffer Counters { uint counters[]; };  // [7] voxels filtered
 #ifdef FACES
 // The face atlas holds both levels (disjoint blocks): one read-write image.
 layout(rgba16f, binding = 0) uniform image3D u_atlas;
@@ -28,7 +32,8 @@ ivec3 wrap_n(ivec3 g) {
 
 void main() {
     ivec3 v = u_box_min + ivec3(gl_GlobalInvocationID);
-    if (any(greaterThanEqual(v, u_box_max))) return;
+    if (any(greaterThanEqual(v, u_box_max)) || outside_region(v)) return;
+    atomicAdd(counters[7], 1u);
     ivec3 g = v + u_dst_origin;
 #ifdef FACES
     for (int f = 0; f < 6; ++f) {

@@ -20,12 +20,14 @@ class StructureFrames:
         settings = RenderSettings.create(shadow_size=shadow_size, point_shadow_size=point_shadow_size)
         ctx = PassContext(gpu, gscene, settings)
         self.motion, self.shadow = MotionPass(ctx), ShadowPass(ctx)
+        self.last: Frame | None = None  # the last frame run (its resources: shadow_invalidation, ...)
 
     def step(self, structure: Any, camera: Any, time: float = 0.0, size: tuple[int, int] = (64, 64)
              ) -> dict[str, bool]:
         """One frame of ``structure``: pass name -> whether it had work."""
         graph = RenderGraph([self.motion, self.shadow, *structure.passes()], outputs=("voxels",))
-        return graph.run(Frame(time=time, camera=camera, size=size))
+        self.last = Frame(time=time, camera=camera, size=size)
+        return graph.run(self.last)
 
 
 SHARED_PASSES = ("motion", "shadow", "cascades")  # run by every frame, whatever the structure

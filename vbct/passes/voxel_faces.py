@@ -37,7 +37,7 @@ class FaceShading:
         self.fractional = coverage == "msaa"
         defines = accumulators.defines()
         self._resolve = gpu.shaders.compute("voxel_resolve.comp", defines)
-        # REGION_MASK: the dense grid's per-voxel changed region (shaders/common/region_mask.glsl)
+        # REGION_MASK: a lattice's per-voxel changed region (dense, clipmap levels; shaders/common/region_mask.glsl)
         # FACE_MEAN: per-face opacity for shaders/common/voxel_faces.glsl face_blend (the dense grid)
         inject = {**defines, **({"REGION_MASK": 1} if region_mask else {}), **({"FACE_MEAN": 1} if face_mean else {})}
         self._inject = gpu.shaders.compute("voxel_inject_faces.comp", inject)

@@ -7,6 +7,11 @@ Measured why an atlas: with one sampler per level, the tracer's choice of level 
 llvmpipe fetch from every level it switches over -- 759 ms against 222 ms for the atlas (atrium, 320x180,
 64^3 x 6). Per-level REPEAT textures need no copy (the first version); the atlas costs a copy of what changed
 and (N+2)^3/N^3 of the radiance memory again.
+
+After objects moved, a level's changed voxels are boxes and a per-voxel region (plan.LevelBoxes.regions); the
+downsample then covers, besides the boxes, the parents of the finer level's changed region through the region
+mask (plan.coarser_region), and the atlas copy that region's bounding box (a copy of unchanged texels writes
+what is there). The GPU counts the voxels filtered (counters[7]).
 """
 
 from __future__ import annotations
@@ -17,45 +22,62 @@ from vbct.gl import Gpu
 from vbct.gpu_scene import set_uniforms
 from vbct.passes.base import Frame
 from vbct.structures.clipmap.geometry import LevelGeometry
-from vbct.structures.clipmap.plan import LevelBoxes, atlas_boxes, downsample_boxes
+from vbct.structures.clipmap.plan import LevelBoxes, atlas_boxes, coarser_region, downsample_boxes
 from vbct.structures.clipmap.storage import LevelStorage
 from vbct.structures.lattice import Box, box_volume
+from vbct.structures.region import Region, region_union
 
 
 class LevelFilter:
     def __init__(self, gpu: Gpu, geometry: LevelGeometry, storage: LevelStorage, structure: Any) -> None:
         self.gpu, self.geo, self.store, self.structure = gpu, geometry, storage, structure
-        defines = {"FACES": 1} if storage.faces else None
-        self.downsample = gpu.shaders.compute("clipmap_downsample.comp", defines)
-        self.atlas_program = gpu.shaders.compute("clipmap_atlas.comp", defines)
+        defines = {"FACES": 1} if storage.faces else {}
+        self.downsample = gpu.shaders.compute("clipmap_downsample.comp", {**defines, "REGION_MASK": 1})
+        self.atlas_program = gpu.shaders.compute("clipmap_atlas.comp", defines or None)
         self.filtered: list[int] = [0] * geometry.levels  # voxels filtered per level this frame (stats)
 
     def filter(self, frame: Frame) -> bool:
         injected: LevelBoxes = frame.read("voxel_radiance")
-        n, levels = self.geo.n, self.geo.levels
+        levels = self.geo.levels
         self.filtered = [0] * levels
         filtered: list[list[Box]] = [[] for _ in range(levels)]
+        regions: list[Region | None] = [None] * levels
         changed: list[Box] = list(injected.levels[0])
+        changed_region = injected.region(0)
         for k in range(1, levels):
             inner = self.geo.inner_box(k)
             fine, own = self.geo.origins[k - 1], self.geo.origins[k]
             assert inner is not None and fine is not None and own is not None
             todo = downsample_boxes(changed, list(injected.levels[k]), fine, own, inner)
-            if todo:
+            regions[k] = coarser_region(changed_region, fine, own, inner, todo)
+            if todo or regions[k] is not None:
                 self._bind_levels(k)
                 for b in todo:
-                    # The shader needs global indices only mod N (N a power of two: (2g + c) mod N depends on
-                    # g mod N alone); the int64 index itself may be past int32 far from the world origin.
-                    set_uniforms(self.downsample, u_box_min=b[0], u_box_max=b[1],
-                                 u_dst_origin=tuple(int(x) % n for x in own), u_n=n)
-                    self.downsample.run(*(-(-(hi - lo) // 4) for lo, hi in zip(b[0], b[1], strict=True)))
-                    self.filtered[k] += box_volume(b)
+                    self._downsample(k, b, None)
                     filtered[k].append(b)
+                if regions[k] is not None:
+                    self._downsample(k, regions[k].box, regions[k])  # type: ignore[union-attr]
                 self.gpu.ctx.memory_barrier()
+                self.store.counters_dirty[k] = True
             changed = list(injected.levels[k]) + todo
+            changed_region = region_union(injected.region(k), regions[k])
         frame.write("voxel_levels", LevelBoxes(tuple(tuple(injected.levels[k]) + tuple(filtered[k])
+                                                     for k in range(levels)),
+                                               tuple(region_union(injected.region(k), regions[k])
                                                      for k in range(levels))))
-        return any(filtered)
+        return any(filtered) or any(r is not None for r in regions)
+
+    def _downsample(self, k: int, box: Box, region: Region | None) -> None:
+        """Level k's voxels of ``box`` (only ``region``'s, when given) from level k-1 (bound: _bind_levels)."""
+        # The shader needs global indices only mod N (N a power of two: (2g + c) mod N depends on g mod N
+        # alone); the int64 index itself may be past int32 far from the world origin.
+        n = self.geo.n
+        self.store.counters[k].bind()
+        self.store.use_region(self.downsample, region)
+        set_uniforms(self.downsample, u_box_min=box[0], u_box_max=box[1],
+                     u_dst_origin=tuple(int(x) % n for x in self.geo.origins[k]), u_n=n)  # type: ignore[union-attr]
+        self.downsample.run(*(-(-(hi - lo) // 4) for lo, hi in zip(box[0], box[1], strict=True)))
+        self.filtered[k] += box_volume(box) if region is None else region.voxels
 
     def _bind_levels(self, k: int) -> None:
         """Level k-1 as the downsample's source and level k as its target (faces: both in the atlas)."""
@@ -72,7 +94,8 @@ class LevelFilter:
         changed: LevelBoxes = frame.read("voxel_levels")
         prog, n = self.atlas_program, self.geo.n
         ran = False
-        for k, boxes in enumerate(changed.levels):
+        for k in range(self.geo.levels):
+            boxes = changed.all_boxes(k)
             if not boxes:
                 continue
             faces = self.store.faces

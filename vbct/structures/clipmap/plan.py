@@ -4,7 +4,9 @@ re-filters, and the frame resources that carry them from pass to pass.
 ``incremental``: the slabs a camera move exposes, and each moving dynamic object's old and new box
 (everything in them is re-voxelized from scratch, so it is exact without subtraction); ``full`` (and the
 first frame): every level whole. Voxels that leave a level's inner region (level k-1 moved) hold
-downsampled values and are re-injected.
+downsampled values and are re-injected. When objects move, injection and the inner-region downsample also
+cover a per-voxel region of each level (``changed_region``: the objects' boxes and shadow volumes,
+vbct/structures/region.py), carried beside the boxes as ``LevelBoxes.regions``.
 """
 
 from __future__ import annotations
@@ -14,6 +16,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from vbct.passes.voxelize import Lattice
+from vbct.shadow_regions import ShadowInvalidation
 from vbct.structures.lattice import (
     Box,
     box_difference,
@@ -25,18 +28,29 @@ from vbct.structures.lattice import (
     whole,
     window,
 )
+from vbct.structures.region import Region, coarsen, invalidated_voxels
 
 LevelBoxList = tuple[tuple[Box, ...], ...]  # per level: lattice boxes
 
 
 @dataclass(frozen=True)
 class LevelBoxes:
-    """Per level, the lattice boxes a pass changed this frame (all empty: nothing changed)."""
+    """Per level, the lattice boxes a pass changed this frame and, beside them, a per-voxel region (``regions``:
+    None or empty for none; all empty: nothing changed)."""
 
     levels: LevelBoxList
+    regions: tuple[Region | None, ...] = ()
 
     def __bool__(self) -> bool:
-        return any(self.levels)
+        return any(self.levels) or any(r is not None for r in self.regions)
+
+    def region(self, k: int) -> Region | None:
+        return self.regions[k] if self.regions else None
+
+    def all_boxes(self, k: int) -> tuple[Box, ...]:
+        """Level k's boxes and its region's bounding box (what a box-wise consumer, the atlas copy, covers)."""
+        r = self.region(k)
+        return self.levels[k] + ((r.box,) if r is not None else ())
 
 
 @dataclass(frozen=True)
@@ -46,6 +60,12 @@ class ClipmapUpdate(LevelBoxes):
 
     reinject: LevelBoxList = ()
     skip: tuple[bool, ...] = ()
+    objects: LevelBoxList = ()  # the moving objects' boxes among ``levels`` (the rest: exposed slabs)
+
+    def unmasked(self, k: int) -> list[Box]:
+        """Level k's voxels injected whole after a move of the objects: the exposed slabs and inner exits."""
+        objects = self.objects[k] if self.objects else ()
+        return [b for b in self.levels[k] if b not in objects] + list(self.reinject[k])
 
 
 def exposed_boxes(old: np.ndarray | None, new: np.ndarray, n: int, full: bool) -> list[Box]:
@@ -55,13 +75,20 @@ def exposed_boxes(old: np.ndarray | None, new: np.ndarray, n: int, full: bool) -
     return [shift_box(b, new) for b in box_difference(window(new, n), window(old, n))]
 
 
+MERGE_SLACK = 1.05  # a moving object's two boxes are voxelized as one where that adds <= 5 % of voxels
+
+
 def object_boxes(lattice: Lattice, n: int, old: tuple[np.ndarray, np.ndarray],
                  new: tuple[np.ndarray, np.ndarray]) -> list[Box]:
-    """A moving object's old and new lattice boxes (one voxel margin), merged when their union is small."""
+    """A moving object's old and new lattice boxes (one voxel margin), merged into their bounding box when
+    that holds few voxels besides theirs (one draw of the scene instead of two; the voxels it adds are
+    re-voxelized, resolved and injected too, so it must stay small against the changed region)."""
     pair = [b for b in (lattice_box(lattice, *old, n), lattice_box(lattice, *new, n)) if box_volume(b)]
     if len(pair) == 2:
         union = box_union(pair[0], pair[1])
-        if box_volume(union) <= 2 * (box_volume(pair[0]) + box_volume(pair[1])):
+        inter = box_intersect(pair[0], pair[1])
+        both = box_volume(pair[0]) + box_volume(pair[1]) - (box_volume(inter) if inter else 0)
+        if box_volume(union) <= MERGE_SLACK * both:
             return [union]
     return pair
 
@@ -94,6 +121,27 @@ def downsample_boxes(changed: list[Box], own_injected: list[Box], fine: np.ndarr
     if sum(box_volume(b) for b in todo) >= box_volume(inner):
         todo = [inner]
     return todo
+
+
+def changed_region(lattice: Lattice, n: int, inv: ShadowInvalidation, objects: tuple[Box, ...],
+                   unmasked: list[Box], inner: Box | None) -> Region | None:
+    """Level voxels to re-inject after objects moved, besides the ``unmasked`` boxes: those in their boxes or
+    shadow volumes, per voxel (dilated by one), less the inner region (``inner``: the downsample of the finer
+    level overwrites it, from children that are up to date)."""
+    region = invalidated_voxels(lattice, n, inv, objects)
+    if region is None:
+        return None
+    return region.without(unmasked + ([inner] if inner is not None else []))
+
+
+def coarser_region(changed: Region | None, fine: np.ndarray, own: np.ndarray, inner: Box,
+                   boxes: list[Box]) -> Region | None:
+    """Level k's inner voxels with a child in level k-1's changed region, less the ``boxes`` filtered whole."""
+    if changed is None:
+        return None
+    offset = tuple(int(x) for x in fine // 2 - own)  # origins are even: fine voxel v's parent is v // 2 + this
+    parents = coarsen(changed, offset).within(inner)  # type: ignore[arg-type]
+    return None if parents is None else parents.without(boxes)
 
 
 def atlas_boxes(lo: tuple[int, int, int], hi: tuple[int, int, int], n: int, borders_only: bool = False) -> list[Box]:

@@ -7,7 +7,10 @@ the wrapped neighbours (vbct/structures/clipmap/filtering.py keeps it up to date
 Directional voxels (``faces``): the per-face sums (VoxelAccumulators directional) are injected straight into a
 face atlas, each level's six faces as (N+2)^3 blocks at (f % 3, f // 3, k) blocks (common/voxel_faces.glsl),
 interior texel 1 + (g mod N): the atlas is the storage (no per-level copies of six faces: 6 (N+2)^3 per
-level against the isotropic N^3 + (N+2)^3), and the filter pass only refreshes its wrap borders."""
+level against the isotropic N^3 + (N+2)^3), and the filter pass only refreshes its wrap borders.
+
+One r8ui region mask (vbct/structures/region.py) serves every level in turn: injection and the inner-region
+downsample of a level over its changed region (moving objects) upload it just before their dispatch."""
 
 from __future__ import annotations
 
@@ -23,7 +26,8 @@ from vbct.gl_limits import supported_3d_texture_size
 from vbct.gpu_scene import GpuScene
 from vbct.passes.voxel_faces import FACE_BLOCKS, FaceShading, face_block
 from vbct.passes.voxelize import Lattice, VoxelShading, scene_has_injected_emission
-from vbct.structures.lattice import Counters, VoxelAccumulators, read_volume, unscaled_radiance, unwrap
+from vbct.structures.lattice import Box, Counters, VoxelAccumulators, read_volume, unscaled_radiance, unwrap
+from vbct.structures.region import Region, RegionMask
 
 _uid = itertools.count()
 
@@ -55,9 +59,9 @@ class LevelStorage:
             acc = VoxelAccumulators(gpu, group, size, emission, prefix=p, directional=faces)
             self.accumulators.append(acc)
             if faces:
-                self.shading.append(FaceShading(gpu, scene, coverage, acc))
+                self.shading.append(FaceShading(gpu, scene, coverage, acc, region_mask=True))
             else:
-                self.shading.append(VoxelShading(gpu, scene, group, size, coverage, acc, prefix=p))
+                self.shading.append(VoxelShading(gpu, scene, group, size, coverage, acc, prefix=p, region_mask=True))
                 self.radiance.append(gpu.memory.texture3d(group, f"{p}radiance", size, 4, "f2"))
         # What the cone tracer samples: every level with wrap borders in one atlas texture (isotropic: copied from
         # the storage by clipmap_atlas.comp), so one sampler serves all levels.
@@ -65,17 +69,30 @@ class LevelStorage:
         self.sampler = gpu.memory.sampler(group, filter=(moderngl.LINEAR, moderngl.LINEAR), repeat_x=False,
                                           repeat_y=False, repeat_z=False)
         self.radiance_scale = self.shading[0].radiance_scale
+        self.region_mask = RegionMask(gpu, group, n, name=f"{prefix}region_mask")
+        self.counters_dirty = [True] * levels  # a level's counters hold this frame's work: reset them next frame
 
-    def inject(self, k: int, lattice: Lattice, counters: Counters, shadows: object, box: tuple,
-               bias_voxels: float) -> None:
-        """Radiance of level k's voxels in the lattice box: into its storage texture, or (faces) into the
-        interior of its six face blocks of the atlas."""
+    def use_region(self, program: object, region: Region | None) -> None:
+        """Bind the region mask for ``program``, uploaded with ``region`` (None: every voxel of the box)."""
+        if region is not None:
+            self.region_mask.upload(region)
+        self.region_mask.bind(program, region is not None)
+
+    def inject(self, k: int, lattice: Lattice, counters: Counters, shadows: object, box: Box,
+               bias_voxels: float, region: Region | None = None) -> None:
+        """Radiance of level k's voxels in the lattice box (only ``region``'s, when given; its box is ``box``):
+        into its storage texture, or (faces) into the interior of its six face blocks of the atlas."""
         shading = self.shading[k]
+
+        def prepare(prog: moderngl.ComputeShader) -> None:
+            self.use_region(prog, region)
+
         if isinstance(shading, FaceShading):
             shading.inject(lattice, counters, shadows, self.atlas, box[0], box[1], face_stride=self.block,
-                           out_offset=(1, 1, 1 + k * self.block), bias_voxels=bias_voxels)
+                           out_offset=(1, 1, 1 + k * self.block), bias_voxels=bias_voxels, prepare=prepare)
         else:
-            shading.inject(lattice, counters, shadows, self.radiance[k], box[0], box[1], bias_voxels=bias_voxels)
+            shading.inject(lattice, counters, shadows, self.radiance[k], box[0], box[1], bias_voxels=bias_voxels,
+                           prepare=prepare)
 
     # --- read-back for tests and tools (lattice order: voxel v of the level's window at index v) ----------
     def read_counters(self) -> np.ndarray:

@@ -89,8 +89,8 @@ class ClipmapStructure(VoxelStructure):
         up, f = self.updater, self.filters
         return [StructurePass(self, "voxelize", up.voxelize, writes=("voxel_sums",)),
                 StructurePass(self, "resolve", up.resolve, reads=("voxel_sums",), writes=("voxel_attributes",)),
-                StructurePass(self, "inject", up.inject, reads=("voxel_attributes", "shadow_maps", "shadows_changed"),
-                              writes=("voxel_radiance",)),
+                StructurePass(self, "inject", up.inject, reads=("voxel_attributes", "shadow_maps", "shadows_changed",
+                                                                   "shadow_invalidation"), writes=("voxel_radiance",)),
                 StructurePass(self, "filter", f.filter, reads=("voxel_radiance",), writes=("voxel_levels",)),
                 StructurePass(self, "borders", f.borders, reads=("voxel_levels",), writes=("voxels",))]
 

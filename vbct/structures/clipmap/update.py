@@ -1,6 +1,7 @@
 """Clipmap passes ``voxelize`` (clear + re-voxelize the planned boxes), ``resolve`` (sums -> attributes in
-those boxes) and ``inject`` (radiance in those boxes and where voxels left an inner region, or everywhere when
-the shadow maps changed). Geometry is cut to each box without hardware clipping (Voxelizer.run exact_clip):
+those boxes) and ``inject`` (radiance in those boxes and where voxels left an inner region; everywhere when a
+light changed; when objects moved, also the voxels of their old and new boxes and shadow volumes, tested per
+voxel: plan.changed_region). Geometry is cut to each box without hardware clipping (Voxelizer.run exact_clip):
 every voxel then gets exactly the fragments a whole-level voxelization gives it. A level whose window holds
 no geometry is skipped once it is known to be empty.
 """
@@ -15,9 +16,16 @@ from vbct.gpu_scene import GpuScene
 from vbct.passes.base import Frame
 from vbct.passes.voxelize import Voxelizer
 from vbct.structures.clipmap.geometry import LevelGeometry
-from vbct.structures.clipmap.plan import ClipmapUpdate, LevelBoxes, exposed_boxes, inner_exits, object_boxes
+from vbct.structures.clipmap.plan import (
+    ClipmapUpdate,
+    LevelBoxes,
+    changed_region,
+    exposed_boxes,
+    inner_exits,
+    object_boxes,
+)
 from vbct.structures.clipmap.storage import LevelStorage
-from vbct.structures.lattice import Box, check_accumulator_overflow, object_world_bounds, parts_bounds, whole
+from vbct.structures.lattice import Box, check_accumulator_overflow, disjoint, object_world_bounds, parts_bounds, whole
 
 Bounds = tuple[np.ndarray, np.ndarray]
 
@@ -38,7 +46,9 @@ class ClipmapUpdater:
         # State kept between frames.
         self.empty = [False] * levels  # level known to hold only empty voxels
         self.dynamic_state: dict[int, tuple[float, np.ndarray, np.ndarray]] = {}  # object -> (time, lo, hi)
-        self.counters_dirty = [True] * levels
+        # Moving objects re-inject (and re-filter) their region per voxel; False: whole levels, as a light
+        # change does (the oracle tests/test_clipmap_dynamic.py compares a moving camera's update with).
+        self.use_region = True
 
     # --- voxelize -----------------------------------------------------------------------------------
     def voxelize(self, frame: Frame) -> bool:
@@ -55,36 +65,40 @@ class ClipmapUpdater:
                np.max([self.static_box[1], *(b[1] for b in now.values())], axis=0))
         old = self.geo.move_to(frame.eye)
         boxes: list[tuple[Box, ...]] = []
+        moving: list[tuple[Box, ...]] = []  # per level, the moving objects' boxes
         skip: list[bool] = []
         ran = False
         for k in range(self.geo.levels):
             level = exposed_boxes(old[k], self.geo.origins[k], self.geo.n, full)  # type: ignore[arg-type]
+            mine: list[Box] = []
             for i in moved:  # old and new place of a moving object, re-voxelized with everything in it
                 _, plo, phi = self.dynamic_state[i]
-                level += object_boxes(self.geo.lattice(k), self.geo.n, (plo, phi), now[i])
+                mine += object_boxes(self.geo.lattice(k), self.geo.n, (plo, phi), now[i])
             has_geometry = _overlaps(*self.geo.world_bounds(k), geo)
             # A level with no geometry whose voxels are already all empty stays so: nothing to do.
             skip.append(not has_geometry and self.empty[k])
             if skip[k]:
-                level = []
+                level, mine = [], []
             self.empty[k] = not has_geometry  # after this frame's update the level holds exactly this
-            ran |= self._revoxelize(k, level, geo, time)
-            boxes.append(tuple(level))
-            self.counters_dirty[k] |= bool(level)
+            ran |= self._revoxelize(k, level + mine, geo, time)
+            boxes.append(tuple(level + mine))
+            moving.append(tuple(mine))
+            self.store.counters_dirty[k] |= bool(level + mine)
         for i in objects:
             self.dynamic_state[i] = (time, *now[i])
         reinject = tuple(() if k == 0 or full or skip[k] else
                          tuple(inner_exits(old[k - 1], self.geo.origins[k - 1], old[k],  # type: ignore[arg-type]
                                            self.geo.origins[k], self.geo.n))  # type: ignore[arg-type]
                          for k in range(self.geo.levels))
-        frame.write("voxel_sums", ClipmapUpdate(tuple(boxes), reinject, tuple(skip)))
+        frame.write("voxel_sums", ClipmapUpdate(tuple(boxes), reinject=reinject, skip=tuple(skip),
+                                                objects=tuple(moving)))
         return ran
 
     def _reset_counters(self) -> None:
         for k in range(self.geo.levels):
-            if self.counters_dirty[k]:
+            if self.store.counters_dirty[k]:
                 self.store.counters[k].reset()
-                self.counters_dirty[k] = False
+                self.store.counters_dirty[k] = False
 
     def _revoxelize(self, k: int, boxes: list[Box], geo: Bounds, time: float) -> bool:
         """Clear each box's sums and voxelize the geometry in it (boxes outside the geometry stay clear)."""
@@ -102,7 +116,7 @@ class ClipmapUpdater:
     def resolve(self, frame: Frame) -> bool:
         update: ClipmapUpdate = frame.read("voxel_sums")
         for k, boxes in enumerate(update.levels):
-            for box in boxes:
+            for box in disjoint(boxes):  # an object's old and new box, a slab, may overlap: each voxel once
                 self.store.shading[k].resolve(self.geo.lattice(k), self.store.counters[k], box[0], box[1])
         if update:
             for k, boxes in enumerate(update.levels):
@@ -113,16 +127,31 @@ class ClipmapUpdater:
         return bool(update)
 
     def inject(self, frame: Frame) -> bool:
+        """Radiance where voxels changed: the re-voxelized boxes and inner exits; every voxel when a light
+        changed (or the first frame); after objects moved, the slabs and exits whole and, per level, the
+        voxels of the objects' boxes and shadow volumes (plan.changed_region) through the region mask."""
         update: ClipmapUpdate = frame.read("voxel_attributes")
+        n, levels = self.geo.n, self.geo.levels
+        todo = [list(boxes) + list(extra) for boxes, extra in zip(update.levels, update.reinject, strict=True)]
+        regions: list[Any] = [None] * levels
         if frame.read("shadows_changed"):
-            todo = [[] if skip else [whole(self.geo.n)] for skip in update.skip]
-        else:
-            todo = [list(boxes) + list(extra) for boxes, extra in zip(update.levels, update.reinject, strict=True)]
+            inv = frame.read("shadow_invalidation")
+            if inv.everything or not self.use_region:
+                todo = [[] if skip else [whole(n)] for skip in update.skip]
+            else:
+                todo = [[] if skip else update.unmasked(k) for k, skip in enumerate(update.skip)]
+                regions = [None if skip or whole(n) in todo[k] else
+                           changed_region(self.geo.lattice(k), n, inv, update.objects[k], todo[k],
+                                          self.geo.inner_box(k)) for k, skip in enumerate(update.skip)]
         shadows: Any = frame.read("shadow_maps")
-        for k in range(self.geo.levels):
+        for k in range(levels):
+            lattice = self.geo.lattice(k)
             for box in todo[k]:
-                self.store.inject(k, self.geo.lattice(k), self.store.counters[k], shadows, box, self.bias_voxels)
-                self.counters_dirty[k] = True
-        injected = LevelBoxes(tuple(tuple(boxes) for boxes in todo))
+                self.store.inject(k, lattice, self.store.counters[k], shadows, box, self.bias_voxels)
+            if regions[k] is not None:
+                self.store.inject(k, lattice, self.store.counters[k], shadows, regions[k].box, self.bias_voxels,
+                                  regions[k])
+            self.store.counters_dirty[k] |= bool(todo[k]) or regions[k] is not None
+        injected = LevelBoxes(tuple(tuple(boxes) for boxes in todo), tuple(regions))
         frame.write("voxel_radiance", injected)
         return bool(injected)
