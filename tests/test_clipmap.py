@@ -129,7 +129,7 @@ def test_dynamic_object_boxes_equal_full_rebuild(world) -> None:
         a = ClipmapStructure(gpu, gscene, _settings())
         structure_step(a, shadow, scene.camera, time=0.0)
         ran = structure_step(a, shadow, scene.camera, time=0.7)
-        assert ran["voxelize"] and ran["inject"]  # the mover also changed the shadows: everything re-injected
+        assert ran["voxelize"] and ran["inject"]  # the mover's boxes and shadow volumes re-injected
         resolved = int(a.read_counters()[:, 4].sum())
         assert 0 < resolved < LEVELS * N ** 3 // 4  # only the boxes
         b = ClipmapStructure(gpu, gscene, _settings(clipmap_update="full"))

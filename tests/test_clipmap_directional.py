@@ -137,10 +137,10 @@ def test_incremental_equals_full_rebuild(world, move) -> None:
 
 
 def test_dynamic_object_boxes_equal_full_rebuild() -> None:
-    """A moving object re-voxelized in its old and new boxes, still camera (same origins): the faces equal a full
-    rebuild's. Levels 0 and 1 are bit-exact; level 2 (voxels ~1 m, the box 2 x 4 x 5 voxels at the window's
-    edge) misses a few fragments' face sums in voxels on the box's faces: measured 5 of 32^3 voxels (0.015 %),
-    not explained yet (isotropic sums are exact there). Bound: bit-exact on all but 0.1 % of the voxels."""
+    """A moving object re-voxelized in its old and new boxes, still camera (same origins): the sums and faces
+    equal a full rebuild's bit for bit on every level. (Level 2 once missed a few fragments in voxels on the
+    box's faces, 5 of 32^3: llvmpipe clipped against the voxelizer's clip distances with clipping disabled,
+    cutting conservatively grown triangles at the box; shaders/voxelize.geom u_hardware_clip.)"""
     gpu = Gpu.create()
     try:
         scene = load_scene("atrium")
@@ -153,8 +153,10 @@ def test_dynamic_object_boxes_equal_full_rebuild() -> None:
         b = ClipmapStructure(gpu, gscene, _settings(clipmap_update="full"))
         structure_step(b, frames, scene.camera, time=0.7)
         for k in range(LEVELS):
+            for ch in range(a.accumulators[k].channels):
+                assert np.array_equal(a.read_accumulator(k, ch), b.read_accumulator(k, ch)), (k, ch)
             differs = np.any(a.read_faces(k, raw=True) != b.read_faces(k, raw=True), axis=(0, -1))
-            assert differs.mean() <= (0.0 if k < 2 else 1e-3), (k, int(differs.sum()))
+            assert not differs.any(), (k, int(differs.sum()))
         gscene.release()
     finally:
         gpu.release()

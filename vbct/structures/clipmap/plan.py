@@ -75,14 +75,16 @@ def exposed_boxes(old: np.ndarray | None, new: np.ndarray, n: int, full: bool) -
     return [shift_box(b, new) for b in box_difference(window(new, n), window(old, n))]
 
 
-MERGE_SLACK = 1.05  # a moving object's two boxes are voxelized as one where that adds <= 5 % of voxels
+# A moving object's two boxes are voxelized as one (one draw of the scene instead of two) where that adds at
+# most 10 % to their voxels: the work then stays within 1.1x of the changed region, which holds both boxes.
+MERGE_SLACK = 1.1
 
 
 def object_boxes(lattice: Lattice, n: int, old: tuple[np.ndarray, np.ndarray],
                  new: tuple[np.ndarray, np.ndarray]) -> list[Box]:
     """A moving object's old and new lattice boxes (one voxel margin), merged into their bounding box when
-    that holds few voxels besides theirs (one draw of the scene instead of two; the voxels it adds are
-    re-voxelized, resolved and injected too, so it must stay small against the changed region)."""
+    that holds few voxels besides theirs (MERGE_SLACK; the voxels it adds are re-voxelized, resolved and
+    injected too)."""
     pair = [b for b in (lattice_box(lattice, *old, n), lattice_box(lattice, *new, n)) if box_volume(b)]
     if len(pair) == 2:
         union = box_union(pair[0], pair[1])
