@@ -11,7 +11,8 @@ grids. One module per job:
 * structure.py -- the structure: passes, sampler binding (shaders/structures/clipmap.glsl), statistics.
 
 Update modes: ``full`` redoes every level every frame (the thesis); ``incremental`` re-voxelizes the slabs a
-camera move exposes and each moving dynamic object's old and new box.
+camera move exposes and each moving dynamic object's old and new box, and re-injects those boxes' shadow
+volumes per voxel (plan.changed_region, vbct/structures/region.py).
 """
 
 from vbct.structures.clipmap.geometry import default_coarsest_extent
