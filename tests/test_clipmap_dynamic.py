@@ -235,7 +235,8 @@ def test_moving_camera_and_object(world, model: str) -> None:
     other voxel keeps, bit for bit, what it held before the move. Those kept voxels differ from the reference
     only by the float32 rounding of their light lookups, which are relative to the moved window's origin (a
     move of the camera alone has always kept them, tests/test_clipmap.py): bound one fp16 step (2^-10) of the
-    level's largest value."""
+    level's largest value. A fresh rebuild at the new pose differs where rasterization is not translation
+    invariant, within the camera-only tests' 1 % of the voxels."""
     gpu, scene, _, frames = world
     cam0 = moved_camera(scene.camera, (0.05, 0.05, 0.05))
     cam1 = moved_camera(cam0, np.array([9.0, -5.0, 8.5]) * (scene_extent(scene) / N))  # level 2 moves too
@@ -267,6 +268,17 @@ def test_moving_camera_and_object(world, model: str) -> None:
         diff = np.abs(g.astype(np.float64) - w).max() / max(float(np.abs(w).max()), 1e-30)
         print(f"level {k}: kept voxels within {diff:.2e} of the largest value of the reference")
         assert diff <= 2.0**-10, k
+    # And a fresh full rebuild at the new pose: equal but where the rasterizer's fixed-point vertex snapping is
+    # not translation invariant for the kept voxels (a conservative fragment flips): the 1 % of the camera-only
+    # tests (tests/test_clipmap_directional.py, tests/test_clipmap.py).
+    b = make(world, model, clipmap_update="full")
+    structure_step(b, frames, cam1, T1)
+    fresh = snapshot(b)
+    for k in range(LEVELS):
+        differs = np.any(got[f"stored{k}"] != fresh[f"stored{k}"], axis=-1)
+        differs = differs.any(axis=0) if a.faces else differs
+        print(f"level {k}: {differs.mean():.2%} of the voxels differ from a fresh rebuild")
+        assert differs.mean() <= 0.01, (k, float(differs.mean()))
 
 
 def _whole_level_reference(scene, model: str, cam0, cam1) -> dict[str, np.ndarray]:

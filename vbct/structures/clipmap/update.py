@@ -71,8 +71,8 @@ class ClipmapUpdater:
         for k in range(self.geo.levels):
             level = exposed_boxes(old[k], self.geo.origins[k], self.geo.n, full)  # type: ignore[arg-type]
             mine: list[Box] = []
-            for i in moved:  # old and new place of a moving object, re-voxelized with everything in it
-                _, plo, phi = self.dynamic_state[i]
+            for i in moved if whole(self.geo.n) not in level else ():  # (a whole level holds the boxes)
+                _, plo, phi = self.dynamic_state[i]  # old and new place, re-voxelized with everything in them
                 mine += object_boxes(self.geo.lattice(k), self.geo.n, (plo, phi), now[i])
             has_geometry = _overlaps(*self.geo.world_bounds(k), geo)
             # A level with no geometry whose voxels are already all empty stays so: nothing to do.
