@@ -16,10 +16,14 @@ flat in int v_material[];
 uniform vec3 u_clip_min;   // sub-box in lattice coordinates (voxel units)
 uniform vec3 u_clip_max;
 uniform float u_raster_size;  // viewport edge in pixels (max lattice dimension)
-// 0 (Voxelizer.run exact_clip): no clipping at all. llvmpipe clips against the distances a shader writes
-// even with GL_CLIP_DISTANCEi disabled, which cut the conservative growth of triangles crossing a box face
-// and lost fragments of the box's boundary voxels (clipmap boxes differed from a whole-level voxelization).
-uniform int u_hardware_clip;
+// The hardware clip box is the sub-box grown by this many voxels: 0, or for Voxelizer.run exact_clip
+// EXACT_CLIP_MARGIN (4), far enough that clipping changes no fragment of a voxel in the box or in the ring
+// of voxels beside it that store faces in it (a clipped pixel lies within about a voxel of the clip plane,
+// its voxels within two), while big triangles crossing a small box still rasterize only around it.
+// (Clipping exactly at an exact box -- llvmpipe clips against the written distances even with
+// GL_CLIP_DISTANCEi disabled -- cut the conservative growth of triangles crossing a box face and lost
+// fragments of the box's boundary voxels: clipmap boxes differed from a whole-level voxelization.)
+uniform float u_clip_margin;
 
 out vec3 g_lattice;      // lattice coordinates (voxel units)
 out vec3 g_normal;
@@ -104,8 +108,8 @@ void main() {
 #endif
         gl_Position = vec4(q.xy / u_raster_size * 2.0 - 1.0, 0.0, 1.0);
         for (int c = 0; c < 3; ++c) {
-            gl_ClipDistance[c] = u_hardware_clip != 0 ? lat[c] - u_clip_min[c] : 1.0;
-            gl_ClipDistance[c + 3] = u_hardware_clip != 0 ? u_clip_max[c] - lat[c] : 1.0;
+            gl_ClipDistance[c] = lat[c] - (u_clip_min[c] - u_clip_margin);
+            gl_ClipDistance[c + 3] = (u_clip_max[c] + u_clip_margin) - lat[c];
         }
         g_lattice = lat;
         g_normal = v_normal[idx[i]];

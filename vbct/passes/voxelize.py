@@ -42,6 +42,7 @@ from vbct.transforms import world_to_lattice
 
 COVERAGES = ("binary", "msaa", "conservative")
 OUTPUTS = ("accumulate", "count", "append")
+EXACT_CLIP_MARGIN = 4.0  # voxels between an exact_clip box and its hardware clip (shaders/voxelize.geom)
 MAX_APPEND_LATTICE = 1024  # 10 bits per axis in the packed fragment position
 # Image units of voxel_resolve.comp / voxel_inject.comp (the accumulators take 0 and 1): all below GL's 8.
 IMAGE_UNIT_ALBEDO, IMAGE_UNIT_NORMAL, IMAGE_UNIT_EMISSION, IMAGE_UNIT_RADIANCE = 2, 3, 4, 5
@@ -166,11 +167,13 @@ class Voxelizer:
             only_dynamic: int | None = None, subtract: bool = False, exact_clip: bool = False) -> None:
         """Voxelize into ``output``. ``clip_min/max`` is a sub-box in lattice voxels (default: the lattice).
 
-        ``exact_clip``: no hardware clipping; triangles wholly outside the box (2-voxel margin) are culled in
-        the geometry stage and the fragment stage keeps only voxels inside the box, so every voxel in the box
-        receives exactly the fragments a whole-lattice voxelization gives it. (Clipping a triangle at a box
-        face that crosses its dominant axis moves the MSAA centroid and splits the coverage weight between
-        the voxels on both sides; the clipmap re-voxelizes slabs beside old data and needs the exact form.)"""
+        ``exact_clip``: hardware clipping only EXACT_CLIP_MARGIN voxels outside the box, where it changes no
+        fragment of the box; triangles wholly outside the box (2-voxel margin) are culled in the geometry
+        stage and the fragment stage keeps only voxels inside the box, so every voxel in the box receives
+        exactly the fragments a whole-lattice voxelization gives it (shaders/voxelize.geom). (Clipping a
+        triangle at a box face that crosses its dominant axis moves the MSAA centroid and splits the coverage
+        weight between the voxels on both sides; the clipmap re-voxelizes slabs beside old data and needs the
+        exact form.)"""
         if output == "append" and max(lattice.dims) > MAX_APPEND_LATTICE:
             raise VbctError(f"fragment lists pack 10 bits per axis: lattices up to {MAX_APPEND_LATTICE}^3, "
                             f"asked for {max(lattice.dims)}")
@@ -199,9 +202,9 @@ class Voxelizer:
         set_uniforms(prog, **lattice.uniforms(relative_to=lattice.origin), **self.scene.material_uniforms(),
                      u_clip_min=box_lo, u_clip_max=box_hi,
                      u_raster_size=float(raster), u_emission_scale=tuple(self.emission_scale),
-                     u_subtract=int(subtract), u_capacity=int(capacity), u_hardware_clip=int(not exact_clip),
-                     **acc_uniforms)
-        clip_planes = 0 if exact_clip else 6
+                     u_subtract=int(subtract), u_capacity=int(capacity),
+                     u_clip_margin=EXACT_CLIP_MARGIN if exact_clip else 0.0, **acc_uniforms)
+        clip_planes = 6
         for i in range(clip_planes):
             ctx.enable_direct(0x3000 + i)  # GL_CLIP_DISTANCE0..5: the sub-box clip
         try:
