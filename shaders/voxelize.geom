@@ -17,9 +17,12 @@ uniform vec3 u_clip_min;   // sub-box in lattice coordinates (voxel units)
 uniform vec3 u_clip_max;
 uniform float u_raster_size;  // viewport edge in pixels (max lattice dimension)
 // The hardware clip box is the sub-box grown by this many voxels: 0, or for Voxelizer.run exact_clip
-// EXACT_CLIP_MARGIN (4), far enough that clipping changes no fragment of a voxel in the box or in the ring
-// of voxels beside it that store faces in it (a clipped pixel lies within about a voxel of the clip plane,
-// its voxels within two), while big triangles crossing a small box still rasterize only around it.
+// EXACT_CLIP_MARGIN (3), far enough that clipping changes no fragment of a voxel in the box or in the ring
+// of voxels beside it that store faces in it, while big triangles crossing a small box still rasterize only
+// around it. A pixel clipping removes or changes has its centre behind the clip plane c (conservative: the
+// grown polygon must cover it) or straddles it (MSAA: its centroid moves, about a voxel); its voxels reach
+// at most c + 1 (the conservative column's half-extent dz <= 1 on the dominant axis), so c = box - 3 keeps
+// them out of the ring at box - 1.
 // (Clipping exactly at an exact box -- llvmpipe clips against the written distances even with
 // GL_CLIP_DISTANCEi disabled -- cut the conservative growth of triangles crossing a box face and lost
 // fragments of the box's boundary voxels: clipmap boxes differed from a whole-level voxelization.)

@@ -42,7 +42,7 @@ from vbct.transforms import world_to_lattice
 
 COVERAGES = ("binary", "msaa", "conservative")
 OUTPUTS = ("accumulate", "count", "append")
-EXACT_CLIP_MARGIN = 4.0  # voxels between an exact_clip box and its hardware clip (shaders/voxelize.geom)
+EXACT_CLIP_MARGIN = 3.0  # voxels between an exact_clip box and its hardware clip (shaders/voxelize.geom)
 MAX_APPEND_LATTICE = 1024  # 10 bits per axis in the packed fragment position
 # Image units of voxel_resolve.comp / voxel_inject.comp (the accumulators take 0 and 1): all below GL's 8.
 IMAGE_UNIT_ALBEDO, IMAGE_UNIT_NORMAL, IMAGE_UNIT_EMISSION, IMAGE_UNIT_RADIANCE = 2, 3, 4, 5
