@@ -371,8 +371,7 @@ def _variants() -> Iterator[Variant]:
         yield _v(("voxel_inject_faces.comp",), ACC_CHANNELS=channels, ACC_DIRECTIONAL=1)
         # the dense grid's changed-region mask (vbct/structures/region.py): one more image, unit 6
         yield _v(("voxel_inject_faces.comp",), ACC_CHANNELS=channels, ACC_DIRECTIONAL=1, REGION_MASK=1, FACE_MEAN=1)
-        # the clipmap levels' region mask (their faces without the dense grid's FACE_MEAN)
-        yield _v(("voxel_inject_faces.comp",), ACC_CHANNELS=channels, ACC_DIRECTIONAL=1, REGION_MASK=1)
+        yield _v(("voxel_inject_faces.comp",), ACC_CHANNELS=channels, ACC_DIRECTIONAL=1, REGION_MASK=1)  # clipmap
     yield _v(("dense_mipmap.comp",), FACES=1)
     yield _v(("voxel_inject.comp",))
     yield _v(("voxel_inject.comp",), HAS_EMISSION=1)
@@ -382,8 +381,7 @@ def _variants() -> Iterator[Variant]:
     yield _v(("dense_mipmap.comp",), ANISOTROPIC=1)
     for faces in ({}, {"FACES": 1}):  # isotropic and directional clipmap levels
         yield _v(("clipmap_atlas.comp",), **faces)
-        # the changed-region mask (vbct/structures/region.py): image unit 6, counters at SSBO binding 1
-        yield _v(("clipmap_downsample.comp",), **faces, REGION_MASK=1)
+        yield _v(("clipmap_downsample.comp",), **faces, REGION_MASK=1)  # region mask: image 6, counters SSBO 1
     for name in ("svo_flag.comp", "svo_parent.comp", "svo_neighbours.comp", "svo_inject.comp",
                  "svo_mipmap_insert.comp", "svo_brick.comp", "svo_leaf_values.comp"):
         yield _v((name,))
