@@ -16,6 +16,17 @@ flat in int v_material[];
 uniform vec3 u_clip_min;   // sub-box in lattice coordinates (voxel units)
 uniform vec3 u_clip_max;
 uniform float u_raster_size;  // viewport edge in pixels (max lattice dimension)
+// The hardware clip box is the sub-box grown by this many voxels: 0, or for Voxelizer.run exact_clip
+// EXACT_CLIP_MARGIN (3), far enough that clipping changes no fragment of a voxel in the box or in the ring
+// of voxels beside it that store faces in it, while big triangles crossing a small box still rasterize only
+// around it. A pixel clipping removes or changes has its centre behind the clip plane c (conservative: the
+// grown polygon must cover it) or straddles it (MSAA: its centroid moves, about a voxel); its voxels reach
+// at most c + 1 (the conservative column's half-extent dz <= 1 on the dominant axis), so c = box - 3 keeps
+// them out of the ring at box - 1.
+// (Clipping exactly at an exact box -- llvmpipe clips against the written distances even with
+// GL_CLIP_DISTANCEi disabled -- cut the conservative growth of triangles crossing a box face and lost
+// fragments of the box's boundary voxels: clipmap boxes differed from a whole-level voxelization.)
+uniform float u_clip_margin;
 
 out vec3 g_lattice;      // lattice coordinates (voxel units)
 out vec3 g_normal;
@@ -100,8 +111,8 @@ void main() {
 #endif
         gl_Position = vec4(q.xy / u_raster_size * 2.0 - 1.0, 0.0, 1.0);
         for (int c = 0; c < 3; ++c) {
-            gl_ClipDistance[c] = lat[c] - u_clip_min[c];
-            gl_ClipDistance[c + 3] = u_clip_max[c] - lat[c];
+            gl_ClipDistance[c] = lat[c] - (u_clip_min[c] - u_clip_margin);
+            gl_ClipDistance[c + 3] = (u_clip_max[c] + u_clip_margin) - lat[c];
         }
         g_lattice = lat;
         g_normal = v_normal[idx[i]];

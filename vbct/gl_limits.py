@@ -370,8 +370,9 @@ def _variants() -> Iterator[Variant]:
     for channels in (17, 20):
         yield _v(("voxel_resolve.comp",), ACC_CHANNELS=channels, ACC_DIRECTIONAL=1)
         yield _v(("voxel_inject_faces.comp",), ACC_CHANNELS=channels, ACC_DIRECTIONAL=1)
-        # the dense grid's changed-region mask (vbct/structures/dense_region.py): one more image, unit 6
-        for mean in ({}, {"FACE_MEAN": 1}):  # --face-model blend | mean
+        # the changed-region mask (vbct/structures/region.py): one more image, unit 6; the dense grid's
+        # --face-model blend | mean, the clipmap's faces (no FACE_MEAN)
+        for mean in ({}, {"FACE_MEAN": 1}):
             yield _v(("voxel_inject_faces.comp",), ACC_CHANNELS=channels, ACC_DIRECTIONAL=1, REGION_MASK=1, **mean)
     yield _v(("dense_mipmap.comp",), FACES=1)
     yield _v(("voxel_inject.comp",))
@@ -382,7 +383,7 @@ def _variants() -> Iterator[Variant]:
     yield _v(("dense_mipmap.comp",), ANISOTROPIC=1)
     for faces in ({}, {"FACES": 1}):  # isotropic and directional clipmap levels
         yield _v(("clipmap_atlas.comp",), **faces)
-        yield _v(("clipmap_downsample.comp",), **faces)
+        yield _v(("clipmap_downsample.comp",), **faces, REGION_MASK=1)  # region mask: image 6, counters SSBO 1
     for name in ("svo_flag.comp", "svo_parent.comp", "svo_neighbours.comp", "svo_inject.comp",
                  "svo_mipmap_insert.comp", "svo_brick.comp", "svo_leaf_values.comp"):
         yield _v((name,))
