@@ -340,6 +340,17 @@ def _mover_variants(scene: str) -> Iterator[Variant]:
         yield _v(("voxel_replay.comp",), ACC_CHANNELS=channels, **model)
 
 
+def _face_shading_variants() -> Iterator[Variant]:
+    """Directional voxels' resolve and per-face injection (vbct/passes/voxel_faces.py)."""
+    for channels in (17, 20):
+        yield _v(("voxel_resolve.comp",), ACC_CHANNELS=channels, ACC_DIRECTIONAL=1)
+        yield _v(("voxel_inject_faces.comp",), ACC_CHANNELS=channels, ACC_DIRECTIONAL=1)
+        # the changed-region mask (vbct/structures/region.py): one more image, unit 6; the dense grid's
+        # --face-model blend | mean, the clipmap's faces (no FACE_MEAN)
+        for mean in ({}, {"FACE_MEAN": 1}):
+            yield _v(("voxel_inject_faces.comp",), ACC_CHANNELS=channels, ACC_DIRECTIONAL=1, REGION_MASK=1, **mean)
+
+
 def _variants() -> Iterator[Variant]:
     fullscreen = "common/fullscreen.vert"
     scene = "common/scene.vert"
@@ -367,13 +378,7 @@ def _variants() -> Iterator[Variant]:
     yield from _mover_variants(scene)
     for channels in (8, 11):
         yield _v(("voxel_resolve.comp",), ACC_CHANNELS=channels)
-    for channels in (17, 20):
-        yield _v(("voxel_resolve.comp",), ACC_CHANNELS=channels, ACC_DIRECTIONAL=1)
-        yield _v(("voxel_inject_faces.comp",), ACC_CHANNELS=channels, ACC_DIRECTIONAL=1)
-        # the changed-region mask (vbct/structures/region.py): one more image, unit 6; the dense grid's
-        # --face-model blend | mean, the clipmap's faces (no FACE_MEAN)
-        for mean in ({}, {"FACE_MEAN": 1}):
-            yield _v(("voxel_inject_faces.comp",), ACC_CHANNELS=channels, ACC_DIRECTIONAL=1, REGION_MASK=1, **mean)
+    yield from _face_shading_variants()
     yield _v(("dense_mipmap.comp",), FACES=1)
     yield _v(("voxel_inject.comp",))
     yield _v(("voxel_inject.comp",), HAS_EMISSION=1)
