@@ -28,7 +28,7 @@ import numpy as np
 
 from vbct.gpu_scene import set_uniforms
 from vbct.passes.shadow_draw import DepthDrawer
-from vbct.passes.sun_inject import MOVING_MARGIN
+from vbct.passes.sun_inject import lattice_bounds, lattice_key, leaves_box, moving_margin
 from vbct.scene.sky import sky_uniforms
 from vbct.shadow_fit import SunFit, fit_lattice, inject_map_size
 from vbct.transforms import relative_to
@@ -73,7 +73,7 @@ class SkyInjectionMaps:
 
     def _allocate(self, key: tuple[float, tuple[int, int, int]], lattice: Any) -> SkyMaps:
         old = self.maps.get(key)
-        margin = max(lattice.dims) // MOVING_MARGIN if lattice.storage_dims is not None else 0
+        margin = moving_margin(lattice)
         if old is not None:
             tex, fbo, tile = old.texture, old.fbo, old.tile
         else:
@@ -85,9 +85,7 @@ class SkyInjectionMaps:
             tex.compare_func = ""  # raw depths: the shader compares (shaders/common/sky_inject.glsl says why)
             tex.filter = (moderngl.NEAREST, moderngl.NEAREST)
             fbo = self.gpu.memory.track("shadow", self.gpu.ctx.framebuffer(depth_attachment=tex), f"{name}_fbo")
-        pad = margin * lattice.voxel_size
-        lo = np.asarray(lattice.origin, np.float64) - pad
-        hi = np.asarray(lattice.origin, np.float64) + np.asarray(lattice.dims, np.float64) * lattice.voxel_size + pad
+        lo, hi = lattice_bounds(lattice, margin)
         fits = [fit_lattice(d, lo, hi, tile, self.lo, self.hi) for d in self.dirs]
         maps = SkyMaps(tex, fbo, tile, fits, (lo, hi))
         self._draw(maps)
@@ -108,11 +106,9 @@ class SkyInjectionMaps:
         self.draws += 1
 
     def current(self, lattice: Any) -> SkyMaps:
-        key = (float(lattice.voxel_size), tuple(int(d) for d in lattice.dims))
+        key = lattice_key(lattice)
         m = self.maps.get(key)
-        lo = np.asarray(lattice.origin, np.float64)
-        hi = lo + np.asarray(lattice.dims, np.float64) * lattice.voxel_size
-        if m is None or np.any(lo < m.box[0]) or np.any(hi > m.box[1]):
+        if m is None or leaves_box(lattice, m.box):
             with self.gpu.memory.scope(self.namespace):
                 m = self._allocate(key, lattice)
             self.maps[key] = m

@@ -38,6 +38,31 @@ log = logging.getLogger("vbct")
 MOVING_MARGIN = 8  # a moving lattice is fitted with N / MOVING_MARGIN voxels of margin per side
 
 
+def lattice_key(lattice: Any) -> tuple[float, tuple[int, int, int]]:
+    """What an injection map is kept per: a lattice's voxel size and dimensions (a clipmap level keeps its map
+    while it moves)."""
+    return float(lattice.voxel_size), (int(lattice.dims[0]), int(lattice.dims[1]), int(lattice.dims[2]))
+
+
+def moving_margin(lattice: Any) -> int:
+    """Voxels of margin per side a map of ``lattice`` is fitted with: N / MOVING_MARGIN for a toroidal window
+    (a clipmap level, which moves), 0 for a fixed lattice."""
+    return max(lattice.dims) // MOVING_MARGIN if lattice.storage_dims is not None else 0
+
+
+def lattice_bounds(lattice: Any, margin: int = 0) -> tuple[np.ndarray, np.ndarray]:
+    """The lattice's world box, grown by ``margin`` voxels per side (float64)."""
+    pad = margin * lattice.voxel_size
+    lo = np.asarray(lattice.origin, np.float64)
+    return lo - pad, lo + np.asarray(lattice.dims, np.float64) * lattice.voxel_size + pad
+
+
+def leaves_box(lattice: Any, box: tuple[np.ndarray, np.ndarray]) -> bool:
+    """Whether ``lattice`` reaches outside ``box`` (its map must be refitted)."""
+    lo, hi = lattice_bounds(lattice)
+    return bool(np.any(lo < box[0]) or np.any(hi > box[1]))
+
+
 @dataclass
 class InjectionMap:
     cache: CachedDepth  # static layer + working layer (``texture``, sampled)
@@ -92,7 +117,7 @@ class InjectionMaps:
         name = f"inject_sun_{list(self.maps).index(key) if old is not None else len(self.maps)}"
         # A toroidal window (a clipmap level) moves: fit it with a margin, from the first fit on, so the map's
         # texel size (and grid, snapped through the scene's centre) never depends on where it was before.
-        margin = max(lattice.dims) // MOVING_MARGIN if lattice.storage_dims is not None else 0
+        margin = moving_margin(lattice)
         if old is not None:
             cache, size = old.cache, old.fit.size
         else:
@@ -106,19 +131,15 @@ class InjectionMaps:
             cache = CachedDepth(self.gpu.memory, "shadow", name, (size, size))
             cache.texture.compare_func = "<="  # sampler2DShadow: hardware 2x2 PCF under the 3x3 taps
             cache.texture.filter = (moderngl.LINEAR, moderngl.LINEAR)
-        pad = margin * lattice.voxel_size
-        lo = np.asarray(lattice.origin, np.float64) - pad
-        hi = np.asarray(lattice.origin, np.float64) + np.asarray(lattice.dims, np.float64) * lattice.voxel_size + pad
+        lo, hi = lattice_bounds(lattice, margin)
         fit = fit_lattice(np.asarray(self.scene.scene.sun.direction), lo, hi, size, self.lo, self.hi)
         return InjectionMap(cache, fit, (lo, hi), margin, -1, float(lattice.voxel_size / fit.texel_world))
 
     def current(self, lattice: Any) -> InjectionMap:
         """The map for ``lattice`` (a vbct.passes.voxelize.Lattice), refitted and redrawn as needed."""
-        key = (float(lattice.voxel_size), tuple(int(d) for d in lattice.dims))
+        key = lattice_key(lattice)
         m = self.maps.get(key)
-        lo = np.asarray(lattice.origin, np.float64)
-        hi = lo + np.asarray(lattice.dims, np.float64) * lattice.voxel_size
-        if m is None or np.any(lo < m.box[0]) or np.any(hi > m.box[1]):
+        if m is None or leaves_box(lattice, m.box):
             with self.gpu.memory.scope(self.namespace):
                 m = self._allocate(key, lattice)
             self.maps[key] = m
