@@ -20,7 +20,7 @@ import dataclasses
 import numpy as np
 import pytest
 from drive import StructureFrames, exposed_voxels, moved_camera, structure_step
-from scipy.ndimage import binary_dilation
+from voxel_tools import expected_region
 
 from vbct.gl import Gpu
 from vbct.gpu_scene import GpuScene
@@ -79,17 +79,7 @@ def make(world, model: str, **kw) -> ClipmapStructure:
 def reference_regions(c: ClipmapStructure, inv) -> list[np.ndarray]:
     """Per level, (old box ∪ new box ∪ their shadow volumes) dilated by one voxel, [x, y, z] bool."""
     assert not inv.everything and inv.boxes
-    out = []
-    for k in range(LEVELS):
-        lat = c.lattice(k)
-        axes = [lat.origin[a] + (np.arange(N) + 0.5) * lat.voxel_size for a in range(3)]
-        pts = np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, 3)
-        inside = inv.contains(pts).reshape(N, N, N)
-        for lo, hi in inv.boxes:  # every voxel a box touches, not only those with their centre in it
-            (x0, y0, z0), (x1, y1, z1) = lattice_box(lat, lo, hi, N, margin=0)
-            inside[x0:x1, y0:y1, z0:z1] = True
-        out.append(binary_dilation(inside, structure=np.ones((3, 3, 3), bool)))
-    return out
+    return [expected_region(c.lattice(k), inv, N) for k in range(LEVELS)]
 
 
 def parents(c: ClipmapStructure, k: int, fine: np.ndarray) -> np.ndarray:

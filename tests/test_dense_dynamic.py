@@ -13,13 +13,13 @@ import dataclasses
 
 import numpy as np
 import pytest
-from scipy.ndimage import binary_dilation
+from voxel_tools import expected_region
 
 from vbct.gl import Gpu
 from vbct.renderer import Renderer, RenderSettings
 from vbct.scene.builtin import atrium
 from vbct.scene.model import PointLight
-from vbct.structures.lattice import lattice_box, read_volume, unscaled_radiance
+from vbct.structures.lattice import read_volume, unscaled_radiance
 
 N = 32
 T0, T1 = 0.0, 1.0  # atrium's mover moves by several voxels between these
@@ -70,14 +70,7 @@ def reference_region(r: Renderer) -> np.ndarray:
     """(old box ∪ new box ∪ their shadow volumes) dilated by one voxel, [x, y, z] bool over the grid."""
     inv = r.resources["shadow_invalidation"]
     assert not inv.everything and inv.boxes
-    lat = r.structure.lattice
-    axes = [lat.origin[a] + (np.arange(N) + 0.5) * lat.voxel_size for a in range(3)]
-    pts = np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, 3)
-    inside = inv.contains(pts).reshape(N, N, N)
-    for lo, hi in inv.boxes:  # every voxel a box touches, not only those with their centre in it
-        (x0, y0, z0), (x1, y1, z1) = lattice_box(lat, lo, hi, N, margin=0)
-        inside[x0:x1, y0:y1, z0:z1] = True
-    return binary_dilation(inside, structure=np.ones((3, 3, 3), bool))
+    return expected_region(r.structure.lattice, inv, N)
 
 
 def atlas_voxels(mask: np.ndarray, faces: bool) -> np.ndarray:

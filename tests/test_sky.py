@@ -173,15 +173,20 @@ def test_specular_cone_sees_the_sky() -> None:
     assert np.all(np.abs(ratio - 1.0) <= 5e-3), ratio
 
 
+def _traced_diffuse(r: Renderer) -> np.ndarray:
+    """The cone-trace pass's indirect target, the mean of RGB per pixel (rows bottom-up, as GL reads)."""
+    tex = r.pass_named("conetrace").indirect
+    w, h = tex.size
+    return np.frombuffer(tex.read(), np.float32).reshape(h, w, 4)[..., :3].mean(axis=-1)
+
+
 def _room_indirect(scene, terms: tuple[str, ...], structure: str = "dense") -> float:
     """Mean traced diffuse output (E / pi per pixel: sky through the cones + the voxels' light) inside."""
     settings = RenderSettings.create(width=48, height=48, structure=structure, voxels=64, terms=terms,
                                      preset="reference")
     with Renderer(scene, settings) as r:
         r.render()
-        tex = r.pass_named("conetrace").indirect
-        w, h = tex.size
-        e = np.frombuffer(tex.read(), np.float32).reshape(h, w, 4)[..., :3].mean(axis=-1)
+        e = _traced_diffuse(r)
         drawn = r.pass_named("gbuffer").gbuffer.world_positions()[..., 3] > 0
     assert drawn.all()  # every pixel sees an interior surface
     return float(e.mean())
@@ -213,9 +218,7 @@ def _floor_indirect(scene) -> tuple[np.ndarray, np.ndarray]:
                                      preset="reference")
     with Renderer(scene, settings) as r:
         r.render()
-        tex = r.pass_named("conetrace").indirect
-        w, h = tex.size
-        e = np.frombuffer(tex.read(), np.float32).reshape(h, w, 4)[..., :3].mean(axis=-1)
+        e = _traced_diffuse(r)
         return e, r.pass_named("gbuffer").gbuffer.world_positions()
 
 

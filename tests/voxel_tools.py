@@ -13,3 +13,19 @@ def write_channel(acc: VoxelAccumulators, channel: int, values: np.ndarray) -> N
     sx, sy, sz = (int(v) for v in acc.size)
     data = np.ascontiguousarray(values, dtype=np.uint32).reshape(sz, sy, sx)
     acc.images[index].write(data.tobytes(), viewport=(*offset, sx, sy, sz))
+
+
+def expected_region(lat, inv, n: int) -> np.ndarray:
+    """What a changed-region update may touch on lattice ``lat`` (n^3): (old box U new box U their shadow
+    volumes, ``inv``: a vbct.shadow_regions invalidation) dilated by one voxel, [x, y, z] bool."""
+    from scipy.ndimage import binary_dilation
+
+    from vbct.structures.lattice import lattice_box
+
+    axes = [lat.origin[a] + (np.arange(n) + 0.5) * lat.voxel_size for a in range(3)]
+    pts = np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, 3)
+    inside = inv.contains(pts).reshape(n, n, n)
+    for lo, hi in inv.boxes:  # every voxel a box touches, not only those with their centre in it
+        (x0, y0, z0), (x1, y1, z1) = lattice_box(lat, lo, hi, n, margin=0)
+        inside[x0:x1, y0:y1, z0:z1] = True
+    return binary_dilation(inside, structure=np.ones((3, 3, 3), bool))
