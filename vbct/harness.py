@@ -51,7 +51,7 @@ COMPILE_VOXELS = 16
 COMPILE_SIZE = (32, 32)
 # Settings that change no shader text: left out of the compile key (the first two shrunk for the compile frame).
 _NOT_SHADER = ("width", "height", "exposure", "shadow_size", "shadow_cascades", "inject_shadow_texels",
-               "point_shadow_size", "texture_size", "check_finite",
+               "point_shadow_size", "area_shadow_size", "texture_size", "check_finite",
                "memory_budget")
 
 

@@ -9,6 +9,7 @@ float sunVisibility(vec3 worldPos, vec3 normal);
 #define PROFILE_ISOTROPIC 0
 #define PROFILE_COSINE 1
 #define PROFILE_SPOT 2
+#define PROFILE_AREA 3
 
 uniform int u_has_sun;
 uniform vec3 u_sun_dir;            // unit, towards the sun
@@ -50,6 +51,8 @@ float point_visibility(int i, vec3 P, vec3 N, float offset_texels) {
     return pcf(u_point_shadow[i], coord, texel, (tile + lo) * scale, (tile + hi) * scale);
 }
 
+#include "common/area_light.glsl"
+
 int light_count() { return u_has_sun + u_point_count; }
 
 // Light i seen from P: unit direction L towards it and the irradiance E it delivers on a surface facing it
@@ -61,6 +64,11 @@ void light_incident(int i, vec3 P, vec3 N, float offset_texels, out vec3 L, out 
         return;
     }
     int k = i - u_has_sun;
+    if (int(u_point_position[k].w) == PROFILE_AREA) {
+        area_incident(P, N, u_point_position[k].xyz, u_point_axis[k].xyz, u_point_intensity[k].rgb, offset_texels,
+                      L, E);
+        return;
+    }
     vec3 d = u_point_position[k].xyz - P;
     float r2 = max(dot(d, d), u_light_min_distance * u_light_min_distance);
     L = d * inversesqrt(r2);

@@ -23,6 +23,7 @@ import numpy as np
 
 from vbct.errors import SceneError
 from vbct.gpu_scene import set_uniforms
+from vbct.passes.area_shadow import AreaShadow, area_radiance
 from vbct.passes.base import Frame, PassContext, RenderPass
 from vbct.passes.shadow_draw import DepthDrawer
 from vbct.passes.sky_inject import SkyInjectionMaps
@@ -34,7 +35,8 @@ from vbct.transforms import CUBE_FACES, look_at_rotation, normalize, perspective
 from vbct.units import Units
 
 MAX_POINT_LIGHTS = 4  # shaders/common/lights.glsl
-PROFILE_IDS = {"isotropic": 0, "cosine": 1, "spot": 2}
+PROFILE_IDS = {"isotropic": 0, "cosine": 1, "spot": 2, "area": 3}
+MAX_AREA_LIGHTS = 1  # shaders/common/area_light.glsl: one set of area uniforms
 POINT_NEAR_FRACTION = 1e-4  # point-light shadow near plane / scene diagonal
 LIGHT_MIN_DISTANCE_FRACTION = 1e-6  # a shaded point is never closer to a point light than this x diagonal
 
@@ -58,6 +60,10 @@ class ShadowPass(RenderPass):
             if light.profile not in PROFILE_IDS:
                 raise SceneError(f"scene '{s.name}': unknown light profile '{light.profile}' "
                                  f"(use one of {', '.join(PROFILE_IDS)})")
+            if light.profile == "area" and light.area_quad is None:
+                raise SceneError(f"scene '{s.name}': an 'area' light needs its area_quad (4 corners)")
+        if sum(light.profile == "area" for light in s.point_lights) > MAX_AREA_LIGHTS:
+            raise SceneError(f"scene '{s.name}': at most {MAX_AREA_LIGHTS} 'area' light is supported")
         self.point_size = point_size
         self.normal_offset_texels = normal_offset_texels
         self.drawer = DepthDrawer(gpu, scene, slope_bias)
@@ -71,9 +77,19 @@ class ShadowPass(RenderPass):
         self.point_caches: list[CachedDepth] = []  # static layer + the sampled one (vbct/shadow_cache.py)
         self.point_faces: list[list[np.ndarray | None]] = []  # world -> clip per face (float64)
         self.point_face_rotations: list[list[np.ndarray | None]] = []  # light-relative world -> clip
+        self.area: AreaShadow | None = None  # the area light's sample maps (vbct/passes/area_shadow.py)
+        self.area_index = -1
         for i, light in enumerate(s.point_lights):
-            self.point_caches.append(CachedDepth(mem, "shadow", f"point{i}_shadow", (3 * point_size, 2 * point_size)))
             rotations = self._face_matrices(light)
+            if light.profile == "area":  # its faces are the samples' (the point faces stay empty)
+                self.area = AreaShadow(mem, f"point{i}_area_shadow", light, ctx.settings.area_shadow_size,
+                                       self.diagonal, rotations)
+                self.point_caches.append(self.area.cache)
+                self.area_index = i
+                rotations = [None] * len(rotations)
+            else:
+                self.point_caches.append(CachedDepth(mem, "shadow", f"point{i}_shadow",
+                                                     (3 * point_size, 2 * point_size)))
             self.point_face_rotations.append(rotations)
             origin = np.asarray(light.position, dtype=np.float64)
             self.point_faces.append([None if r is None else r @ translation(-origin) for r in rotations])
@@ -97,7 +113,7 @@ class ShadowPass(RenderPass):
                 u = np.asarray(up, dtype=np.float64)
                 r = np.cross(d, u)
                 corners = [d + sx * r + sy * u for sx in (-1, 1) for sy in (-1, 1)]
-                limit = 0.0 if light.profile == "cosine" else math.cos(math.radians(light.outer_angle_deg))
+                limit = 0.0 if light.profile in ("cosine", "area") else math.cos(math.radians(light.outer_angle_deg))
                 if max(float(np.dot(normalize(c), axis)) for c in corners) <= limit - 1e-9 and \
                         float(np.dot(d, axis)) <= limit:
                     faces.append(None)
@@ -119,7 +135,7 @@ class ShadowPass(RenderPass):
         self._draw_points(frame.time, static=not self._rendered or motion.lights_changed)
         self._rendered = True
         frame.stats["shadow_faces"] = int(self.scene.scene.sun is not None) + sum(
-            f is not None for faces in self.point_faces for f in faces)
+            f is not None for faces in self.point_faces for f in faces) + (self.area.face_count if self.area else 0)
         return True
 
     def _draw_points(self, time: float, static: bool) -> None:
@@ -129,6 +145,9 @@ class ShadowPass(RenderPass):
         try:
             for cache, faces, light in zip(self.point_caches, self.point_face_rotations, self.scene.scene.point_lights,
                                            strict=True):
+                if self.area is not None and cache is self.area.cache:
+                    self.area.update(self.drawer, static, boxes, time)
+                    continue
                 origin = np.asarray(light.position, dtype=np.float64)
                 tiles = [DepthTile(vp @ translation(-origin), origin, ((f % 3) * n, (f // 3) * n, n, n))
                          for f, vp in enumerate(faces) if vp is not None]
@@ -149,8 +168,11 @@ class ShadowPass(RenderPass):
         # away per axis (diagonally 2 sqrt 2), a texel spanning at most 2 / size radians (a 90-degree face's
         # centre): 6 / size radians around the point's ray. Finer than the voxels of a coarse grid, not of a
         # clipmap's finest level (0.2 m voxels, 0.15 m texels 9 m from the light at 128 texels a face).
-        return invalidation(moved, sun, [np.asarray(p.position, np.float64) for p in s.point_lights],
-                            (self.lo, self.hi), point_angle=6.0 / self.point_size)
+        # An area light's visibility is its samples' maps: the union of their point volumes.
+        points = [np.asarray(p.position, np.float64) for p in s.point_lights if p.profile != "area"]
+        points += list(self.area.samples) if self.area is not None else []
+        size = min(self.point_size, self.area.size) if self.area is not None else self.point_size
+        return invalidation(moved, sun, points, (self.lo, self.hi), point_angle=6.0 / size)
 
     def bind_injection(self, program: moderngl.Program | moderngl.ComputeShader, lattice: object,
                        units: Units | None = None) -> None:
@@ -187,17 +209,29 @@ class ShadowPass(RenderPass):
         for i, light in enumerate(s.point_lights):
             self.point_caches[i].texture.use(point_units[i])
             pos[i] = (*(np.asarray(light.position, dtype=np.float64) - o), PROFILE_IDS[light.profile])
-            inten[i, :3] = np.asarray(light.color) * light.intensity
+            # an area light: its radiance (shaders/common/area_light.glsl integrates the quad)
+            inten[i, :3] = area_radiance(light) if light.profile == "area" else np.asarray(light.color) * light.intensity
             axis[i] = (*normalize(np.asarray(light.axis)), math.cos(math.radians(light.outer_angle_deg)))
             params[i, :2] = (math.cos(math.radians(light.inner_angle_deg)), self.point_size)
             for f, vp in enumerate(self.point_faces[i]):
                 if vp is not None:
                     faces[i * 6 + f] = relative_to(vp, o)
         values.update(u_point_position=pos, u_point_intensity=inten, u_point_axis=axis, u_point_params=params)
+        if self.area is not None:
+            values.update(self.area.uniforms(o))
         set_uniforms(program, **values)
+        self._bind_area(program, point_units)
         if "u_point_face_matrix" in program:
             program["u_point_face_matrix"].write(np.ascontiguousarray(faces.transpose(0, 2, 1)).tobytes())  # type: ignore[union-attr]
         if "u_point_shadow" in program:
             member = program["u_point_shadow"]
             numbers = np.asarray(point_units, dtype="i4")[: member.array_length]  # type: ignore[union-attr]
             member.write(numbers.tobytes())  # type: ignore[union-attr]
+
+    def _bind_area(self, program: moderngl.Program | moderngl.ComputeShader, point_units: list[int]) -> None:
+        """The area light's atlas sampler shares its light's unit (same texture, same sampler type), and with
+        no area light the first point unit: no unit of its own, so no limit moves."""
+        if "u_area_shadow" in program:
+            program["u_area_shadow"].value = point_units[max(self.area_index, 0)]  # type: ignore[union-attr]
+        if self.area is not None and "u_area_face_matrix" in program:
+            program["u_area_face_matrix"].write(self.area.face_matrices())  # type: ignore[union-attr]

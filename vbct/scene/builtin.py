@@ -219,11 +219,31 @@ CORNELL_LIGHT_QUAD: tuple[tuple[float, float, float], ...] = (
 CORNELL_LIGHT_AREA = 130.0 * 105.0  # mm^2
 
 
-def cornell() -> Scene:
+CORNELL_LIGHTS = ("point", "area")  # --cornell-light: the cosine point proxy, or the real area light
+CORNELL_DEFAULT_LIGHT = "point"
+
+
+def cornell_light(mode: str) -> PointLight:
+    """The ceiling light: 'point', a cosine point light 1 mm under the quad's centre (I = L A cos theta), or
+    'area', the quad itself (exact polygon irradiance, soft shadows). Either stands for the emissive quad,
+    which is therefore drawn but never injected into the voxels (vbct/scene/emitters.py)."""
+    if mode not in CORNELL_LIGHTS:
+        raise SceneError(f"--cornell-light {mode}: choose one of {', '.join(CORNELL_LIGHTS)}")
+    L = CORNELL_LIGHT_RADIANCE
+    centre_y = CORNELL_LIGHT_Y if mode == "area" else 548.8 - CORNELL_LIGHT_EPS
+    return PointLight(
+        position=(278.0, centre_y, 279.5),
+        color=L, intensity=CORNELL_LIGHT_AREA,  # I(theta) = L * A * cos(theta)
+        profile="cosine" if mode == "point" else "area", axis=(0.0, -1.0, 0.0),
+        area_quad=CORNELL_LIGHT_QUAD, area_radiance=L,
+    )
+
+
+def cornell(light: str = CORNELL_DEFAULT_LIGHT) -> Scene:
     white = Material("white", (0.725, 0.71, 0.68), roughness=1.0, specular=0.0)
     red = Material("red", (0.63, 0.065, 0.05), roughness=1.0, specular=0.0)
     green = Material("green", (0.14, 0.45, 0.091), roughness=1.0, specular=0.0)
-    light = Material("light", (0.78, 0.78, 0.78), roughness=1.0, specular=0.0, emission=CORNELL_LIGHT_RADIANCE)
+    light_mat = Material("light", (0.78, 0.78, 0.78), roughness=1.0, specular=0.0, emission=CORNELL_LIGHT_RADIANCE)
     mat_of = {"left_red": 1, "right_green": 2}
     room_centre = np.array([278.0, 274.4, 279.6])
     parts: list[MeshPart] = []
@@ -239,18 +259,11 @@ def cornell() -> Scene:
     b = _Builder()
     b.quad(*CORNELL_LIGHT_QUAD, hint=(0.0, -1.0, 0.0))
     parts.append(b.part(3, "light"))
-    L = CORNELL_LIGHT_RADIANCE
-    point = PointLight(
-        position=(278.0, 548.8 - CORNELL_LIGHT_EPS, 279.5),
-        color=L, intensity=CORNELL_LIGHT_AREA,  # I(theta) = L * A * cos(theta)
-        profile="cosine", axis=(0.0, -1.0, 0.0),
-        area_quad=CORNELL_LIGHT_QUAD, area_radiance=L,
-    )
     return Scene(
-        name="cornell", materials=[white, red, green, light], parts=parts,
+        name="cornell", materials=[white, red, green, light_mat], parts=parts,
         camera=Camera(eye=(278.0, 273.0, -800.0), target=(278.0, 273.0, 0.0), up=(0.0, 1.0, 0.0),
                       fov_y_deg=39.3077, near=10.0, far=3000.0),
-        sun=None, point_lights=[point], ambient=(0.0, 0.0, 0.0), emission_is_light_proxy=True,
+        sun=None, point_lights=[cornell_light(light)], ambient=(0.0, 0.0, 0.0), emission_is_light_proxy=True,
     )
 
 

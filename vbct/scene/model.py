@@ -166,6 +166,9 @@ class PointLight:
 
     profile 'isotropic': 1.  'cosine': max(0, cos theta) around ``axis`` (a small area light facing
     ``axis``: I = L * A * cos theta).  'spot': smoothstep between the outer and inner cone angles.
+    'area': the real one-sided area light ``area_quad`` (facing ``axis``, radiance ``area_radiance``, or
+    intensity * colour / area when None; ``position`` is its centre): exact polygon irradiance times the
+    visibility of AREA_SHADOW_SAMPLES shadow maps from points spread over it (vbct/passes/area_shadow.py).
     """
 
     position: Vec3
@@ -179,7 +182,7 @@ class PointLight:
     area_quad: tuple[Vec3, Vec3, Vec3, Vec3] | None = None
     area_radiance: Vec3 | None = None
 
-    PROFILES = ("isotropic", "cosine", "spot")
+    PROFILES = ("isotropic", "cosine", "spot", "area")
 
 
 @dataclass
