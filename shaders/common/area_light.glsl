@@ -38,7 +38,8 @@ vec3 area_vector_irradiance(vec3 P, vec3 N) {
 float area_sample_visibility(int j, vec3 P, vec3 N, float offset_texels) {
     float res = u_area_params.x;
     vec3 s = u_area_sample[j].xyz;
-    vec3 p = P + N * (2.0 * length(P - s) / res * offset_texels);  // normal offset in this map's texels
+    vec3 to_s = s - P;
+    vec3 p = P + to_s * (2.0 / res * offset_texels);  // offset towards the sample by offset_texels of its texels
     vec3 rel = p - s;
     int face = cube_face(rel);
     vec4 clip = u_area_face_matrix[face] * vec4(rel, 1.0);
