@@ -29,6 +29,7 @@ SKIP_BUDGET: dict[str, ExpectedSkip] = {
                                                                                                     in_ci=False),
     "tests/test_vct_vs_reference.py": ExpectedSkip(REFERENCE, 1, in_ci=False),
     "tests/test_sky_reference.py": ExpectedSkip(REFERENCE, 1, in_ci=False),
+    "tests/test_area_light.py": ExpectedSkip(REFERENCE, 1, in_ci=False),
     "tests/test_convergence.py": ExpectedSkip(REFERENCE, 1, in_ci=False),
     "tests/test_cli.py::test_reference_command": ExpectedSkip(REFERENCE, 1, in_ci=False),
     "tests/test_metrics.py::*": ExpectedSkip(REFERENCE, 3, in_ci=False),
