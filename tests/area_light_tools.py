@@ -51,7 +51,7 @@ def block_face_masks(P: np.ndarray, N: np.ndarray, margin: float = 8.0) -> dict[
             o, n = _plane(quad)
             q = np.asarray(quad, np.float64)
             p = P[..., :3].astype(np.float64)
-            m = (P[..., 3] > 0) & (np.abs((p - o) @ n) < 0.5) & (np.abs((N[..., :3] @ n)) > 0.99)
+            m = (P[..., 3] > 0) & (np.abs((p - o) @ n) < 0.5) & (np.abs(N[..., :3] @ n) > 0.99)
             for a, b in zip(q, np.roll(q, -1, axis=0), strict=True):  # inside every edge by the margin
                 inward = np.cross(n, b - a)
                 inward /= np.linalg.norm(inward)

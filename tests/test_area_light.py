@@ -158,8 +158,9 @@ def test_injection_uses_the_area_light(gpu: Gpu) -> None:
             levels[light] = r.structure.read_level(0).astype(np.float64)
             lat = r.structure.lattice
     n = levels["area"].shape[0]
-    centres = np.asarray(lat.origin) + (np.stack(np.meshgrid(*[np.arange(n)] * 3, indexing="ij"), -1) + 0.5) * lat.voxel_size
-    x, y, z = centres[..., 0], centres[..., 1], centres[..., 2]
+    index = np.stack(np.meshgrid(*[np.arange(n)] * 3, indexing="ij"), -1)
+    centres = np.asarray(lat.origin) + (index + 0.5) * lat.voxel_size
+    x, z = centres[..., 0], centres[..., 2]
     lowest = int((0.0 - lat.origin[1]) // lat.voxel_size)  # the layer holding the floor (y = 0)
     m = np.zeros(x.shape, bool)
     m[:, lowest] = (x[:, lowest] > 320) & (x[:, lowest] < 510) & (z[:, lowest] > 30) & (z[:, lowest] < 90)

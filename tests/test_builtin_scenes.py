@@ -12,6 +12,7 @@ from vbct.scene.builtin import (
     CORNELL_LIGHT_RADIANCE,
     builtin_scene,
 )
+from vbct.scene.emitters import light_materials, voxel_emitters
 from vbct.scene.model import MeshPart, Scene
 
 
@@ -82,7 +83,9 @@ def test_cornell_parts_and_facing() -> None:
     # the emissive quad sits 0.1 mm below the ceiling
     np.testing.assert_allclose(parts["light"].positions[:, 1], 548.7, atol=1e-3)
     assert s.materials[parts["light"].material].emission == CORNELL_LIGHT_RADIANCE
-    assert s.sun is None and s.ambient == (0.0, 0.0, 0.0) and s.emission_is_light_proxy
+    assert s.sun is None and s.ambient == (0.0, 0.0, 0.0)
+    # the quad is the light's area_quad: a direct light, never injected (vbct/scene/emitters.py)
+    assert light_materials(s) == {parts["light"].material} and voxel_emitters(s) == set()
 
 
 def test_cornell_point_light_is_the_area_light() -> None:

@@ -73,10 +73,11 @@ def test_the_maxima_the_shaders_use(gpu: Gpu) -> None:
 
 
 def test_rendering_compiles_only_listed_variants(gpu: Gpu) -> None:
-    """Every structure and option, on Cornell and on Cornell with its light quad injected as emission (the
-    11-channel and HAS_EMISSION variants): nothing compiled is missing from VARIANTS."""
+    """Every structure and option, on Cornell and on Cornell with its light quad injected as emission (its light
+    removed, the quad is a voxel emitter, vbct/scene/emitters.py: the 11-channel and HAS_EMISSION variants):
+    nothing compiled is missing from VARIANTS."""
     cornell = load_scene("cornell")
-    emissive = dataclasses.replace(cornell, emission_is_light_proxy=False)
+    emissive = dataclasses.replace(cornell, point_lights=[])
     for scene in (cornell, emissive):
         for config in RENDER_CONFIGS:
             with Renderer(scene, RenderSettings.create(width=16, height=16, **config), gpu=gpu) as r:

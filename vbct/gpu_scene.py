@@ -23,6 +23,7 @@ import moderngl
 import numpy as np
 
 from vbct.gl import Gpu
+from vbct.scene.emitters import check_emitters, voxel_emitters
 from vbct.scene.model import MeshPart, Scene, Texture
 from vbct.scene_chunks import (
     CullVolume,
@@ -217,12 +218,14 @@ class GpuScene:
                     largest = max(largest, *t.load().shape[:2])
         size = min(texture_size, 1 << (largest - 1).bit_length())
         albedo, normal, spec = TextureArrayPacker(size, 4), TextureArrayPacker(size, 4), TextureArrayPacker(size, 1)
+        check_emitters(scene)
+        injected = voxel_emitters(scene)  # the rule: vbct/scene/emitters.py
         records = []
-        for m in scene.materials:
+        for index, m in enumerate(scene.materials):
             flags = (FLAG_TWO_SIDED * m.two_sided) | (FLAG_NORMAL_GREEN_DOWN * m.normal_green_down)
             if m.has_alpha_mask:
                 flags |= FLAG_ALPHA_MASK
-            if any(c > 0 for c in m.emission) and not scene.emission_is_light_proxy:
+            if index in injected:
                 flags |= FLAG_INJECT_EMISSION
             layers = (albedo.add(m.base_color_texture, m.alpha_texture), normal.add(m.normal_texture),
                       spec.add(m.specular_texture), flags)

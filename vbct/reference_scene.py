@@ -10,6 +10,7 @@ from vbct.errors import VbctError
 from vbct.metrics import srgb_to_linear
 from vbct.mitsuba_probe import mitsuba as _mi
 from vbct.reference_sky import sky_emitter_dict
+from vbct.scene.emitters import check_emitters
 from vbct.scene.materials import with_materials
 from vbct.scene.model import Camera, Material, MeshPart, PointLight, Scene, Texture
 
@@ -281,6 +282,7 @@ def build_mitsuba_scene(scene: Scene, width: int, height: int, bounces: int | st
     ``materials`` as the rasterizer's ``--materials`` (vbct.scene.materials)."""
     mi = _mi()
     scene = with_materials(scene, materials)
+    check_emitters(scene)  # the rasterizer's rule (vbct/scene/emitters.py): each emitter a light or a voxel emitter
     lo, hi = scene.bounds(time)
     diag = float(np.linalg.norm(hi - lo)) if np.all(np.isfinite([lo, hi])) else 1.0
     notes: list[str] = []

@@ -65,7 +65,7 @@ class RenderSettings(Options):
     shadow_cascades: int = 4  # sun cascades over the view (vbct/passes/cascades.py)
     inject_shadow_texels: float = 8.0  # injection sun map texels per voxel of its lattice (>= 2 above 2048^2)
     point_shadow_size: int = 512
-    area_shadow_size: int = 128  # texels per cube face of each of an area light's 16 sample maps (vbct/passes/area_shadow.py)
+    area_shadow_size: int = 128  # texels a cube face of each of an area light's 16 sample maps (passes/area_shadow.py)
     shadow_mode: str = option("exact", "sun cascades: exact (refitted to every view) or cached (fitted with a "
                               "margin, kept while the view stays inside it, one refit a frame; "
                               "vbct/cascade_keeper.py)", choices=("exact", "cached"))

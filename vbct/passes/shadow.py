@@ -210,7 +210,8 @@ class ShadowPass(RenderPass):
             self.point_caches[i].texture.use(point_units[i])
             pos[i] = (*(np.asarray(light.position, dtype=np.float64) - o), PROFILE_IDS[light.profile])
             # an area light: its radiance (shaders/common/area_light.glsl integrates the quad)
-            inten[i, :3] = area_radiance(light) if light.profile == "area" else np.asarray(light.color) * light.intensity
+            area = light.profile == "area"
+            inten[i, :3] = area_radiance(light) if area else np.asarray(light.color) * light.intensity
             axis[i] = (*normalize(np.asarray(light.axis)), math.cos(math.radians(light.outer_angle_deg)))
             params[i, :2] = (math.cos(math.radians(light.inner_angle_deg)), self.point_size)
             for f, vp in enumerate(self.point_faces[i]):

@@ -23,6 +23,7 @@ import numpy as np
 from vbct.errors import VbctError
 from vbct.gl import Gpu
 from vbct.gpu_scene import GpuScene, set_uniforms
+from vbct.scene.emitters import voxel_emitters
 from vbct.scene_chunks import BoxVolume
 from vbct.structures.lattice import (  # noqa: F401  (re-exported: the voxel passes' storage)
     ACC_CHANNELS_BASE,
@@ -217,8 +218,7 @@ class Voxelizer:
 
 
 def scene_has_injected_emission(scene: GpuScene) -> bool:
-    s = scene.scene
-    return not s.emission_is_light_proxy and any(max(m.emission) > 0 for m in s.materials)
+    return bool(voxel_emitters(scene.scene))  # the rule: vbct/scene/emitters.py
 
 
 def emission_scale(scene: GpuScene) -> tuple[float, float, float]:

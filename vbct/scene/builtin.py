@@ -263,7 +263,9 @@ def cornell(light: str = CORNELL_DEFAULT_LIGHT) -> Scene:
         name="cornell", materials=[white, red, green, light_mat], parts=parts,
         camera=Camera(eye=(278.0, 273.0, -800.0), target=(278.0, 273.0, 0.0), up=(0.0, 1.0, 0.0),
                       fov_y_deg=39.3077, near=10.0, far=3000.0),
-        sun=None, point_lights=[cornell_light(light)], ambient=(0.0, 0.0, 0.0), emission_is_light_proxy=True,
+        # The light quad is a direct light because the light's area_quad is it (vbct/scene/emitters.py), so
+        # any other emissive surface added to the box would be a voxel emitter.
+        sun=None, point_lights=[cornell_light(light)], ambient=(0.0, 0.0, 0.0),
     )
 
 
