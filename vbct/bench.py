@@ -192,7 +192,7 @@ def run_bench(args: argparse.Namespace) -> int:
     built = set(available_structures())
     if not built & set(structures):
         raise VbctError(f"--structures {','.join(structures)}: none of them is built in this version")
-    scene = load_scene(args.scene, args.assets)
+    scene = load_scene(args.scene, args.assets, cornell_light=args.cornell_light)
     plan = Plan(args.scenario, args.frames, args.warmup)
     motion(scene, plan.scenario)  # a scenario the scene cannot play is an error before any work
     from vbct.command_options import shadow_size_given

@@ -132,7 +132,7 @@ def cmd_render(args: argparse.Namespace) -> int:
     from vbct.scenes import load_scene
 
     render_settings(args)  # bad options fail before any GL work
-    scene = load_scene(args.scene, args.assets, strict=args.strict)
+    scene = load_scene(args.scene, args.assets, strict=args.strict, cornell_light=args.cornell_light)
     plan = Plan("still", args.frames, warmup=0, time=args.time)
     with Session() as session:
         settings = render_settings(args, session.gpu.caps)  # the default preset depends on the renderer
@@ -173,7 +173,7 @@ def cmd_reference(args: argparse.Namespace) -> int:
     out = Path(args.out)
     if out.suffix.lower() not in (".npy", ".exr"):
         raise VbctError(f"--out {out}: use a .npy or .exr file name")
-    scene = load_scene(args.scene, args.assets, strict=args.strict)
+    scene = load_scene(args.scene, args.assets, strict=args.strict, cornell_light=args.cornell_light)
     w, h = args.size
     t0 = time.perf_counter()
     img, meta = render_reference_info(scene, w, h, args.spp, args.bounces, seed=args.seed, time=args.time,

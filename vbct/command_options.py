@@ -10,14 +10,18 @@ from vbct.argtypes import image_size, non_negative_int, positive_int
 
 
 def add_scene_options(parser: argparse.ArgumentParser, size: tuple[int, int] = (960, 540)) -> None:
-    """``--scene``, ``--assets`` and ``--size``, the same for every command and bench script."""
-    from vbct.scene.builtin import DEFAULT_SCENE
+    """``--scene``, ``--assets``, ``--cornell-light`` and ``--size``: the same for every command and bench."""
+    from vbct.scene.builtin import CORNELL_DEFAULT_LIGHT, CORNELL_LIGHTS, DEFAULT_SCENE
 
     parser.add_argument("--scene", default=DEFAULT_SCENE,
                         help=f"built-in or shipped scene name (default {DEFAULT_SCENE}), a .toml scene file, "
                              "or a mesh file (.obj/.gltf/.glb/.ply)")
     parser.add_argument("--assets", metavar="DIR",
                         help="external asset root (default $VBCT_ASSETS, else ../shared/scenes)")
+    parser.add_argument("--cornell-light", choices=CORNELL_LIGHTS, default=None,
+                        help="the Cornell box's ceiling light: the real area light (exact irradiance, 16 shadow "
+                             "samples) or the cosine point proxy "
+                             f"(default {CORNELL_DEFAULT_LIGHT}; --scene cornell only)")
     parser.add_argument("--size", type=image_size, default=size, metavar="WxH",
                         help=f"image size (default {size[0]}x{size[1]})")
 

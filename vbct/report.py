@@ -338,7 +338,8 @@ def run_report(args: argparse.Namespace) -> int:
     from vbct.structures import available_structures
 
     sweep = _check_request(args)
-    scene = load_scene(args.scene, getattr(args, "assets", None))
+    scene = load_scene(args.scene, getattr(args, "assets", None),
+                       cornell_light=getattr(args, "cornell_light", None))
     available = set(available_structures())
     configs = sweep_configs(sweep)
     absent = [s for s in sweep["structures"] if structure_of(s)[0] not in available]

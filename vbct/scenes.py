@@ -14,7 +14,7 @@ import numpy as np
 
 from vbct.errors import SceneError
 from vbct.paths import asset_root, scene_dir
-from vbct.scene.builtin import BUILTIN_SCENES
+from vbct.scene.builtin import BUILTIN_SCENES, cornell
 from vbct.scene.model import Camera, Scene, SunLight
 
 MESH_FILE_SUFFIXES = (".obj", ".gltf", ".glb", ".ply")
@@ -69,11 +69,19 @@ def load_mesh_scene(path: Path, strict: bool = False) -> Scene:
                  ambient=(0.08, 0.09, 0.1), source=path)
 
 
-def load_scene(name_or_path: str, assets: str | None = None, strict: bool = False) -> Scene:
+def load_scene(name_or_path: str, assets: str | None = None, strict: bool = False,
+               cornell_light: str | None = None) -> Scene:
     """A built-in name, a shipped scene name, or a path to a .toml scene file or a mesh file.
-    ``strict``: a missing texture is an error (default: one warning, the material keeps its colour)."""
+    ``strict``: a missing texture is an error (default: one warning, the material keeps its colour).
+    ``cornell_light`` (``--cornell-light``): the built-in Cornell box's light, 'area' or 'point' (its default
+    when None); refused for any other scene."""
     from vbct.scene.scenefile import load_scene_file
 
+    if cornell_light is not None:
+        if name_or_path != "cornell":
+            raise SceneError(f"--cornell-light {cornell_light}: only the built-in scene cornell has that light; "
+                             f"drop it for --scene {name_or_path}")
+        return cornell(cornell_light)
     if name_or_path in BUILTIN_SCENES:
         return BUILTIN_SCENES[name_or_path]()
     shipped = scene_dir() / f"{name_or_path}.toml"

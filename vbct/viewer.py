@@ -312,7 +312,7 @@ def run_viewer(args: argparse.Namespace) -> int:
 
     start_args, structure_flags = _start_args(args)
     settings = render_settings(start_args)
-    scene = load_scene(args.scene, args.assets, strict=args.strict)
+    scene = load_scene(args.scene, args.assets, strict=args.strict, cornell_light=args.cornell_light)
     path = scene.camera_path
     if args.path:
         from vbct.scene.camera_path import load_camera_path
