@@ -94,6 +94,30 @@ def test_point_light_atlas_equals_a_full_redraw_after_objects_move(gpu: Gpu) -> 
         assert (got < _depth(cache.static)).sum() > 100
 
 
+AREA_QUAD = ((0.8, 3.0, -0.4), (0.8, 3.0, 0.6), (-0.2, 3.0, 0.6), (-0.2, 3.0, -0.4))  # faces down
+
+
+def test_area_light_atlas_equals_a_full_redraw_after_objects_move(gpu: Gpu) -> None:
+    """The area light's 16 sample cubes (one atlas, vbct/passes/area_shadow.py) cache the same way: after the slab
+    moved twice the working layer is what clearing it and drawing every sample's faces gives, and only the
+    slab was drawn again (static geometry once, on the first frame)."""
+    light = PointLight((0.3, 3.0, 0.1), intensity=5.0, profile="area", axis=(0.0, -1.0, 0.0), area_quad=AREA_QUAD,
+                       area_radiance=(5.0, 5.0, 5.0))
+    scene = dataclasses.replace(slab_scene(TOP, moving=True), sun=None, point_lights=[light])
+    s = RenderSettings.create(width=32, height=32, shadow_size=64, area_shadow_size=32, terms=("direct",))
+    with Renderer(scene, s, gpu=gpu) as r:
+        p = r.pass_named("shadow")
+        r.render(0.0)
+        static_draws = p.drawer.counts["static_draws"]
+        assert static_draws == p.area.face_count == 16 * 5  # each sample's cube but the face behind the light
+        for t in (0.5, 1.0):
+            r.render(t)
+        assert p.drawer.counts["static_draws"] == static_draws  # the movers only
+        got = _depth(p.area.cache.texture)
+        assert np.array_equal(got, _full_redraw(gpu, p.drawer, p.area.cache, p.area.tiles(), 1.0))
+        assert (got < _depth(p.area.cache.static)).sum() > 100
+
+
 def test_counters_static_geometry_is_drawn_only_when_its_fit_or_the_sun_changes(gpu: Gpu) -> None:
     s = RenderSettings.create("dense", width=32, height=32, voxels=16, shadow_size=128, terms=("direct", "diffuse"))
     scene = slab_scene(TOP, moving=True)
