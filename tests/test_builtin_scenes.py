@@ -11,6 +11,7 @@ from vbct.scene.builtin import (
     BUILTIN_SCENES,
     CORNELL_LIGHT_RADIANCE,
     builtin_scene,
+    cornell,
 )
 from vbct.scene.emitters import light_materials, voxel_emitters
 from vbct.scene.model import MeshPart, Scene
@@ -89,7 +90,7 @@ def test_cornell_parts_and_facing() -> None:
 
 
 def test_cornell_point_light_is_the_area_light() -> None:
-    s = builtin_scene("cornell")
+    s = cornell("point")
     assert len(s.point_lights) == 1
     pl = s.point_lights[0]
     L = np.array(CORNELL_LIGHT_RADIANCE)
@@ -105,6 +106,9 @@ def test_cornell_point_light_is_the_area_light() -> None:
     n = np.cross(quad[1] - quad[0], quad[2] - quad[0])
     assert n[1] < 0 and abs(n[0]) < 1e-9 and abs(n[2]) < 1e-9
     assert pl.position[0] == 278.0 and pl.position[2] == 279.5 and 547.0 <= pl.position[1] < 548.7
+    area = cornell().point_lights[0]  # the default: the real area light (same quad, radiance, intensity)
+    assert area.profile == "area" and area.area_quad == pl.area_quad and area.area_radiance == pl.area_radiance
+    assert area.intensity == pl.intensity and area.position == (278.0, 548.7, 279.5)  # the quad's centre
     cam = s.camera
     assert cam.eye == (278.0, 273.0, -800.0) and cam.target == (278.0, 273.0, 0.0)
     assert cam.fov_y_deg == pytest.approx(39.3077)

@@ -79,8 +79,9 @@ def _segment_hits(scene: Scene, a, b, parts: tuple[str, ...]) -> bool:
 
 @pytest.fixture(scope="module")
 def cornell_direct():
-    """Cornell box, direct light only, 128x128: (scene, frame, G-buffer textures, direct target)."""
-    scene = cornell()
+    """Cornell box with its cosine point proxy (the model these tests check; the area light's own tests are
+    tests/test_area_light.py), direct light only, 128x128: (scene, frame, G-buffer textures, direct target)."""
+    scene = cornell("point")
     with Renderer(scene, RenderSettings.create(width=SIZE, height=SIZE, terms=("direct",))) as r:
         result = r.render()
         g = {name: _read(t) for name, t in r.resource("gbuffer").textures.items()}

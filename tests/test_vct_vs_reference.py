@@ -94,7 +94,9 @@ MODEL_ALLOWANCE = 0.02
 
 
 def test_cornell_direct_only_matches_zero_bounce_reference() -> None:
-    scene = cornell()
+    """The cosine point proxy against the real area light, corrected by the unoccluded point/area ratio (the
+    area light itself: tests/test_area_light.py)."""
+    scene = cornell("point")
     img, P, N = _direct_only(scene)
     ra, rb = _two_seeds(scene)
     x, y, z = P[..., 0], P[..., 1], P[..., 2]

@@ -217,26 +217,19 @@ CORNELL_LIGHT_QUAD: tuple[tuple[float, float, float], ...] = (
     (343.0, CORNELL_LIGHT_Y, 227.0), (343.0, CORNELL_LIGHT_Y, 332.0),
     (213.0, CORNELL_LIGHT_Y, 332.0), (213.0, CORNELL_LIGHT_Y, 227.0))
 CORNELL_LIGHT_AREA = 130.0 * 105.0  # mm^2
-
-
 CORNELL_LIGHTS = ("point", "area")  # --cornell-light: the cosine point proxy, or the real area light
-CORNELL_DEFAULT_LIGHT = "point"
+CORNELL_DEFAULT_LIGHT = "area"  # passes tests/test_area_light.py (direct within 5 % of the reference)
 
 
 def cornell_light(mode: str) -> PointLight:
-    """The ceiling light: 'point', a cosine point light 1 mm under the quad's centre (I = L A cos theta), or
-    'area', the quad itself (exact polygon irradiance, soft shadows). Either stands for the emissive quad,
-    which is therefore drawn but never injected into the voxels (vbct/scene/emitters.py)."""
+    """'point': a cosine point light 1 mm under the quad's centre (I = L A cos theta); 'area': the quad itself
+    (exact polygon irradiance, soft shadows). Either is the light the emissive quad stands for (never injected)."""
     if mode not in CORNELL_LIGHTS:
         raise SceneError(f"--cornell-light {mode}: choose one of {', '.join(CORNELL_LIGHTS)}")
-    L = CORNELL_LIGHT_RADIANCE
-    centre_y = CORNELL_LIGHT_Y if mode == "area" else 548.8 - CORNELL_LIGHT_EPS
-    return PointLight(
-        position=(278.0, centre_y, 279.5),
-        color=L, intensity=CORNELL_LIGHT_AREA,  # I(theta) = L * A * cos(theta)
-        profile="cosine" if mode == "point" else "area", axis=(0.0, -1.0, 0.0),
-        area_quad=CORNELL_LIGHT_QUAD, area_radiance=L,
-    )
+    y = CORNELL_LIGHT_Y if mode == "area" else 548.8 - CORNELL_LIGHT_EPS
+    return PointLight(position=(278.0, y, 279.5), color=CORNELL_LIGHT_RADIANCE, intensity=CORNELL_LIGHT_AREA,
+                      profile="cosine" if mode == "point" else "area", axis=(0.0, -1.0, 0.0),
+                      area_quad=CORNELL_LIGHT_QUAD, area_radiance=CORNELL_LIGHT_RADIANCE)
 
 
 def cornell(light: str = CORNELL_DEFAULT_LIGHT) -> Scene:
@@ -256,15 +249,12 @@ def cornell(light: str = CORNELL_DEFAULT_LIGHT) -> Scene:
             hint = (c - block) if name.endswith("block") else (room_centre - c)
             b.quad(*q, hint=hint)
         parts.append(b.part(mat_of.get(name, 0), name))
-    b = _Builder()
-    b.quad(*CORNELL_LIGHT_QUAD, hint=(0.0, -1.0, 0.0))
-    parts.append(b.part(3, "light"))
+    (b := _Builder()).quad(*CORNELL_LIGHT_QUAD, hint=(0.0, -1.0, 0.0))
     return Scene(
-        name="cornell", materials=[white, red, green, light_mat], parts=parts,
+        name="cornell", materials=[white, red, green, light_mat], parts=[*parts, b.part(3, "light")],
         camera=Camera(eye=(278.0, 273.0, -800.0), target=(278.0, 273.0, 0.0), up=(0.0, 1.0, 0.0),
                       fov_y_deg=39.3077, near=10.0, far=3000.0),
-        # The light quad is a direct light because the light's area_quad is it (vbct/scene/emitters.py), so
-        # any other emissive surface added to the box would be a voxel emitter.
+        # The quad is a direct light as the light's area_quad (vbct/scene/emitters.py): other emitters are voxels'.
         sun=None, point_lights=[cornell_light(light)], ambient=(0.0, 0.0, 0.0),
     )
 
