@@ -2,12 +2,14 @@
 exact polygon irradiance times the weighted visibility of 16 sample shadow maps, in direct light and in voxel
 injection, against Lambert's formula in NumPy and the Mitsuba reference of the same scene (0 bounces).
 
-Measured (96 x 96, 2 x 256 spp reference, 128 texels a sample face; direct / reference):
-- the lit block faces: short block top 0.998 (point proxy 1.009), tall block front 1.000 (point proxy 0.648);
-- the floor's penumbra (pixels whose reference visibility, from the other seed, is 0.1..0.9): 0.995 and 1.000
-  (point proxy 1.030 and 1.034 -- a hard edge through the band's middle averages out);
-- unoccluded walls against Lambert's formula: < 1e-4 per pixel.
-Reference standard error on these means: < 0.5 %.
+Measured (96 x 96, 2 x 256 spp reference, 128 texels a sample face; direct / reference, pixel means of 4 x 4
+SSAA against the reference's box filter):
+- the lit block faces: short block top 1.000 (point proxy 1.022), tall block front 0.986 (point proxy 0.649);
+  the tall front by the sample maps' size: 0.959 at 64 texels, 0.986 at 128, 0.996 at 256, 0.999 at 512;
+- the floor's penumbra (pixels whose reference visibility, from the other seed, is 0.1..0.9): 0.996 and 1.002
+  (point proxy 1.064 and 1.067);
+- unoccluded walls against Lambert's formula: within 2e-3 per pixel.
+Reference standard error on these means: <= 0.25 %.
 """
 
 from __future__ import annotations
@@ -105,7 +107,7 @@ def test_unoccluded_walls_get_lamberts_polygon_irradiance(frames: dict[str, Fram
 
 def test_block_faces_match_the_reference(frames: dict[str, Frame], reference) -> None:
     """The mean direct radiance of every visible block face within 5 % of the reference (faces the light is
-    wholly behind are black in both). The point proxy gives the tall block's front 0.65 of it."""
+    wholly behind are black in both). The point proxy gives the tall block's front 0.649 of it."""
     ra, rb = reference
     f = frames["area"]
     faces = f.faces

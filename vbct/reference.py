@@ -54,8 +54,9 @@ Known mismatches with the rasterizer (part of what the comparison measures, or d
   to its array layer size and uses mipmapped (trilinear) lookups at one sample per pixel.
 - Normal maps: Mitsuba's per-triangle dp/du tangent frame vs the rasterizer's screen-derivative cotangent
   frame; they agree for undistorted UV mappings.
-- Lights: the Cornell ceiling light is the real 130 x 105 mm area light here, a cosine point light in the
-  rasterizer (soft vs hard shadows, near-field falloff). Spot falloff is linear in angle (Mitsuba) vs a
+- Lights: the Cornell ceiling light is the real 130 x 105 mm area light here; in the rasterizer the same
+  (exact irradiance, visibility from 16 shadow samples) or, with --cornell-light point, a cosine point light
+  (soft vs hard shadows, near-field falloff). Spot falloff is linear in angle (Mitsuba) vs a
   smoothstep in cos(theta) (rasterizer). Shadow-map bias, PCF and resolution have no counterpart here.
 - Emission: Mitsuba area emitters emit only on the side of their normal.
 - One-sided materials (two_sided False) are black seen from behind here.

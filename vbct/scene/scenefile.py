@@ -32,7 +32,7 @@ and the key path, e.g. ``sun.colour`` or ``dynamic_objects[1].keys[0].rotate``):
     position = [x, y, z]                 # required
     color = [1, 1, 1]
     intensity = 1.0                      # radiant intensity (per steradian)
-    profile = "isotropic"                # "isotropic" | "cosine" | "spot"
+    profile = "isotropic"                # "isotropic" | "cosine" | "spot" | "area" (the real area_quad)
     axis = [0, -1, 0]                    # for cosine / spot; normalised at load
     inner_angle = 30.0                   # spot, degrees
     outer_angle = 45.0
@@ -371,6 +371,8 @@ def _point_light(lt: _Table) -> PointLight:
             raise lt.error(lt.path("area_quad"), f"expected 4 corners [[x,y,z], ...], got {raw_quad!r}")
         quad_key = lt.path("area_quad")
         quad = tuple(_vec3(c, lambda what, t=lt, k=quad_key: t.error(k, what)) for c in raw_quad)
+    if profile == "area" and quad is None:
+        raise lt.error(lt.path("profile"), "an 'area' light needs its area_quad (4 corners)")
     return PointLight(position=lt.vec3("position"), color=lt.vec3("color", [1.0, 1.0, 1.0]),
                       intensity=lt.number("intensity", 1.0, lo=0.0), profile=profile,
                       axis=lt.vec3("axis", [0.0, -1.0, 0.0], unit=True), inner_angle_deg=inner,
