@@ -12,7 +12,7 @@ from vbct.mitsuba_probe import mitsuba as _mi
 from vbct.reference_sky import sky_emitter_dict
 from vbct.scene.emitters import check_emitters
 from vbct.scene.materials import with_materials
-from vbct.scene.model import Camera, Material, MeshPart, PointLight, Scene, Texture
+from vbct.scene.model import Camera, Material, MeshPart, PointLight, Scene, Texture, area_radiance, quad_area_normal
 
 
 def max_depth_for(bounces: int | str) -> int:
@@ -161,20 +161,6 @@ def _world_parts(scene: Scene, time: float) -> list[tuple[str, MeshPart, np.ndar
     return out
 
 
-def _quad_area_normal(quad: tuple) -> tuple[float, np.ndarray]:
-    q = np.asarray(quad, np.float64)
-    n = 0.5 * (np.cross(q[1] - q[0], q[2] - q[0]) + np.cross(q[2] - q[0], q[3] - q[0]))
-    area = float(np.linalg.norm(n))
-    return area, n / max(area, 1e-30)
-
-
-def _area_radiance(light: PointLight) -> np.ndarray:
-    if light.area_radiance is not None:
-        return np.asarray(light.area_radiance, np.float64)
-    area, _ = _quad_area_normal(light.area_quad)
-    return np.asarray(light.color, np.float64) * light.intensity / max(area, 1e-30)
-
-
 def _square(centre: np.ndarray, normal: np.ndarray, side: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """A square (4 vertices, 2 triangles) centred at ``centre``, wound to face ``normal``."""
     n = normal / np.linalg.norm(normal)
@@ -221,7 +207,7 @@ def _mesh_entries(mi: Any, scene: Scene, parts: list, part_light: dict[int, Poin
         mat = scene.materials[part.material]
         emitter = None
         if i in part_light:
-            emitter = mi.load_dict({"type": "area", "radiance": _rgb(_area_radiance(part_light[i]))})
+            emitter = mi.load_dict({"type": "area", "radiance": _rgb(area_radiance(part_light[i]))})
         elif _emissive(mat.emission):
             if scene.emission_is_light_proxy:
                 notes.append(f"emissive part {name!r} is a light proxy without a matching area light: not emitting")
@@ -240,11 +226,11 @@ def _point_light_entry(mi: Any, k: int, pl: PointLight, diag: float, notes: list
     black = mi.load_dict({"type": "diffuse", "reflectance": _rgb((0.0, 0.0, 0.0))})
     if pl.area_quad is not None:
         q = np.asarray(pl.area_quad, np.float64)
-        _, n = _quad_area_normal(pl.area_quad)
+        _, n = quad_area_normal(pl.area_quad)
         face = axis if pl.profile == "cosine" else n
         P = q if np.dot(n, face) >= 0 else q[[0, 3, 2, 1]]
         F = np.array([[0, 1, 2], [0, 2, 3]], np.uint32)
-        em = mi.load_dict({"type": "area", "radiance": _rgb(_area_radiance(pl))})
+        em = mi.load_dict({"type": "area", "radiance": _rgb(area_radiance(pl))})
         notes.append(f"point light {k}: rendered as its area quad (no scene part matched it)")
         return _mesh(mi, f"light{k}", P, np.repeat((face / np.linalg.norm(face))[None], 4, axis=0),
                      np.zeros((4, 2)), F, black, em)

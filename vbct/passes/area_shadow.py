@@ -28,22 +28,6 @@ AREA_SHADOW_SAMPLES = AREA_GRID * AREA_GRID
 AREA_SAMPLE_OFFSET_FRACTION = 1e-3  # sample points' distance in front of the quad / scene diagonal
 
 
-def quad_area_normal(quad: object) -> tuple[float, np.ndarray]:
-    """Area and unit normal (right-handed in the corner order) of a planar quad, float64."""
-    q = np.asarray(quad, np.float64)
-    n = 0.5 * (np.cross(q[1] - q[0], q[2] - q[0]) + np.cross(q[2] - q[0], q[3] - q[0]))
-    area = float(np.linalg.norm(n))
-    return area, n / max(area, 1e-300)
-
-
-def area_radiance(light: PointLight) -> np.ndarray:
-    """Emitted radiance of an area light: ``area_radiance``, else intensity * colour / area."""
-    if light.area_radiance is not None:
-        return np.asarray(light.area_radiance, np.float64)
-    area, _ = quad_area_normal(light.area_quad)
-    return np.asarray(light.color, np.float64) * light.intensity / max(area, 1e-300)
-
-
 def sample_points(light: PointLight, diagonal: float) -> np.ndarray:
     """(AREA_SHADOW_SAMPLES, 3) float64 world points: cell centres of the quad, AREA_SAMPLE_OFFSET_FRACTION x
     ``diagonal`` in front of it along the light's axis."""

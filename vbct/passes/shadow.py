@@ -23,12 +23,12 @@ import numpy as np
 
 from vbct.errors import SceneError
 from vbct.gpu_scene import set_uniforms
-from vbct.passes.area_shadow import AreaShadow, area_radiance
+from vbct.passes.area_shadow import AreaShadow
 from vbct.passes.base import Frame, PassContext, RenderPass
 from vbct.passes.shadow_draw import DepthDrawer
 from vbct.passes.sky_inject import SkyInjectionMaps
 from vbct.passes.sun_inject import InjectionMaps
-from vbct.scene.model import PointLight
+from vbct.scene.model import PointLight, area_radiance
 from vbct.shadow_cache import CachedDepth, DepthTile, MoverBoxes
 from vbct.shadow_regions import ShadowInvalidation, invalidation
 from vbct.transforms import CUBE_FACES, look_at_rotation, normalize, perspective, relative_to, translation

@@ -185,6 +185,22 @@ class PointLight:
     PROFILES = ("isotropic", "cosine", "spot", "area")
 
 
+def quad_area_normal(quad: object) -> tuple[float, np.ndarray]:
+    """Area and unit normal (right-handed in the corner order) of a planar quad, float64."""
+    q = np.asarray(quad, np.float64)
+    n = 0.5 * (np.cross(q[1] - q[0], q[2] - q[0]) + np.cross(q[2] - q[0], q[3] - q[0]))
+    area = float(np.linalg.norm(n))
+    return area, n / max(area, 1e-30)
+
+
+def area_radiance(light: PointLight) -> np.ndarray:
+    """Emitted radiance of a light's ``area_quad``: ``area_radiance``, else intensity * colour / area."""
+    if light.area_radiance is not None:
+        return np.asarray(light.area_radiance, np.float64)
+    area, _ = quad_area_normal(light.area_quad)
+    return np.asarray(light.color, np.float64) * light.intensity / max(area, 1e-30)
+
+
 @dataclass
 class Camera:
     eye: Vec3
