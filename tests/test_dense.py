@@ -4,18 +4,17 @@ end-to-end pass report, work skipped on static frames, and exact subtraction of 
 
 from __future__ import annotations
 
-import dataclasses
 import json
 
 import numpy as np
 import pytest
+from voxel_tools import doubled_light
 
 from vbct.gl import Gpu
 from vbct.gpu_scene import GpuScene
 from vbct.passes.base import Frame
 from vbct.renderer import Renderer, RenderSettings
 from vbct.scene.builtin import atrium, atrium_static, cornell, plane
-from vbct.scene.model import PointLight
 from vbct.structures.base import LatticeUpdate
 from vbct.structures.dense import DenseStructure
 from vbct.structures.reference import mip_chain
@@ -188,12 +187,6 @@ def test_moving_object_is_subtracted_exactly(gpu: Gpu) -> None:
     assert not diff.any(), f"{int(diff.any(axis=0).sum())} voxels differ after returning to t=0"
 
 
-def _doubled(light: PointLight) -> PointLight:
-    """The light twice as bright: its intensity, and an area light's radiance (which it emits by)."""
-    radiance = None if light.area_radiance is None else tuple(2.0 * c for c in light.area_radiance)
-    return dataclasses.replace(light, intensity=light.intensity * 2.0, area_radiance=radiance)  # type: ignore[arg-type]
-
-
 def test_light_change_reinjects_without_revoxelizing(gpu: Gpu) -> None:
     """A changed light reruns injection and the mips only, read from the GPU's own counters: no fragment
     emitted, no fragment shader invoked, no voxel resolved, and the whole grid (32^3) injected again. The
@@ -206,7 +199,7 @@ def test_light_change_reinjects_without_revoxelizing(gpu: Gpu) -> None:
         r.render(0.0)
         first = r.structure.counters.read().copy()
         before = r.structure.read_level(0)
-        r.scene.point_lights = [_doubled(p) for p in r.scene.point_lights]
+        r.scene.point_lights = [doubled_light(p) for p in r.scene.point_lights]
         changed = r.render(0.0)
         counts = r.structure.counters.read()
         after = r.structure.read_level(0)

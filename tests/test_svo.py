@@ -4,7 +4,6 @@ averaging under heavy contention, exact pool sizing, sampling and rendering agai
 
 from __future__ import annotations
 
-import dataclasses
 import subprocess
 import sys
 import textwrap
@@ -13,6 +12,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import svo_tools as tools
+from voxel_tools import doubled_light
 
 from vbct.errors import VbctError
 from vbct.gl import Gpu
@@ -164,6 +164,7 @@ _CONTENTION = textwrap.dedent("""
     import json, sys, numpy as np
     sys.path.insert(0, TESTS)
     import svo_tools as tools
+from voxel_tools import doubled_light
     from vbct.gl import Gpu
     from vbct.gpu_scene import GpuScene
     from vbct.renderer import RenderSettings
@@ -354,7 +355,7 @@ def test_light_change_reinjects_only(gpu: Gpu) -> None:
         pool, before = svo.pool.node_child, tools.read_node_values(svo.pool)
         still = r.render(0.0)
         ran.append([p for p in still.passes if p.startswith("svo_")])
-        scene.point_lights = [dataclasses.replace(p, intensity=p.intensity * 2.0) for p in scene.point_lights]
+        scene.point_lights = [doubled_light(p) for p in scene.point_lights]
         changed = r.render(0.0)
         ran.append([p for p in changed.passes if p.startswith("svo_")])
         after = tools.read_node_values(svo.pool)

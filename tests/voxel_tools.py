@@ -2,9 +2,18 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 
+from vbct.scene.model import PointLight
 from vbct.structures.lattice import VoxelAccumulators
+
+
+def doubled_light(light: PointLight) -> PointLight:
+    """The light twice as bright: its intensity, and an area light's radiance (which it emits by)."""
+    radiance = None if light.area_radiance is None else tuple(2.0 * c for c in light.area_radiance)
+    return dataclasses.replace(light, intensity=light.intensity * 2.0, area_radiance=radiance)  # type: ignore[arg-type]
 
 
 def write_channel(acc: VoxelAccumulators, channel: int, values: np.ndarray) -> None:
