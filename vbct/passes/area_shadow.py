@@ -46,7 +46,7 @@ class AreaShadow:
                  face_rotations: list[np.ndarray | None]) -> None:
         if light.area_quad is None:
             raise ValueError("an area light needs its area_quad")
-        self.light, self.size = light, int(size)
+        self.light, self.size, self.diagonal = light, int(size), float(diagonal)
         self.samples = sample_points(light, diagonal)
         self.rotations = face_rotations  # sample-relative world -> clip per cube face, None where skipped
         n = self.size
@@ -64,8 +64,11 @@ class AreaShadow:
                     for f, r in enumerate(self.rotations) if r is not None]
         return out
 
-    def update(self, drawer: object, static: bool, boxes: list[Box], time: float) -> None:
-        """Redraw the static layer if ``static`` (the light changed or first frame), then the movers over it."""
+    def update(self, drawer: object, light: PointLight, static: bool, boxes: list[Box], time: float) -> None:
+        """Redraw the static layer if ``static`` (the light changed, or the first frame: the samples follow the
+        light's quad), then the movers over it."""
+        if static:
+            self.light, self.samples = light, sample_points(light, self.diagonal)
         tiles = self.tiles()
         self.cache.update(drawer, tiles, [static] * len(tiles), boxes, time)
 

@@ -146,7 +146,7 @@ class ShadowPass(RenderPass):
             for cache, faces, light in zip(self.point_caches, self.point_face_rotations, self.scene.scene.point_lights,
                                            strict=True):
                 if self.area is not None and cache is self.area.cache:
-                    self.area.update(self.drawer, static, boxes, time)
+                    self.area.update(self.drawer, light, static, boxes, time)
                     continue
                 origin = np.asarray(light.position, dtype=np.float64)
                 tiles = [DepthTile(vp @ translation(-origin), origin, ((f % 3) * n, (f // 3) * n, n, n))
