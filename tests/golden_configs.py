@@ -17,6 +17,9 @@ SCENES = ("cornell", "atrium")
 # 13.8 % RMSE / mean, every other configuration bit-identical).
 # The clipmap likewise: "clipmap" / "clipmap_full" are the isotropic images recorded before, bit for bit;
 # "clipmap_directional(_full)" were recorded when directional voxels became the clipmap's default.
+# Every cornell entry was re-recorded when the real area light became Cornell's default light (issue 13 item 2;
+# golden_diff: RMSE / mean 4.6-5.3 %, max |d| 0.073, soft shadows and the exact near field; with
+# --cornell-light point the old images are reproduced bit for bit; atrium bit-identical).
 ISO = {"structure": "dense", "voxels": 32, "voxel_model": "isotropic"}
 CLIP_ISO = {"structure": "clipmap", "voxels": 32, "levels": 4, "voxel_model": "isotropic"}
 CONFIGS: dict[str, dict[str, Any]] = {
