@@ -91,7 +91,8 @@ def bench_one(session: Any, scene: Any, structure: str, voxels: int, size: tuple
     m = session.run(scene, settings, plan)
     return {"structure": structure, "voxels": voxels, "size": list(size), **changes, "preset": preset,
             "settings": {"gi_scale": settings.trace.gi_scale, "temporal": settings.trace.temporal,
-                         "cones": settings.trace.cones, "voxel": settings.summary().get("voxel")},
+                         "cones": settings.trace.cones, "voxel": settings.summary().get("voxel"),
+                         "bounces": settings.bounces, "bounce_update": settings.bounce_update},
             "measurement": m.as_dict()}
 
 

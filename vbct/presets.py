@@ -31,11 +31,13 @@ class Preset:
     voxel_model: str | None = None
     shadow_mode: str | None = None  # RenderSettings.shadow_mode (vbct/cascade_keeper.py)
     shadow_size: int | None = None  # texels per side of each sun cascade
+    bounces: int | None = None  # RenderSettings.bounces (vbct/structures/bounces.py); None: 1, direct light only
+    bounce_update: str | int | None = None  # RenderSettings.bounce_update
 
     def settings(self) -> dict[str, Any]:
         out: dict[str, Any] = {"gi_scale": self.gi_scale, "temporal": self.temporal, "cones": self.cones,
                                "specular_rate": self.specular_rate}
-        for key in ("voxel_model", "shadow_mode", "shadow_size"):
+        for key in ("voxel_model", "shadow_mode", "shadow_size", "bounces", "bounce_update"):
             if getattr(self, key) is not None:
                 out[key] = getattr(self, key)
         return out

@@ -100,16 +100,20 @@ def _owners(classes: list[type]) -> str:
 
 
 
-def add_settings_options(p: argparse.ArgumentParser, only: tuple[str, ...] = ("materials", "ssaa")) -> None:
-    """RenderSettings' own flags (``--materials``, ``--ssaa``) for the commands that build settings themselves
-    (reference, report, bench), generated from the fields' option() metadata as `vbct render`'s are."""
+SETTINGS_FLAGS = ("materials", "ssaa", "bounces", "bounce_update")  # what reference, report and bench may set
+
+
+def add_settings_options(p: argparse.ArgumentParser, only: tuple[str, ...] = SETTINGS_FLAGS) -> None:
+    """RenderSettings' own flags (``--materials``, ``--ssaa``, ``--bounces``, ``--bounce-update``) for the
+    commands that build settings themselves (reference, report, bench), generated from the fields' option()
+    metadata as `vbct render`'s are."""
     from vbct.options import add_arguments
     from vbct.settings import RenderSettings
 
     add_arguments(p, [RenderSettings], only=only)
 
 
-def settings_given(args: argparse.Namespace, only: tuple[str, ...] = ("materials", "ssaa")) -> dict[str, Any]:
+def settings_given(args: argparse.Namespace, only: tuple[str, ...] = SETTINGS_FLAGS) -> dict[str, Any]:
     """The RenderSettings flags of ``add_settings_options`` that the user gave (absent: the field's default)."""
     from vbct.options import given
     from vbct.settings import RenderSettings

@@ -19,6 +19,8 @@ from vbct.scene.materials import MATERIAL_MODES
 
 TERMS = ("direct", "diffuse", "specular", "ao")
 VIEWS = ("composite", "direct", "diffuse", "specular", "ao", "albedo", "voxels")
+MAX_BOUNCES = 8  # past it a bounce of albedo <= 0.8 adds < 0.8^8 = 17 % of the first one's light, at its full cost
+MAX_BOUNCE_UPDATE = 64
 MAX_SSAA = 4  # 16 samples a pixel: past it the K^2 cost buys little against a reference's own noise
 MAX_IMAGE_SIDE = 8192
 TRACED_TERMS = ("diffuse", "specular", "ao")  # the terms the cone tracer computes
@@ -40,6 +42,18 @@ class TraceSettings(Options):
                            choices=("on", "off"))
     specular_rate: str = option("full", "the specular cone per pixel (full), or with the diffuse cones at the GI "
                                 "scale, bilaterally upsampled (gi; needs --gi-scale 2 or 4)", choices=("full", "gi"))
+
+
+def parse_bounce_update(text: str) -> str | int:
+    """``--bounce-update``: "every", or K frames (a whole number) over which a full refresh is spread."""
+    import argparse
+
+    if text == "every":
+        return text
+    try:
+        return int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"bad --bounce-update '{text}': use every or a number of frames") from None
 
 
 def _aliases(cls: type) -> dict[str, str]:
@@ -81,6 +95,15 @@ class RenderSettings(Options):
     ssaa: int = option(1, "supersampling: render K x K samples a pixel and box-filter the linear HDR image "
                        "down, as the reference's box pixel filter does", lo=1, hi=MAX_SSAA,
                        why="K^2 cost per pixel pass")
+
+    # Light bounces held in the voxels (vbct/structures/bounces.py): 1 = direct light only (what the cones gather
+    # is then the first bounce: today's images); N >= 2 cone-traces N - 1 more from the voxels, ping-pong.
+    bounces: int = option(1, "light bounces in the voxels: 1 = direct light only, N >= 2 adds N - 1 bounces "
+                          "cone-traced from the voxels (dense)", lo=1, hi=MAX_BOUNCES,
+                          why="each bounce costs a full gather")
+    bounce_update: str | int = option("every", "how the bounce volumes follow a change: every (all of them, the "
+                                      "frame the voxels change) or K (the changed region at once, the rest one "
+                                      "1/K slab a frame)", lo=1, hi=MAX_BOUNCE_UPDATE, parse=parse_bounce_update)
 
     @classmethod
     def create(cls, structure: str = "none", **flat: Any) -> RenderSettings:
@@ -151,6 +174,9 @@ class RenderSettings(Options):
 
         if self.preset not in PRESET_NAMES:
             raise VbctError(f"--preset {self.preset}: choose from {', '.join(PRESET_NAMES)}")
+        if isinstance(self.bounce_update, str) and self.bounce_update != "every":
+            raise VbctError(f"--bounce-update {self.bounce_update}: use every or a whole number of frames 1 to "
+                            f"{MAX_BOUNCE_UPDATE}")
         if not 1 <= self.shadow_cascades <= 4:
             raise VbctError(f"--shadow-cascades {self.shadow_cascades}: must be 1 to 4")
         if not self.inject_shadow_texels > 0:

@@ -3,6 +3,8 @@
 // -sign(d_z) z. All six faces of a structure live in one atlas of 3 x 2 face blocks (x: f % 3, y: f / 3):
 // at mip level k, face f's texel v is atlas texel v + face_block(f) * (N >> k). One texture, one sampler:
 // a sample picks its faces by a coordinate offset, never by choosing a sampler (llvmpipe fetches both).
+#ifndef VOXEL_FACES_GLSL
+#define VOXEL_FACES_GLSL  // included by structures/dense.glsl and by passes writing faces (voxel_bounce.comp)
 const vec2 FACE_ATLAS_BLOCKS = vec2(3.0, 2.0);
 
 ivec3 face_block(int f) { return ivec3(f % 3, f / 3, 0); }
@@ -67,3 +69,4 @@ vec4 face_downsample(int f, vec4 children[8]) {
     }
     return sum * 0.25;
 }
+#endif  // VOXEL_FACES_GLSL

@@ -8,7 +8,9 @@ old contribution is subtracted exactly (integer sums) and its new one added, ins
 resolve covers the changed boxes, each voxel once. Injection reruns everywhere on the first frame or when a
 light changed; when only objects moved, it covers the voxels of their old and new boxes and shadow volumes,
 tested per voxel (vbct/structures/region.py), and the mips are re-filtered only above that region's box.
-A static scene does no voxel work after its first frame.
+A static scene does no voxel work after its first frame. ``--bounces N`` (N >= 2) adds N - 1 bounces
+cone-traced from the voxels into bounce volumes after the mips (vbct/structures/bounces.py, the ``bounce``
+pass); the cones then trace the last of them.
 """
 
 from __future__ import annotations
@@ -19,12 +21,14 @@ from typing import Any
 import moderngl
 import numpy as np
 
+from vbct.errors import VbctError
 from vbct.gl import Gpu
 from vbct.gpu_scene import GpuScene, set_uniforms
 from vbct.passes.base import Frame, RenderPass
 from vbct.passes.voxel_faces import FACE_BLOCKS, FaceShading, face_block
 from vbct.passes.voxelize import Lattice, Voxelizer, VoxelShading, dispatch_box, scene_has_injected_emission
 from vbct.structures.base import LatticeStructure, LatticeUpdate, StructurePass, relative_origin
+from vbct.structures.bounces import Bounces
 from vbct.structures.dense_movers import MoverRecords
 from vbct.structures.lattice import (
     Box,
@@ -85,6 +89,14 @@ class DenseStructure(LatticeStructure):
             for t in self.directional:
                 t.filter = (moderngl.LINEAR_MIPMAP_LINEAR, moderngl.LINEAR)
             self.aniso_program = gpu.shaders.compute("dense_mipmap.comp", {"ANISOTROPIC": 1})
+        self.sampled = self.radiance  # what bind() hands the cone tracer: the direct volume, or the last bounce's
+        self.bounces: Bounces | None = None
+        if int(settings.bounces) > 1:
+            if self.anisotropic:  # its six mip chains are one set, built from one volume
+                raise VbctError(f"--bounces {settings.bounces}: not with --voxel-model crassin (use isotropic "
+                                f"or directional)")
+            self.bounces = Bounces(self, settings)
+            self.sampled = self.bounces.final
         self.radiance_scale = self.shading.radiance_scale
         # State shared by the passes of one frame.
         self.static_done = False
@@ -118,11 +130,16 @@ class DenseStructure(LatticeStructure):
 
     # --- interface ----------------------------------------------------------------------------------
     def passes(self) -> list[RenderPass]:
-        return [StructurePass(self, "voxelize", self.voxelize, reads=("scene_motion",), writes=("voxel_sums",)),
-                StructurePass(self, "resolve", self.resolve, reads=("voxel_sums",), writes=("voxel_attributes",)),
-                StructurePass(self, "inject", self.inject, reads=("voxel_attributes", "shadow_maps", "shadows_changed",
-                                                                  "shadow_invalidation"), writes=("voxel_radiance",)),
-                StructurePass(self, "mipmap", self.mipmap, reads=("voxel_radiance",), writes=("voxels",))]
+        mips = "voxel_direct" if self.bounces else "voxels"  # with bounces, the direct volume's mips feed them
+        passes = [StructurePass(self, "voxelize", self.voxelize, reads=("scene_motion",), writes=("voxel_sums",)),
+                  StructurePass(self, "resolve", self.resolve, reads=("voxel_sums",), writes=("voxel_attributes",)),
+                  StructurePass(self, "inject", self.inject, reads=("voxel_attributes", "shadow_maps",
+                                                                    "shadows_changed", "shadow_invalidation"),
+                                writes=("voxel_radiance",)),
+                  StructurePass(self, "mipmap", self.mipmap, reads=("voxel_radiance",), writes=(mips,))]
+        if self.bounces:
+            passes.append(StructurePass(self, "bounce", self.bounce, reads=("voxel_direct",), writes=("voxels",)))
+        return passes
 
     def glsl_defines(self) -> dict[str, object]:
         if self.faces:
@@ -132,7 +149,7 @@ class DenseStructure(LatticeStructure):
     def bind(self, program: moderngl.Program | moderngl.ComputeShader, units: Units,
              origin: np.ndarray | None = None) -> None:
         radiance_unit = units.texture()
-        self.radiance.use(radiance_unit)
+        self.sampled.use(radiance_unit)
         self.sampler.use(radiance_unit)
         if self.directional and "u_dense_dir" in program:
             numbers = np.array([units.texture() for _ in self.directional], dtype="i4")
@@ -150,7 +167,7 @@ class DenseStructure(LatticeStructure):
     def stats(self) -> dict[str, Any]:
         return {"voxels": self.n, "levels": self.levels, "voxel_size": self.voxel_size(),
                 "anisotropic": bool(self.directional), "voxel_model": self.model, "face_model": self.config.face_model,
-                "coverage": self.coverage, "work": dict(self.work)}
+                "coverage": self.coverage, "work": {**self.work, **(self.bounces.work if self.bounces else {})}}
 
     # --- passes -------------------------------------------------------------------------------------
     def _object_box(self, index: int, time: float) -> Box:
@@ -255,19 +272,26 @@ class DenseStructure(LatticeStructure):
         """Re-filter only the texels above the changed level-0 box, level by level (a texel depends on its 8
         children alone, so the rest of each level is already what a full pass would write)."""
         radiance: LatticeUpdate = frame.read("voxel_radiance")
-        frame.write("voxels", self)
+        output = "voxel_direct" if self.bounces else "voxels"  # the bounce pass publishes the voxels then
+        frame.write(output, radiance if self.bounces else self)
         if not radiance:
             return False
         box = radiance.boxes[0]
         for b in radiance.boxes[1:]:
             box = box_union(box, b)
-        boxes = mip_boxes(box, self.levels)
+        boxes = self.refilter(self.radiance, box)
         self.work["mip_texels"] = sum(box_volume(b) for b in boxes) * (6 if self.faces else 1)
+        self._mip_directional(boxes)
+        return True
+
+    def refilter(self, volume: moderngl.Texture3D, box: Box) -> list[Box]:
+        """The mips of ``volume`` above level-0 ``box``; returns the boxes filtered per level (1 up)."""
+        boxes = mip_boxes(box, self.levels)
         prog = self.mipmap_program
         for level, (lo, hi) in enumerate(boxes, start=1):
             size = self.n >> level
-            self.radiance.bind_to_image(0, read=True, write=False, level=level - 1)
-            self.radiance.bind_to_image(1, read=False, write=True, level=level)
+            volume.bind_to_image(0, read=True, write=False, level=level - 1)
+            volume.bind_to_image(1, read=False, write=True, level=level)
             # Faces: the same box in each of the six face blocks of the atlas.
             offsets = [tuple(size * c for c in face_block(f)) for f in range(6)] if self.faces else [(0, 0, 0)]
             for off in offsets:
@@ -275,8 +299,35 @@ class DenseStructure(LatticeStructure):
                              u_box_max=tuple(a + o for a, o in zip(hi, off, strict=True)), u_face_size=size)
                 dispatch_box(prog, lo, hi)
             self.gpu.ctx.memory_barrier()
-        self._mip_directional(boxes)
-        return True
+        return boxes
+
+    def bounce(self, frame: Frame) -> bool:
+        """The bounce stages after the direct light changed over the boxes of ``voxel_direct``
+        (vbct/structures/bounces.py); publishes the voxels, traced from the last stage's volume."""
+        direct: LatticeUpdate = frame.read("voxel_direct")
+        frame.write("voxels", self)
+        return self.bounces.run(direct.boxes) if self.bounces else False
+
+    # --- bounce hooks (vbct/structures/bounces.py BounceHost) ----------------------------------------------
+    def bounce_volume(self, index: int) -> moderngl.Texture3D:
+        tex = self.gpu.memory.texture3d(self.name, f"radiance_bounce{index}", self.radiance.size, 4, "f2",
+                                        mipmap_levels=self.levels)
+        tex.filter = (moderngl.LINEAR_MIPMAP_LINEAR, moderngl.LINEAR)
+        return tex
+
+    def bounce_defines(self) -> dict[str, object]:
+        if self.faces:  # the accumulators' sums hold each face's albedo and normal (no emission needed)
+            return {**self.glsl_defines(), **self.accumulators.defines(), "BOUNCE_FACES": 1}
+        return self.glsl_defines()
+
+    def bind_bounce_inputs(self, program: moderngl.ComputeShader) -> dict[str, object]:
+        if isinstance(self.shading, FaceShading):
+            self.accumulators.bind()
+            return {**self.accumulators.uniforms(), "u_face_stride": self.n,
+                    "u_fractional": int(self.shading.fractional), "u_out_offset": (0, 0, 0)}
+        self.shading.albedo.bind_to_image(2, read=True, write=False)
+        self.shading.normal.bind_to_image(3, read=True, write=False)
+        return {"u_out_offset": (0, 0, 0)}
 
     def _mip_directional(self, boxes: list[Box]) -> None:
         """Crassin's six direction chains over the same boxes (directional level k holds global level k + 1)."""
@@ -291,18 +342,20 @@ class DenseStructure(LatticeStructure):
                 self.gpu.ctx.memory_barrier()
 
     # --- read-back for tests and tools ------------------------------------------------------------------
-    def read_level(self, level: int) -> np.ndarray:
+    def read_level(self, level: int, volume: moderngl.Texture3D | None = None) -> np.ndarray:
         """Radiance mip level as (N, N, N, 4) float32 indexed [x, y, z] (unscaled premultiplied rgb, opacity);
-        directional voxels: the mean of the six faces (read_faces has each)."""
+        directional voxels: the mean of the six faces (read_faces has each). ``volume``: default the direct
+        volume (``self.sampled``: what the cones trace, the last bounce's with --bounces)."""
         if self.faces:
-            return self.read_faces(level).mean(axis=0)
+            return self.read_faces(level, volume).mean(axis=0)
         n = self.n >> level
-        return unscaled_radiance(read_volume(self.radiance, (n, n, n), 4, "f2", level), self.radiance_scale)
+        return unscaled_radiance(read_volume(volume or self.radiance, (n, n, n), 4, "f2", level),
+                                 self.radiance_scale)
 
-    def read_faces(self, level: int) -> np.ndarray:
+    def read_faces(self, level: int, volume: moderngl.Texture3D | None = None) -> np.ndarray:
         """Directional voxels: mip level as (6, N, N, N, 4) float32, face f = +x -x +y -y +z -z."""
         n = self.n >> level
-        atlas = unscaled_radiance(read_volume(self.radiance, (3 * n, 2 * n, n), 4, "f2", level),
+        atlas = unscaled_radiance(read_volume(volume or self.radiance, (3 * n, 2 * n, n), 4, "f2", level),
                                   self.radiance_scale)
         return np.stack([atlas[bx * n:(bx + 1) * n, by * n:(by + 1) * n] for bx, by, _ in map(face_block, range(6))])
 

@@ -1,0 +1,161 @@
+"""More than one bounce of light in a structure's voxels (``--bounces N``, issue 13 item 3).
+
+The structure's injected volume holds the direct light (sun, point lights, sky, emission): what the camera's
+cones gather from it is the first bounce. Each further bounce is a stage: every voxel cone-traces from the
+voxels (shaders/voxel_bounce.comp, the one tracer of shaders/conetrace.glsl through the structure's own
+sampler) and stores direct + albedo x (the mean radiance of its diffuse cones), into a bounce volume; the
+structure then re-filters that volume's mips. Stage 1 gathers from the direct volume, stage k + 1 from
+stage k's: two bounce volumes in ping-pong (one for N = 2), so no stage reads the volume it writes. The camera
+traces the last stage's volume.
+
+A structure takes part by giving the hooks of ``BounceHost`` (the dense grid does; the clipmap and the SVO do
+not yet). ``--bounce-update`` says how the volumes follow a change of the direct light:
+
+- ``every``: every stage over the whole volume, on each frame the direct light changed (exact: N bounces of
+  the current frame's light); nothing on a frame nothing changed.
+- ``K`` (frames): a change over the whole volume (the first frame, a light that moved) still refreshes
+  everything at once -- the direct part of each bounce volume must not lag -- but when only objects moved,
+  the voxels the direct light changed in (the injection's region box) are re-gathered through every stage at
+  once, and the rest of the volume is refreshed one z slab of 1/K a frame, through every stage, for
+  (N - 1) x K frames after the last change: a moved object's own voxels follow in the same frame, the light it
+  throws elsewhere within (N - 1) K frames (each stage's sweep reads the previous stage at most K frames
+  old). With N >= 4 a stage reads a ping-pong volume a later stage of an earlier sweep wrote, so the slabs
+  mix in light of more than N bounces (bounded by the unlimited-bounce solution).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any, Protocol
+
+import moderngl
+import numpy as np
+
+from vbct.gpu_scene import set_uniforms
+from vbct.passes.conetrace import MAX_CONES, diffuse_cone_directions
+from vbct.passes.voxelize import dispatch_box
+from vbct.structures.lattice import Box, box_union, whole
+from vbct.units import Units
+
+IMAGE_UNIT_DIRECT, IMAGE_UNIT_OUT = 4, 5  # voxel_bounce.comp (attributes take 0..3)
+
+
+class BounceHost(Protocol):
+    """What a structure gives its bounces."""
+
+    gpu: Any
+    scene: Any  # vbct.gpu_scene.GpuScene
+    lattice: Any
+    n: int
+    radiance: moderngl.Texture3D  # the direct volume (injected light)
+    radiance_scale: float
+    sampler_glsl: str
+    sampled: moderngl.Texture3D  # the volume ``bind`` hands the cone tracer
+
+    def bind(self, program: Any, units: Units, origin: np.ndarray | None = None) -> None: ...
+
+    def trace_bounds(self) -> tuple[Any, Any]: ...
+
+    def bounce_volume(self, index: int) -> moderngl.Texture3D:
+        """A volume shaped as the direct one, mips included (through GpuMemory)."""
+
+    def bounce_defines(self) -> dict[str, object]:
+        """voxel_bounce.comp's defines: the sampler's, and BOUNCE_FACES for six-face storage."""
+
+    def bind_bounce_inputs(self, program: moderngl.ComputeShader) -> dict[str, object]:
+        """Bind the voxels' albedo and normals (images 0..3); returns the write side's uniforms."""
+
+    def refilter(self, volume: moderngl.Texture3D, box: Box) -> None:
+        """Re-filter the mips of ``volume`` above level-0 ``box``."""
+
+
+def slab(n: int, k: int, index: int) -> Box:
+    """Slab ``index`` of ``k`` along z of an n^3 lattice (empty when k > n leaves it no layer)."""
+    return (0, 0, index * n // k), (n, n, (index + 1) * n // k)
+
+
+class Bounces:
+    """The N - 1 bounce stages of one structure and their refresh schedule."""
+
+    def __init__(self, host: BounceHost, settings: Any) -> None:
+        self.host = host
+        self.stages = int(settings.bounces) - 1
+        self.update = settings.bounce_update
+        self.volumes = [host.bounce_volume(i) for i in range(min(self.stages, 2))]
+        self.program = host.gpu.shaders.compute("voxel_bounce.comp", host.bounce_defines(),
+                                                aliases={"structure.glsl": host.sampler_glsl})
+        trace = settings.trace
+        self.dirs = np.zeros((MAX_CONES, 3), "f4")
+        dirs = diffuse_cone_directions(trace.cones)
+        self.dirs[: len(dirs)] = dirs
+        self.cones = len(dirs)
+        self.tan_half = math.tan(math.radians(trace.aperture_deg) / 2.0)
+        self.step = float(trace.diffuse_step)
+        lo, hi = host.scene.scene.bounds()
+        self.max_distance = float(trace.max_distance if trace.max_distance is not None
+                                  else np.linalg.norm(np.asarray(hi) - np.asarray(lo)))
+        self.next_slab = 0
+        self.pending = 0  # sweep frames still owed after the last change (K mode)
+        self.work: dict[str, int] = {}
+
+    def source(self, stage: int) -> moderngl.Texture3D:
+        return self.host.radiance if stage == 0 else self.volumes[(stage - 1) % 2]
+
+    def target(self, stage: int) -> moderngl.Texture3D:
+        return self.volumes[stage % 2]
+
+    @property
+    def final(self) -> moderngl.Texture3D:
+        """The volume the camera traces: the last stage's."""
+        return self.target(self.stages - 1)
+
+    def run(self, changed: tuple[Box, ...]) -> bool:
+        """Refresh after the direct light changed over ``changed`` (level-0 boxes; empty: nothing changed)."""
+        full = whole(self.host.n)
+        box = None
+        for b in changed:
+            box = b if box is None else box_union(box, b)
+        self.work = {"bounce_voxels": 0}
+        if box is not None and (self.update == "every" or box == full):
+            self.gather(full)
+            self.pending = 0
+            return True
+        if box is not None:  # objects moved: their region at once, the rest swept over the next frames
+            self.gather(box)
+            self.pending = self.stages * int(self.update)
+        if self.pending <= 0:
+            return box is not None
+        self.gather(slab(self.host.n, int(self.update), self.next_slab))
+        self.next_slab = (self.next_slab + 1) % int(self.update)
+        self.pending -= 1
+        return True
+
+    def gather(self, box: Box) -> None:
+        """Every stage over ``box``, in order (stage k + 1 reads what stage k just wrote)."""
+        for stage in range(self.stages):
+            self._stage(stage, box)
+        self.work["bounce_voxels"] += self.stages * int(np.prod([b - a for a, b in zip(*box, strict=True)]))
+
+    def _stage(self, stage: int, box: Box) -> None:
+        host, prog = self.host, self.program
+        target = self.target(stage)
+        units = Units.for_program("voxel_bounce")
+        host.sampled = self.source(stage)
+        try:
+            host.bind(prog, units, origin=host.lattice.origin)  # positions relative to the lattice
+        finally:
+            host.sampled = self.final
+        write = host.bind_bounce_inputs(prog)
+        host.radiance.bind_to_image(IMAGE_UNIT_DIRECT, read=True, write=False, level=0)
+        target.bind_to_image(IMAGE_UNIT_OUT, read=False, write=True, level=0)
+        lo, hi = (np.asarray(b, np.float64) - host.lattice.origin for b in host.trace_bounds())
+        voxel = float(host.lattice.voxel_size)
+        set_uniforms(prog, **host.lattice.uniforms(relative_to=host.lattice.origin), **write,
+                     u_box_min=tuple(box[0]), u_box_max=tuple(box[1]), u_radiance_scale=float(host.radiance_scale),
+                     u_radiance_unscale=1.0 / float(host.radiance_scale), u_cone_count=self.cones,
+                     u_cone_dirs=self.dirs, u_diffuse_tan_half=self.tan_half, u_diffuse_step=self.step,
+                     u_min_step=0.5 * voxel, u_max_distance=self.max_distance, u_ao_lambda=0.0,
+                     u_trace_min=tuple(float(x) for x in lo), u_trace_max=tuple(float(x) for x in hi))
+        dispatch_box(prog, box[0], box[1])
+        host.gpu.ctx.memory_barrier()
+        host.refilter(target, box)
