@@ -33,6 +33,9 @@ RENDER_CONFIGS: list[dict[str, object]] = [
                                                           "clipmap_update": "full"},
     {"structure": "clipmap", "voxels": 16, "levels": 2, "voxel_model": "directional"},
     {"structure": "svo", "voxels": 16}, {"structure": "svo", "voxels": 16, "svo_traversal": "topdown"},
+    {"structure": "dense", "voxels": 16, "bounces": 2}, {"structure": "dense", "voxels": 16, "bounces": 2,
+                                                          "voxel_model": "isotropic"},
+    {"structure": "dense", "voxels": 16, "bounces": 3, "face_model": "mean"},
 ]
 
 

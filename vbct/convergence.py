@@ -27,7 +27,7 @@ TERMS_WITHOUT = ("direct",)
 class Reference:
     """The reference's indirect term and what the ambient fit needs, at one image size."""
 
-    indirect: np.ndarray  # (H, W, 3) float64: 1 bounce minus 0 bounces
+    indirect: np.ndarray  # (H, W, 3) float64: N bounces minus 0 bounces (N = 1 unless asked)
     b0: np.ndarray
     albedo: np.ndarray  # the rasterizer's albedo view (linear)
     surfaces: np.ndarray  # (H, W) bool: non-emitter pixels
@@ -44,15 +44,15 @@ def masked_rmse(a: np.ndarray, b: np.ndarray, mask: np.ndarray) -> float:
     return float(np.sqrt(np.mean(d * d)))
 
 
-def reference(scene: Any, size: int, spp: int, gpu: Any = None) -> Reference:
-    """Mitsuba's 0- and 1-bounce images (cached by vbct.reference) and the rasterizer's albedo, direct image
-    and emitter mask at the same pose (a renderer without a structure)."""
+def reference(scene: Any, size: int, spp: int, gpu: Any = None, bounces: int = 1) -> Reference:
+    """Mitsuba's 0- and ``bounces``-bounce images (cached by vbct.reference; max_depth bounces + 2) and the
+    rasterizer's albedo, direct image and emitter mask at the same pose (a renderer without a structure)."""
     from vbct.reference import render_reference
     from vbct.renderer import Renderer, RenderSettings
     from vbct.report import read_gbuffer, surface_mask
 
     b0 = render_reference(scene, size, size, spp, 0).astype(np.float64)
-    b1 = render_reference(scene, size, size, spp, 1).astype(np.float64)
+    b1 = render_reference(scene, size, size, spp, bounces).astype(np.float64)
     settings = RenderSettings.create(width=size, height=size, structure="none", terms=TERMS_WITHOUT)
     with Renderer(scene, settings, gpu=gpu) as r:
         direct = check_finite(r.render().hdr, "direct").astype(np.float64)

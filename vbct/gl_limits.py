@@ -351,6 +351,16 @@ def _face_shading_variants() -> Iterator[Variant]:
             yield _v(("voxel_inject_faces.comp",), ACC_CHANNELS=channels, ACC_DIRECTIONAL=1, REGION_MASK=1, **mean)
 
 
+def _bounce_variants() -> Iterator[Variant]:
+    """The dense grid's bounces (vbct/structures/bounces.py): isotropic, and faces read by blend or mean."""
+    alias = {"structure.glsl": "structures/dense.glsl"}
+    yield _v(("voxel_bounce.comp",), alias)
+    for channels in (17, 20):
+        for mean in ({}, {"FACE_MEAN": 1}):
+            yield _v(("voxel_bounce.comp",), alias, DENSE_FACES=1, ACC_CHANNELS=channels, ACC_DIRECTIONAL=1,
+                     BOUNCE_FACES=1, **mean)
+
+
 def _variants() -> Iterator[Variant]:
     fullscreen = "common/fullscreen.vert"
     scene = "common/scene.vert"
@@ -379,6 +389,7 @@ def _variants() -> Iterator[Variant]:
     for channels in (8, 11):
         yield _v(("voxel_resolve.comp",), ACC_CHANNELS=channels)
     yield from _face_shading_variants()
+    yield from _bounce_variants()
     yield _v(("dense_mipmap.comp",), FACES=1)
     yield _v(("voxel_inject.comp",))
     yield _v(("voxel_inject.comp",), HAS_EMISSION=1)

@@ -19,7 +19,7 @@ from vbct.scene.materials import MATERIAL_MODES
 
 TERMS = ("direct", "diffuse", "specular", "ao")
 VIEWS = ("composite", "direct", "diffuse", "specular", "ao", "albedo", "voxels")
-MAX_BOUNCES = 8  # past it a bounce of albedo <= 0.8 adds < 0.8^8 = 17 % of the first one's light, at its full cost
+MAX_BOUNCES = 16  # a closed box of albedo 0.8 is within 3 % of its unlimited-bounce radiance at 16
 MAX_BOUNCE_UPDATE = 64
 MAX_SSAA = 4  # 16 samples a pixel: past it the K^2 cost buys little against a reference's own noise
 MAX_IMAGE_SIDE = 8192
