@@ -177,6 +177,8 @@ class RenderSettings(Options):
         if isinstance(self.bounce_update, str) and self.bounce_update != "every":
             raise VbctError(f"--bounce-update {self.bounce_update}: use every or a whole number of frames 1 to "
                             f"{MAX_BOUNCE_UPDATE}")
+        if self.bounces > 1 and self.structure == "none":
+            raise VbctError(f"--bounces {self.bounces}: needs a voxel structure (--structure dense)")
         if not 1 <= self.shadow_cascades <= 4:
             raise VbctError(f"--shadow-cascades {self.shadow_cascades}: must be 1 to 4")
         if not self.inject_shadow_texels > 0:

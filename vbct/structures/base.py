@@ -24,6 +24,7 @@ from typing import Any
 import moderngl
 import numpy as np
 
+from vbct.errors import VbctError
 from vbct.gl import Gpu
 from vbct.gpu_scene import GpuScene
 from vbct.passes.base import Frame, GraphError, RenderPass
@@ -57,7 +58,13 @@ class VoxelStructure(ABC):
 
         cls.__init__ = scoped  # type: ignore[method-assign]
 
+    # Whether the structure gathers --bounces N >= 2 into bounce volumes (vbct/structures/bounces.py BounceHost).
+    supports_bounces: bool = False
+
     def __init__(self, gpu: Gpu, scene: GpuScene, settings: Any) -> None:
+        if int(getattr(settings, "bounces", 1)) > 1 and not self.supports_bounces:
+            raise VbctError(f"--bounces {settings.bounces}: structure '{self.name}' holds one bounce only "
+                            f"(more bounces: --structure dense)")
         self.gpu = gpu
         self.scene = scene
         self.settings = settings  # vbct.settings.RenderSettings

@@ -52,6 +52,7 @@ from vbct.units import Units
 class DenseStructure(LatticeStructure):
     name = "dense"
     sampler_glsl = "structures/dense.glsl"
+    supports_bounces = True
 
     def __init__(self, gpu: Gpu, scene: GpuScene, settings: Any) -> None:
         super().__init__(gpu, scene, settings)
