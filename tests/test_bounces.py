@@ -23,6 +23,8 @@
 
 from __future__ import annotations
 
+import itertools
+
 import numpy as np
 import pytest
 from leak_scenes import _Turned
@@ -70,7 +72,7 @@ def test_furnace_bounces_sum_the_geometric_series_and_never_overshoot(gpu: Gpu) 
         assert abs(means[n] / series(RHO * capture, n) - 1.0) <= SERIES_TOL, (n, means[n], capture)
         assert means[n] <= series(RHO, n), (n, means[n] / series(RHO, n))  # never above the exact radiance
     values = [means[n] for n in counts]
-    assert all(b > a for a, b in zip(values, values[1:], strict=False)), values
+    assert all(b > a for a, b in itertools.pairwise(values)), values
 
 
 @pytest.fixture(scope="module")
