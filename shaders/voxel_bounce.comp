@@ -20,7 +20,20 @@
 #include "common/voxel_faces.glsl"
 #include "common/face_normal.glsl"
 #endif
+// Two passes (vbct/structures/bounces.py): BOUNCE_LIST lists the faces (voxels) of the box that gather --
+// a surface faces them -- one uint each, lattice voxel in 9 bits per axis and the face in bits 27..29; the
+// gather pass then runs one invocation per listed face, so no SIMD lane idles on the empty voxels around it
+// (one dispatch over the box ran ~9x slower per cone than the camera's tracer on llvmpipe). Every other texel
+// of the box is the direct volume's, copied before the gather.
+#ifdef BOUNCE_LIST
 layout(local_size_x = 4, local_size_y = 4, local_size_z = 4) in;
+#else
+layout(local_size_x = 64) in;
+#endif
+layout(std430, binding = 1) coherent buffer Counters { uint counters[]; };  // [0] faces listed
+layout(std430, binding = 2) buffer BounceList { uint entries[]; };
+uniform uint u_list_capacity;    // entries the list holds (BOUNCE_LIST counts past it: the host grows it)
+uniform uint u_list_count;       // entries listed (the gather pass)
 #ifndef BOUNCE_FACES
 layout(rgba8, binding = 2) uniform readonly image3D u_albedo_in;   // resolved albedo, opacity
 layout(rgba8, binding = 3) uniform readonly image3D u_normal_in;   // resolved normal * 0.5 + 0.5, two-sided
@@ -59,35 +72,48 @@ vec4 add_bounce(vec4 direct, vec3 albedo, vec3 incoming, float lit) {
 }
 
 #ifdef BOUNCE_FACES
-// Each face with a surface facing it gathers around its own mean normal (the faces voxel_inject_faces.comp
-// lights); the others keep what the direct volume holds (black, or a surface's back).
-void bounce_faces(ivec3 t, vec3 P, ivec3 out_t) {
+const int LISTED_FACES = 6;
+// Face f gathers when a surface faces it (the faces voxel_inject_faces.comp lights), around its mean normal.
+vec4 gathering_normal(ivec3 t, int f, uint w, uint wa) {
+    if (wa == 0u) return vec4(0.0);
+#ifdef FACE_MEAN
+    return face_normal(f, t, max(w, wa));
+#else
+    return face_normal(f, t, wa);
+#endif
+}
+
+bool gathers(ivec3 t, int f) {
+    return gathering_normal(t, f, acc_load(ACC_WEIGHT, t), acc_load(ACC_ALBEDO_WEIGHT, t)).w > 0.0;
+}
+
+void bounce(ivec3 v, int f) {
+    ivec3 t = storage_texel(v);
+    vec3 P = u_lattice_origin + (vec3(v) + 0.5) * u_voxel_size;
     uint w = acc_load(ACC_WEIGHT, t), wa = acc_load(ACC_ALBEDO_WEIGHT, t);
-    float emitting = u_fractional != 0 ? min(1.0, float(wa) / 4.0) : min(float(wa), 1.0);
     float inv = 1.0 / (255.0 * max(float(wa), 1.0));
     vec3 albedo = vec3(acc_load(ACC_ALBEDO_R, t), acc_load(ACC_ALBEDO_G, t), acc_load(ACC_ALBEDO_B, t)) * inv;
-    for (int f = 0; f < 6; ++f) {
-        ivec3 tf = out_t + face_block(f) * u_face_stride;
-        vec4 direct = imageLoad(u_direct_in, tf);
-        vec4 stored = direct;
+    ivec3 tf = t + u_out_offset + face_block(f) * u_face_stride;
+    vec4 direct = imageLoad(u_direct_in, tf);
 #ifdef FACE_MEAN
-        vec4 n = face_normal(f, t, max(w, wa));
-        float lit = direct.a;  // a lit face's opacity is its light's weight (voxel_inject_faces.comp)
+    float lit = direct.a;  // a lit face's opacity is its light's weight (voxel_inject_faces.comp)
 #else
-        vec4 n = face_normal(f, t, wa);
-        float lit = emitting;
+    float lit = u_fractional != 0 ? min(1.0, float(wa) / 4.0) : min(float(wa), 1.0);
 #endif
-        if (wa > 0u && n.w > 0.0) stored = add_bounce(direct, albedo, gather(P, n.xyz), lit);
-        imageStore(u_radiance_out, tf, stored);
-    }
+    vec3 n = gathering_normal(t, f, w, wa).xyz;
+    imageStore(u_radiance_out, tf, add_bounce(direct, albedo, gather(P, n), lit));
 }
 #else
+const int LISTED_FACES = 1;
+bool gathers(ivec3 t, int f) { return imageLoad(u_albedo_in, t).a > 0.0; }
+
 // One normal per voxel (common/inject.glsl inject_voxel's reading of it); a two-sided voxel reflects what
 // arrives on either side, as it does the sky.
-void bounce_voxel(ivec3 t, vec3 P, ivec3 out_t) {
-    vec4 direct = imageLoad(u_direct_in, out_t);
+void bounce(ivec3 v, int f) {
+    ivec3 t = storage_texel(v);
+    vec3 P = u_lattice_origin + (vec3(v) + 0.5) * u_voxel_size;
+    vec4 direct = imageLoad(u_direct_in, t + u_out_offset);
     vec4 albedo = imageLoad(u_albedo_in, t);
-    if (albedo.a == 0.0) { imageStore(u_radiance_out, out_t, direct); return; }
     vec4 packed_normal = imageLoad(u_normal_in, t);
     vec3 n = packed_normal.xyz * 2.0 - 1.0;
     float len = length(n);
@@ -95,18 +121,24 @@ void bounce_voxel(ivec3 t, vec3 P, ivec3 out_t) {
     n = len > 1e-4 ? n / len : vec3(0.0, 1.0, 0.0);
     vec3 incoming = gather(P, n);
     if (two_sided) incoming += gather(P, -n);
-    imageStore(u_radiance_out, out_t, add_bounce(direct, albedo.rgb, incoming, albedo.a));
+    imageStore(u_radiance_out, t + u_out_offset, add_bounce(direct, albedo.rgb, incoming, albedo.a));
 }
 #endif
 
 void main() {
+#ifdef BOUNCE_LIST
     ivec3 v = u_box_min + ivec3(gl_GlobalInvocationID);
     if (any(greaterThanEqual(v, u_box_max))) return;
     ivec3 t = storage_texel(v);
-    vec3 P = u_lattice_origin + (vec3(v) + 0.5) * u_voxel_size;
-#ifdef BOUNCE_FACES
-    bounce_faces(t, P, t + u_out_offset);
+    for (int f = 0; f < LISTED_FACES; ++f) {
+        if (!gathers(t, f)) continue;
+        uint slot = atomicAdd(counters[0], 1u);
+        if (slot < u_list_capacity) entries[slot] = uint(v.x) | (uint(v.y) << 9) | (uint(v.z) << 18) | (uint(f) << 27);
+    }
 #else
-    bounce_voxel(t, P, t + u_out_offset);
+    uint id = gl_GlobalInvocationID.x;
+    if (id >= u_list_count) return;
+    uint e = entries[id];
+    bounce(ivec3(e & 511u, (e >> 9) & 511u, (e >> 18) & 511u), int(e >> 27));
 #endif
 }

@@ -132,17 +132,19 @@ def test_amortized_bounces_follow_a_move_within_n_minus_1_times_k_frames(gpu: Gp
 
 
 def test_one_bounce_adds_no_pass_and_no_memory(gpu: Gpu) -> None:
-    """bounces = 1 is today's graph; bounces = 2 adds the bounce pass and one volume, counted in the
-    structure's memory (3 volumes' worth from N = 3: two in ping-pong)."""
+    """bounces = 1 is today's graph; bounces = 2 adds the bounce pass, one volume and the list of gathering
+    faces, counted in the structure's memory (two volumes from N = 3: they ping-pong)."""
     used = {}
     for n in (1, 2, 3):
         s = RenderSettings.create("dense", width=16, height=16, voxels=16, bounces=n)
         with Renderer(cornell(), s, gpu=gpu) as r:
             frame = r.render()
-            used[n] = (r.structure.memory_bytes(), "bounce" in frame.passes)
-            volume = r.structure.radiance
+            st = r.structure
+            extra = st.bounces.entries.size + st.bounces.counters.buffer.size if st.bounces else 0
+            used[n] = (st.memory_bytes() - extra, "bounce" in frame.passes)
+            volume = st.radiance
             bytes_per_volume = sum(8 * max(1, volume.width >> lv) * max(1, volume.height >> lv)
-                                   * max(1, volume.depth >> lv) for lv in range(r.structure.levels))
+                                   * max(1, volume.depth >> lv) for lv in range(st.levels))
     assert not used[1][1] and used[2][1] and used[3][1]
     assert used[2][0] - used[1][0] == bytes_per_volume
     assert used[3][0] - used[1][0] == 2 * bytes_per_volume

@@ -96,6 +96,11 @@ class VoxelStructure(ABC):
     def stats(self) -> dict[str, Any]:
         return {}
 
+    @property
+    def memory_scope(self) -> Any:
+        """The GpuMemory namespace the structure's resources live in (what a pass re-allocating one needs)."""
+        return self.__dict__.get("_scope", self.gpu.memory.namespace)
+
     def memory_bytes(self) -> int:
         """Bytes of this structure's resources (its own namespace, and what its passes allocated while running)."""
         mem = self.gpu.memory

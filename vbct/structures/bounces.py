@@ -25,24 +25,30 @@ not yet). ``--bounce-update`` says how the volumes follow a change of the direct
 
 from __future__ import annotations
 
+import ctypes
 import math
 from typing import Any, Protocol
 
 import moderngl
 import numpy as np
 
+from vbct.gl_raw import raw_gl
 from vbct.gpu_scene import set_uniforms
 from vbct.passes.conetrace import MAX_CONES, diffuse_cone_directions
 from vbct.passes.voxelize import dispatch_box
-from vbct.structures.lattice import Box, box_union, whole
+from vbct.structures.lattice import Box, Counters, box_union, whole
 from vbct.units import Units
 
 IMAGE_UNIT_DIRECT, IMAGE_UNIT_OUT = 4, 5  # voxel_bounce.comp (attributes take 0..3)
+LIST_BINDING = 2  # the listed faces' SSBO (the counters take 1)
+GL_TEXTURE_3D = 0x806F
 
 
 class BounceHost(Protocol):
     """What a structure gives its bounces."""
 
+    name: str  # its memory group
+    memory_scope: Any  # its GpuMemory namespace (vbct.structures.base.VoxelStructure)
     gpu: Any
     scene: Any  # vbct.gpu_scene.GpuScene
     lattice: Any
@@ -68,6 +74,9 @@ class BounceHost(Protocol):
     def refilter(self, volume: moderngl.Texture3D, box: Box) -> None:
         """Re-filter the mips of ``volume`` above level-0 ``box``."""
 
+    def level0_boxes(self, box: Box) -> list[Box]:
+        """The texel boxes of a volume's level 0 that hold lattice ``box`` (each face block's, for faces)."""
+
 
 def slab(n: int, k: int, index: int) -> Box:
     """Slab ``index`` of ``k`` along z of an n^3 lattice (empty when k > n leaves it no layer)."""
@@ -82,8 +91,13 @@ class Bounces:
         self.stages = int(settings.bounces) - 1
         self.update = settings.bounce_update
         self.volumes = [host.bounce_volume(i) for i in range(min(self.stages, 2))]
-        self.program = host.gpu.shaders.compute("voxel_bounce.comp", host.bounce_defines(),
-                                                aliases={"structure.glsl": host.sampler_glsl})
+        defines, aliases = host.bounce_defines(), {"structure.glsl": host.sampler_glsl}
+        self.program = host.gpu.shaders.compute("voxel_bounce.comp", defines, aliases=aliases)
+        self.list_program = host.gpu.shaders.compute("voxel_bounce.comp", {**defines, "BOUNCE_LIST": 1},
+                                                     aliases=aliases)
+        self.counters = Counters(host.gpu, host.name, "bounce_counters")
+        self.capacity = 6 * host.n * host.n  # faces listed; grown to what a box lists (surfaces: ~n^2 each)
+        self.entries = host.gpu.memory.buffer(host.name, "bounce_list", reserve=4 * self.capacity)
         trace = settings.trace
         self.dirs = np.zeros((MAX_CONES, 3), "f4")
         dirs = diffuse_cone_directions(trace.cones)
@@ -132,13 +146,48 @@ class Bounces:
 
     def gather(self, box: Box) -> None:
         """Every stage over ``box``, in order (stage k + 1 reads what stage k just wrote)."""
+        listed = self._list(box)
         for stage in range(self.stages):
-            self._stage(stage, box)
+            self._stage(stage, box, listed)
+        self.work["bounce_faces"] = self.work.get("bounce_faces", 0) + self.stages * listed
         self.work["bounce_voxels"] += self.stages * int(np.prod([b - a for a, b in zip(*box, strict=True)]))
 
-    def _stage(self, stage: int, box: Box) -> None:
+    def _list(self, box: Box) -> int:
+        """List the faces of ``box`` that gather (growing the list when it is too short); their count."""
+        host, prog = self.host, self.list_program
+        for _ in range(2):
+            self.counters.reset()
+            self.counters.bind()
+            self.entries.bind_to_storage_buffer(LIST_BINDING)
+            inputs = host.bind_bounce_inputs(prog)
+            set_uniforms(prog, **host.lattice.uniforms(relative_to=host.lattice.origin), **inputs,
+                         u_box_min=tuple(box[0]),
+                         u_box_max=tuple(box[1]), u_list_capacity=self.capacity)
+            dispatch_box(prog, box[0], box[1])
+            host.gpu.ctx.memory_barrier()
+            count = int(self.counters.read()[0])
+            if count <= self.capacity:
+                return count
+            self.capacity = int(count * 1.25)
+            mem = host.gpu.memory
+            with mem.scope(host.memory_scope):  # the structure's own namespace, wherever the frame runs
+                mem.release("bounce_list", host.name)
+                self.entries = mem.buffer(host.name, "bounce_list", reserve=4 * self.capacity)
+        raise AssertionError("the bounce list outgrew the count it was sized by")
+
+    def _copy_direct(self, target: moderngl.Texture3D, box: Box) -> None:
+        """The direct volume's level 0 over ``box`` into ``target``: what every face that gathers nothing keeps."""
+        gl, kind = raw_gl(), ctypes.c_uint(GL_TEXTURE_3D)
+        for lo, hi in self.host.level0_boxes(box):
+            w, h, d = (int(b) - int(a) for a, b in zip(lo, hi, strict=True))
+            if min(w, h, d) > 0:
+                gl.glCopyImageSubData(ctypes.c_uint(self.host.radiance.glo), kind, 0, *lo,
+                                      ctypes.c_uint(target.glo), kind, 0, *lo, w, h, d)
+
+    def _stage(self, stage: int, box: Box, listed: int) -> None:
         host, prog = self.host, self.program
         target = self.target(stage)
+        self._copy_direct(target, box)
         units = Units.for_program("voxel_bounce")
         host.sampled = self.source(stage)
         try:
@@ -146,16 +195,19 @@ class Bounces:
         finally:
             host.sampled = self.final
         write = host.bind_bounce_inputs(prog)
+        self.entries.bind_to_storage_buffer(LIST_BINDING)
         host.radiance.bind_to_image(IMAGE_UNIT_DIRECT, read=True, write=False, level=0)
         target.bind_to_image(IMAGE_UNIT_OUT, read=False, write=True, level=0)
         lo, hi = (np.asarray(b, np.float64) - host.lattice.origin for b in host.trace_bounds())
         voxel = float(host.lattice.voxel_size)
         set_uniforms(prog, **host.lattice.uniforms(relative_to=host.lattice.origin), **write,
-                     u_box_min=tuple(box[0]), u_box_max=tuple(box[1]), u_radiance_scale=float(host.radiance_scale),
+                     u_list_count=listed, u_radiance_scale=float(host.radiance_scale),
                      u_radiance_unscale=1.0 / float(host.radiance_scale), u_cone_count=self.cones,
                      u_cone_dirs=self.dirs, u_diffuse_tan_half=self.tan_half, u_diffuse_step=self.step,
                      u_min_step=0.5 * voxel, u_max_distance=self.max_distance, u_ao_lambda=0.0,
                      u_trace_min=tuple(float(x) for x in lo), u_trace_max=tuple(float(x) for x in hi))
-        dispatch_box(prog, box[0], box[1])
+        host.gpu.ctx.memory_barrier()  # the copy above lands before the gather's stores
+        if listed:
+            prog.run(-(-listed // 64))
         host.gpu.ctx.memory_barrier()
         host.refilter(target, box)

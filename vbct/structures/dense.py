@@ -321,6 +321,13 @@ class DenseStructure(LatticeStructure):
             return {**self.glsl_defines(), **self.accumulators.defines(), "BOUNCE_FACES": 1}
         return self.glsl_defines()
 
+    def level0_boxes(self, box: Box) -> list[Box]:
+        if not self.faces:
+            return [box]
+        offsets = [tuple(self.n * c for c in face_block(f)) for f in range(6)]
+        return [(tuple(a + o for a, o in zip(box[0], off, strict=True)),
+                 tuple(b + o for b, o in zip(box[1], off, strict=True))) for off in offsets]
+
     def bind_bounce_inputs(self, program: moderngl.ComputeShader) -> dict[str, object]:
         if isinstance(self.shading, FaceShading):
             self.accumulators.bind()
