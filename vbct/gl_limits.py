@@ -354,11 +354,12 @@ def _face_shading_variants() -> Iterator[Variant]:
 def _bounce_variants() -> Iterator[Variant]:
     """The dense grid's bounces (vbct/structures/bounces.py): isotropic, and faces read by blend or mean."""
     alias = {"structure.glsl": "structures/dense.glsl"}
-    yield _v(("voxel_bounce.comp",), alias)
-    for channels in (17, 20):
-        for mean in ({}, {"FACE_MEAN": 1}):
-            yield _v(("voxel_bounce.comp",), alias, DENSE_FACES=1, ACC_CHANNELS=channels, ACC_DIRECTIONAL=1,
-                     BOUNCE_FACES=1, **mean)
+    for listing in ({}, {"BOUNCE_LIST": 1}):  # the list of gathering faces, then the gather over it
+        yield _v(("voxel_bounce.comp",), alias, **listing)
+        for channels in (17, 20):
+            for mean in ({}, {"FACE_MEAN": 1}):
+                yield _v(("voxel_bounce.comp",), alias, DENSE_FACES=1, ACC_CHANNELS=channels, ACC_DIRECTIONAL=1,
+                         BOUNCE_FACES=1, **mean, **listing)
 
 
 def _variants() -> Iterator[Variant]:
