@@ -3,9 +3,10 @@
 - Cornell, 64x64, dense 64^3, directional voxels (--face-model blend, the default, and mean): per bounce count N,
   the indirect term (N bounces minus the direct image) against Mitsuba with the same bounce count (max_depth
   N + 2, 256 spp, cached by vbct.reference): mean ratio and RMSE over the best constant ambient's
-  (vbct/convergence.py); and the bounce pass's ms on the build frame (every stage over the whole grid).
-- Sponza, 320x180, dense 64^3 (directional, blend): the bounce pass's ms on the build frame, and per frame
-  while its objects move (scenario objects) with --bounce-update every and with K = 4.
+  (vbct/convergence.py); the bounce pass's ms on the build frame and the least of 3 full refreshes (every stage
+  over the whole grid) timed after it.
+- Sponza, 320x180, dense 64^3 (directional, blend): the same refresh times, and the bounce pass per frame while
+  its objects move with --bounce-update every and with K = 4.
 
 Writes bench/results/bounces/{bounces.json, bounces.md, bounces.png}. Timings are llvmpipe's on a shared host:
 the JSON records the load average.
@@ -29,8 +30,25 @@ from vbct.outputs import save_json
 from vbct.renderer import Renderer, RenderSettings
 from vbct.scene.builtin import cornell
 from vbct.scenes import load_scene
+from vbct.structures.lattice import whole
 
 SIZE, SPP, VOXELS = 64, 256, 64
+REPEATS = 3  # full refreshes timed after the build frame; the least is reported (a shared host's noise adds)
+
+
+def refresh_ms(r: Renderer) -> float:
+    """The least of REPEATS full refreshes (every stage over the whole grid), GPU work finished, in ms."""
+    bounces = r.structure.bounces
+    if bounces is None:
+        return 0.0
+    times = []
+    for _ in range(REPEATS):
+        r.gpu.ctx.finish()
+        t = time.perf_counter()
+        bounces.gather(whole(r.structure.n))
+        r.gpu.ctx.finish()
+        times.append(1000.0 * (time.perf_counter() - t))
+    return min(times)
 
 
 def cornell_row(gpu: Gpu, ref: Any, bounces: int, face_model: str) -> dict[str, Any]:
@@ -39,11 +57,15 @@ def cornell_row(gpu: Gpu, ref: Any, bounces: int, face_model: str) -> dict[str, 
     with Renderer(cornell(), s, gpu=gpu) as r:
         frame = r.render()
         with_bounce = frame.hdr.astype(np.float64)
+        refresh = refresh_ms(r)
+        faces = int(r.structure.bounces.work.get("listed_faces", 0)) if bounces > 1 else 0
         r.configure(terms=("direct",))
         without = r.render().hdr.astype(np.float64)
     m = measure(with_bounce - without, ref)
     return {"scene": "cornell", "face_model": face_model, "bounces": bounces, **m.as_dict(),
-            "bounce_ms": float(frame.passes.get("bounce", 0.0)), "frame_ms": float(frame.frame_ms)}
+            "bounce_ms": float(frame.passes.get("bounce", 0.0)), "refresh_ms": refresh,
+            "faces": faces,
+            "frame_ms": float(frame.frame_ms)}
 
 
 def sponza_row(gpu: Gpu, bounces: int, update: str | int, frames: int) -> dict[str, Any]:
@@ -56,28 +78,34 @@ def sponza_row(gpu: Gpu, bounces: int, update: str | int, frames: int) -> dict[s
             f = r.render(time=0.25 * (i + 1))  # its movers move every frame
             moving.append(float(f.passes.get("bounce", 0.0)))
         work = r.structure.stats()["work"].get("bounce_voxels", 0)
+        refresh = refresh_ms(r) if update == "every" else 0.0
     return {"scene": "sponza", "bounces": bounces, "bounce_update": update,
             "build_bounce_ms": float(first.passes.get("bounce", 0.0)), "build_frame_ms": float(first.frame_ms),
-            "moving_bounce_ms_median": float(np.median(moving)) if moving else 0.0,
+            "moving_bounce_ms_median": float(np.median(moving)) if moving else 0.0, "refresh_ms": refresh,
             "last_bounce_voxels": int(work)}
+
+
+def per_bounce(ms: float, bounces: int) -> float:
+    """A full refresh's ms over the bounces it gathers (N - 1 stages)."""
+    return ms / (bounces - 1) if bounces > 1 else 0.0
 
 
 def markdown(doc: dict[str, Any]) -> str:
     lines = ["# Bounces in the voxels (bench/bounces.py)", "",
              f"llvmpipe, load average {doc['loadavg']}. Cornell {SIZE}x{SIZE}, dense {VOXELS}^3 directional; "
              f"reference: Mitsuba, same bounce count (max_depth N + 2), {SPP} spp.", "",
-             "| face model | N | indirect mean / ref | RMSE / ambient | bounce pass ms | ms per bounce |",
-             "|---|---|---|---|---|---|"]
+             "| face model | N | indirect mean / ref | RMSE / ambient | build frame: bounce pass ms | "
+             "full refresh ms (least of 3) | ms per bounce | faces gathering |", "|---|---|---|---|---|---|---|---|"]
     for row in doc["cornell"]:
-        per = row["bounce_ms"] / (row["bounces"] - 1) if row["bounces"] > 1 else 0.0
         lines.append(f"| {row['face_model']} | {row['bounces']} | {row['mean_ratio']:.3f} | "
-                     f"{row['rmse_over_ambient']:.3f} | {row['bounce_ms']:.0f} | {per:.0f} |")
+                     f"{row['rmse_over_ambient']:.3f} | {row['bounce_ms']:.0f} | {row['refresh_ms']:.0f} | "
+                     f"{per_bounce(row['refresh_ms'], row['bounces']):.0f} | {row['faces']} |")
     lines += ["", "Sponza 320x180, dense 64^3 directional (blend), objects moving:", "",
-              "| N | update | build: bounce pass ms | ms per bounce | moving: bounce pass ms (median) |",
-              "|---|---|---|---|---|"]
+              "| N | update | build frame: bounce pass ms | full refresh ms (least of 3) | ms per bounce | "
+              "moving: bounce pass ms (median) |", "|---|---|---|---|---|---|"]
     for row in doc["sponza"]:
-        per = row["build_bounce_ms"] / (row["bounces"] - 1) if row["bounces"] > 1 else 0.0
-        lines.append(f"| {row['bounces']} | {row['bounce_update']} | {row['build_bounce_ms']:.0f} | {per:.0f} | "
+        lines.append(f"| {row['bounces']} | {row['bounce_update']} | {row['build_bounce_ms']:.0f} | "
+                     f"{row['refresh_ms']:.0f} | {per_bounce(row['refresh_ms'], row['bounces']):.0f} | "
                      f"{row['moving_bounce_ms_median']:.0f} |")
     return "\n".join(lines) + "\n"
 
@@ -94,9 +122,9 @@ def plot(doc: dict[str, Any], path: Path) -> None:
         a.plot([r["bounces"] for r in rows], [r["mean_ratio"] for r in rows], "o-", label=f"mean ratio ({fm})")
         a.plot([r["bounces"] for r in rows], [r["rmse_over_ambient"] for r in rows], "s--",
                label=f"RMSE / ambient ({fm})")
-        b.plot([r["bounces"] for r in rows], [r["bounce_ms"] for r in rows], "o-", label=f"Cornell ({fm})")
+        b.plot([r["bounces"] for r in rows], [r["refresh_ms"] for r in rows], "o-", label=f"Cornell ({fm})")
     rows = [r for r in doc["sponza"] if r["bounce_update"] == "every"]
-    b.plot([r["bounces"] for r in rows], [r["build_bounce_ms"] for r in rows], "o-", label="Sponza (blend)")
+    b.plot([r["bounces"] for r in rows], [r["refresh_ms"] for r in rows], "o-", label="Sponza (blend)")
     a.axhspan(0.85, 1.15, color="tab:green", alpha=0.15, label="mean target +-15 %")
     a.axhline(0.5, color="tab:red", lw=0.8, label="RMSE target 0.5")
     a.set_xlabel("bounces N")

@@ -150,6 +150,7 @@ class Bounces:
         for stage in range(self.stages):
             self._stage(stage, box, listed)
         self.work["bounce_faces"] = self.work.get("bounce_faces", 0) + self.stages * listed
+        self.work["listed_faces"] = listed  # the last box's
         self.work["bounce_voxels"] += self.stages * int(np.prod([b - a for a, b in zip(*box, strict=True)]))
 
     def _list(self, box: Box) -> int:
