@@ -158,3 +158,13 @@ def test_bounces_refused_where_not_built(gpu: Gpu, bad: dict, message: str) -> N
     s = RenderSettings.create(width=16, height=16, voxels=16, **bad)
     with pytest.raises(VbctError, match=message):
         Renderer(cornell(), s, gpu=gpu).release()
+
+
+@pytest.mark.parametrize("changes, message", [
+    ({"bounces": 0}, "--bounces 0: use 1 to 16"), ({"bounce_update": "often"}, "--bounce-update often: use every"),
+    ({"bounce_update": 0}, "--bounce-update 0: use 1 to 64"), ({"structure": "none", "bounces": 2}, "needs a voxel"),
+])
+def test_bad_bounce_settings_are_one_line_errors(changes: dict, message: str) -> None:
+    with pytest.raises(VbctError, match=message):
+        RenderSettings.create(**{"structure": "dense", **changes})
+
