@@ -12,10 +12,10 @@
   N = 8). Asserted: within 5 % of the tracer's own series, rising with N, never above the exact radiance.
 - **Cornell** against Mitsuba with the same bounce count (max_depth N + 2; 64x64, 256 spp, cached, as
   tests/test_convergence.py), directional voxels read with --face-model mean at 64^3: the indirect mean
-  (N bounces minus 0) within +-15 %. Measured 0.891 (N = 2), 0.865 (N = 3); one bounce of voxels against the
-  3-bounce reference is 0.52 (the test can fail). Not asserted, since missed: indirect RMSE 0.59x / 0.60x the
-  best constant ambient (the issue asks <= 0.5x; one bounce against its own reference: 0.62x), and the default
-  --face-model blend (0.55 / 0.50 of the reference's mean).
+  (N bounces minus 0) within +-15 %. Measured with Cornell's area light: 0.893 (N = 2), 0.867 (N = 3); one
+  bounce of voxels against the 3-bounce reference is 0.52 (the test can fail). Not asserted, since missed:
+  indirect RMSE 0.57x / 0.58x the best constant ambient (the issue asks <= 0.5x; one bounce against its own
+  reference: 0.59x), and the default --face-model blend (0.55 / 0.50 of the reference's mean).
 - **Amortized** (--bounce-update K): when an object moves, the bounce volume differs from the every-frame
   one until (N - 1) K frames have passed, then matches it bit for bit; a still scene does no bounce work.
 - **One bounce** is today's graph: no bounce pass, no extra memory (the golden images pin the pixels).
