@@ -9,20 +9,25 @@
 #define SVO_BUILD
 #include "structures/svo.glsl"
 layout(local_size_x = 64) in;
+#ifdef SVO_FACES
+// Directional voxels: per face, 2x2x2 texels at the cell points q + 1/4 and q + 3/4 per axis (shaders/structures/
+// svo.glsl): texel 0 = 1/4 cell -1 + 3/4 cell 0, texel 1 = 3/4 cell 0 + 1/4 cell +1 per axis (the dense mip
+// chain's trilinear value there), each face from its own values in its own block of the pool.
+layout(std430, binding = 6) readonly buffer NodeFaces { uvec2 node_faces[]; };  // by brick index * 6 + face
+#else
 layout(std430, binding = 6) readonly buffer NodeValues { vec4 node_values[]; };
+#endif
 layout(rgba16f, binding = 0) uniform writeonly image3D u_bricks;
 uniform uint u_offset;
 uniform uint u_count;
 uniform int u_level;
 
-void main() {
-    uint i = svo_thread_index(64u);
-    if (i >= u_count) return;
-    uint n = u_offset + i;
-    uint w = node_child[n];
-    if ((w & SVO_OCCUPIED) == 0u) return;
-    int d = u_level;
-    // Ancestor chain and cell coordinate.
+#define SVO_NO_BRICK 0xFFFFFFFFu
+
+// The bricks of the node's 27 same-depth cells (j = 9 (dx+1) + 3 (dy+1) + (dz+1); SVO_NO_BRICK: unoccupied or
+// outside): the ancestor chain is kept, each neighbour found by climbing to the lowest common ancestor and
+// descending again.
+void neighbour_bricks(uint n, uint w, int d, out uint nb[27]) {
     uint anc[11];
     ivec3 q = ivec3(0);
     uint m = n;
@@ -34,12 +39,10 @@ void main() {
     }
     anc[0] = 0u;
     int size = 1 << d;
-    vec4 v[27];
     for (int j = 0; j < 27; ++j) {
-        ivec3 dir = ivec3(j / 9, (j / 3) % 3, j % 3) - 1;
-        ivec3 t = q + dir;
-        v[j] = vec4(0.0);
-        if (j == 13) { v[j] = node_values[svo_brick(w, d)]; continue; }
+        ivec3 t = q + ivec3(j / 9, (j / 3) % 3, j % 3) - 1;
+        nb[j] = SVO_NO_BRICK;
+        if (j == 13) { nb[j] = svo_brick(w, d); continue; }
         if (any(lessThan(t, ivec3(0))) || any(greaterThanEqual(t, ivec3(size)))) continue;
         ivec3 x = t ^ q;
         int up = findMSB(x.x | x.y | x.z) + 1;  // levels up to the lowest common ancestor
@@ -54,8 +57,59 @@ void main() {
         }
         if (!found) continue;
         uint tw = node_child[node];
-        if ((tw & SVO_OCCUPIED) != 0u) v[j] = node_values[svo_brick(tw, d)];
+        if ((tw & SVO_OCCUPIED) != 0u) nb[j] = svo_brick(tw, d);
     }
+}
+
+#ifdef SVO_FACES
+void main() {
+    uint i = svo_thread_index(64u);
+    if (i >= u_count) return;
+    uint n = u_offset + i;
+    uint w = node_child[n];
+    if ((w & SVO_OCCUPIED) == 0u) return;
+    uint nb[27];
+    neighbour_bricks(n, w, u_level, nb);
+    ivec3 origin = svo_brick_origin(svo_brick(w, u_level));
+    for (int f = 0; f < 6; ++f) {
+        vec4 v[27];
+        for (int j = 0; j < 27; ++j) {
+            uvec2 h = nb[j] != SVO_NO_BRICK ? node_faces[nb[j] * 6u + uint(f)] : uvec2(0u);
+            v[j] = vec4(unpackHalf2x16(h.x), unpackHalf2x16(h.y));
+        }
+        // Separable, constant indices only (the arrays stay in registers): z, then y, then x.
+        vec4 uz[18];  // [x][y][c]
+        for (int r = 0; r < 9; ++r) {
+            uz[2 * r] = 0.25 * v[3 * r] + 0.75 * v[3 * r + 1];
+            uz[2 * r + 1] = 0.75 * v[3 * r + 1] + 0.25 * v[3 * r + 2];
+        }
+        vec4 uy[12];  // [x][b][c]
+        for (int x = 0; x < 3; ++x)
+            for (int c = 0; c < 2; ++c) {
+                uy[4 * x + c] = 0.25 * uz[6 * x + c] + 0.75 * uz[6 * x + 2 + c];
+                uy[4 * x + 2 + c] = 0.75 * uz[6 * x + 2 + c] + 0.25 * uz[6 * x + 4 + c];
+            }
+        ivec3 at = origin + svo_face_offset(f);
+        for (int b = 0; b < 2; ++b)
+            for (int c = 0; c < 2; ++c) {
+                int r = 2 * b + c;
+                imageStore(u_bricks, at + ivec3(0, b, c), 0.25 * uy[r] + 0.75 * uy[4 + r]);
+                imageStore(u_bricks, at + ivec3(1, b, c), 0.75 * uy[4 + r] + 0.25 * uy[8 + r]);
+            }
+    }
+}
+#else
+void main() {
+    uint i = svo_thread_index(64u);
+    if (i >= u_count) return;
+    uint n = u_offset + i;
+    uint w = node_child[n];
+    if ((w & SVO_OCCUPIED) == 0u) return;
+    int d = u_level;
+    uint nb[27];
+    neighbour_bricks(n, w, d, nb);
+    vec4 v[27];
+    for (int j = 0; j < 27; ++j) v[j] = nb[j] != SVO_NO_BRICK ? node_values[nb[j]] : vec4(0.0);
     ivec3 origin = svo_brick_origin(svo_brick(w, d));
     // Separable: texel index 0 = (cell -1 + cell 0) / 2, 1 = cell 0, 2 = (cell 0 + cell +1) / 2 per axis
     // (constant indices only, so the arrays stay in registers).
@@ -82,3 +136,4 @@ void main() {
             imageStore(u_bricks, origin + ivec3(2, b, c), 0.5 * (v1 + v2));
         }
 }
+#endif

@@ -8,7 +8,15 @@ layout(local_size_x = 256) in;
 layout(std430, binding = 2) readonly buffer FragmentList { uvec4 fragments[]; };
 layout(std430, binding = 5) readonly buffer FragmentNode { uint frag_node[]; };
 layout(std430, binding = 6) buffer LeafAlbedo { uvec4 acc_albedo[]; };     // r g b sums, weight
+#ifdef SVO_FACES
+// Directional voxels: the face records of voxelize.frag FACE_RECORDS; per leaf 13 sums: face f's weight W at
+// 2f and packed normal sums T at 2f + 1 (common/face_sums.glsl), the albedo weight at 12; the coverage is
+// acc_albedo's w. The dense grid's channels, bit for bit.
+#define SVO_FACE_SUMS 13
+layout(std430, binding = 7) buffer LeafFaces { uint acc_faces[]; };
+#else
 layout(std430, binding = 7) buffer LeafNormal { uvec4 acc_normal[]; };     // x y z sums, two-sided weight
+#endif
 #ifdef HAS_EMISSION
 layout(std430, binding = 0) buffer LeafEmission { uvec4 acc_emission[]; };  // r g b sums
 #endif
@@ -21,6 +29,26 @@ void main() {
     uvec4 f = fragments[i];
     uint leaf = node_child[frag_node[i]] & SVO_PTR;
     uint weight = (f.y >> 24) & 7u;
+#ifdef SVO_FACES
+    if ((f.x & (1u << 30)) != 0u) atomicAdd(acc_albedo[leaf].w, weight);
+    if ((f.x & (1u << 31)) != 0u) {
+        atomicAdd(acc_albedo[leaf].x, (f.y & 0xFFu) * weight);
+        atomicAdd(acc_albedo[leaf].y, ((f.y >> 8) & 0xFFu) * weight);
+        atomicAdd(acc_albedo[leaf].z, ((f.y >> 16) & 0xFFu) * weight);
+        atomicAdd(acc_faces[leaf * SVO_FACE_SUMS + 12u], weight);
+#ifdef HAS_EMISSION
+        atomicAdd(acc_emission[leaf].x, ((f.z >> 8) & 0xFFu) * weight);
+        atomicAdd(acc_emission[leaf].y, ((f.z >> 16) & 0xFFu) * weight);
+        atomicAdd(acc_emission[leaf].z, (f.z >> 24) * weight);
+#endif
+    }
+    uint face = (f.y >> 27) & 7u;
+    if (face < 6u) {
+        atomicAdd(acc_faces[leaf * SVO_FACE_SUMS + 2u * face], (f.z & 0xFFu) * weight);
+        atomicAdd(acc_faces[leaf * SVO_FACE_SUMS + 2u * face + 1u], f.w * weight);
+    }
+    leaf_position[leaf] = f.x & 0x3FFFFFFFu;
+#else
     uint two_sided = (f.y >> 27) & 1u;
     atomicAdd(acc_albedo[leaf].x, (f.y & 0xFFu) * weight);
     atomicAdd(acc_albedo[leaf].y, ((f.y >> 8) & 0xFFu) * weight);
@@ -36,4 +64,5 @@ void main() {
     atomicAdd(acc_emission[leaf].z, ((f.w >> 16) & 0xFFu) * weight);
 #endif
     leaf_position[leaf] = f.x;
+#endif
 }

@@ -17,6 +17,8 @@
 #include "common/voxel_faces.glsl"
 #include "common/face_normal.glsl"
 #include "common/inject.glsl"
+#define FACE_SUMS_INJECT
+#include "common/face_sums.glsl"
 #include "common/region_mask.glsl"
 layout(local_size_x = 4, local_size_y = 4, local_size_z = 4) in;
 layout(rgba16f, binding = 5) uniform writeonly image3D u_radiance_out;
@@ -74,13 +76,9 @@ void main() {
 #else
     // The clipmap's faces (no FACE_MEAN): one opacity, the coverage, on all six faces; a face in front of its
     // surface emits without absorbing.
-    for (int f = 0; f < 6; ++f) {
-        vec4 n = face_normal(f, t, wa);
-        vec3 radiance = vec3(0.0);
-        if (n.w > 0.0)
-            radiance = albedo / PI * inject_irradiance(P, n.xyz, u_bias_voxels * u_voxel_size) + emission;
-        vec3 stored = min(radiance * u_radiance_scale, vec3(65504.0));
-        imageStore(u_radiance_out, out_t + face_block(f) * u_face_stride, vec4(stored * emitting, opacity));
-    }
+    for (int f = 0; f < 6; ++f)
+        imageStore(u_radiance_out, out_t + face_block(f) * u_face_stride,
+                   face_blend_value(face_normal(f, t, wa), P, albedo, emission, u_bias_voxels * u_voxel_size,
+                                    emitting, opacity, u_radiance_scale));
 #endif
 }

@@ -2,7 +2,8 @@
 // exactly one of three outputs (selected by a define, one code path):
 //   VOXELIZE_ACCUMULATE  exact integer sums into the accumulator images (dense grid, clipmap level)
 //   VOXELIZE_COUNT       only count fragments (the SVO sizes its fragment list from the count)
-//   VOXELIZE_APPEND      append packed fragments to a list (SVO)
+//   VOXELIZE_APPEND      append packed fragments to a list (SVO); with FACE_RECORDS (directional voxels) the
+//                        records of face_record below instead, counted alike by VOXELIZE_COUNT
 // Payload: albedo (cut-out texels skipped), normal, emission, coverage weight, two-sidedness.
 #define FRAGMENT_DERIVATIVES
 #include "common/material.glsl"
@@ -10,6 +11,10 @@
 #ifdef VOXELIZE_ACCUMULATE
 #define ACC_WRITE
 #include "common/voxel_accumulators.glsl"
+#endif
+#if (defined(VOXELIZE_ACCUMULATE) && defined(ACC_DIRECTIONAL)) || defined(FACE_RECORDS)
+#define FACE_SIDES  // directional voxels: each side's faces are summed (dense, clipmap) or recorded (SVO)
+#include "common/face_sums.glsl"
 #endif
 
 centroid in vec3 g_lattice;
@@ -41,21 +46,8 @@ bool outside_clip(ivec3 v, float ring) {
     return any(lessThan(vec3(v) + 1.0, u_clip_min - ring + 1e-4)) || any(greaterThan(vec3(v), u_clip_max + ring - 1e-4));
 }
 
-#if defined(VOXELIZE_ACCUMULATE) && defined(ACC_DIRECTIONAL)
+#ifdef FACE_SIDES
 vec3 frag_normal;  // the fragment's unit normal (the directional sums need it unquantised, see face_sums)
-
-// The face weight W and normal sums T of the side of normal n (common/voxel_accumulators.glsl) into texel t.
-void face_normal_sums(ivec3 t, vec3 n, uint weight) {
-    for (int a = 0; a < 3; ++a) {
-        float c = abs(n[a]);
-        uint q = uint(round(255.0 * c));
-        if (q == 0u) continue;
-        int f = 2 * a + (n[a] < 0.0 ? 1 : 0);
-        int t1 = int(round(255.0 * c * n[(a + 1) % 3])), t2 = int(round(255.0 * c * n[(a + 2) % 3]));
-        acc_add(ACC_FACE(f, 0), t, amount(q * weight));
-        acc_add(ACC_FACE(f, 1), t, amount((uint(t1) + (uint(t2) << 16)) * weight));  // two 16-bit lanes
-    }
-}
 
 // The faces of the side of normal n, for the fragment covering `voxel`: per face f facing n (c = n . e_f > 0),
 // the face's weight and the normal's two other components, times c (common/voxel_accumulators.glsl). They go
@@ -83,12 +75,32 @@ void face_normal_sums(ivec3 t, vec3 n, uint weight) {
 #define FACE_IN_FRONT 0.0
 #endif
 
-void face_sums(ivec3 voxel, vec3 point, vec3 n, uint weight, uvec3 albedo, uvec3 emission) {
+// The voxel holding the faces of the side of normal n of a fragment covering `voxel` at `point` (above).
+ivec3 face_target(ivec3 voxel, vec3 point, vec3 n) {
     ivec3 target = voxel;
     if (dot(n, vec3(voxel) + 0.5 - point) < FACE_IN_FRONT) {
         target += ivec3(sign(n) * vec3(greaterThanEqual(abs(n), vec3(0.38))));
         if (any(lessThan(target, ivec3(0))) || any(greaterThanEqual(target, u_lattice_dims))) target = voxel;
     }
+    return target;
+}
+
+#endif
+
+#if defined(VOXELIZE_ACCUMULATE) && defined(ACC_DIRECTIONAL)
+// The face weight W and normal sums T of the side of normal n (common/voxel_accumulators.glsl) into texel t.
+void face_normal_sums(ivec3 t, vec3 n, uint weight) {
+    for (int a = 0; a < 3; ++a) {
+        int f;
+        uint q, packed_t;
+        if (!face_term(n, a, f, q, packed_t)) continue;
+        acc_add(ACC_FACE(f, 0), t, amount(q * weight));
+        acc_add(ACC_FACE(f, 1), t, amount(packed_t * weight));  // two 16-bit lanes
+    }
+}
+
+void face_sums(ivec3 voxel, vec3 point, vec3 n, uint weight, uvec3 albedo, uvec3 emission) {
+    ivec3 target = face_target(voxel, point, n);
     // When the side's faces move, the covered voxel keeps the faces of its back (-n), without albedo: opaque
     // to cones from behind (voxel_inject_faces.comp), black unless it holds a real back side (a two-sided
     // quad's other side, the same normal), and none of the moved side's light reaches through to the far side.
@@ -110,6 +122,45 @@ void face_sums(ivec3 voxel, vec3 point, vec3 n, uint weight, uvec3 albedo, uvec3
 }
 #endif
 
+#ifdef FACE_RECORDS
+// The SVO's directional fragments (svo_leaf_accumulate.comp SVO_FACES adds them up): what face_sums and the
+// coverage add to the dense grid's sums, as records of one voxel each (uvec4):
+//   x: packed voxel (10 bits per axis) | covers << 30 (adds `weight` to its coverage) | albedo << 31 (adds the
+//      albedo, emission and albedo weight of one side)
+//   y: albedo rgb | weight << 24 | face << 27 (7: none)      z: q | emission rgb << 8      w: packed T
+// A side's first record carries its albedo, one record per face it adds to (face_term), the coverage rides on
+// the first record at the covered voxel or on a record of its own. Same face_target, same clip rule, same
+// integers: the SVO's leaf sums equal the dense grid's bit for bit.
+void face_record(ivec3 v, bool covers, bool albedo_flag, uint face, uint q, uint packed_t, uint weight,
+                 uvec3 albedo, uvec3 emission) {
+    atomicAdd(counters[0], 1u);
+#ifdef VOXELIZE_APPEND
+    uint index = atomicAdd(counters[3], 1u);
+    if (index >= u_capacity) { atomicOr(counters[2], 1u); return; }
+    uint packed_position = (uint(v.x) << 20) | (uint(v.y) << 10) | uint(v.z);
+    fragments[index] = uvec4(packed_position | (covers ? 1u << 30 : 0u) | (albedo_flag ? 1u << 31 : 0u),
+                             albedo.r | (albedo.g << 8) | (albedo.b << 16) | (weight << 24) | (face << 27),
+                             q | (emission.r << 8) | (emission.g << 16) | (emission.b << 24), packed_t);
+#endif
+}
+
+// One side's records (its faces in face_target's voxel); true when its first record carried the coverage of
+// `voxel` (`covers`: the coverage is still to be recorded; the side's faces are in `voxel` itself).
+bool side_records(ivec3 voxel, vec3 n, bool covers, uint weight, uvec3 albedo, uvec3 emission) {
+    ivec3 target = face_target(voxel, g_lattice, n);
+    if (outside_clip(target, 0.0)) return false;
+    bool carry = covers && target == voxel, first = true;
+    for (int a = 0; a < 3; ++a) {
+        int f;
+        uint q, packed_t;
+        if (!face_term(n, a, f, q, packed_t)) continue;
+        face_record(target, carry && first, first, uint(f), q, packed_t, weight, albedo, emission);
+        first = false;
+    }
+    return carry && !first;
+}
+#endif
+
 ivec3 from_projection(ivec3 q, int axis) {
     return axis == 0 ? q.zxy : (axis == 1 ? q.yzx : q);
 }
@@ -125,6 +176,12 @@ void emit(ivec3 voxel, uvec3 albedo, uvec3 normal, uvec3 emission, uint weight, 
     }
     face_sums(voxel, g_lattice, frag_normal, weight, albedo, emission);
     if (two_sided != 0u) face_sums(voxel, g_lattice, -frag_normal, weight, albedo, emission);  // both ways
+#elif defined(FACE_RECORDS)
+    if (outside_clip(voxel, 1.0)) return;  // as above: its faces may still land in the box
+    bool covers = !outside_clip(voxel, 0.0);
+    if (side_records(voxel, frag_normal, covers, weight, albedo, emission)) covers = false;
+    if (two_sided != 0u && side_records(voxel, -frag_normal, covers, weight, albedo, emission)) covers = false;
+    if (covers) face_record(voxel, true, false, 7u, 0u, 0u, weight, albedo, emission);
 #else
     if (outside_clip(voxel, 0.0)) return;
     atomicAdd(counters[0], 1u);
@@ -178,7 +235,7 @@ void main() {
         len = length(n);
     }
     n /= len;
-#if defined(VOXELIZE_ACCUMULATE) && defined(ACC_DIRECTIONAL)
+#ifdef FACE_SIDES
     frag_normal = n;
 #endif
     uvec3 qa = uvec3(round(clamp(albedo.rgb, 0.0, 1.0) * 255.0));

@@ -5,7 +5,7 @@
 // Overflow bound: MAX_WEIGHT_PER_VOXEL (common/voxel_weight.glsl).
 #include "common/voxel_weight.glsl"
 #ifdef ACC_DIRECTIONAL
-// Directional voxels (VXGI): shared albedo and coverage, then per face f (+x -x +y -y +z -z) two sums over the
+// Directional voxels (VXGI; the sums' encoding: common/face_sums.glsl): shared albedo and coverage, then per face f (+x -x +y -y +z -z) two sums over the
 // fragments facing it, each fragment weighted by w * c with c = max(0, n . e_f):
 //   ACC_FACE(f, 0) = sum round(255 c) w                                   (the face's weight W)
 //   ACC_FACE(f, 1) = sum (round(255 c n_b) + 2^16 round(255 c n_c)) w     (b, c = the next axes)
@@ -28,7 +28,6 @@
 #define ACC_EMISSION_G 18
 #define ACC_EMISSION_B 19
 #define ACC_EMISSION_FIRST 17
-#define ACC_LANE_LIMIT 255u  // albedo weight up to which the 16-bit lanes cannot overflow (128 * 255 < 2^15)
 #ifndef ACC_CHANNELS
 #define ACC_CHANNELS 17
 #endif

@@ -18,6 +18,21 @@
 //   2 fragment list | leaf attributes | neighbours Y+      5 fragment -> node | neighbours Y-
 //   6 block sums | leaf albedo sums | node values | neighbours Z+ | probe input
 //   7 level totals | leaf normal sums | given leaf values | neighbours Z- | probe output
+// SVO_FACES (directional voxels, --voxel-model directional; common/voxel_faces.glsl): six faces per node, face
+// f holding the radiance leaving towards e_f. Node values: six packed-fp16 (rg, ba) pairs per brick, face f of
+// brick b at b * 6 + f (the dense grid's mips, exactly: same rules, fp16 at every level). Bricks: 2x2x2
+// texels per face, texel (a,b,c) the face's trilinear field at the cell point q + (1 + 2 (a,b,c)) / 4 (the
+// dense mip chain's value there: weights 3/4, 1/4 per axis, missing cells 0). A 3x3x3 brick per face would
+// reproduce the dense trilinear field exactly but costs 6 x 216 bytes a node (3.5x the isotropic SVO): 2x2x2
+// is 6 x 64. The six faces are blocks of one pool texture, 3 x 2 as in the dense atlas (face_block), a brick
+// at the same place in each; a sample clamps half a texel inside its brick, so it never reads another face
+// or brick, and picks its faces by a coordinate offset, never by choosing a sampler.
+#ifdef SVO_FACES
+#include "common/voxel_faces.glsl"
+#define SVO_BRICK_TEXELS 2
+#else
+#define SVO_BRICK_TEXELS 3
+#endif
 #define SVO_OCCUPIED 0x80000000u
 #define SVO_PTR 0x7FFFFFFFu
 
@@ -40,8 +55,15 @@ uint svo_brick(uint word, int depth) {
 
 ivec3 svo_brick_origin(uint b) {
     uint cx = uint(u_svo_brick_cols.x), cy = uint(u_svo_brick_cols.y);
-    return 3 * ivec3(int(b % cx), int((b / cx) % cy), int(b / (cx * cy)));
+    return SVO_BRICK_TEXELS * ivec3(int(b % cx), int((b / cx) % cy), int(b / (cx * cy)));
 }
+
+#ifdef SVO_FACES
+// Face f's block in the brick pool, in texels (3 x 2 blocks of cols.x x cols.y x cols.z bricks).
+ivec3 svo_face_offset(int f) {
+    return face_block(f) * SVO_BRICK_TEXELS * ivec3(u_svo_brick_cols, 0);
+}
+#endif
 
 #ifdef SVO_BUILD
 // 1D index over a 2D dispatch (llvmpipe and GL guarantee 65535 groups per dimension only).
@@ -59,7 +81,14 @@ uniform vec3 u_svo_pool_size;    // brick pool size in texels
 // A cone's samples move about one cell at a time and its target depth only decreases, so the next lookup
 // usually restarts one or two levels up instead of at the root ("cached" traversal; SVO_TOPDOWN = the
 // thesis' root-to-depth descent for every sample).
-struct TraceState { uint node; int depth; ivec3 cell; };
+struct TraceState {
+    uint node;
+    int depth;
+    ivec3 cell;
+#ifdef SVO_FACES
+    FaceCone faces;  // the three faces the cone sees and their weights, fixed per cone
+#endif
+};
 
 float voxelSizeAt(vec3 worldPos) { return u_svo_voxel; }  // leaves everywhere the octree has geometry
 
@@ -67,6 +96,9 @@ void initTraceState(inout TraceState s, vec3 origin, vec3 direction) {
     s.node = 0u;
     s.depth = (node_child[0] & SVO_OCCUPIED) != 0u ? -1 : -2;
     s.cell = ivec3(0);
+#ifdef SVO_FACES
+    s.faces = face_cone(direction);
+#endif
 }
 
 // Trilinear sample of a node's brick (node word w, at `depth`, cell `cell`) at leaf-unit point p.
@@ -76,6 +108,17 @@ vec4 svo_brick_sample(uint w, int depth, vec3 p, ivec3 cell) {
     return textureLod(u_svo_bricks, texel / u_svo_pool_size, 0.0);
 }
 
+#ifdef SVO_FACES
+// One face of a node's brick (face block offset `block`, atlas block units) at leaf-unit point p: texel
+// coordinate 2 f in the brick (texel centres at the cell points 1/4 and 3/4), clamped half a texel inside.
+vec4 svo_face_sample(ivec3 origin, float scale, vec3 p, ivec3 cell, vec2 block) {
+    vec3 f = p * scale - vec3(cell);
+    vec2 face_block_size = vec2(SVO_BRICK_TEXELS * u_svo_brick_cols);
+    vec3 texel = vec3(origin) + clamp(2.0 * f, 0.5, 1.5) + vec3(block * face_block_size, 0.0);
+    return textureLod(u_svo_bricks, texel / u_svo_pool_size, 0.0);
+}
+#endif
+
 vec4 sampleVoxels(inout TraceState s, vec3 worldPos, float diameter) {
     if (s.depth == -2) return vec4(0.0);
     int D = u_svo_depth;
@@ -84,10 +127,16 @@ vec4 sampleVoxels(inout TraceState s, vec3 worldPos, float diameter) {
     // Same level choice as the dense sampler: lod = log2(diameter / leaf voxel), quadrilinear between the
     // depths D - floor(lod) (fine) and one above (coarse).
     float lod = clamp(log2(max(diameter / u_svo_voxel, 1.0)), 0.0, float(D));
+#ifdef SVO_FACES
+    // Faces: one level, the nearest, as the dense grid's face read (structures/dense.glsl sampleFaces).
+    int dfine = D - int(round(lod));
+    int dcoarse = dfine;
+#else
     int l0 = min(int(floor(lod)), D);
     float t = lod - float(l0);
     int dfine = D - l0;
     int dcoarse = max(dfine - 1, 0);
+#endif
     ivec3 leaf = min(ivec3(p), ivec3((1 << D) - 1));
     uint node = 0u;
     int d = 0;
@@ -113,6 +162,18 @@ vec4 sampleVoxels(inout TraceState s, vec3 worldPos, float diameter) {
         ++d;
         if (d == dcoarse) coarse_word = word;
     }
+#ifdef SVO_FACES
+    ivec3 cell = leaf >> (D - dfine);
+    ivec3 origin = svo_brick_origin(svo_brick(word, dfine));
+    float scale = 1.0 / float(1 << (D - dfine));
+    vec4 x = svo_face_sample(origin, scale, p, cell, s.faces.block_x);
+    vec4 y = svo_face_sample(origin, scale, p, cell, s.faces.block_y);
+    vec4 z = svo_face_sample(origin, scale, p, cell, s.faces.block_z);
+    s.node = node;
+    s.depth = d;
+    s.cell = leaf >> (D - d);
+    return d == dfine ? face_blend(s.faces, x, y, z) : vec4(0.0);
+#else
     // Both brick samples outside the loop and without branches (llvmpipe runs a texture fetch inside a
     // divergent loop once per iteration for the whole SIMD group); misses are masked to 0 afterwards.
     vec4 coarse = svo_brick_sample(coarse_word, dcoarse, p, leaf >> (D - dcoarse));
@@ -123,5 +184,6 @@ vec4 sampleVoxels(inout TraceState s, vec3 worldPos, float diameter) {
     s.depth = d;
     s.cell = leaf >> (D - d);
     return mix(fine, coarse, t);
+#endif
 }
 #endif

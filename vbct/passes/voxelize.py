@@ -149,6 +149,8 @@ class Voxelizer:
         if self.directional and output == "accumulate":
             defines.update(ACC_DIRECTIONAL=1, ACC_CHANNELS=ACC_CHANNELS_DIRECTIONAL_EMISSION if self.emission
                            else ACC_CHANNELS_DIRECTIONAL, **({"FACE_MEAN": 1} if self.face_mean else {}))
+        elif self.directional:  # the SVO's fragment lists: face records (voxelize.frag FACE_RECORDS)
+            defines["FACE_RECORDS"] = 1
         if record and output == "accumulate":
             defines["ACC_BUFFER"] = 1
         return self.gpu.shaders.program("common/scene.vert", "voxelize.frag", "voxelize.geom", defines=defines)

@@ -52,7 +52,8 @@ class LatticeSettings(Options):
 
 @dataclass
 class ModelledLatticeSettings(LatticeSettings):
-    """A lattice structure with a choice of voxel model (dense, clipmap): the coverage then defaults by model."""
+    """A lattice structure with a choice of voxel model (dense, clipmap, SVO): the coverage then defaults by
+    model."""
 
     coverage: str | None = option(None, "voxel coverage of the voxelizer (default: conservative for --voxel-model "
                                   "directional, msaa otherwise)", choices=COVERAGES)
@@ -119,7 +120,7 @@ class ClipmapSettings(ModelledLatticeSettings):
 
 
 @dataclass
-class SvoSettings(LatticeSettings):
+class SvoSettings(ModelledLatticeSettings):
     voxels: int = option(128, "lattice resolution N (N^3 voxels; the SVO's leaves, one clipmap level)",
                          lo=8, hi=1024, power_of_two=True,
                          why="the SVO packs leaf positions in 10 bits per axis: octree depth 3 to 10")

@@ -27,17 +27,28 @@ SSBO_LEAF_EMISSION, SSBO_LEAF_POSITION, SSBO_FRAGMENTS, SSBO_NODE_CHILD, SSBO_NO
 SSBO_LEAF_ATTRIBUTES, SSBO_LEAF_ALBEDO, SSBO_LEAF_NORMAL, SSBO_NODE_VALUES, SSBO_FRAGMENT_VALUES = 2, 6, 7, 6, 7
 SSBO_BLOCK_SUMS, SSBO_LEVEL_OCCUPIED, SSBO_PROBE_IN, SSBO_PROBE_OUT = 6, 7, 6, 7
 SSBO_NEIGHBOURS = (0, 1, 2, 5, 6, 7)  # X+ X- Y+ Y- Z+ Z-
+# Directional voxels (SVO_FACES): the leaf face sums take the normal sums' binding in the accumulation and
+# resolve, and the attributes' neighbour in the injection (which reads the albedo sums where the attributes were).
+SSBO_LEAF_FACES, SSBO_INJECT_FACES = 7, 5
+LEAF_FACE_SUMS = 13  # per leaf: W and packed T of the six faces, the albedo weight (svo_leaf_accumulate.comp)
+FACE_BRICK_TEXELS = 2  # 2x2x2 texels per face and node (shaders/structures/svo.glsl SVO_FACES)
+# The stages whose shaders differ for directional voxels: compiled with SVO_FACES when the SVO has faces.
+FACE_SHADERS = ("svo_leaf_accumulate.comp", "svo_leaf_resolve.comp", "svo_inject.comp", "svo_mipmap_insert.comp",
+                "svo_brick.comp")
 
 
 class SvoKernels:
     """Compute programs (compiled once per define set), 1D dispatches over a 2D grid, and storage buffers
     named in the structure's memory group and checked against the binding limit."""
 
-    def __init__(self, gpu: Gpu, group: str, n: int, max_binding_bytes: int) -> None:
+    def __init__(self, gpu: Gpu, group: str, n: int, max_binding_bytes: int, faces: bool = False) -> None:
         self.gpu, self.group, self.n, self.max_binding_bytes = gpu, group, n, max_binding_bytes
+        self.faces = faces  # directional voxels: six faces per node (FACE_SHADERS get SVO_FACES)
         self._programs: dict[tuple[str, tuple], moderngl.ComputeShader] = {}
 
     def prog(self, name: str, **defines: object) -> moderngl.ComputeShader:
+        if self.faces and name in FACE_SHADERS:
+            defines["SVO_FACES"] = 1
         key = (name, tuple(sorted(defines.items())))
         if key not in self._programs:
             self._programs[key] = self.gpu.shaders.compute(name, dict(defines))

@@ -14,7 +14,9 @@ from vbct.passes.voxelize import Lattice
 from vbct.structures.lattice import Counters, check_accumulator_overflow
 from vbct.structures.svo.fragments import FragmentList
 from vbct.structures.svo.kernels import (
+    SSBO_INJECT_FACES,
     SSBO_LEAF_ALBEDO,
+    SSBO_LEAF_FACES,
     SSBO_LEAF_ATTRIBUTES,
     SSBO_LEAF_EMISSION,
     SSBO_LEAF_NORMAL,
@@ -35,7 +37,7 @@ class Leaves:
         L = pool.leaf_total
         if not L:
             return
-        assert pool.leaf_position is not None and pool.leaf_attributes is not None
+        assert pool.leaf_position is not None
         defines = {"HAS_EMISSION": 1} if self.emission else {}
         acc = self.k.prog("svo_leaf_accumulate.comp", **defines)
         pool.bind()
@@ -47,7 +49,8 @@ class Leaves:
         self.counters.reset()
         self._bind_sums(pool)
         self.counters.bind()  # binding 1, where the accumulation had the leaf positions
-        pool.leaf_attributes.bind_to_storage_buffer(SSBO_LEAF_ATTRIBUTES)
+        if pool.leaf_attributes is not None:  # directional voxels keep no attributes (their sums are injected)
+            pool.leaf_attributes.bind_to_storage_buffer(SSBO_LEAF_ATTRIBUTES)
         set_uniforms(res, **pool.uniforms(), u_count=L, u_fractional=int(self.fractional))
         self.k.run(res, L, 256)
         self.k.barrier()
@@ -57,9 +60,13 @@ class Leaves:
 
     @staticmethod
     def _bind_sums(pool: NodePool) -> None:
-        assert pool.leaf_albedo is not None and pool.leaf_normal is not None
+        assert pool.leaf_albedo is not None
         pool.leaf_albedo.bind_to_storage_buffer(SSBO_LEAF_ALBEDO)
-        pool.leaf_normal.bind_to_storage_buffer(SSBO_LEAF_NORMAL)
+        if pool.leaf_faces is not None:
+            pool.leaf_faces.bind_to_storage_buffer(SSBO_LEAF_FACES)
+        else:
+            assert pool.leaf_normal is not None
+            pool.leaf_normal.bind_to_storage_buffer(SSBO_LEAF_NORMAL)
         if pool.leaf_emission is not None:
             pool.leaf_emission.bind_to_storage_buffer(SSBO_LEAF_EMISSION)
 
@@ -68,8 +75,8 @@ class Injection:
     """``svo_inject``: leaf radiance from the lights, when the octree was rebuilt or the shadow maps changed."""
 
     def __init__(self, kernels: SvoKernels, lattice: Lattice, radiance_scale: float,
-                 emission_scale: tuple[float, float, float], bias_voxels: float) -> None:
-        self.k, self.lattice = kernels, lattice
+                 emission_scale: tuple[float, float, float], bias_voxels: float, fractional: bool = False) -> None:
+        self.k, self.lattice, self.fractional = kernels, lattice, fractional
         self.radiance_scale, self.emission_scale, self.bias_voxels = radiance_scale, emission_scale, bias_voxels
 
     def execute(self, frame: Frame) -> bool:
@@ -84,13 +91,23 @@ class Injection:
         L = pool.leaf_total
         if not L:
             return
-        assert pool.leaf_position is not None and pool.leaf_attributes is not None and pool.node_values is not None
-        prog = self.k.prog("svo_inject.comp")
+        assert pool.leaf_position is not None and pool.node_values is not None
+        emission = pool.faces and pool.leaf_emission is not None  # isotropic leaves: emission in the attributes
+        prog = self.k.prog("svo_inject.comp", **({"HAS_EMISSION": 1} if emission else {}))
         # First: an out-of-date injection map is drawn here, before the pool's buffers are bound.
         shadows.bind_injection(prog, self.lattice)  # leaf positions relative to the lattice origin
         pool.bind()
         pool.leaf_position.bind_to_storage_buffer(SSBO_LEAF_POSITION)
-        pool.leaf_attributes.bind_to_storage_buffer(SSBO_LEAF_ATTRIBUTES)
+        if pool.faces:  # directional voxels: straight from the sums (svo_inject.comp SVO_FACES)
+            assert pool.leaf_albedo is not None and pool.leaf_faces is not None
+            pool.leaf_albedo.bind_to_storage_buffer(SSBO_LEAF_ATTRIBUTES)
+            pool.leaf_faces.bind_to_storage_buffer(SSBO_INJECT_FACES)
+            if pool.leaf_emission is not None:
+                pool.leaf_emission.bind_to_storage_buffer(SSBO_LEAF_EMISSION)
+            set_uniforms(prog, u_fractional=int(self.fractional))
+        else:
+            assert pool.leaf_attributes is not None
+            pool.leaf_attributes.bind_to_storage_buffer(SSBO_LEAF_ATTRIBUTES)
         pool.node_values.bind_to_storage_buffer(SSBO_NODE_VALUES)
         set_uniforms(prog, **pool.uniforms(), u_count=L, u_lattice_origin=(0.0, 0.0, 0.0),
                      u_voxel_size=float(self.lattice.voxel_size), u_radiance_scale=float(self.radiance_scale),

@@ -26,6 +26,8 @@ from vbct.gl_limits import supported_3d_texture_size
 from vbct.gpu_scene import set_uniforms
 from vbct.structures.svo.fragments import FragmentList
 from vbct.structures.svo.kernels import (
+    FACE_BRICK_TEXELS,
+    LEAF_FACE_SUMS,
     NEIGHBOUR_NAMES,
     SCAN_BLOCK,
     SSBO_BLOCK_SUMS,
@@ -38,7 +40,7 @@ from vbct.structures.svo.pool import NodePool
 # Everything a build replaces (the fragment lists and their per-fragment nodes are the fragment stage's).
 POOL_BUFFERS = ("node_child", "node_parent", "levels", "bricks", "node_values", "block_sums", "level_occupied",
                 *(f"node_neighbour_{k}" for k in NEIGHBOUR_NAMES),
-                *(f"leaf_{k}" for k in ("albedo", "normal", "emission", "position", "attributes")))
+                *(f"leaf_{k}" for k in ("albedo", "normal", "emission", "position", "attributes", "faces")))
 SCRATCH = ("scratch_nodes_a", "scratch_nodes_b")
 
 
@@ -148,15 +150,22 @@ class NodeBuilder:
         k.gpu.memory.buffer(k.group, "svo_levels", data=levels.tobytes(), replace=True)
         pool.node_parent = k.buffer("node_parent", P * 4, zero=True)
         pool.neighbours = [k.buffer(f"node_neighbour_{n}", P * 4, zero=True) for n in NEIGHBOUR_NAMES]
-        pool.node_values = k.buffer("node_values", B * 16, zero=True)
         pool.leaf_albedo = k.buffer("leaf_albedo", L * 16, zero=True)
-        pool.leaf_normal = k.buffer("leaf_normal", L * 16, zero=True)
         pool.leaf_emission = k.buffer("leaf_emission", L * 16, zero=True) if self.emission else None
         pool.leaf_position = k.buffer("leaf_position", L * 4, zero=True)
-        pool.leaf_attributes = k.buffer("leaf_attributes", L * 16, zero=True)
-        pool.brick_cols = brick_columns(B, supported_3d_texture_size(k.gpu.caps.max_3d_texture_size), k.n)
-        cx, cy, cz = pool.brick_cols
-        pool.bricks = k.gpu.memory.texture3d(k.group, "svo_bricks", (3 * cx, 3 * cy, 3 * cz), 4, "f2", replace=True)
+        pool.faces = k.faces
+        if k.faces:  # six packed-fp16 face values per brick; the leaves' face sums replace normals and attributes
+            pool.node_values = k.buffer("node_values", B * 6 * 8, zero=True)
+            pool.leaf_faces = k.buffer("leaf_faces", L * LEAF_FACE_SUMS * 4, zero=True)
+        else:
+            pool.node_values = k.buffer("node_values", B * 16, zero=True)
+            pool.leaf_normal = k.buffer("leaf_normal", L * 16, zero=True)
+            pool.leaf_attributes = k.buffer("leaf_attributes", L * 16, zero=True)
+        texels, blocks = (FACE_BRICK_TEXELS, (3, 2, 1)) if k.faces else (3, (1, 1, 1))
+        max_3d = supported_3d_texture_size(k.gpu.caps.max_3d_texture_size)
+        pool.brick_cols = brick_columns(B, max_3d, k.n, texels, blocks)
+        size = tuple(texels * c * b for c, b in zip(pool.brick_cols, blocks, strict=True))
+        pool.bricks = k.gpu.memory.texture3d(k.group, "svo_bricks", size, 4, "f2", replace=True)
         pool.bricks.filter = (moderngl.LINEAR, moderngl.LINEAR)
         interior = int(pool.level_offset[self.depth]) if self.depth else 0
         if P > 1 and interior:
@@ -174,13 +183,15 @@ def _build_uniforms(depth: int) -> dict[str, object]:
     return {"u_svo_depth": depth, "u_svo_leaf_brick_base": 0, "u_svo_brick_cols": (1, 1)}
 
 
-def brick_columns(bricks: int, max_3d: int, n: int) -> tuple[int, int, int]:
-    """Bricks per axis of the brick pool (3x3x3 texels each): as near a cube as the 3D texture limit allows."""
-    per_axis = max(1, max_3d // 3)
-    cx = max(1, min(per_axis, math.ceil(bricks ** (1 / 3))))
-    cy = max(1, min(per_axis, math.ceil(math.sqrt(bricks / cx))))
+def brick_columns(bricks: int, max_3d: int, n: int, texels: int = 3,
+                  blocks: tuple[int, int, int] = (1, 1, 1)) -> tuple[int, int, int]:
+    """Bricks per axis of the brick pool (texels^3 each, in blocks[a] face blocks along axis a): as near a cube
+    as the 3D texture limit allows."""
+    per_axis = [max(1, max_3d // (texels * b)) for b in blocks]
+    cx = max(1, min(per_axis[0], math.ceil(bricks ** (1 / 3))))
+    cy = max(1, min(per_axis[1], math.ceil(math.sqrt(bricks / cx))))
     cz = max(1, math.ceil(bricks / (cx * cy)))
-    if cz > per_axis:
+    if cz > per_axis[2]:
         raise VbctError(f"SVO {n}^3: {bricks:,} bricks do not fit a {max_3d}^3 brick pool texture; use a smaller "
                         f"--voxels")
     return (cx, cy, cz)

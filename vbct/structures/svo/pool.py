@@ -8,7 +8,9 @@ count, occupied, first chunk). Node values (premultiplied radiance * radiance_sc
 bricks are per occupied node, indexed by brick index = owned chunk index (interior) or chunk count + leaf
 index (leaves). Brick pool: RGBA16F 3D texture of 3x3x3 bricks, texel (a,b,c) of a node at the cell point
 q + (a,b,c)/2, so hardware trilinear filtering reproduces the dense mip chain's trilinear field inside
-occupied cells.
+occupied cells. Directional voxels (``faces``): six packed-fp16 values per brick (face f of brick b at 6b + f),
+the leaves' face sums instead of normal sums and attributes, and 2x2x2 texels per face in six face blocks of
+the brick pool (shaders/structures/svo.glsl SVO_FACES).
 """
 
 from __future__ import annotations
@@ -38,6 +40,8 @@ class NodePool:
     leaf_attributes: moderngl.Buffer | None = None
     bricks: moderngl.Texture3D | None = None
     brick_cols: tuple[int, int, int] = (1, 1, 1)
+    leaf_faces: moderngl.Buffer | None = None  # directional voxels: the leaves' face sums (13 per leaf)
+    faces: bool = False  # directional voxels: six face values per brick, face blocks in the brick pool
 
     @classmethod
     def empty(cls, kernels: SvoKernels, depth: int) -> NodePool:

@@ -57,28 +57,38 @@ class SvoStructure(LatticeStructure):
         # SvoSettings: a power of two from 8 to 1024 leaves per axis (positions pack 10 bits per axis)
         n = int(self.config.voxels)
         assert n <= MAX_APPEND_LATTICE
+        self.model = self.config.model()
+        if self.model not in ("isotropic", "directional"):
+            raise VbctError(f"svo: --voxel-model {self.model} is not supported (isotropic or directional; "
+                            f"crassin is dense only)")
+        self.faces = self.model == "directional"  # six faces per node (shaders/structures/svo.glsl SVO_FACES)
+        self.coverage = self.config.coverage_used()
         self.traversal = str(self.config.traversal)
         self.n, self.depth = n, int(math.log2(n))
         lo, hi = scene.scene.bounds()
-        self.lattice = Lattice.cube_around(lo, hi, n)
+        lattice = Lattice.cube_around(lo, hi, n)
+        self.lattice = Lattice(origin=lattice.origin + self.config.lattice_shift(lattice.voxel_size),
+                               voxel_size=lattice.voxel_size, dims=lattice.dims)
         self.radiance_scale = radiance_scale(scene)
         block = driver_limits(["MAX_SHADER_STORAGE_BLOCK_SIZE"])["MAX_SHADER_STORAGE_BLOCK_SIZE"]
         limit = supported_ssbo_bytes(block)  # 128 MiB everywhere
         # One fragment list's cap (the binding limit; tests force a small one to exercise the x slabs).
         cap = self.config.max_list_bytes
         max_list_bytes = min(int(cap if cap is not None else limit), limit)
-        self.kernels = SvoKernels(gpu, self.name, n, limit)
+        self.kernels = SvoKernels(gpu, self.name, n, limit, faces=self.faces)
         counters = Counters(gpu, self.name, "svo_counters")
         emission = scene_has_injected_emission(scene)
         self.sampler = gpu.memory.sampler(self.name, filter=(moderngl.LINEAR, moderngl.LINEAR), repeat_x=False,
                                           repeat_y=False, repeat_z=False)
-        self.fragments = FragmentLists(self.kernels, Voxelizer(gpu, scene, self.config.coverage), self.lattice,
-                                       counters, max_list_bytes, bool(scene.scene.dynamic_objects))
+        voxelizer = Voxelizer(gpu, scene, self.coverage, directional=self.faces)
+        self.fragments = FragmentLists(self.kernels, voxelizer, self.lattice, counters, max_list_bytes,
+                                       bool(scene.scene.dynamic_objects))
         self.nodes = NodeBuilder(self.kernels, self.depth, emission)
-        self.leaves = Leaves(self.kernels, counters, emission, self.config.coverage == "msaa")
+        fractional = self.coverage == "msaa"
+        self.leaves = Leaves(self.kernels, counters, emission, fractional)
         self.neighbours = Neighbours(self.kernels)
         self.injection = Injection(self.kernels, self.lattice, self.radiance_scale, emission_scale(scene),
-                                   float(self.config.inject_bias_voxels))
+                                   float(self.config.inject_bias_voxels), fractional)
         self.mipmap = MipmapInsert(self.kernels)
         self.bricks = Bricks(self.kernels, self)
 
@@ -113,7 +123,7 @@ class SvoStructure(LatticeStructure):
         return bool(fragments)
 
     def glsl_defines(self) -> dict[str, object]:
-        return {"SVO_TOPDOWN": 1} if self.traversal == "topdown" else {}
+        return {**({"SVO_TOPDOWN": 1} if self.traversal == "topdown" else {}), **({"SVO_FACES": 1} if self.faces else {})}
 
     def bind(self, program: moderngl.Program | moderngl.ComputeShader, units: Units,
              origin: np.ndarray | None = None) -> None:
@@ -133,17 +143,19 @@ class SvoStructure(LatticeStructure):
         mem = {k[len(MEM_PREFIX):]: v for k, v in self.gpu.memory.by_name(self.name).items()}
         node_pool = sum(v for k, v in mem.items() if k.startswith(("node_child", "node_parent", "node_neighbour",
                                                                     "levels")))
+        node_values = mem.get("node_values", 0)  # radiance (x 6 with faces), apart from the leaves' sums
         fragments = sum(v for k, v in mem.items() if k.startswith(("fragments", "fragment_nodes")))
         bricks = mem.get("bricks", 0)
         pool, lists = self.pool, self.fragments.lists
         return {"voxels": self.n, "depth": self.depth, "voxel_size": self.voxel_size(),
-                "coverage": self.config.coverage, "traversal": self.traversal,
+                "coverage": self.coverage, "voxel_model": self.model, "traversal": self.traversal,
                 "occupied_per_level": [int(x) for x in pool.occupied_counts],
                 "nodes_per_level": [int(x) for x in pool.level_count], "node_count": pool.node_count,
                 "chunks": pool.chunk_total, "leaves": pool.leaf_total, "bricks": pool.brick_total,
                 "fragments": int(sum(f.count for f in lists)), "fragment_lists": len(lists),
                 "memory_bytes": {"node_pool": node_pool, "brick_pool": bricks, "fragment_list": fragments,
-                                 "other": sum(mem.values()) - node_pool - bricks - fragments},
+                                 "node_values": node_values,
+                                 "other": sum(mem.values()) - node_pool - bricks - fragments - node_values},
                 "thesis_passes": dict(THESIS_PASSES),
                 "work": {**self.fragments.work, **self.leaves.work}}
 
