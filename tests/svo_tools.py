@@ -189,3 +189,48 @@ def probe_sequence(gpu: Gpu, structure: SvoStructure, positions: np.ndarray, dia
         return np.frombuffer(dst.read(), dtype=np.float32).reshape(-1, 4).copy()
     finally:
         gpu.memory.release_group("svo_probe")
+
+
+# --- directional voxels (--voxel-model directional, shaders/structures/svo.glsl SVO_FACES) ------------------
+def read_face_values(pool: NodePool) -> np.ndarray:
+    """(bricks, 6, 4) float32 face values by brick index, face f = +x -x +y -y +z -z (radiance still times
+    radiance_scale): the packed fp16 pairs of the node value buffer."""
+    B = pool.brick_total
+    assert pool.faces and pool.node_values is not None
+    if not B:
+        return np.zeros((0, 6, 4), np.float32)
+    return np.frombuffer(pool.node_values.read(B * 48), np.float16).astype(np.float32).reshape(B, 6, 4)
+
+
+def read_face_bricks(pool: NodePool) -> np.ndarray:
+    """(bricks, 6, 2, 2, 2, 4) float32 brick texels per face, indexed [brick, face, a (x), b (y), c (z)]: face f's
+    block at face_block(f) = (f % 3, f // 3) blocks of 2 * brick_cols texels."""
+    from vbct.structures.lattice import read_volume
+
+    assert pool.faces and pool.bricks is not None
+    data = read_volume(pool.bricks, pool.bricks.size, 4, "f2").astype(np.float32)  # [x, y, z]
+    cx, cy, _ = pool.brick_cols
+    b = np.arange(pool.brick_total)
+    r = np.arange(2)
+    out = []
+    for f in range(6):
+        ox, oy, oz = 2 * (b % cx) + 2 * cx * (f % 3), 2 * ((b // cx) % cy) + 2 * cy * (f // 3), 2 * (b // (cx * cy))
+        ix = ox[:, None, None, None] + r[None, :, None, None]
+        iy = oy[:, None, None, None] + r[None, None, :, None]
+        iz = oz[:, None, None, None] + r[None, None, None, :]
+        out.append(data[ix, iy, iz])
+    return np.stack(out, axis=1)
+
+
+def node_cells(pool: NodePool, arrays: dict[str, np.ndarray]) -> np.ndarray:
+    """(P, 3) int64: each node's cell at its depth, from the parent pointers (node n of a chunk is child
+    (n - 1) % 8 of its parent: offset (o & 1, o >> 1 & 1, o >> 2))."""
+    P = pool.node_count
+    cells = np.zeros((P, 3), np.int64)
+    parent = arrays["parent"].astype(np.int64)
+    for d in range(1, pool.depth + 1):
+        lo, count = int(pool.level_offset[d]), int(pool.level_count[d])
+        n = np.arange(lo, lo + count)
+        o = (n - 1) & 7
+        cells[n] = 2 * cells[parent[n]] + np.stack([o & 1, (o >> 1) & 1, o >> 2], axis=1)
+    return cells

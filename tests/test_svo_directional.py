@@ -1,0 +1,133 @@
+"""Directional voxels in the sparse voxel octree (--structure svo --voxel-model directional, the default; VXGI /
+Panteleev 2014 faces, shaders/structures/svo.glsl SVO_FACES) on the real GL: the face convention, node values
+and bricks against the dense grid's directional mips per face, and light staying on its side of thin geometry
+(the leak scenes and bounds of tests/test_directional.py)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import svo_tools as tools
+from leak_scenes import thin_wall
+from test_directional import _lit_quad, room_leak, wall_leak
+
+from vbct.gl import Gpu
+from vbct.renderer import Renderer, RenderSettings
+from vbct.scene.builtin import cornell
+from vbct.scene.model import Scene
+from vbct.structures.probe import probe_samples
+
+FP16_STEP = 2.0**-10  # one fp16 step, relative (11-bit mantissa); below 2^-14 the subnormal spacing 2^-24
+
+
+def _built(gpu: Gpu, scene: Scene, structure: str, n: int, **options: object) -> Renderer:
+    s = RenderSettings.create(width=16, height=16, structure=structure, voxels=n, terms=("diffuse",), **options)
+    r = Renderer(scene, s, gpu=gpu)
+    r.render(0.0)
+    return r
+
+
+def test_face_convention(gpu: Gpu) -> None:
+    """A voxel lit on its +x face only is seen by a cone travelling -x and not by one travelling +x, nor along z.
+    The value a cone reads at the lit voxel's centre: a 2x2x2 face brick holds the dense field at the cell
+    points 1/4 and 3/4, so a layer one voxel thick with unlit neighbours along x reads 3/4 of its face value
+    there (3/4 v + 1/8 (0 + 0)), the Lambert value albedo E / pi = 0.509 times 3/4, within 1 % (8-bit albedo,
+    fp16)."""
+    with _built(gpu, _lit_quad(), "svo", 16) as r:
+        st = r.structure
+        pool = st.pool
+        arrays = tools.read_pool(pool)
+        leaf = (arrays["node_depth"] == pool.depth) & arrays["occupied"]
+        faces = tools.read_face_values(pool)[arrays["brick"][leaf]]  # (leaves, 6, 4)
+        lit = faces[..., :3].mean(axis=-1) > 0
+        assert lit[:, 0].sum() >= 64 and not lit[:, 1:].any(), lit.sum(axis=0)  # +x faces only
+        cells = tools.node_cells(pool, arrays)[leaf]
+        held = cells[lit[:, 0]]
+        voxel = held[np.argmin(np.linalg.norm(held - held.mean(axis=0), axis=1))]  # lit neighbours along y and z
+        want = 0.8 * 2.0 / np.pi * 0.75
+        for direction, expected in (((-1, 0, 0), want), ((1, 0, 0), 0.0), ((0, 0, 1), 0.0), ((0, 0, -1), 0.0)):
+            centre = st.lattice.origin + (voxel + 0.5) * st.voxel_size()
+            got = probe_samples(gpu, st, centre[None], np.array([st.voxel_size()]), direction=direction)[0]
+            radiance = got[:3] / st.radiance_scale
+            assert np.allclose(radiance, expected, rtol=0.01, atol=1e-6), (direction, radiance, expected)
+
+
+def _dense_trilinear(level: np.ndarray, points: np.ndarray) -> np.ndarray:
+    """The dense face field (texel centres at cell + 1/2, zero outside) at ``points`` (M, 3) in level cells:
+    (M, 4) per face of ``level`` (6, n, n, n, 4) -> (M, 6, 4)."""
+    n = level.shape[1]
+    padded = np.zeros((6, n + 2, n + 2, n + 2, 4), np.float64)
+    padded[:, 1:-1, 1:-1, 1:-1] = level
+    u = points - 0.5 + 1.0  # padded texel index space
+    i0 = np.floor(u).astype(np.int64)
+    t = u - i0
+    out = np.zeros((len(points), 6, 4))
+    for corner in range(8):
+        o = np.array([corner & 1, (corner >> 1) & 1, corner >> 2])
+        w = np.prod(np.where(o == 1, t, 1.0 - t), axis=1)
+        idx = np.clip(i0 + o, 0, n + 1)
+        out += w[:, None, None] * padded[:, idx[:, 0], idx[:, 1], idx[:, 2]].transpose(1, 0, 2)
+    return out
+
+
+@pytest.mark.parametrize("scene", ["cornell", "quad45"])
+def test_bricks_equal_the_dense_directional_mips(gpu: Gpu, scene: str) -> None:
+    """Same voxelizer integers (face records), same injection, same face mip rule (common/voxel_faces.glsl
+    face_downsample), fp16 at every level: every occupied node's six face values equal the dense grid's
+    directional mip texel at its cell, and every brick texel the dense face field at its position, within one
+    fp16 step (relative) at the leaves, and one more per level above them: both round to fp16 at every level,
+    but differently (llvmpipe's rgba16f image stores toward zero, packHalf2x16 to nearest), so the dense mips
+    drift below the SVO's by up to one step per level (measured: 1 at the leaves, at most ~3.5 at the root of
+    32^3, 5 levels up). Everything the dense grid holds lies in occupied SVO cells."""
+    n = 32
+    geometry = cornell() if scene == "cornell" else thin_wall(n, "quad", 45.0)
+    with _built(gpu, geometry, "dense", n) as rd, _built(gpu, geometry, "svo", n) as rs:
+        dense, svo = rd.structure, rs.structure
+        np.testing.assert_array_equal(dense.lattice.origin, svo.lattice.origin)
+        pool = svo.pool
+        arrays = tools.read_pool(pool)
+        cells = tools.node_cells(pool, arrays)
+        values = tools.read_face_values(pool)
+        bricks = tools.read_face_bricks(pool)
+        scale = svo.radiance_scale
+        values[..., :3] /= scale
+        bricks[..., :3] /= scale
+        for d in range(pool.depth + 1):
+            level = dense.read_faces(pool.depth - d).astype(np.float64)  # (6, m, m, m, 4)
+            at = (arrays["node_depth"] == d) & arrays["occupied"]
+            c = cells[at]
+            got = values[arrays["brick"][at]]
+            want = level[:, c[:, 0], c[:, 1], c[:, 2]].transpose(1, 0, 2)
+            steps = 1 + pool.depth - d
+            tol = steps * (FP16_STEP * np.maximum(np.abs(want), np.abs(got)) + 2.0**-24 / scale)
+            assert (np.abs(got - want) <= tol).all(), (d, np.abs(got - want).max())
+            held = np.zeros(level.shape[1:4], bool)
+            held[c[:, 0], c[:, 1], c[:, 2]] = True
+            assert not level[:, ~held].any(), d  # nothing outside the octree
+            texel = np.stack(np.meshgrid(*(np.arange(2),) * 3, indexing="ij"), axis=-1).reshape(8, 3)
+            points = (c[:, None, :] + (1 + 2 * texel[None]) / 4.0).reshape(-1, 3)
+            field = _dense_trilinear(level, points).reshape(len(c), 2, 2, 2, 6, 4).transpose(0, 4, 1, 2, 3, 5)
+            got_b = bricks[arrays["brick"][at]]
+            tol = steps * (FP16_STEP * np.maximum(np.abs(field), np.abs(got_b)) + 2.0**-24 / scale)
+            assert (np.abs(got_b - field) <= tol).all(), (d, np.abs(got_b - field).max())
+            assert d < pool.depth or (got[..., 3] > 0).any()
+
+
+@pytest.mark.parametrize("yaw", [0.0, 45.0])
+@pytest.mark.parametrize("kind", ["slab", "quad"])
+def test_thin_wall_keeps_the_far_side_dark(gpu: Gpu, kind: str, yaw: float) -> None:
+    """tests/test_directional.py's thin wall at 64^3 and its bounds (2 %, 5 % at 45 degrees)."""
+    leak = wall_leak(gpu, kind, yaw, structure="svo")
+    assert leak <= (0.02 if yaw == 0.0 else 0.05), (kind, yaw, leak)
+
+
+@pytest.mark.parametrize("yaw", [0.0, 45.0])
+def test_sealed_room_stays_dark_inside(gpu: Gpu, yaw: float) -> None:
+    """tests/test_directional.py's sealed room at 64^3 (2 %)."""
+    leak = room_leak(gpu, yaw, structure="svo")
+    assert leak <= 0.02, (yaw, leak)
+
+
+def test_isotropic_svo_leaks_through_the_same_quad(gpu: Gpu) -> None:
+    """The measure can fail on the SVO: its isotropic voxels show the lit side's light on the far side."""
+    assert wall_leak(gpu, "quad", 0.0, model="isotropic", structure="svo") > 0.3
