@@ -134,7 +134,10 @@ def read_pool(pool: NodePool) -> dict[str, np.ndarray]:
 
 
 def read_node_values(pool: NodePool) -> np.ndarray:
-    """(bricks, 4) float32 node values by brick index (radiance still times radiance_scale)."""
+    """(bricks, 4) float32 node values by brick index (radiance still times radiance_scale); directional voxels:
+    (bricks * 6, 4), the six faces of each brick in turn (read_face_values)."""
+    if pool.faces:
+        return read_face_values(pool).reshape(-1, 4)
     B = pool.brick_total
     assert pool.node_values is not None
     return np.frombuffer(pool.node_values.read(B * 16), np.float32).reshape(B, 4).copy() if B else \

@@ -41,7 +41,7 @@ def make(gpu: Gpu):
 
     def build(n: int = 16, **options) -> SvoStructure:
         gs = GpuScene(gpu, plane())
-        s = SvoStructure(gpu, gs, RenderSettings.create(structure="svo", voxels=n, **options))
+        s = SvoStructure(gpu, gs, RenderSettings.create(structure="svo", voxels=n, voxel_model="isotropic", **options))
         made.append((s, gs))
         return s
 
@@ -171,7 +171,8 @@ from voxel_tools import doubled_light
     from vbct.scene.builtin import plane
     from vbct.structures.svo import SvoStructure
     gpu = Gpu.create()
-    s = SvoStructure(gpu, GpuScene(gpu, plane()), RenderSettings.create(structure="svo", voxels=64, coverage="binary"))
+    s = SvoStructure(gpu, GpuScene(gpu, plane()), RenderSettings.create(structure="svo", voxels=64, coverage="binary",
+                                                                    voxel_model="isotropic"))
     m = 1_000_000
     f = np.zeros((m, 4), np.uint32)
     f[:, 0] = (37 << 20) | (5 << 10) | 61
@@ -230,7 +231,7 @@ def test_split_fragment_lists_build_the_same_octree(gpu: Gpu) -> None:
     for cap in (None, 4 * 1024):  # the plane: ~1000 fragments = 16 KiB in one list
         gs = GpuScene(gpu, plane())
         opts = {} if cap is None else {"svo_max_list_bytes": cap}
-        s = SvoStructure(gpu, gs, RenderSettings.create(structure="svo", voxels=32, **opts))
+        s = SvoStructure(gpu, gs, RenderSettings.create(structure="svo", voxels=32, voxel_model="isotropic", **opts))
         p = tools.build_octree(s, 0.0)
         sums = tools.read_leaf_sums(p)
         results.append((len(s.fragments.lists), tools.read_pool(p)["child_word"], sums["albedo"], sums["normal"],
@@ -246,7 +247,7 @@ def test_leaves_equal_the_dense_voxelization(gpu: Gpu) -> None:
     """Same voxelizer, same integer scheme: the SVO's leaves are the dense grid's non-empty voxels with
     bit-identical sums."""
     gs = GpuScene(gpu, cornell())
-    settings = RenderSettings.create(structure="svo", voxels=32)
+    settings = RenderSettings.create(structure="svo", voxels=32, voxel_model="isotropic")
     s = SvoStructure(gpu, gs, settings)
     d = DenseStructure(gpu, gs, RenderSettings.create(structure="dense", voxels=32, voxel_model="isotropic"))
     try:
@@ -272,7 +273,7 @@ def test_sampling_matches_dense_at_same_leaf_resolution(gpu: Gpu) -> None:
     where the dense chain's trilinear field still bleeds in (half a cell around occupied cells)."""
     n, D = 16, 4
     gs = GpuScene(gpu, plane())
-    s = SvoStructure(gpu, gs, RenderSettings.create(structure="svo", voxels=n))
+    s = SvoStructure(gpu, gs, RenderSettings.create(structure="svo", voxels=n, voxel_model="isotropic"))
     d = DenseStructure(gpu, gs, RenderSettings.create(structure="dense", voxels=n, voxel_model="isotropic"))
     try:
         rng = np.random.default_rng(11)
@@ -319,7 +320,7 @@ def test_render_equals_dense_and_reports_thesis_passes(gpu: Gpu) -> None:
     images = {}
     reports = {}
     for structure in ("dense", "svo"):
-        model = {"voxel_model": "isotropic"} if structure == "dense" else {}  # the SVO's bricks are isotropic
+        model = {"voxel_model": "isotropic"}  # both isotropic (directional: tests/test_svo_directional.py)
         settings = RenderSettings.create(width=96, height=64, structure=structure, voxels=32, **model)
         with Renderer(cornell(), settings, gpu=gpu) as r:
             first = r.render(0.0)

@@ -325,7 +325,7 @@ _STRUCTURE_SAMPLERS: dict[str, tuple[str, list[dict[str, object]]]] = {
                                         {"DENSE_FACES": 1, "FACE_MEAN": 1}]),
     "clipmap": ("structures/clipmap.glsl", [{"CLIP_LEVELS": n, **faces} for n in range(1, 9)  # MAX_LEVELS
                                             for faces in ({}, {"CLIP_FACES": 1})]),
-    "svo": ("structures/svo.glsl", [{}, {"SVO_TOPDOWN": 1}]),
+    "svo": ("structures/svo.glsl", [{}, {"SVO_TOPDOWN": 1}, {"SVO_FACES": 1}, {"SVO_TOPDOWN": 1, "SVO_FACES": 1}]),
 }
 
 
@@ -360,6 +360,21 @@ def _bounce_variants() -> Iterator[Variant]:
             for mean in ({}, {"FACE_MEAN": 1}):
                 yield _v(("voxel_bounce.comp",), alias, DENSE_FACES=1, ACC_CHANNELS=channels, ACC_DIRECTIONAL=1,
                          BOUNCE_FACES=1, **mean, **listing)
+
+
+def _svo_face_variants(scene: str) -> Iterator[Variant]:
+    """The SVO's directional voxels (vbct/structures/svo/kernels.py FACE_SHADERS, voxelize.frag FACE_RECORDS)."""
+    for output in ("COUNT", "APPEND"):
+        for coverage in ("BINARY", "MSAA", "CONSERVATIVE"):
+            for channels in (8, 11):
+                yield _v((scene, "voxelize.frag", "voxelize.geom"), **{f"VOXELIZE_{output}": 1,
+                                                                       f"COVERAGE_{coverage}": 1},
+                         FACE_RECORDS=1, ACC_CHANNELS=channels)
+    for emission in ({}, {"HAS_EMISSION": 1}):
+        for name in ("svo_leaf_accumulate.comp", "svo_leaf_resolve.comp", "svo_inject.comp"):
+            yield _v((name,), SVO_FACES=1, **emission)
+    for name in ("svo_mipmap_insert.comp", "svo_brick.comp"):
+        yield _v((name,), SVO_FACES=1)
 
 
 def _variants() -> Iterator[Variant]:
@@ -409,6 +424,7 @@ def _variants() -> Iterator[Variant]:
     for name in ("svo_leaf_accumulate.comp", "svo_leaf_resolve.comp"):
         yield _v((name,))
         yield _v((name,), HAS_EMISSION=1)
+    yield from _svo_face_variants(scene)
     for structure, (glsl, define_sets) in _STRUCTURE_SAMPLERS.items():
         alias = {"structure.glsl": glsl}
         for defines in define_sets:

@@ -16,9 +16,9 @@ from vbct.structures.svo.fragments import FragmentList
 from vbct.structures.svo.kernels import (
     SSBO_INJECT_FACES,
     SSBO_LEAF_ALBEDO,
-    SSBO_LEAF_FACES,
     SSBO_LEAF_ATTRIBUTES,
     SSBO_LEAF_EMISSION,
+    SSBO_LEAF_FACES,
     SSBO_LEAF_NORMAL,
     SSBO_LEAF_POSITION,
     SSBO_NODE_VALUES,

@@ -123,7 +123,8 @@ class SvoStructure(LatticeStructure):
         return bool(fragments)
 
     def glsl_defines(self) -> dict[str, object]:
-        return {**({"SVO_TOPDOWN": 1} if self.traversal == "topdown" else {}), **({"SVO_FACES": 1} if self.faces else {})}
+        defines: dict[str, object] = {"SVO_TOPDOWN": 1} if self.traversal == "topdown" else {}
+        return {**defines, "SVO_FACES": 1} if self.faces else defines
 
     def bind(self, program: moderngl.Program | moderngl.ComputeShader, units: Units,
              origin: np.ndarray | None = None) -> None:
