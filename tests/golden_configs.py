@@ -20,8 +20,11 @@ SCENES = ("cornell", "atrium")
 # Every cornell entry was re-recorded when the real area light became Cornell's default light (issue 13 item 2;
 # golden_diff: RMSE / mean 4.6-5.3 %, max |d| 0.073, soft shadows and the exact near field; with
 # --cornell-light point the old images are reproduced bit for bit; atrium bit-identical).
+# The SVO likewise: "svo" / "svo_topdown" are the isotropic images recorded before, bit for bit;
+# "svo_directional(_topdown)" were recorded when directional voxels became the SVO's default.
 ISO = {"structure": "dense", "voxels": 32, "voxel_model": "isotropic"}
 CLIP_ISO = {"structure": "clipmap", "voxels": 32, "levels": 4, "voxel_model": "isotropic"}
+SVO_ISO = {"structure": "svo", "voxels": 32, "voxel_model": "isotropic"}
 CONFIGS: dict[str, dict[str, Any]] = {
     "none": {"structure": "none"},
     "dense": ISO,
@@ -36,8 +39,10 @@ CONFIGS: dict[str, dict[str, Any]] = {
     "clipmap_full": {**CLIP_ISO, "clipmap_update": "full"},
     "clipmap_directional": {"structure": "clipmap", "voxels": 32, "levels": 4},
     "clipmap_directional_full": {"structure": "clipmap", "voxels": 32, "levels": 4, "clipmap_update": "full"},
-    "svo": {"structure": "svo", "voxels": 32},
-    "svo_topdown": {"structure": "svo", "voxels": 32, "svo_traversal": "topdown"},
+    "svo": {**SVO_ISO},
+    "svo_topdown": {**SVO_ISO, "svo_traversal": "topdown"},
+    "svo_directional": {"structure": "svo", "voxels": 32},
+    "svo_directional_topdown": {"structure": "svo", "voxels": 32, "svo_traversal": "topdown"},
 }
 
 
@@ -47,18 +52,25 @@ def golden_path() -> Any:
     return Path(__file__).parent / "data" / "golden_hdr.npz"
 
 
-def record() -> None:
+def record(names: list[str] | None = None) -> None:
+    """Record every configuration, or only ``names`` (the others' recorded images kept as they are)."""
     import numpy as np
 
     from vbct.gl import Gpu
     from vbct.renderer import Renderer, RenderSettings
     from vbct.scenes import load_scene
 
+    unknown = sorted(set(names or ()) - set(CONFIGS))
+    if unknown:
+        raise SystemExit(f"golden_configs: unknown configuration(s) {', '.join(unknown)}")
     gpu = Gpu.create()
-    arrays: dict[str, Any] = {"renderer": np.array(gpu.caps.renderer)}
+    arrays: dict[str, Any] = load_golden() if names else {}
+    arrays["renderer"] = np.array(gpu.caps.renderer)
     for scene_name in SCENES:
         scene = load_scene(scene_name)
         for name, kwargs in CONFIGS.items():
+            if names and name not in names:
+                continue
             with Renderer(scene, RenderSettings.create(width=SIZE, height=SIZE, **kwargs), gpu=gpu) as r:
                 for i, t in enumerate(TIMES):
                     arrays[f"{scene_name}/{name}/{i}"] = r.render(time=t).hdr
@@ -101,4 +113,6 @@ def load_golden() -> dict[str, Any]:
 
 
 if __name__ == "__main__":
-    record()
+    import sys
+
+    record(sys.argv[1:] or None)  # python3 tests/golden_configs.py [CONFIG ...]
