@@ -13,7 +13,7 @@ layout(local_size_x = 64) in;
 // Directional voxels: per face, 2x2x2 texels at the cell points q + 1/4 and q + 3/4 per axis (shaders/structures/
 // svo.glsl): texel 0 = 1/4 cell -1 + 3/4 cell 0, texel 1 = 3/4 cell 0 + 1/4 cell +1 per axis (the dense mip
 // chain's trilinear value there), each face from its own values in its own block of the pool.
-layout(std430, binding = 6) readonly buffer NodeFaces { uvec2 node_faces[]; };  // by brick index * 6 + face
+layout(rgba16f, binding = 1) uniform readonly image3D u_node_faces;  // svo_node_face_texel
 #else
 layout(std430, binding = 6) readonly buffer NodeValues { vec4 node_values[]; };
 #endif
@@ -74,8 +74,7 @@ void main() {
     for (int f = 0; f < 6; ++f) {
         vec4 v[27];
         for (int j = 0; j < 27; ++j) {
-            uvec2 h = nb[j] != SVO_NO_BRICK ? node_faces[nb[j] * 6u + uint(f)] : uvec2(0u);
-            v[j] = vec4(unpackHalf2x16(h.x), unpackHalf2x16(h.y));
+            v[j] = nb[j] != SVO_NO_BRICK ? imageLoad(u_node_faces, svo_node_face_texel(nb[j], f)) : vec4(0.0);
         }
         // Separable, constant indices only (the arrays stay in registers): z, then y, then x.
         vec4 uz[18];  // [x][y][c]

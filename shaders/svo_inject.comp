@@ -5,7 +5,7 @@
 // SVO_FACES (directional voxels): straight from the leaf's exact sums, as the dense grid's
 // voxel_inject_faces.comp (its plain d^2-blend branch, the same common/face_sums.glsl functions): each face lit
 // with its own mean normal and its own shadow lookup offset along it, the coverage as opacity on all six faces;
-// six packed-fp16 face values per leaf (shaders/structures/svo.glsl).
+// six face values per leaf in the node-face image (shaders/structures/svo.glsl).
 #define SVO_BUILD
 #include "structures/svo.glsl"
 #include "common/brdf.glsl"
@@ -24,7 +24,7 @@ layout(std430, binding = 5) readonly buffer LeafFaces { uint acc_faces[]; };    
 #ifdef HAS_EMISSION
 layout(std430, binding = 0) readonly buffer LeafEmission { uvec4 acc_emission[]; };
 #endif
-layout(std430, binding = 6) writeonly buffer NodeFaces { uvec2 node_faces[]; };  // by brick index * 6 + face
+layout(rgba16f, binding = 0) uniform writeonly image3D u_node_faces;  // svo_node_face_texel
 uniform int u_fractional;  // 1: opacity from MSAA coverage; 0: binary / conservative
 #else
 layout(std430, binding = 2) readonly buffer LeafAttributes { uvec4 attributes[]; };
@@ -58,13 +58,13 @@ void main() {
     emission = vec3(acc_emission[leaf].xyz) * inv * u_emission_scale;
 #endif
     vec3 P = leaf_centre(leaf);
-    uint out_index = (u_svo_leaf_brick_base + leaf) * 6u;
+    uint brick = u_svo_leaf_brick_base + leaf;
     for (int f = 0; f < 6; ++f) {
         vec4 n = face_normal_of_sums(f, acc_faces[leaf * 13u + uint(2 * f)], acc_faces[leaf * 13u + uint(2 * f + 1)],
                                      wa);
         vec4 value = face_blend_value(n, P, albedo, emission, u_bias_voxels * u_voxel_size, emitting, opacity,
                                       u_radiance_scale);
-        node_faces[out_index + uint(f)] = uvec2(packHalf2x16(value.xy), packHalf2x16(value.zw));
+        imageStore(u_node_faces, svo_node_face_texel(brick, f), value);
     }
 }
 #else

@@ -2,12 +2,13 @@
 // (unoccupied children count 0) -- the dense chain's box filter, so node values equal the dense mip level.
 // SVO_FACES (directional voxels): per face, the dense grid's rule (common/voxel_faces.glsl face_downsample:
 // the two children along the face's axis composited front to back, then the four pairs averaged), rounded to
-// fp16 as the dense grid's rgba16f mips are, so node values equal the dense directional mips per face.
+// fp16 by the same rgba16f image stores as the dense grid's mips, so node values equal the dense directional
+// mips per face.
 #define SVO_BUILD
 #include "structures/svo.glsl"
 layout(local_size_x = 256) in;
 #ifdef SVO_FACES
-layout(std430, binding = 6) buffer NodeFaces { uvec2 node_faces[]; };  // by brick index * 6 + face
+layout(rgba16f, binding = 0) uniform coherent image3D u_node_faces;  // svo_node_face_texel
 #else
 layout(std430, binding = 6) buffer NodeValues { vec4 node_values[]; };
 #endif
@@ -16,10 +17,7 @@ uniform uint u_count;
 uniform int u_level;
 
 #ifdef SVO_FACES
-vec4 face_value(uint brick, int f) {
-    uvec2 h = node_faces[brick * 6u + uint(f)];
-    return vec4(unpackHalf2x16(h.x), unpackHalf2x16(h.y));
-}
+vec4 face_value(uint brick, int f) { return imageLoad(u_node_faces, svo_node_face_texel(brick, f)); }
 #endif
 
 void main() {
@@ -35,12 +33,11 @@ void main() {
         uint cw = node_child[c + k];
         bricks[k] = (cw & SVO_OCCUPIED) != 0u ? svo_brick(cw, u_level + 1) : 0xFFFFFFFFu;
     }
-    uint out_index = svo_brick(w, u_level) * 6u;
+    uint brick = svo_brick(w, u_level);
     for (int f = 0; f < 6; ++f) {
         vec4 children[8];
         for (int k = 0; k < 8; ++k) children[k] = bricks[k] != 0xFFFFFFFFu ? face_value(bricks[k], f) : vec4(0.0);
-        vec4 v = face_downsample(f, children);
-        node_faces[out_index + uint(f)] = uvec2(packHalf2x16(v.xy), packHalf2x16(v.zw));
+        imageStore(u_node_faces, svo_node_face_texel(brick, f), face_downsample(f, children));
     }
 #else
     vec4 sum = vec4(0.0);

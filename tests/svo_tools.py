@@ -197,12 +197,14 @@ def probe_sequence(gpu: Gpu, structure: SvoStructure, positions: np.ndarray, dia
 # --- directional voxels (--voxel-model directional, shaders/structures/svo.glsl SVO_FACES) ------------------
 def read_face_values(pool: NodePool) -> np.ndarray:
     """(bricks, 6, 4) float32 face values by brick index, face f = +x -x +y -y +z -z (radiance still times
-    radiance_scale): the packed fp16 pairs of the node value buffer."""
-    B = pool.brick_total
-    assert pool.faces and pool.node_values is not None
-    if not B:
-        return np.zeros((0, 6, 4), np.float32)
-    return np.frombuffer(pool.node_values.read(B * 48), np.float16).astype(np.float32).reshape(B, 6, 4)
+    radiance_scale): the node-face image, face f of brick b at texel (b % cx + f cx, b // cx % cy, b // (cx cy))."""
+    from vbct.structures.lattice import read_volume
+
+    assert pool.faces and pool.node_faces is not None
+    data = read_volume(pool.node_faces, pool.node_faces.size, 4, "f2").astype(np.float32)  # [x, y, z]
+    cx, cy, _ = pool.brick_cols
+    b = np.arange(pool.brick_total)
+    return np.stack([data[b % cx + f * cx, (b // cx) % cy, b // (cx * cy)] for f in range(6)], axis=1)
 
 
 def read_face_bricks(pool: NodePool) -> np.ndarray:

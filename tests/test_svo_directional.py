@@ -75,11 +75,12 @@ def _dense_trilinear(level: np.ndarray, points: np.ndarray) -> np.ndarray:
 def test_bricks_equal_the_dense_directional_mips(gpu: Gpu, scene: str) -> None:
     """Same voxelizer integers (face records), same injection, same face mip rule (common/voxel_faces.glsl
     face_downsample), fp16 at every level: every occupied node's six face values equal the dense grid's
-    directional mip texel at its cell, and every brick texel the dense face field at its position, within one
-    fp16 step (relative) at the leaves, and one more per level above them: both round to fp16 at every level,
-    but differently (llvmpipe's rgba16f image stores toward zero, packHalf2x16 to nearest), so the dense mips
-    drift below the SVO's by up to one step per level (measured: 1 at the leaves, at most ~3.5 at the root of
-    32^3, 5 levels up). Everything the dense grid holds lies in occupied SVO cells."""
+    directional mip texel at its cell, and every brick texel the dense face field at its position (computed
+    here in float64 from the dense texels, then rounded once by the brick's rgba16f store), within one fp16 step
+    (relative), at every level: both store node values through rgba16f images, so they round alike on any driver
+    (with packHalf2x16, which rounds to nearest where llvmpipe's image stores round toward zero, the dense mips
+    drifted up to ~3.5 steps below at the root of 32^3). Everything the dense grid holds lies in occupied SVO
+    cells."""
     n = 32
     geometry = cornell() if scene == "cornell" else thin_wall(n, "quad", 45.0)
     with _built(gpu, geometry, "dense", n) as rd, _built(gpu, geometry, "svo", n) as rs:
@@ -93,15 +94,16 @@ def test_bricks_equal_the_dense_directional_mips(gpu: Gpu, scene: str) -> None:
         scale = svo.radiance_scale
         values[..., :3] /= scale
         bricks[..., :3] /= scale
+        exact: list[float] = []
         for d in range(pool.depth + 1):
             level = dense.read_faces(pool.depth - d).astype(np.float64)  # (6, m, m, m, 4)
             at = (arrays["node_depth"] == d) & arrays["occupied"]
             c = cells[at]
             got = values[arrays["brick"][at]]
             want = level[:, c[:, 0], c[:, 1], c[:, 2]].transpose(1, 0, 2)
-            steps = 1 + pool.depth - d
-            tol = steps * (FP16_STEP * np.maximum(np.abs(want), np.abs(got)) + 2.0**-24 / scale)
+            tol = FP16_STEP * np.maximum(np.abs(want), np.abs(got)) + 2.0**-24 / scale
             assert (np.abs(got - want) <= tol).all(), (d, np.abs(got - want).max())
+            exact.append(float(np.mean(got == want)))
             held = np.zeros(level.shape[1:4], bool)
             held[c[:, 0], c[:, 1], c[:, 2]] = True
             assert not level[:, ~held].any(), d  # nothing outside the octree
@@ -109,9 +111,10 @@ def test_bricks_equal_the_dense_directional_mips(gpu: Gpu, scene: str) -> None:
             points = (c[:, None, :] + (1 + 2 * texel[None]) / 4.0).reshape(-1, 3)
             field = _dense_trilinear(level, points).reshape(len(c), 2, 2, 2, 6, 4).transpose(0, 4, 1, 2, 3, 5)
             got_b = bricks[arrays["brick"][at]]
-            tol = steps * (FP16_STEP * np.maximum(np.abs(field), np.abs(got_b)) + 2.0**-24 / scale)
+            tol = FP16_STEP * np.maximum(np.abs(field), np.abs(got_b)) + 2.0**-24 / scale
             assert (np.abs(got_b - field) <= tol).all(), (d, np.abs(got_b - field).max())
             assert d < pool.depth or (got[..., 3] > 0).any()
+        assert min(exact) > 0.99, exact  # and nearly all bit-identical
 
 
 # 128^3, turned 45 degrees, the thin walls leak past the 5 % bound: slab 5.0 %, quad 5.7 % (64^3: 3.6 %, 4.3 %).

@@ -19,8 +19,8 @@
 //   6 block sums | leaf albedo sums | node values | neighbours Z+ | probe input
 //   7 level totals | leaf normal sums | given leaf values | neighbours Z- | probe output
 // SVO_FACES (directional voxels, --voxel-model directional; common/voxel_faces.glsl): six faces per node, face
-// f holding the radiance leaving towards e_f. Node values: six packed-fp16 (rg, ba) pairs per brick, face f of
-// brick b at b * 6 + f (the dense grid's mips, exactly: same rules, fp16 at every level). Bricks: 2x2x2
+// f holding the radiance leaving towards e_f. Node values: an rgba16f image, face f of brick b at
+// svo_node_face_texel(b, f) (the dense grid's mips, exactly: same rules, same fp16 image stores every level). Bricks: 2x2x2
 // texels per face, texel (a,b,c) the face's trilinear field at the cell point q + (1 + 2 (a,b,c)) / 4 (the
 // dense mip chain's value there: weights 3/4, 1/4 per axis, missing cells 0). A 3x3x3 brick per face would
 // reproduce the dense trilinear field exactly but costs 6 x 216 bytes a node (3.5x the isotropic SVO): 2x2x2
@@ -62,6 +62,14 @@ ivec3 svo_brick_origin(uint b) {
 // Face f's block in the brick pool, in texels (3 x 2 blocks of cols.x x cols.y x cols.z bricks).
 ivec3 svo_face_offset(int f) {
     return face_block(f) * SVO_BRICK_TEXELS * ivec3(u_svo_brick_cols, 0);
+}
+
+// Face f of brick b's node value: one texel of the rgba16f node-face image (6 cols.x x cols.y x cols.z), written
+// and read through image stores and loads as the dense grid's rgba16f mips are, so both round alike on any
+// driver (llvmpipe's image stores round toward zero, packHalf2x16 to nearest).
+ivec3 svo_node_face_texel(uint b, int f) {
+    uint cx = uint(u_svo_brick_cols.x), cy = uint(u_svo_brick_cols.y);
+    return ivec3(int(b % cx) + f * u_svo_brick_cols.x, int((b / cx) % cy), int(b / (cx * cy)));
 }
 #endif
 

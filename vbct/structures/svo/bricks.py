@@ -10,7 +10,7 @@ from typing import Any
 
 from vbct.gpu_scene import set_uniforms
 from vbct.passes.base import Frame
-from vbct.structures.svo.kernels import SSBO_NODE_VALUES, SvoKernels
+from vbct.structures.svo.kernels import SvoKernels
 from vbct.structures.svo.pool import NodePool, PoolUpdate
 
 
@@ -43,10 +43,9 @@ class Bricks:
         cnt = int(pool.level_count[d])
         if not cnt or not pool.leaf_total or pool.bricks is None:
             return
-        assert pool.node_values is not None
         prog = self.k.prog("svo_brick.comp")
         pool.bind()
-        pool.node_values.bind_to_storage_buffer(SSBO_NODE_VALUES)
+        pool.bind_values(1, write=False)
         pool.bricks.bind_to_image(0, read=False, write=True)
         set_uniforms(prog, **pool.uniforms(), u_offset=int(pool.level_offset[d]), u_count=cnt, u_level=d)
         self.k.run(prog, cnt, 64)

@@ -21,7 +21,6 @@ from vbct.structures.svo.kernels import (
     SSBO_LEAF_FACES,
     SSBO_LEAF_NORMAL,
     SSBO_LEAF_POSITION,
-    SSBO_NODE_VALUES,
     SvoKernels,
 )
 from vbct.structures.svo.pool import NodePool, PoolUpdate
@@ -91,7 +90,7 @@ class Injection:
         L = pool.leaf_total
         if not L:
             return
-        assert pool.leaf_position is not None and pool.node_values is not None
+        assert pool.leaf_position is not None
         emission = pool.faces and pool.leaf_emission is not None  # isotropic leaves: emission in the attributes
         prog = self.k.prog("svo_inject.comp", **({"HAS_EMISSION": 1} if emission else {}))
         # First: an out-of-date injection map is drawn here, before the pool's buffers are bound.
@@ -108,7 +107,7 @@ class Injection:
         else:
             assert pool.leaf_attributes is not None
             pool.leaf_attributes.bind_to_storage_buffer(SSBO_LEAF_ATTRIBUTES)
-        pool.node_values.bind_to_storage_buffer(SSBO_NODE_VALUES)
+        pool.bind_values(0, read=False)
         set_uniforms(prog, **pool.uniforms(), u_count=L, u_lattice_origin=(0.0, 0.0, 0.0),
                      u_voxel_size=float(self.lattice.voxel_size), u_radiance_scale=float(self.radiance_scale),
                      u_emission_scale=tuple(float(x) for x in self.emission_scale), u_bias_voxels=self.bias_voxels)

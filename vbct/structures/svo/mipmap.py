@@ -5,7 +5,7 @@ from __future__ import annotations
 
 from vbct.gpu_scene import set_uniforms
 from vbct.passes.base import Frame
-from vbct.structures.svo.kernels import SSBO_NODE_VALUES, SvoKernels
+from vbct.structures.svo.kernels import SvoKernels
 from vbct.structures.svo.pool import NodePool, PoolUpdate
 
 
@@ -23,10 +23,9 @@ class MipmapInsert:
     def insert(self, pool: NodePool) -> None:
         if not pool.leaf_total:
             return
-        assert pool.node_values is not None
         prog = self.k.prog("svo_mipmap_insert.comp")
         pool.bind()
-        pool.node_values.bind_to_storage_buffer(SSBO_NODE_VALUES)
+        pool.bind_values(0)
         for d in range(pool.depth - 1, -1, -1):
             cnt = int(pool.level_count[d])
             if not cnt:

@@ -38,7 +38,8 @@ from vbct.structures.svo.kernels import (
 from vbct.structures.svo.pool import NodePool
 
 # Everything a build replaces (the fragment lists and their per-fragment nodes are the fragment stage's).
-POOL_BUFFERS = ("node_child", "node_parent", "levels", "bricks", "node_values", "block_sums", "level_occupied",
+POOL_BUFFERS = ("node_child", "node_parent", "levels", "bricks", "node_values", "node_faces", "block_sums",
+                "level_occupied",
                 *(f"node_neighbour_{k}" for k in NEIGHBOUR_NAMES),
                 *(f"leaf_{k}" for k in ("albedo", "normal", "emission", "position", "attributes", "faces")))
 SCRATCH = ("scratch_nodes_a", "scratch_nodes_b")
@@ -154,8 +155,7 @@ class NodeBuilder:
         pool.leaf_emission = k.buffer("leaf_emission", L * 16, zero=True) if self.emission else None
         pool.leaf_position = k.buffer("leaf_position", L * 4, zero=True)
         pool.faces = k.faces
-        if k.faces:  # six packed-fp16 face values per brick; the leaves' face sums replace normals and attributes
-            pool.node_values = k.buffer("node_values", B * 6 * 8, zero=True)
+        if k.faces:  # the leaves' face sums replace normals and attributes; node values: an image (below)
             pool.leaf_faces = k.buffer("leaf_faces", L * LEAF_FACE_SUMS * 4, zero=True)
         else:
             pool.node_values = k.buffer("node_values", B * 16, zero=True)
@@ -167,6 +167,10 @@ class NodeBuilder:
         size = tuple(texels * c * b for c, b in zip(pool.brick_cols, blocks, strict=True))
         pool.bricks = k.gpu.memory.texture3d(k.group, "svo_bricks", size, 4, "f2", replace=True)
         pool.bricks.filter = (moderngl.LINEAR, moderngl.LINEAR)
+        if k.faces:  # every occupied node's six faces are written (injection, insert) before they are read
+            cx, cy, cz = pool.brick_cols
+            pool.node_faces = k.gpu.memory.texture3d(k.group, "svo_node_faces", (6 * cx, cy, cz), 4, "f2",
+                                                     replace=True)
         interior = int(pool.level_offset[self.depth]) if self.depth else 0
         if P > 1 and interior:
             prog = k.prog("svo_parent.comp")

@@ -8,7 +8,7 @@ count, occupied, first chunk). Node values (premultiplied radiance * radiance_sc
 bricks are per occupied node, indexed by brick index = owned chunk index (interior) or chunk count + leaf
 index (leaves). Brick pool: RGBA16F 3D texture of 3x3x3 bricks, texel (a,b,c) of a node at the cell point
 q + (a,b,c)/2, so hardware trilinear filtering reproduces the dense mip chain's trilinear field inside
-occupied cells. Directional voxels (``faces``): six packed-fp16 values per brick (face f of brick b at 6b + f),
+occupied cells. Directional voxels (``faces``): six values per brick in an rgba16f image (``node_faces``),
 the leaves' face sums instead of normal sums and attributes, and 2x2x2 texels per face in six face blocks of
 the brick pool (shaders/structures/svo.glsl SVO_FACES).
 """
@@ -20,7 +20,7 @@ from dataclasses import dataclass, field
 import moderngl
 import numpy as np
 
-from vbct.structures.svo.kernels import SSBO_NODE_CHILD, SSBO_NODE_PARENT, SvoKernels
+from vbct.structures.svo.kernels import SSBO_NODE_CHILD, SSBO_NODE_PARENT, SSBO_NODE_VALUES, SvoKernels
 
 
 @dataclass
@@ -41,6 +41,7 @@ class NodePool:
     bricks: moderngl.Texture3D | None = None
     brick_cols: tuple[int, int, int] = (1, 1, 1)
     leaf_faces: moderngl.Buffer | None = None  # directional voxels: the leaves' face sums (13 per leaf)
+    node_faces: moderngl.Texture3D | None = None  # directional voxels: the node values, six texels per brick
     faces: bool = False  # directional voxels: six face values per brick, face blocks in the brick pool
 
     @classmethod
@@ -71,6 +72,15 @@ class NodePool:
     def uniforms(self) -> dict[str, object]:
         return {"u_svo_depth": self.depth, "u_svo_leaf_brick_base": self.chunk_total,
                 "u_svo_brick_cols": (int(self.brick_cols[0]), int(self.brick_cols[1]))}
+
+    def bind_values(self, image_unit: int, read: bool = True, write: bool = True) -> None:
+        """The node values: the SSBO at SSBO_NODE_VALUES, or directional voxels' node-face image at
+        ``image_unit`` (shaders/structures/svo.glsl svo_node_face_texel)."""
+        if self.node_faces is not None:
+            self.node_faces.bind_to_image(image_unit, read=read, write=write)
+            return
+        assert self.node_values is not None
+        self.node_values.bind_to_storage_buffer(SSBO_NODE_VALUES)
 
     def bind(self) -> None:
         self.node_child.bind_to_storage_buffer(SSBO_NODE_CHILD)

@@ -144,7 +144,7 @@ class SvoStructure(LatticeStructure):
         mem = {k[len(MEM_PREFIX):]: v for k, v in self.gpu.memory.by_name(self.name).items()}
         node_pool = sum(v for k, v in mem.items() if k.startswith(("node_child", "node_parent", "node_neighbour",
                                                                     "levels")))
-        node_values = mem.get("node_values", 0)  # radiance (x 6 with faces), apart from the leaves' sums
+        node_values = mem.get("node_values", 0) + mem.get("node_faces", 0)  # radiance (x 6 with faces)
         fragments = sum(v for k, v in mem.items() if k.startswith(("fragments", "fragment_nodes")))
         bricks = mem.get("bricks", 0)
         pool, lists = self.pool, self.fragments.lists
