@@ -80,10 +80,16 @@ class FragmentLists:
         mem = self.k.gpu.memory
         for f in self.lists if lists is None else lists:
             mem.release(f.name)
-        for name in [n for n in self.k.names() if n.startswith("fragment_nodes")]:
-            self.k.release(name)
+        self.release_nodes()
         if lists is None:
             self.static_lists, self.dynamic_lists = [], []
+
+    def release_nodes(self) -> None:
+        """Free every per-fragment node buffer (the node build remakes them)."""
+        for name in [n for n in self.k.names() if n.startswith("fragment_nodes")]:
+            self.k.release(name)
+        for f in self.lists:
+            f.nodes = None
 
     def _count(self, time: float, box: Box, static: bool, dynamic: bool) -> int:
         self.counters.reset()

@@ -119,6 +119,7 @@ class SvoStructure(LatticeStructure):
         if fragments:
             pool = self.nodes.construct(fragments.lists)
             self.leaves.accumulate(pool, fragments.lists)
+            self.fragments.release_nodes()  # each fragment's node serves the build only (4 bytes a fragment)
         frame.write("svo_nodes", PoolUpdate(self.pool, bool(fragments)))
         return bool(fragments)
 
