@@ -148,3 +148,36 @@ def test_sealed_room_stays_dark_inside(gpu: Gpu, monkeypatch: pytest.MonkeyPatch
 def test_isotropic_svo_leaks_through_the_same_quad(gpu: Gpu) -> None:
     """The measure can fail on the SVO: its isotropic voxels show the lit side's light on the far side."""
     assert wall_leak(gpu, "quad", 0.0, model="isotropic", structure="svo") > 0.3
+
+
+def test_model_options(gpu: Gpu) -> None:
+    """The SVO takes the lattice structures' modelled settings: directional with conservative coverage by
+    default, isotropic with msaa, crassin refused in one line, and --lattice-offset moves the lattice like the
+    dense grid's."""
+    from vbct.errors import VbctError
+    from vbct.gpu_scene import GpuScene
+    from vbct.scene.builtin import plane
+    from vbct.structures.dense import DenseStructure
+    from vbct.structures.svo import SvoStructure
+
+    gs = GpuScene(gpu, plane())
+    made = []
+    try:
+        for options, model, coverage in (({}, "directional", "conservative"),
+                                         ({"voxel_model": "isotropic"}, "isotropic", "msaa")):
+            s = SvoStructure(gpu, gs, RenderSettings.create(structure="svo", voxels=16, **options))
+            made.append(s)
+            assert (s.model, s.coverage, s.faces) == (model, coverage, model == "directional")
+            assert ("SVO_FACES" in s.glsl_defines()) == s.faces
+        with pytest.raises(VbctError, match="crassin is dense only"):
+            SvoStructure(gpu, gs, RenderSettings.create(structure="svo", voxels=16, voxel_model="crassin"))
+        offset = (0.25, 0.5, 0.0)
+        s = SvoStructure(gpu, gs, RenderSettings.create(structure="svo", voxels=16, lattice_offset=offset))
+        d = DenseStructure(gpu, gs, RenderSettings.create(structure="dense", voxels=16, lattice_offset=offset))
+        made += [s, d]
+        np.testing.assert_array_equal(s.lattice.origin, d.lattice.origin)
+        assert np.allclose(s.lattice.origin - made[0].lattice.origin, -np.array(offset) * s.voxel_size())
+    finally:
+        for s in made:
+            s.release()
+        gs.release()
