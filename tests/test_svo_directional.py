@@ -181,3 +181,19 @@ def test_model_options(gpu: Gpu) -> None:
         for s in made:
             s.release()
         gs.release()
+
+
+def test_render_equals_dense_directional(gpu: Gpu) -> None:
+    """The whole frame against the dense grid's directional voxels at the same leaf resolution: equal up to the
+    SVO's missing half-cell bleed into empty cells next to surfaces and its 2x2x2 face bricks (3/4 of a lone
+    layer's value at its centre, where the dense trilinear field peaks). Measured at 32^3 on Cornell: 1.9 % mean
+    relative difference, mean ratio 0.982; bounds 3 % and 2 %, tests/test_svo.py's for the isotropic pair
+    (measured there, same frame: 1.3 %, 0.988)."""
+    images = {}
+    for structure in ("dense", "svo"):
+        settings = RenderSettings.create(width=96, height=64, structure=structure, voxels=32)
+        with Renderer(cornell(), settings, gpu=gpu) as r:
+            images[structure] = r.render(0.0).hdr
+    a, b = images["dense"], images["svo"]
+    assert np.abs(a - b).mean() / a.mean() < 0.03, np.abs(a - b).mean() / a.mean()
+    assert abs(a.mean() - b.mean()) / a.mean() < 0.02, b.mean() / a.mean()
