@@ -9,11 +9,12 @@ layout(std430, binding = 2) readonly buffer FragmentList { uvec4 fragments[]; };
 layout(std430, binding = 5) buffer FragmentNode { uint frag_node[]; };
 uniform uint u_count;   // fragments in this list
 uniform int u_level;
+uniform uint u_stride;  // uvec4 per record: 1, or SVO_AGGREGATE_UINTS / 4 for folded static leaves (0 = 1)
 
 void main() {
     uint i = svo_thread_index(256u);
     if (i >= u_count) return;
-    uint packed_position = fragments[i].x;
+    uint packed_position = fragments[i * max(u_stride, 1u)].x & 0x3FFFFFFFu;
     uvec3 pos = uvec3(packed_position >> 20, packed_position >> 10, packed_position) & 0x3FFu;
     uint parent = u_level == 1 ? 0u : frag_node[i];
     uvec3 o = (pos >> uint(u_svo_depth - u_level)) & 1u;

@@ -22,10 +22,37 @@ layout(std430, binding = 0) buffer LeafEmission { uvec4 acc_emission[]; };  // r
 #endif
 layout(std430, binding = 1) writeonly buffer LeafPosition { uint leaf_position[]; };
 uniform uint u_count;
+#ifdef SVO_FACES
+uniform uint u_stride;  // 0 / 1: face records; SVO_AGGREGATE_UINTS / 4: folded static leaves (svo_aggregate.comp)
+
+// A folded static leaf: its sums, added where nonzero.
+void add_folded(uint i, uint leaf) {
+    uint r = i * SVO_AGGREGATE_UINTS / 4u;
+    uvec4 h = fragments[r], f1 = fragments[r + 1u], f2 = fragments[r + 2u], f3 = fragments[r + 3u],
+          f4 = fragments[r + 4u], f5 = fragments[r + 5u];
+    uint sums[24] = uint[24](h.x, h.y, h.z, h.w, f1.x, f1.y, f1.z, f1.w, f2.x, f2.y, f2.z, f2.w, f3.x, f3.y, f3.z,
+                             f3.w, f4.x, f4.y, f4.z, f4.w, f5.x, f5.y, f5.z, f5.w);
+    if (sums[1] != 0u) atomicAdd(acc_albedo[leaf].x, sums[1]);
+    if (sums[2] != 0u) atomicAdd(acc_albedo[leaf].y, sums[2]);
+    if (sums[3] != 0u) atomicAdd(acc_albedo[leaf].z, sums[3]);
+    if (sums[4] != 0u) atomicAdd(acc_albedo[leaf].w, sums[4]);
+    for (uint k = 0u; k < uint(SVO_FACE_SUMS); ++k)
+        if (sums[5u + k] != 0u) atomicAdd(acc_faces[leaf * SVO_FACE_SUMS + k], sums[5u + k]);
+#ifdef HAS_EMISSION
+    if (sums[18] != 0u) atomicAdd(acc_emission[leaf].x, sums[18]);
+    if (sums[19] != 0u) atomicAdd(acc_emission[leaf].y, sums[19]);
+    if (sums[20] != 0u) atomicAdd(acc_emission[leaf].z, sums[20]);
+#endif
+    leaf_position[leaf] = h.x & 0x3FFFFFFFu;
+}
+#endif
 
 void main() {
     uint i = svo_thread_index(256u);
     if (i >= u_count) return;
+#ifdef SVO_FACES
+    if (u_stride > 1u) { add_folded(i, node_child[frag_node[i]] & SVO_PTR); return; }
+#endif
     uvec4 f = fragments[i];
     uint leaf = node_child[frag_node[i]] & SVO_PTR;
     uint weight = (f.y >> 24) & 7u;

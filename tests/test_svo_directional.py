@@ -197,3 +197,34 @@ def test_render_equals_dense_directional(gpu: Gpu) -> None:
     a, b = images["dense"], images["svo"]
     assert np.abs(a - b).mean() / a.mean() < 0.03, np.abs(a - b).mean() / a.mean()
     assert abs(a.mean() - b.mean()) / a.mean() < 0.02, b.mean() / a.mean()
+
+
+def _leaf_sums(pool) -> tuple[np.ndarray, ...]:
+    """The leaves' positions, albedo + coverage sums and face sums (Morton order: comparable index by index)."""
+    L = pool.leaf_total
+    return (np.frombuffer(pool.leaf_position.read(4 * L), np.uint32), np.frombuffer(pool.leaf_albedo.read(16 * L),
+            np.uint32), np.frombuffer(pool.leaf_faces.read(52 * L), np.uint32))
+
+
+def test_folded_static_leaves_rebuild_exactly(gpu: Gpu) -> None:
+    """With dynamic objects, the static fragment lists are folded into one record per static leaf
+    (vbct/structures/svo/fold.py); rebuilding after a move from those records and the objects' fresh lists
+    gives the leaf sums of a build from every fragment, bit for bit (integer sums)."""
+    from vbct.scenes import load_scene
+    from vbct.structures.svo.fold import FOLDED_STRIDE
+
+    scene = load_scene("atrium")
+    assert scene.dynamic_objects
+    settings = RenderSettings.create(width=16, height=16, structure="svo", voxels=32, terms=("diffuse",))
+    with Renderer(scene, settings, gpu=gpu) as moved, Renderer(scene, settings, gpu=gpu) as unfolded:
+        moved.render(0.0)
+        lists = moved.structure.fragments.static_lists
+        assert lists and all(f.stride == FOLDED_STRIDE for f in lists)
+        assert sum(f.count for f in lists) <= moved.structure.pool.leaf_total  # one record a static leaf
+        moved.render(0.5)
+        unfolded.structure.fragments.fold = None  # every fragment, as the isotropic SVO keeps them
+        unfolded.render(0.5)
+        assert unfolded.structure.fragments.static_lists[0].stride == 1
+        for a, b in zip(_leaf_sums(moved.structure.pool), _leaf_sums(unfolded.structure.pool), strict=True):
+            np.testing.assert_array_equal(a, b)
+        np.testing.assert_array_equal(moved.render(0.5).hdr, unfolded.render(0.5).hdr)

@@ -375,6 +375,8 @@ def _svo_face_variants(scene: str) -> Iterator[Variant]:
             yield _v((name,), SVO_FACES=1, **emission)
     for name in ("svo_mipmap_insert.comp", "svo_brick.comp"):
         yield _v((name,), SVO_FACES=1)
+    yield _v(("svo_aggregate.comp",))  # vbct/structures/svo/fold.py
+    yield _v(("svo_aggregate.comp",), HAS_EMISSION=1)
 
 
 def _variants() -> Iterator[Variant]:

@@ -27,6 +27,8 @@
 // is 6 x 64. The six faces are blocks of one pool texture, 3 x 2 as in the dense atlas (face_block), a brick
 // at the same place in each; a sample clamps half a texel inside its brick, so it never reads another face
 // or brick, and picks its faces by a coordinate offset, never by choosing a sampler.
+// Static leaves folded into records (svo_aggregate.comp): uints per record, a multiple of 4 (uvec4 lists).
+#define SVO_AGGREGATE_UINTS 24u
 #ifdef SVO_FACES
 #include "common/voxel_faces.glsl"
 #define SVO_BRICK_TEXELS 2

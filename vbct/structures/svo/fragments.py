@@ -9,6 +9,7 @@ dynamic objects' lists again whenever they moved.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import moderngl
@@ -27,6 +28,7 @@ class FragmentList:
     count: int
     box: Box
     name: str = ""  # its GpuMemory name
+    stride: int = 1  # uvec4 per record: 1, or FOLDED_STRIDE for folded static leaves (vbct/structures/svo/fold.py)
 
 
 @dataclass(frozen=True)
@@ -49,6 +51,8 @@ class FragmentLists:
         self.dynamic_lists: list[FragmentList] = []  # voxelized again whenever the dynamic objects moved
         self.built_time: float | None = None
         self.work: dict[str, int] = {}
+        # Directional voxels: folds the static lists into one record per leaf once built (svo/fold.py).
+        self.fold: Callable[[list[FragmentList]], list[FragmentList]] | None = None
 
     @property
     def lists(self) -> list[FragmentList]:
@@ -68,6 +72,8 @@ class FragmentLists:
         if self.built_time is None or not self.static_lists:
             self.release()
             self.static_lists = self._build_lists(time, static=True, dynamic=False, tag="s")
+            if self.fold is not None and self.has_dynamic:  # a static scene builds its octree once: nothing to fold
+                self.static_lists = self.fold(self.static_lists)
         if self.has_dynamic:
             self.release(self.dynamic_lists)
             self.dynamic_lists = self._build_lists(time, static=False, dynamic=True, tag="d")

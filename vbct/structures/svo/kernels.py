@@ -71,7 +71,7 @@ class SvoKernels:
             f.buffer.bind_to_storage_buffer(SSBO_FRAGMENTS)
             assert f.nodes is not None
             f.nodes.bind_to_storage_buffer(SSBO_FRAGMENT_NODES)
-            set_uniforms(prog, **uniforms, u_count=f.count)
+            set_uniforms(prog, **uniforms, u_count=f.count, u_stride=f.stride)
             self.run(prog, f.count, 256)
 
     def buffer(self, name: str, nbytes: int, zero: bool = False) -> moderngl.Buffer:

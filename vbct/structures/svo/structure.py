@@ -32,6 +32,7 @@ from vbct.passes.voxelize import (
 from vbct.structures.base import LatticeStructure, StructurePass, relative_origin
 from vbct.structures.lattice import Counters
 from vbct.structures.svo.bricks import Bricks
+from vbct.structures.svo.fold import StaticFold
 from vbct.structures.svo.fragments import FragmentLists, FragmentSet
 from vbct.structures.svo.kernels import MEM_PREFIX, SSBO_NODE_CHILD, SSBO_NODE_PARENT, SvoKernels
 from vbct.structures.svo.leaves import Injection, Leaves
@@ -89,6 +90,8 @@ class SvoStructure(LatticeStructure):
         self.neighbours = Neighbours(self.kernels)
         self.injection = Injection(self.kernels, self.lattice, self.radiance_scale, emission_scale(scene),
                                    float(self.config.inject_bias_voxels), fractional)
+        if self.faces:  # fold the static lists into their leaves once built (vbct/structures/svo/fold.py)
+            self.fragments.fold = StaticFold(self.kernels, self.nodes, self.leaves, max_list_bytes)
         self.mipmap = MipmapInsert(self.kernels)
         self.bricks = Bricks(self.kernels, self)
 
