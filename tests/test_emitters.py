@@ -80,10 +80,11 @@ def test_the_rule_names_each_emitter_once() -> None:
 # (structure, voxels, bounds on wall / analytic) with the default voxel model of each. Measured: dense 32^3
 # directional 1.157 (its faces lie in front of the quad: a face emits over a whole voxel); clipmap 64^3 x 6
 # directional 0.509 (at 32^3 the wall, 1 m from the camera, reads nothing through any cone -- 0 also with a
-# lit wall instead of the emitter: a clipmap coverage limit, not emission's); SVO 32^3 0.089 (isotropic mips
-# lose a one-voxel-thin emitter as 2^-level, and these cones read it 1.9 m away: 0.044 at 64^3, 0.028 at
-# 128^3 -- reported, not fixed here). Bounds: about 0.5x..1.5x of each measurement, never including 0.
-EMITTER_CASES = [("dense", 32, 0.6, 1.6), ("clipmap", 64, 0.25, 1.0), ("svo", 32, 0.045, 0.2)]
+# lit wall instead of the emitter: a clipmap coverage limit, not emission's); SVO 32^3 directional 0.717 (its
+# faces compose front to back like the dense grid's; the isotropic SVO's mips lost the one-voxel-thin emitter
+# as 2^-level: 0.089, 0.044 at 64^3, 0.028 at 128^3). Bounds: about 0.5x..1.5x of each measurement, never
+# including 0.
+EMITTER_CASES = [("dense", 32, 0.6, 1.6), ("clipmap", 64, 0.25, 1.0), ("svo", 32, 0.35, 1.1)]
 
 
 @pytest.mark.parametrize(("structure", "voxels", "lo", "hi"), EMITTER_CASES, ids=[c[0] for c in EMITTER_CASES])

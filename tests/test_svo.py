@@ -164,7 +164,6 @@ _CONTENTION = textwrap.dedent("""
     import json, sys, numpy as np
     sys.path.insert(0, TESTS)
     import svo_tools as tools
-from voxel_tools import doubled_light
     from vbct.gl import Gpu
     from vbct.gpu_scene import GpuScene
     from vbct.renderer import RenderSettings
