@@ -79,7 +79,7 @@ class SvoKernels:
         if nbytes > self.max_binding_bytes:
             raise VbctError(f"SVO {self.n}^3: '{name}' needs {nbytes / 2**20:.0f} MiB in one shader storage "
                             f"binding, over this GL's limit of {self.max_binding_bytes / 2**20:.0f} MiB; "
-                            f"use a smaller --voxels")
+                            f"use a smaller --voxels" + (" or --voxel-model isotropic" if self.faces else ""))
         buf = self.gpu.memory.buffer(self.group, MEM_PREFIX + name, reserve=nbytes, replace=True)  # rebuilds resize
         if zero:
             buf.clear()
