@@ -386,7 +386,7 @@ def _variants() -> Iterator[Variant]:
     yield _v((scene, "gbuffer.frag"))
     yield _v((scene, "gbuffer.frag"), GBUFFER_MOTION=1)
     for frag in ("direct.frag", "composite.frag", "box_downsample.frag", "present.frag", "gi/downsample.frag",
-                 "gi/upsample.frag", "gi/temporal.frag"):
+                 "gi/upsample.frag", "gi/temporal.frag", "gi/temporal_clamp.frag"):
         yield _v((fullscreen, frag))
     yield _v((fullscreen, "gi/upsample.frag"), SPECULAR_WEIGHT=1)  # gi_specular_upsample
     yield _v((fullscreen, "gi/temporal.frag"), TEMPORAL_SPECULAR=1)  # gi_temporal with --specular-rate gi

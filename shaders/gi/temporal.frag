@@ -4,12 +4,13 @@
 // - history: the previous frame's result at the pixel's previous uv (G-buffer motion vectors), fetched
 //   bilinearly from the taps that are valid: the same object ID, the previous view depth within
 //   u_history_depth of the tap's, the normal within acos(u_history_normal_cos) of the tap's;
-// - the history is clamped to the current 3 x 3 low-res neighbourhood (mean +- u_gamma sigma, rgb in YCoCg,
-//   AO on its own; gamma tight while something in the scene moves), so lighting that changed (a moving
-//   shadow) does not ghost;
+// - the history is clamped to the current 3 x 3 low-res neighbourhood (mean +- gamma sigma, rgb in YCoCg,
+//   AO on its own; gamma tight while something in the scene moves; the box per low-res texel from
+//   gi/temporal_clamp.frag), so lighting that changed (a moving shadow) does not ghost;
 // - n counts the exact samples in the history: an exact pixel blends with weight 1 / min(n + 1, N_max);
 //   any other pixel keeps its clamped history (n >= 1) or shows the upsampled estimate (n = 0).
 #include "gi/bilateral.glsl"
+#include "gi/ycocg.glsl"
 in vec2 v_texcoord;
 uniform sampler2D g_position;
 uniform sampler2D g_normal;
@@ -21,7 +22,8 @@ uniform sampler2D h_geo;
 uniform sampler2D h_normal;
 uniform int u_history_valid;   // 0 on the first frame
 uniform float u_max_history;   // N_max
-uniform float u_gamma;
+uniform sampler2D t_clamp_lo;  // the history clamp box per low-res texel (gi/temporal_clamp.frag)
+uniform sampler2D t_clamp_hi;
 uniform float u_history_depth;       // relative
 uniform float u_history_normal_cos;
 layout(location = 0) out vec4 o_color;   // rgb indirect (E / pi), a AO: the frame's `indirect`
@@ -34,11 +36,6 @@ uniform sampler2D t_specular_lowres;
 uniform sampler2D g_albedo;
 layout(location = 3) out vec4 o_specular;
 #endif
-
-vec3 toYCoCg(vec3 c) {
-    return vec3(0.25 * c.r + 0.5 * c.g + 0.25 * c.b, 0.5 * c.r - 0.5 * c.b, -0.25 * c.r + 0.5 * c.g - 0.25 * c.b);
-}
-vec3 fromYCoCg(vec3 c) { return vec3(c.x + c.y - c.z, c.x + c.z, c.x - c.y - c.z); }
 
 // History at uv with per-tap validity; w = summed bilinear weight of the valid taps, n their history length.
 vec4 fetchHistory(vec2 uv, float object_id, float prev_depth, vec3 n, out float w, out float len) {
@@ -66,23 +63,9 @@ vec4 fetchHistory(vec2 uv, float object_id, float prev_depth, vec3 n, out float 
     return sum;
 }
 
-// Clamp to mean +- gamma sigma of the current low-res 3 x 3 around the pixel's block.
+// Clamp to the box gi/temporal_clamp.frag computed for the pixel's low-res block q.
 vec4 clampToNeighbourhood(vec4 h, ivec2 q) {
-    ivec2 lsize = textureSize(lr_position, 0);
-    vec4 m1 = vec4(0.0), m2 = vec4(0.0);
-    float count = 0.0;
-    for (int k = 0; k < 9; ++k) {
-        ivec2 p = clamp(q + ivec2(k % 3, k / 3) - 1, ivec2(0), lsize - 1);
-        if (texelFetch(lr_position, p, 0).w == 0.0) continue;
-        vec4 c = texelFetch(t_lowres, p, 0);
-        vec4 y = vec4(toYCoCg(c.rgb), c.a);
-        m1 += y;
-        m2 += y * y;
-        count += 1.0;
-    }
-    m1 /= count;
-    vec4 sigma = sqrt(max(m2 / count - m1 * m1, 0.0));
-    vec4 y = clamp(vec4(toYCoCg(h.rgb), h.a), m1 - u_gamma * sigma, m1 + u_gamma * sigma);
+    vec4 y = clamp(vec4(toYCoCg(h.rgb), h.a), texelFetch(t_clamp_lo, q, 0), texelFetch(t_clamp_hi, q, 0));
     return vec4(max(fromYCoCg(y.xyz), 0.0), clamp(y.w, 0.0, 1.0));
 }
 

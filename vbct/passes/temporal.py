@@ -17,10 +17,11 @@ import numpy as np
 
 from vbct.gpu_scene import set_uniforms
 from vbct.passes.base import Frame, Fullscreen, PassContext, RenderPass
-from vbct.passes.gi_lowres import bind_upsampling, read_rgba, splits_diffuse, splits_specular
+from vbct.passes.gi_lowres import bind_upsampling, lowres_size, read_rgba, splits_diffuse, splits_specular
 from vbct.units import Units
 
 HISTORY_TARGETS = {"h_color": "f4", "h_geo": "f4", "h_normal": "f2"}  # shaders/gi/temporal.frag outputs
+CLAMP_TARGETS = ("t_clamp_lo", "t_clamp_hi")  # shaders/gi/temporal_clamp.frag outputs
 MAX_HISTORY = 8  # N_max exact samples: at gi-scale 2 a still pixel averages its last 8 visits (32 frames)
 # Clamp to mean +- gamma sigma of the current 3 x 3 neighbourhood (YCoCg). Diffuse light at a surface point
 # changes only when the scene does (an object or a light moved: scene_motion), never with the camera, so the
@@ -63,6 +64,14 @@ class TemporalPass(RenderPass):
             extra = [self.specular]
         self.fbos = [mem.framebuffer("lighting", [*t.values(), *extra]) for t in self.sets]
         self.quad = Fullscreen(ctx.gpu, "gi/temporal.frag", defines={"TEMPORAL_SPECULAR": 1} if extra else None)
+        # The history clamp box per low-res texel (gi/temporal_clamp.frag), float32 so that the full-res clamp
+        # reads the values it would compute itself: Sponza 640x360 gi_temporal ~53 -> ~37 fetches a pixel.
+        low = lowres_size(size, int(ctx.settings.trace.gi_scale))
+        self.box = {name: mem.texture("lighting", f"temporal_{name}", low, 4, "f4") for name in CLAMP_TARGETS}
+        for tex in self.box.values():
+            tex.filter = (moderngl.NEAREST, moderngl.NEAREST)
+        self.box_fbo = mem.framebuffer("lighting", list(self.box.values()))
+        self.box_quad = Fullscreen(ctx.gpu, "gi/temporal_clamp.frag")
         self.frames = 0
 
     @classmethod
@@ -72,28 +81,40 @@ class TemporalPass(RenderPass):
     def execute(self, frame: Frame) -> bool:
         prog = self.quad.program
         write, read = self.frames % 2, (self.frames + 1) % 2
-        self.fbos[write].use()
         self.gpu.ctx.disable(moderngl.DEPTH_TEST)
+        motion = frame.read("scene_motion")
+        gamma = GAMMA_MOVING if motion.moved or motion.lights_changed else GAMMA_STILL
+        self._clamp_box(frame, gamma)
+        self.fbos[write].use()
         units = Units.for_program(self.name)
         bind_upsampling(prog, units, frame.read("gbuffer"), frame.read("gbuffer_lowres"),
                         frame.read("indirect_lowres"), frame)
-        textures = dict(self.sets[read])
+        textures = {**self.sets[read], **self.box}
         if self.specular is not None:
             textures["t_specular_lowres"] = frame.read(self.reads[-1])  # "specular_lowres"
         for name, tex in textures.items():
             unit = units.texture()
             tex.use(unit)
             set_uniforms(prog, **{name: unit})
-        motion = frame.read("scene_motion")
-        gamma = GAMMA_MOVING if motion.moved or motion.lights_changed else GAMMA_STILL
         set_uniforms(prog, u_history_valid=int(self.frames > 0), u_max_history=float(MAX_HISTORY),
-                     u_gamma=gamma, u_history_depth=HISTORY_DEPTH, u_history_normal_cos=HISTORY_NORMAL_COS)
+                     u_history_depth=HISTORY_DEPTH, u_history_normal_cos=HISTORY_NORMAL_COS)
         self.quad.draw()
         self.frames += 1
         frame.write("indirect", self.sets[write]["h_color"])
         for name in self.writes[1:]:  # "specular", with --specular-rate gi
             frame.write(name, self.specular)
         return True
+
+    def _clamp_box(self, frame: Frame, gamma: float) -> None:
+        """This frame's clamp box (mean +- gamma sigma of each low-res texel's 3 x 3) into ``self.box``."""
+        prog = self.box_quad.program
+        self.box_fbo.use()
+        units = Units.for_program("gi_temporal_clamp")
+        frame.read("gbuffer_lowres").bind(prog, units, as_gbuffer=False)
+        unit = units.texture()
+        frame.read("indirect_lowres").use(unit)
+        set_uniforms(prog, t_lowres=unit, u_gamma=gamma)
+        self.box_quad.draw()
 
     def reset(self) -> None:
         """Forget the history (a camera cut): the next frame is the upsampled current one; the jitter and
