@@ -33,12 +33,14 @@ class Preset:
     shadow_size: int | None = None  # texels per side of each sun cascade
     bounces: int | None = None  # RenderSettings.bounces (vbct/structures/bounces.py); None: 1, direct light only
     bounce_update: str | int | None = None  # RenderSettings.bounce_update
-    specular_step: float | None = None  # TraceSettings.specular_step: the specular cone's step, in diameters
+    diffuse_step: float | None = None  # TraceSettings.diffuse_step / specular_step: the cones' steps, in
+    specular_step: float | None = None  # diameters
 
     def settings(self) -> dict[str, Any]:
         out: dict[str, Any] = {"gi_scale": self.gi_scale, "temporal": self.temporal, "cones": self.cones,
                                "specular_rate": self.specular_rate}
-        for key in ("voxel_model", "shadow_mode", "shadow_size", "bounces", "bounce_update", "specular_step"):
+        for key in ("voxel_model", "shadow_mode", "shadow_size", "bounces", "bounce_update", "diffuse_step",
+                    "specular_step"):
             if getattr(self, key) is not None:
                 out[key] = getattr(self, key)
         return out
@@ -54,13 +56,18 @@ PRESETS: dict[str, Preset] = {
     # Cascades kept while the camera stays inside their margin (vbct/cascade_keeper.py), 1024^2 each: a
     # cascade's static redraw is fill-bound on llvmpipe (Sponza: ~2.7x faster than at 2048^2), and the sun's
     # direct term on Sponza stays within 0.3 % of the path-traced one (bench/results/shadow_accuracy.md).
-    # The specular cone steps one diameter, as the diffuse cones do, instead of half of one (Sponza 640x360,
-    # dense 64^3, conetrace_lowres re-run 6x interleaved: 269-293 against 301-313 CPU ms, -8 to -11 %; the
-    # image's RMSE against the reference preset 0.3090 -> 0.3092 of its mean, bench/results/perf_frame.md).
-    "interactive": Preset("half-resolution diffuse and specular cones, diffuse temporally accumulated, specular "
-                          "cone stepped by whole diameters; cached 1024^2 sun cascades", gi_scale=2, temporal="on",
+    # Cone steps (in cone diameters): the diffuse cones step 2 (the reference 1), the specular cone 1 (the
+    # reference 0.5). A diffuse cone's diameter grows with t, so its samples lie (1 + step x 2 tan 30 deg) apart in
+    # t: ~8 a cone at 1, ~5 at 2, and the trace is fetch-bound. Sponza 640x360, dense 64^3, conetrace_lowres
+    # CPU ms (4-6 re-runs of one frame): diffuse 1 -> 2: 266-278 -> 178-190 (-30 %); specular 0.5 -> 1: -8 to
+    # -11 %. Indirect RMSE against a 32-cone trace, relative to the reference preset's (issue 12: <= 1.5 first
+    # frame, <= 1.15 after 16): atrium 3 poses 1.20-1.22 -> 1.33-1.38 and 0.67-0.74 -> 0.73-0.78; Sponza
+    # 1.06 -> 1.21 and 0.73 -> 0.82. Flicker (atrium) 0.0528 -> 0.0541 (reference 0.0508), popping ratio
+    # 2.32 -> 2.30 (bench/results/perf_frame.md).
+    "interactive": Preset("half-resolution diffuse and specular cones, diffuse temporally accumulated, longer "
+                          "cone steps; cached 1024^2 sun cascades", gi_scale=2, temporal="on",
                           cones=6, specular_rate="gi", view_size=(640, 360), shadow_mode="cached", shadow_size=1024,
-                          specular_step=1.0),
+                          diffuse_step=2.0, specular_step=1.0),
     # Full rate with more cones and no history: temporal accumulation at full resolution flickered 2.4x the
     # reference (vbct.stability on the atrium: 0.097 against 0.040; its 3 x 3 clamp box is too small for the
     # frame-wide change of a cone rotation), so a GPU spends its time on cones instead.
