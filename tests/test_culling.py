@@ -205,3 +205,34 @@ def test_frames_culled_equal_unculled(gpu: Gpu, atrium: Any, config: dict[str, A
             images.append([r.render(time=t, camera=c).hdr for t, c in zip((0.0, 0.5), cameras, strict=True)])
     for a, b in zip(*images, strict=True):
         assert np.array_equal(a, b)
+
+
+def test_depth_map_without_a_fragment_stage_for_opaque_chunks_is_the_same(gpu: Gpu, scene: GpuScene) -> None:
+    """DepthDrawer draws static chunks without a cut-out material with no fragment stage (shaders/
+    shadow_opaque.frag) and the others with shadow.frag's discard: the depth map equals the one program's bit for
+    bit (nearest depth whatever the order), and the cut-out chunks must take the discarding program (all
+    through the empty one, the holes fill in)."""
+    depth = gpu.memory.depth_texture("test_culling", "depth_split", (256, 256))
+    fbo = gpu.memory.framebuffer("test_culling", depth=depth)
+    drawer = DepthDrawer(gpu, scene)
+    lo, hi = scene.scene.bounds()
+    centre = (np.asarray(lo) + np.asarray(hi)) / 2
+    r = float(np.linalg.norm(np.asarray(hi) - np.asarray(lo))) / 2
+    view_proj = ortho(-r, r, -r, r, 0.1 * r, 3.0 * r) @ look_at(centre + 1.5 * r * np.array([0.32, 0.91, 0.27]),
+                                                               centre)
+
+    def draw(cutout: np.ndarray) -> bytes:
+        kept, scene.cutout_chunks = scene.cutout_chunks, cutout
+        try:
+            drawer.begin()
+            drawer.draw(fbo, view_proj, centre, 0.0)
+            drawer.end()
+            return depth.read()
+        finally:
+            scene.cutout_chunks = kept
+
+    cutout = scene.cutout_chunks
+    assert 0 < cutout.sum() < len(cutout)  # the atrium has both kinds of chunk
+    split = draw(cutout)
+    assert split == draw(np.ones_like(cutout))  # everything through shadow.frag
+    assert split != draw(np.zeros_like(cutout))  # everything without a fragment stage: the cut-outs cast

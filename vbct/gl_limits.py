@@ -383,6 +383,7 @@ def _variants() -> Iterator[Variant]:
     fullscreen = "common/fullscreen.vert"
     scene = "common/scene.vert"
     yield _v((scene, "shadow.frag"))
+    yield _v((scene, "shadow_opaque.frag"))  # vbct/passes/shadow_draw.py: static chunks without cut-outs
     yield _v((scene, "gbuffer.frag"))
     yield _v((scene, "gbuffer.frag"), GBUFFER_MOTION=1)
     for frag in ("direct.frag", "composite.frag", "box_downsample.frag", "present.frag", "gi/downsample.frag",

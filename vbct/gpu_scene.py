@@ -29,6 +29,7 @@ from vbct.scene_chunks import (
     CullVolume,
     box_corners_many,
     build_chunks,
+    chunks_with,
     padded,
     visible_ranges,
 )
@@ -192,6 +193,9 @@ class GpuScene:
         vertices, triangles = _interleave(scene.parts, origin)
         # Chunk by chunk: each chunk one contiguous range of the index buffer (vbct/scene_chunks.py).
         triangles, _, self.chunks = build_chunks(vertices["p"], triangles, origin)
+        # Chunks with a cut-out (alpha-masked) material: depth maps draw the others without a fragment stage.
+        self.cutout_chunks = chunks_with(self.chunks, triangles, vertices["m"],
+                                         np.array([m.has_alpha_mask for m in scene.materials] or [False]))
         self.static = self._buffers("static", vertices, triangles, origin)
         self.dynamic: list[MeshBuffers] = []
         for i, obj in enumerate(scene.dynamic_objects):
@@ -281,17 +285,19 @@ class GpuScene:
              mode: int = moderngl.TRIANGLES, only_dynamic: int | None = None,
              world_to_frame: np.ndarray | None = None,
              previous: tuple[np.ndarray, Sequence[np.ndarray]] | None = None,
-             cull: CullVolume | None = None) -> None:
+             cull: CullVolume | None = None, cutout: bool | None = None) -> None:
         """Draw the static geometry and/or the dynamic objects at ``time`` with ``program``. ``u_model`` maps
         buffer coordinates into the pass's frame: ``world_to_frame`` (float64; default identity = world).
         ``previous`` = (world -> the previous frame's clip, each dynamic object's previous transform) also sets
         ``u_prev_model_clip`` and ``u_object_id`` per draw (the G-buffer's motion vectors). ``cull``: the
         world-space volume outside which nothing the pass draws can land (vbct/scene_chunks.py); static chunks
-        and dynamic objects wholly outside it are skipped."""
+        and dynamic objects wholly outside it are skipped. ``cutout``: only the static chunks that hold a cut-out
+        material (True) or only those that do not (False); None: all."""
         frame = np.eye(4) if world_to_frame is None else np.asarray(world_to_frame, np.float64)
         cull = cull if self.culling else None
         if static and only_dynamic is None and self.static.index_count:
-            self._draw_static(program, frame, previous, mode, cull)
+            keep = None if cutout is None else self.cutout_chunks == cutout
+            self._draw_static(program, frame, previous, mode, cull, keep)
         if dynamic or only_dynamic is not None:
             for i, (buffers, m) in enumerate(zip(self.dynamic, self.model_matrices(time), strict=True)):
                 if only_dynamic is not None and i != only_dynamic:
@@ -309,9 +315,10 @@ class GpuScene:
 
     def _draw_static(self, program: moderngl.Program, frame: np.ndarray,
                      previous: tuple[np.ndarray, Sequence[np.ndarray]] | None, mode: int,
-                     cull: CullVolume | None) -> None:
-        """The static chunks that may reach ``cull``, adjacent ones merged into one draw each."""
-        first, count, chunks = visible_ranges(self.chunks, cull)
+                     cull: CullVolume | None, keep: np.ndarray | None = None) -> None:
+        """The static chunks that may reach ``cull`` (of those ``keep`` marks), adjacent ones merged into one draw
+        each."""
+        first, count, chunks = visible_ranges(self.chunks, cull, keep)
         if not chunks:
             return
         self._set_model(program, frame @ translation(self.static.origin))

@@ -167,14 +167,27 @@ class BoxVolume:
 CullVolume = ClipVolume | BoxVolume
 
 
-def visible_ranges(chunks: Chunks, volume: CullVolume | None) -> tuple[np.ndarray, np.ndarray, int]:
-    """(first, count) index ranges of the chunks that may reach ``volume`` (None: all), adjacent visible chunks
-    merged into one range, and how many chunks that is."""
+def visible_ranges(chunks: Chunks, volume: CullVolume | None, keep: np.ndarray | None = None
+                   ) -> tuple[np.ndarray, np.ndarray, int]:
+    """(first, count) index ranges of the chunks that may reach ``volume`` (None: all), of those ``keep`` (a (C,)
+    bool mask; None: all) marks, adjacent visible chunks merged into one range, and how many chunks that is."""
     if volume is None:
         mask = np.ones(len(chunks.first), bool)
     else:
         mask = volume.overlaps(chunks.corners)
+    if keep is not None:
+        mask &= keep
     edges = np.diff(np.r_[0, mask.astype(np.int8), 0])
     begin, end = np.flatnonzero(edges == 1), np.flatnonzero(edges == -1)
     first = chunks.first[begin]
     return first, chunks.first[end - 1] + chunks.count[end - 1] - first, int(mask.sum())
+
+
+def chunks_with(chunks: Chunks, triangles: np.ndarray, vertex_material: np.ndarray, flagged: np.ndarray
+                ) -> np.ndarray:
+    """(C,) bool: the chunks holding a triangle with a vertex whose material ``flagged`` marks (any vertex, not
+    only the provoking one, so the answer is conservative). ``triangles``: the reordered (T, 3) indices."""
+    tri = np.asarray(flagged, bool)[np.asarray(vertex_material)[triangles]].any(axis=1) if len(triangles) else \
+        np.zeros(0, bool)
+    csum = np.r_[0, np.cumsum(tri)]
+    return (csum[(chunks.first + chunks.count) // 3] - csum[chunks.first // 3]) > 0
