@@ -46,8 +46,9 @@ def configs(quick: bool, scene: Any) -> list[dict[str, Any]]:
     sizes = (64, 128) if quick else (64, 128, 256)
     out = [{"structure": "dense", "voxel_model": m, "voxels": n} for m in ("directional", "crassin", "isotropic")
            for n in sizes]
-    # the directional grid's two face readings (DenseSettings.face_model): blend is the default
-    out += [{"structure": "dense", "voxel_model": "directional", "face_model": "mean", "voxels": n} for n in sizes]
+    # the directional grid's other face readings (DenseSettings.face_model): blend is the default
+    out += [{"structure": "dense", "voxel_model": "directional", "face_model": f, "voxels": n}
+            for f in ("mean", "extinction") for n in sizes]
     out += [{"structure": "clipmap", "voxel_model": "directional", "voxels": n,
              "clipmap_extent": clipmap_extent(scene)} for n in (64, 128)]
     return out
@@ -55,7 +56,8 @@ def configs(quick: bool, scene: Any) -> list[dict[str, Any]]:
 
 def model_of(cfg: dict[str, Any]) -> str:
     """The voxel model, with the face reading where it is not the default."""
-    return cfg["voxel_model"] + ("-mean" if cfg.get("face_model") == "mean" else "")
+    face = cfg.get("face_model", "blend")
+    return cfg["voxel_model"] + ("" if face == "blend" else f"-{face}")
 
 
 def name_of(cfg: dict[str, Any]) -> str:

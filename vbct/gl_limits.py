@@ -322,7 +322,7 @@ def _v(stages: tuple[str, ...], aliases: dict[str, str] | None = None, **defines
 # Structure name -> (sampler GLSL, the define sets its glsl_defines() can return).
 _STRUCTURE_SAMPLERS: dict[str, tuple[str, list[dict[str, object]]]] = {
     "dense": ("structures/dense.glsl", [{}, {"DENSE_ANISOTROPIC": 1}, {"DENSE_FACES": 1},
-                                        {"DENSE_FACES": 1, "FACE_MEAN": 1}]),
+                                        {"DENSE_FACES": 1, "FACE_MEAN": 1}, {"DENSE_FACES": 1, "FACE_EXTINCTION": 1}]),
     "clipmap": ("structures/clipmap.glsl", [{"CLIP_LEVELS": n, **faces} for n in range(1, 9)  # MAX_LEVELS
                                             for faces in ({}, {"CLIP_FACES": 1})]),
     "svo": ("structures/svo.glsl", [{}, {"SVO_TOPDOWN": 1}, {"SVO_FACES": 1}, {"SVO_TOPDOWN": 1, "SVO_FACES": 1}]),

@@ -40,8 +40,29 @@ FaceCone face_cone(vec3 direction) {
 // its opacity is the largest of the three faces' (a d^2 blend of face-on 1 and edge-on 0 would make a wall 0.5
 // opaque to a cone crossing it at 45 degrees). A face only reached with zero weight (an axis-aligned cone)
 // does not count.
+// FACE_EXTINCTION (the dense grid's --face-model extinction; the blend's faces: one opacity, the coverage, on all
+// six at level 0, composed per face above). The three faces' opacities are read as a medium of planes
+// perpendicular to each axis: a step along d crosses w_a of face a's extinction, T = prod (1 - alpha_a)^(w_a),
+// and the radiance is the faces' mean weighted by their shares of it, tau_a = -w_a log2(1 - alpha_a). A wall the
+// cone crosses (alpha near 1) then stops it from any angle (the d^2 blend let a cone through a coarse wall at
+// exp(-2 |d_x|): Cornell 0.64 of its reference), while a coarse texel's tail (alpha small) still counts with
+// w_a, as in the blend (sky through a canyon within 1 %). Exponents |d_a| instead of d_a^2 over-occlude the
+// canyon (0.90) and leak more at 45 degrees (quad 6.2 %). The floor keeps alpha = 1 finite: tau <= 19.9 w_a.
+vec4 face_extinction(vec3 w, vec4 x, vec4 y, vec4 z) {
+    vec3 tau = -w * log2(max(1.0 - vec3(x.a, y.a, z.a), vec3(1e-6)));
+    float total = tau.x + tau.y + tau.z;
+    if (!(total > 0.0)) return w.x * x + w.y * y + w.z * z;  // faces emitting without absorbing (or nothing)
+    // tau_a > 0 only where alpha_a > 0: the divisions are then safe.
+    vec3 radiance = tau.x * x.rgb / max(x.a, 1e-6) + tau.y * y.rgb / max(y.a, 1e-6) + tau.z * z.rgb / max(z.a, 1e-6);
+    float opacity = 1.0 - exp2(-total);
+    return vec4(radiance * (opacity / total), opacity);
+}
+
 vec4 face_blend(FaceCone cone, vec4 x, vec4 y, vec4 z) {
     vec3 w = cone.weights;
+#ifdef FACE_EXTINCTION
+    return face_extinction(w, x, y, z);
+#endif
 #ifndef FACE_MEAN
     return w.x * x + w.y * y + w.z * z;  // the clipmap's faces (one opacity on all six): the plain d^2 blend
 #endif

@@ -144,7 +144,7 @@ class DenseStructure(LatticeStructure):
 
     def glsl_defines(self) -> dict[str, object]:
         if self.faces:
-            return {"DENSE_FACES": 1, **({"FACE_MEAN": 1} if self.face_mean else {})}
+            return {"DENSE_FACES": 1, **self.config.face_defines()}
         return {"DENSE_ANISOTROPIC": 1} if self.directional else {}
 
     def bind(self, program: moderngl.Program | moderngl.ComputeShader, units: Units,

@@ -91,13 +91,22 @@ class DenseSettings(ModelledLatticeSettings):
     # d^2 blend) keeps sky visibility through a canyon within 1 % of its path-traced value but darkens oblique
     # surfaces (Cornell indirect 0.61 of its reference); "mean" (per-face opacity, the largest seen face's, and
     # the alpha-weighted mean) gives Cornell 0.90 but over-occludes cones grazing thin walls (canyon sky 0.46).
-    face_model: str = option("blend", "how a cone reads directional faces: blend (d^2 blend, one opacity) or mean "
-                             "(per-face opacity, weighted mean; dense only)", choices=("blend", "mean"),
+    # "extinction" reads the blend's faces as per-axis extinction (voxel_faces.glsl face_extinction): canyon and
+    # leaks as the blend, Cornell 0.76 -- better than the blend, not yet within the issue's 15 %.
+    face_model: str = option("blend", "how a cone reads directional faces: blend (d^2 blend, one opacity), mean "
+                             "(per-face opacity, weighted mean) or extinction (the blend's faces as per-axis "
+                             "extinction; dense only)", choices=("blend", "mean", "extinction"),
                              flag="--face-model")
 
     def face_mean(self) -> bool:
         """Whether the directional grid uses the per-face-opacity mean (FACE_MEAN in the shaders)."""
         return self.model() == "directional" and self.face_model == "mean"
+
+    def face_defines(self) -> dict[str, object]:
+        """The cone tracer's defines for the face reading (shaders/common/voxel_faces.glsl face_blend)."""
+        if self.model() != "directional":
+            return {}
+        return {"mean": {"FACE_MEAN": 1}, "extinction": {"FACE_EXTINCTION": 1}}.get(self.face_model, {})
 
     def model(self) -> str:
         """The voxel model in effect (the deprecated ``anisotropic`` flag means crassin)."""
