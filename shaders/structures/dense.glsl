@@ -19,11 +19,12 @@ uniform sampler3D u_dense_dir[6];
 
 #ifdef DENSE_FACES
 #include "common/voxel_faces.glsl"
-struct TraceState { vec3 direction; FaceCone faces; };
+struct TraceState { vec3 direction; FaceCone faces; vec3 origin_uvw; };  // origin_uvw: the cone's start
 
 void initTraceState(inout TraceState s, vec3 origin, vec3 direction) {
     s.direction = direction;
     s.faces = face_cone(direction);
+    s.origin_uvw = (origin - u_dense_origin) / u_dense_extent;
 }
 
 vec4 sampleFaces(TraceState s, vec3 uvw, float lod) {
@@ -33,9 +34,23 @@ vec4 sampleFaces(TraceState s, vec3 uvw, float lod) {
     lod = round(lod);
     float half_texel = 0.5 * exp2(lod) * u_dense_voxel / u_dense_extent;
     vec3 c = clamp(uvw, vec3(half_texel), vec3(1.0 - half_texel));
-    vec4 x = textureLod(u_dense_radiance, vec3((s.faces.block_x + c.xy) / FACE_ATLAS_BLOCKS, c.z), lod);
-    vec4 y = textureLod(u_dense_radiance, vec3((s.faces.block_y + c.xy) / FACE_ATLAS_BLOCKS, c.z), lod);
-    vec4 z = textureLod(u_dense_radiance, vec3((s.faces.block_z + c.xy) / FACE_ATLAS_BLOCKS, c.z), lod);
+    vec3 cx = c, cy = c, cz = c;
+#ifdef FACE_EXTINCTION
+    // Face a's light leaves towards -sign(d_a) e_a: from a texel behind the cone's origin along a it travels
+    // away from the origin and cannot reach it, and what lies there cannot block a cone moving away from it.
+    // So each face is read with its own axis' coordinate at least 1.5 texels (the trilinear filter's reach
+    // over whole texels) ahead of the origin: the lit side of a thin wall behind a cone leaving the dark side
+    // drops out (45-degree quad 4.4 % -> 2.6 %, slab 3.8 % -> 2.3 %), as does the covered voxel's black back
+    // face behind a cone leaving its surface. It shifts the read towards where the cone goes: canyon sky
+    // 0.995 -> 0.966 (with 1 texel: 0.989, leaks 3.3 / 3.8 %).
+    vec3 ahead = s.origin_uvw + 3.0 * half_texel * sign(s.direction);
+    cx.x = clamp(s.direction.x >= 0.0 ? max(c.x, ahead.x) : min(c.x, ahead.x), half_texel, 1.0 - half_texel);
+    cy.y = clamp(s.direction.y >= 0.0 ? max(c.y, ahead.y) : min(c.y, ahead.y), half_texel, 1.0 - half_texel);
+    cz.z = clamp(s.direction.z >= 0.0 ? max(c.z, ahead.z) : min(c.z, ahead.z), half_texel, 1.0 - half_texel);
+#endif
+    vec4 x = textureLod(u_dense_radiance, vec3((s.faces.block_x + cx.xy) / FACE_ATLAS_BLOCKS, cx.z), lod);
+    vec4 y = textureLod(u_dense_radiance, vec3((s.faces.block_y + cy.xy) / FACE_ATLAS_BLOCKS, cy.z), lod);
+    vec4 z = textureLod(u_dense_radiance, vec3((s.faces.block_z + cz.xy) / FACE_ATLAS_BLOCKS, cz.z), lod);
     // Outside the volume there is no light: the radiance is zero there. The opacity keeps the clamped edge
     // (as Crassin's mips do: a wall on the bounds fills the outermost coarse texels, and a cone stepping past
     // it must still stop: closed-box AO 0.24 with a zero border, 0.04 with the edge). A clamped edge's light
