@@ -84,6 +84,20 @@ def test_sealed_room_stays_dark_inside(gpu: Gpu, yaw: float) -> None:
     assert leak <= 0.02, (yaw, leak)
 
 
+@pytest.mark.parametrize("kind", ["slab", "quad"])
+def test_extinction_reading_keeps_the_45_degree_wall_dark(gpu: Gpu, kind: str) -> None:
+    """``--face-model extinction`` (common/voxel_faces.glsl face_extinction, each face read ahead of the cone's
+    origin along its axis, structures/dense.glsl): measured 2.3 % (slab) / 2.6 % (quad) at 45 degrees; bound the
+    issue's 5 %. Axis-aligned it measures 0.02 % / 0.47 % (bound 2 %)."""
+    assert wall_leak(gpu, kind, 45.0, face_model="extinction") <= 0.05
+    assert wall_leak(gpu, kind, 0.0, face_model="extinction") <= 0.02
+
+
+def test_extinction_reading_keeps_the_sealed_room_dark(gpu: Gpu) -> None:
+    """The sealed room with ``--face-model extinction``: measured 1.1 % / 1.5 % (yaw 0 / 45); bound 2 %."""
+    assert max(room_leak(gpu, yaw, face_model="extinction") for yaw in (0.0, 45.0)) <= 0.02
+
+
 def test_isotropic_voxels_leak_through_the_same_quad(gpu: Gpu) -> None:
     """The measure can fail: the thesis's isotropic voxels show the lit side's light on the far side (77 %)."""
     assert wall_leak(gpu, "quad", 0.0, model="isotropic") > 0.3

@@ -53,10 +53,10 @@ def test_envmap_is_the_gradient() -> None:
         assert np.abs(got - sky.radiance(d)).max() <= 3e-3 * 0.5, (d, got, sky.radiance(d))
 
 
-def _vct(scene, cones: int, terms: tuple[str, ...]) -> tuple[np.ndarray, np.ndarray]:
+def _vct(scene, cones: int, terms: tuple[str, ...], face_model: str = "blend") -> tuple[np.ndarray, np.ndarray]:
     """The image and the floor-centre mask."""
     settings = RenderSettings.create(width=SIZE, height=SIZE, structure="dense", voxels=64, preset="reference",
-                                     cones=cones, terms=terms)
+                                     cones=cones, terms=terms, face_model=face_model)
     with Renderer(scene, settings) as r:
         img = r.render().hdr
         P = read_gbuffer(r, "g_position")
@@ -65,27 +65,30 @@ def _vct(scene, cones: int, terms: tuple[str, ...]) -> tuple[np.ndarray, np.ndar
     return img, m
 
 
-def _compare(scene, cones: int) -> tuple[np.ndarray, float]:
+def _compare(scene, cones: int, face_model: str = "blend") -> tuple[np.ndarray, float]:
     """VCT / reference (per channel) over the floor's centre, and the reference's relative standard error. The
     AO term alone: the sky through the cones' visibility without the voxels' (bounced) light, as 0 bounces."""
-    img, m = _vct(scene, cones, ("direct", "ao"))
+    img, m = _vct(scene, cones, ("direct", "ao"), face_model)
     ra, rb = (render_reference(scene, SIZE, SIZE, SPP, 0, seed=s) for s in (0, 1))
     ref = (ra[m] + rb[m]).mean(axis=0) / 2
     se = float(np.std(ra[m].sum(axis=1) - rb[m].sum(axis=1)) / 2 / np.sqrt(m.sum()) / ref.sum())
     return img[m].mean(axis=0) / ref, se
 
 
-@pytest.mark.parametrize(("name", "scene", "cones", "tol"), [
+@pytest.mark.parametrize(("name", "scene", "cones", "tol", "face_model"), [
     # the issue's 1 %: the floor is open, so only the reference's noise (checked below) and nothing of VCT's
-    ("open floor, constant", open_floor(CONSTANT), 6, 0.01),
+    ("open floor, constant", open_floor(CONSTANT), 6, 0.01, "blend"),
     # 5 %: the 6 cone axes' quadrature of a y-linear sky (0.5 % here) and the reference's noise
-    ("open floor, gradient", open_floor(GRADIENT), 6, 0.05),
+    ("open floor, gradient", open_floor(GRADIENT), 6, 0.05, "blend"),
     # 10 %: visibility by 16 cones of a canyon's sky slot (quadrature + cone-footprint occlusion at the wall tops)
-    ("canyon, constant", canyon(CONSTANT), 16, 0.10),
-    ("canyon, gradient", canyon(GRADIENT), 16, 0.10),
+    ("canyon, constant", canyon(CONSTANT), 16, 0.10, "blend"),
+    ("canyon, gradient", canyon(GRADIENT), 16, 0.10, "blend"),
+    # --face-model extinction (the blend's faces read as per-axis extinction): measured 0.966 (gradient
+    # 1.038 / 0.999 / 0.959); --face-model mean measures 0.46, which is why it is not listed
+    ("canyon, constant, extinction", canyon(CONSTANT), 16, 0.10, "extinction"),
 ])
-def test_sky_irradiance_matches_reference(name: str, scene, cones: int, tol: float) -> None:
-    ratio, se = _compare(scene, cones)
+def test_sky_irradiance_matches_reference(name: str, scene, cones: int, tol: float, face_model: str) -> None:
+    ratio, se = _compare(scene, cones, face_model)
     # The reference's noise may take at most half the tolerance (4 sigma), so the rest is VCT's own.
     assert 4.0 * se <= tol / 2, f"{name}: reference too noisy (relative standard error {se:.4f})"
     assert np.all(np.abs(ratio - 1.0) <= tol), f"{name}: VCT / reference {np.round(ratio, 4)} (tolerance {tol:.0%})"
