@@ -113,7 +113,7 @@ def _lit_quad() -> Scene:
                  sun=SunLight((1.0, 0.0, 0.0), intensity=2.0), ambient=(0.0, 0.0, 0.0))
 
 
-@pytest.mark.parametrize("face_model", ["blend", "mean", "extinction"])
+@pytest.mark.parametrize("face_model", ["blend", "mean"])  # extinction stores the blend's faces
 def test_face_convention(gpu: Gpu, face_model: str) -> None:
     """Face +x holds the radiance leaving towards +x: a voxel lit on its +x face only is seen by a cone
     travelling -x (at the Lambert value albedo E / pi = 0.509, within 1 %: 8-bit albedo and fp16) and not by one
@@ -139,7 +139,7 @@ def test_face_convention(gpu: Gpu, face_model: str) -> None:
             return got[:3] / st.radiance_scale, float(got[3])
 
         want = 0.8 * 2.0 / np.pi
-        if face_model in ("blend", "extinction"):
+        if face_model == "blend":
             for direction, expected in (((-1, 0, 0), want), ((1, 0, 0), 0.0), ((0, 0, 1), 0.0), ((0, 0, -1), 0.0)):
                 radiance, opacity = probe(0, direction)
                 assert abs(opacity - 1.0) < 1e-3, (direction, opacity)
