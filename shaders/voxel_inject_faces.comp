@@ -1,3 +1,4 @@
+// FACE_PROJECTED (with FACE_MEAN): the opacity of a face a surface faces is the coverage alone (below).
 // FACE_MEAN (the dense grid): per-face opacity, as below, read by common/voxel_faces.glsl face_blend; without it
 // (the clipmap, for now) the voxel's coverage on all six faces and faces in front of their surface transparent.
 // Directional injection over the box u_box_min..u_box_max, straight from the exact sums
@@ -66,8 +67,15 @@ void main() {
             // by the coverage, or by the light where it lies in front of its surface (voxelize.frag face_sums).
             vec3 radiance = vec3(0.0);
             if (wa > 0u) radiance = albedo / PI * inject_irradiance(P, n.xyz, u_bias_voxels * u_voxel_size) + emission;
+#ifdef FACE_PROJECTED
+            // Projected coverage: opaque where covered only, so a wall is no thicker than its coverage; light
+            // moved in front of its surface emits without absorbing (as the clipmap's faces).
+            stored.a = opacity;
+            stored.rgb = min(radiance * u_radiance_scale, vec3(65504.0)) * emitting * float(wa > 0u);
+#else
             stored.a = max(opacity, emitting * float(wa > 0u));
             stored.rgb = min(radiance * u_radiance_scale, vec3(65504.0)) * stored.a;
+#endif
         } else if (normals[f ^ 1].w > 0.0) {
             stored.a = opacity;  // the back of a surface: black, opaque where covered
         }

@@ -69,7 +69,9 @@ vec3 frag_normal;  // the fragment's unit normal (the directional sums need it u
 // FACE_MEAN (the dense grid, vbct/passes/voxelize.py Voxelizer): 0.5, and the covered voxel keeps the back of
 // moved faces; without it (the clipmap) 0 and no back faces: its inner regions are overwritten by the finer
 // level's downsample, and a face moved into one from outside was lost (an emissive panel's lit faces).
-#ifdef FACE_MEAN
+// FACE_PROJECTED (with FACE_MEAN): 0, as the clipmap's: the faces moved in front emit without absorbing there
+// (voxel_inject_faces.comp), so the covered voxel keeps the opacity where the surface is.
+#if defined(FACE_MEAN) && !defined(FACE_PROJECTED)
 #define FACE_IN_FRONT 0.5
 #else
 #define FACE_IN_FRONT 0.0

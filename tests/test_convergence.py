@@ -41,6 +41,15 @@ def test_directional_indirect_mean_within_15_percent_at_64_and_128(gpu: Gpu, ref
     assert all(abs(r - 1.0) <= MEAN_TOL for r in ratios.values()), ratios
 
 
+def test_projected_faces_indirect_mean_within_15_percent_at_64_and_128(gpu: Gpu, ref: Reference) -> None:
+    """``--face-model projected`` (per-face projected coverage read by extinction): measured 0.949 / 0.915
+    (256^3: 0.926). It misses the sealed-room bound (3.4 %, bench/results/face_models.md), so it is not the
+    default."""
+    ratios = {n: measure(vct_indirect(cornell(), SIZE, gpu, structure="dense", voxels=n, face_model="projected"),
+                         ref).mean_ratio for n in (64, 128)}
+    assert all(abs(r - 1.0) <= MEAN_TOL for r in ratios.values()), ratios
+
+
 def test_isotropic_voxels_darken_with_resolution(gpu: Gpu, ref: Reference) -> None:
     """The measure can fail: the thesis's isotropic voxels (thin walls fade to 2^-k at coarse levels) give
     0.42 of the reference's indirect mean at 64^3 (issue 11: 0.40)."""

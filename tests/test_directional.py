@@ -93,6 +93,14 @@ def test_extinction_reading_keeps_the_45_degree_wall_dark(gpu: Gpu, kind: str) -
     assert wall_leak(gpu, kind, 0.0, face_model="extinction") <= 0.02
 
 
+@pytest.mark.parametrize("kind", ["slab", "quad"])
+def test_projected_faces_keep_the_45_degree_wall_dark(gpu: Gpu, kind: str) -> None:
+    """``--face-model projected``: measured 3.1 % (slab) / 3.6 % (quad) at 45 degrees, bound 5 %; 0.16 % / 0.91 %
+    axis-aligned, bound 2 %. (Its sealed room, 3.4 % / 3.1 %, misses the 2 % bound: not tested here.)"""
+    assert wall_leak(gpu, kind, 45.0, face_model="projected") <= 0.05
+    assert wall_leak(gpu, kind, 0.0, face_model="projected") <= 0.02
+
+
 def test_extinction_reading_keeps_the_sealed_room_dark(gpu: Gpu) -> None:
     """The sealed room with ``--face-model extinction``: measured 1.1 % / 1.5 % (yaw 0 / 45); bound 2 %."""
     assert max(room_leak(gpu, yaw, face_model="extinction") for yaw in (0.0, 45.0)) <= 0.02

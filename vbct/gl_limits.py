@@ -322,7 +322,8 @@ def _v(stages: tuple[str, ...], aliases: dict[str, str] | None = None, **defines
 # Structure name -> (sampler GLSL, the define sets its glsl_defines() can return).
 _STRUCTURE_SAMPLERS: dict[str, tuple[str, list[dict[str, object]]]] = {
     "dense": ("structures/dense.glsl", [{}, {"DENSE_ANISOTROPIC": 1}, {"DENSE_FACES": 1},
-                                        {"DENSE_FACES": 1, "FACE_MEAN": 1}, {"DENSE_FACES": 1, "FACE_EXTINCTION": 1}]),
+                                        {"DENSE_FACES": 1, "FACE_MEAN": 1}, {"DENSE_FACES": 1, "FACE_EXTINCTION": 1},
+                                        {"DENSE_FACES": 1, "FACE_MEAN": 1, "FACE_EXTINCTION": 1}]),
     "clipmap": ("structures/clipmap.glsl", [{"CLIP_LEVELS": n, **faces} for n in range(1, 9)  # MAX_LEVELS
                                             for faces in ({}, {"CLIP_FACES": 1})]),
     "svo": ("structures/svo.glsl", [{}, {"SVO_TOPDOWN": 1}, {"SVO_FACES": 1}, {"SVO_TOPDOWN": 1, "SVO_FACES": 1}]),
@@ -333,7 +334,8 @@ def _mover_variants(scene: str) -> Iterator[Variant]:
     """The dense grid's movers (vbct/structures/dense_movers.py): voxelized into a record buffer, replayed."""
     for channels, directional in ((8, 0), (11, 0), (17, 1), (20, 1)):
         model = {"ACC_DIRECTIONAL": 1} if directional else {}
-        for faces in ({}, {"FACE_MEAN": 1}) if directional else ({},):  # the dense grid's --face-model
+        # the dense grid's --face-model (blend/extinction, mean, projected)
+        for faces in ({}, {"FACE_MEAN": 1}, {"FACE_MEAN": 1, "FACE_PROJECTED": 1}) if directional else ({},):
             for coverage in ("BINARY", "MSAA", "CONSERVATIVE"):
                 yield _v((scene, "voxelize.frag", "voxelize.geom"), VOXELIZE_ACCUMULATE=1, ACC_BUFFER=1,
                          ACC_CHANNELS=channels, **{f"COVERAGE_{coverage}": 1}, **model, **faces)
@@ -347,7 +349,7 @@ def _face_shading_variants() -> Iterator[Variant]:
         yield _v(("voxel_inject_faces.comp",), ACC_CHANNELS=channels, ACC_DIRECTIONAL=1)
         # the changed-region mask (vbct/structures/region.py): one more image, unit 6; the dense grid's
         # --face-model blend | mean, the clipmap's faces (no FACE_MEAN)
-        for mean in ({}, {"FACE_MEAN": 1}):
+        for mean in ({}, {"FACE_MEAN": 1}, {"FACE_MEAN": 1, "FACE_PROJECTED": 1}):
             yield _v(("voxel_inject_faces.comp",), ACC_CHANNELS=channels, ACC_DIRECTIONAL=1, REGION_MASK=1, **mean)
 
 
@@ -400,7 +402,7 @@ def _variants() -> Iterator[Variant]:
                                                                        "ACC_CHANNELS": channels})
     for coverage in ("BINARY", "MSAA", "CONSERVATIVE"):
         for channels in (17, 20):  # directional voxels (vbct/structures/lattice.py ACC_CHANNELS_DIRECTIONAL*)
-            for mean in ({}, {"FACE_MEAN": 1}):  # the clipmap's faces, the dense grid's
+            for mean in ({}, {"FACE_MEAN": 1}, {"FACE_MEAN": 1, "FACE_PROJECTED": 1}):  # clipmap's, dense grid's
                 yield _v((scene, "voxelize.frag", "voxelize.geom"), VOXELIZE_ACCUMULATE=1, ACC_DIRECTIONAL=1,
                          ACC_CHANNELS=channels, **{f"COVERAGE_{coverage}": 1}, **mean)
     yield _v(("voxel_clear.comp",))

@@ -61,6 +61,12 @@ vec4 face_extinction(vec3 w, vec4 x, vec4 y, vec4 z) {
 vec4 face_blend(FaceCone cone, vec4 x, vec4 y, vec4 z) {
     vec3 w = cone.weights;
 #ifdef FACE_EXTINCTION
+#ifdef FACE_MEAN
+    // --face-model projected (per-face projected coverage, edge-on faces empty): exponents |d_a|^1.5, between
+    // the layered medium's |d_a| (coarse texels smear a wall over their width: canyon sky 0.90, sealed room 4.1 %)
+    // and d_a^2 (canyon 1.12, room 3.0 %); measured, not derived: canyon 1.018, Cornell 0.95.
+    return face_extinction(pow(w, vec3(0.75)), x, y, z);
+#endif
     return face_extinction(w, x, y, z);
 #endif
 #ifndef FACE_MEAN

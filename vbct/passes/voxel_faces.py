@@ -31,7 +31,7 @@ class FaceShading:
     """Resolve (overflow check) and directional injection of one lattice's sums into a face atlas."""
 
     def __init__(self, gpu: Gpu, scene: GpuScene, coverage: str, accumulators: VoxelAccumulators,
-                 region_mask: bool = False, face_mean: bool = False) -> None:
+                 region_mask: bool = False, face_mean: bool = False, face_projected: bool = False) -> None:
         self.gpu = gpu
         self.accumulators = accumulators
         self.fractional = coverage == "msaa"
@@ -39,7 +39,9 @@ class FaceShading:
         self._resolve = gpu.shaders.compute("voxel_resolve.comp", defines)
         # REGION_MASK: a lattice's per-voxel changed region (dense, clipmap levels; shaders/common/region_mask.glsl)
         # FACE_MEAN: per-face opacity for shaders/common/voxel_faces.glsl face_blend (the dense grid)
-        inject = {**defines, **({"REGION_MASK": 1} if region_mask else {}), **({"FACE_MEAN": 1} if face_mean else {})}
+        # FACE_PROJECTED (with FACE_MEAN): the opacity is the coverage, not the light in front (voxel_inject_faces.comp)
+        inject = {**defines, **({"REGION_MASK": 1} if region_mask else {}), **({"FACE_MEAN": 1} if face_mean else {}),
+                  **({"FACE_PROJECTED": 1} if face_projected else {})}
         self._inject = gpu.shaders.compute("voxel_inject_faces.comp", inject)
         self.radiance_scale = radiance_scale(scene)
         self.emission_scale = emission_scale(scene)

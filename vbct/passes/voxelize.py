@@ -128,7 +128,7 @@ class Voxelizer:
     """Rasterizes triangles onto a lattice. One GLSL path; the output and coverage are defines."""
 
     def __init__(self, gpu: Gpu, scene: GpuScene, coverage: str = "msaa", directional: bool = False,
-                 face_mean: bool = False) -> None:
+                 face_mean: bool = False, face_projected: bool = False) -> None:
         if coverage not in COVERAGES:
             raise VbctError(f"unknown coverage '{coverage}' (choose from {', '.join(COVERAGES)})")
         self.gpu = gpu
@@ -138,6 +138,7 @@ class Voxelizer:
         self.emission_scale = emission_scale(scene)
         self.directional = directional  # accumulate per-face sums (directional voxels)
         self.face_mean = face_mean  # the dense grid's face model (shaders/common/voxel_faces.glsl FACE_MEAN)
+        self.face_projected = face_projected  # FACE_PROJECTED (voxelize.frag FACE_IN_FRONT)
         self._fbos: dict[int, moderngl.Framebuffer] = {}
 
     def program(self, output: str, record: bool = False) -> moderngl.Program:
@@ -148,7 +149,8 @@ class Voxelizer:
                                       "ACC_CHANNELS": ACC_CHANNELS_EMISSION if self.emission else ACC_CHANNELS_BASE}
         if self.directional and output == "accumulate":
             defines.update(ACC_DIRECTIONAL=1, ACC_CHANNELS=ACC_CHANNELS_DIRECTIONAL_EMISSION if self.emission
-                           else ACC_CHANNELS_DIRECTIONAL, **({"FACE_MEAN": 1} if self.face_mean else {}))
+                           else ACC_CHANNELS_DIRECTIONAL, **({"FACE_MEAN": 1} if self.face_mean else {}),
+                           **({"FACE_PROJECTED": 1} if self.face_projected else {}))
         elif self.directional:  # the SVO's fragment lists: face records (voxelize.frag FACE_RECORDS)
             defines["FACE_RECORDS"] = 1
         if record and output == "accumulate":

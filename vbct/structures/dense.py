@@ -69,7 +69,8 @@ class DenseStructure(LatticeStructure):
         self.coverage = self.config.coverage_used()
         faces = self.model == "directional"
         self.face_mean = self.config.face_mean()
-        self.voxelizer = Voxelizer(gpu, scene, self.coverage, directional=faces, face_mean=self.face_mean)
+        self.voxelizer = Voxelizer(gpu, scene, self.coverage, directional=faces, face_mean=self.face_mean,
+                                   face_projected=self.config.face_projected())
         self.counters = Counters(gpu, self.name, "counters")
         self.accumulators = VoxelAccumulators(gpu, self.name, size, scene_has_injected_emission(scene),
                                               directional=faces)
@@ -111,7 +112,7 @@ class DenseStructure(LatticeStructure):
         self.shading: VoxelShading | FaceShading
         if self.faces:  # six faces in one atlas from level 0 up (vbct/passes/voxel_faces.py)
             self.shading = FaceShading(gpu, self.scene, self.coverage, self.accumulators, region_mask=True,
-                                       face_mean=self.face_mean)
+                                       face_mean=self.face_mean, face_projected=self.config.face_projected())
             atlas = (n * FACE_BLOCKS[0], n * FACE_BLOCKS[1], n * FACE_BLOCKS[2])
             self.radiance = mem.texture3d(self.name, "radiance_faces", atlas, 4, "f2", mipmap_levels=self.levels)
         else:

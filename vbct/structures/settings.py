@@ -92,21 +92,29 @@ class DenseSettings(ModelledLatticeSettings):
     # surfaces (Cornell indirect 0.61 of its reference); "mean" (per-face opacity, the largest seen face's, and
     # the alpha-weighted mean) gives Cornell 0.90 but over-occludes cones grazing thin walls (canyon sky 0.46).
     # "extinction" reads the blend's faces as per-axis extinction (voxel_faces.glsl face_extinction): canyon and
-    # leaks as the blend, Cornell 0.76 -- better than the blend, not yet within the issue's 15 %.
+    # leaks as the blend, Cornell 0.79 -- better than the blend, not within the issue's 15 %. "projected" stores
+    # per-face projected coverage (FACE_PROJECTED: the coverage on a surface's faces and its back, none on its
+    # edge-on faces, light in front emitting without absorbing) and reads it by extinction: Cornell 0.95 / 0.91
+    # / 0.93, canyon 1.018, thin walls within bounds, but the sealed room 3.4 % (bench/results/face_models.md).
     face_model: str = option("blend", "how a cone reads directional faces: blend (d^2 blend, one opacity), mean "
-                             "(per-face opacity, weighted mean) or extinction (the blend's faces as per-axis "
-                             "extinction; dense only)", choices=("blend", "mean", "extinction"),
-                             flag="--face-model")
+                             "(per-face opacity, weighted mean), extinction (the blend's faces as per-axis "
+                             "extinction) or projected (per-face projected coverage, read by extinction; dense "
+                             "only)", choices=("blend", "mean", "extinction", "projected"), flag="--face-model")
 
     def face_mean(self) -> bool:
-        """Whether the directional grid uses the per-face-opacity mean (FACE_MEAN in the shaders)."""
-        return self.model() == "directional" and self.face_model == "mean"
+        """Whether the directional grid stores per-face opacity and keeps back faces (FACE_MEAN)."""
+        return self.model() == "directional" and self.face_model in ("mean", "projected")
+
+    def face_projected(self) -> bool:
+        """Whether that per-face opacity is the projected coverage (FACE_PROJECTED, with FACE_MEAN)."""
+        return self.model() == "directional" and self.face_model == "projected"
 
     def face_defines(self) -> dict[str, object]:
         """The cone tracer's defines for the face reading (shaders/common/voxel_faces.glsl face_blend)."""
         if self.model() != "directional":
             return {}
-        return {"mean": {"FACE_MEAN": 1}, "extinction": {"FACE_EXTINCTION": 1}}.get(self.face_model, {})
+        return {"mean": {"FACE_MEAN": 1}, "extinction": {"FACE_EXTINCTION": 1},
+                "projected": {"FACE_MEAN": 1, "FACE_EXTINCTION": 1}}.get(self.face_model, {})
 
     def model(self) -> str:
         """The voxel model in effect (the deprecated ``anisotropic`` flag means crassin)."""
