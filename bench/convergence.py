@@ -48,7 +48,7 @@ def configs(quick: bool, scene: Any) -> list[dict[str, Any]]:
            for n in sizes]
     # the directional grid's other face readings (DenseSettings.face_model): blend is the default
     out += [{"structure": "dense", "voxel_model": "directional", "face_model": f, "voxels": n}
-            for f in ("mean", "extinction") for n in sizes]
+            for f in ("mean", "extinction", "projected") for n in sizes]
     out += [{"structure": "clipmap", "voxel_model": "directional", "voxels": n,
              "clipmap_extent": clipmap_extent(scene)} for n in (64, 128)]
     return out
