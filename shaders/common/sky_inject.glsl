@@ -38,6 +38,7 @@ vec3 skyInjectIrradiance(vec3 P, vec3 n, float offset) {
     for (int k = 0; k < u_sky_inject_count; ++k) {
         vec3 d = u_sky_inject_dirs[k];
         float c = max(dot(n, d), 0.0);
+        if (c == 0.0) continue;  // below the face's horizon: adds nothing, so its 4 depth fetches are skipped
         weight += c;
         sum += c * skyRadiance(d) * skyInjectVisibility(k, P + n * offset);
     }
