@@ -28,7 +28,7 @@ void main() {
     vec4 albedo = imageLoad(u_albedo_in, t);
     atomicAdd(counters[6], 1u);
     if (albedo.a == 0.0) { imageStore(u_radiance_out, t + u_out_offset, vec4(0.0)); return; }
-    vec3 P = u_lattice_origin + (vec3(v) + 0.5) * u_voxel_size;
+    vec3 P = voxel_centre(v);
     vec3 emission = vec3(0.0);
 #ifdef HAS_EMISSION
     emission = imageLoad(u_emission_in, t).rgb * u_emission_scale;

@@ -55,7 +55,7 @@ void main() {
     emission = vec3(acc_load(ACC_EMISSION_R, t), acc_load(ACC_EMISSION_G, t), acc_load(ACC_EMISSION_B, t)) * inv
                * u_emission_scale;
 #endif
-    vec3 P = u_lattice_origin + (vec3(v) + 0.5) * u_voxel_size;
+    vec3 P = voxel_centre(v);
 #ifdef FACE_MEAN
     vec4 normals[6];
     for (int f = 0; f < 6; ++f) normals[f] = face_normal(f, t, max(w, wa));  // w: the kept faces' fragments

@@ -91,11 +91,10 @@ CN, LEVELS = 32, 3
 def world():
     gpu = Gpu.create()
     scene = load_scene("atrium_static")
-    # Without the atrium's sky: these tests pin the update mechanics against the rasterizer's jitter. Kept
-    # voxels are not re-injected when a level's sky maps are refitted (24 raw-depth lookups each, nearest
-    # texel), so with the sky 1.1 % of level 1's voxels differ from a rebuild after the (3, -2, 5) move (0.2 %
-    # without): a known staleness of the sky's injection under camera moves, reported in issue 13.
-    scene.sky = None
+    # With the atrium's sky: a level's sky maps are fitted to the scene, not to the level (vbct/passes/sky_inject.py),
+    # so kept voxels read the maps a rebuild reads. (With maps fitted to each level and refitted as it moved,
+    # 1.1 % of level 1's voxels differed from a rebuild after the (3, -2, 5) move, 0.2 % without the sky.)
+    assert scene.sky is not None  # the update-equals-rebuild tests run with the sky injected
     gscene = GpuScene(gpu, scene, texture_size=128)
     yield gpu, scene, gscene, StructureFrames(gpu, gscene)
     gscene.release()
@@ -114,20 +113,28 @@ def _settings(**kw: object) -> RenderSettings:
 
 @pytest.mark.parametrize("move", [(7, 0, 0), (3, -2, 5)])
 def test_incremental_equals_full_rebuild(world, move) -> None:
-    """The sums of the exposed slabs equal the full rebuild's exactly and the rest keep sentinels; the faces of the
-    exposed slabs (radiance and opacity, inner regions refiltered included) equal the full rebuild's bit for bit,
-    and the kept voxels equal it but where the rasterizer's fixed-point vertex snapping is not translation
-    invariant (a conservative fragment flips, its voxel's opacity 0 <-> 1): measured 0.42 % / 0.04 % / 0.08 % of
-    the voxels per level for (7, 0, 0), bound 1 % (tests/test_clipmap.py bounds isotropic attributes alike)."""
+    """The sums of the exposed slabs equal the full rebuild's exactly and the rest keep sentinels (structure a);
+    without sentinels (structure c: a sentinel read by a re-injected inner exit would count as a difference),
+    the faces of the exposed slabs (radiance and opacity, inner regions refiltered included) equal the full
+    rebuild's bit for bit, and the kept voxels equal it but where the rasterizer's fixed-point vertex snapping is
+    not translation invariant (a conservative fragment flips a kept voxel's face sums, hence a face normal, and
+    the inner-region downsample carries it up a level). With the atrium's sky on (every face lit, so every
+    flipped normal shows): measured 0.10 / 0.04 / 0.12 % of the voxels per level for (7, 0, 0), 0.42 / 0.90 /
+    0.35 % for (3, -2, 5); bound 1 % (tests/test_clipmap.py bounds isotropic attributes alike). Before the
+    sky's scene-wide maps and the fixed injection frame (vbct/passes/sky_inject.py, InjectFrame): 1.1-1.5 % on
+    level 1 for (3, -2, 5)."""
     gpu, scene, gscene, frames = world
     a = ClipmapStructure(gpu, gscene, _settings())
+    c = ClipmapStructure(gpu, gscene, _settings())
     cam0 = moved_camera(scene.camera, (0.05, 0.05, 0.05))
     structure_step(a, frames, cam0)
+    structure_step(c, frames, cam0)
     old = [o.copy() for o in a.origins]
     for acc in a.accumulators:
         write_channel(acc, 7, np.full(CN ** 3, SENTINEL, np.uint32))
     cam1 = moved_camera(cam0, np.asarray(move, float) * a.voxel0)
     assert structure_step(a, frames, cam1)["voxelize"]
+    structure_step(c, frames, cam1)
     b = ClipmapStructure(gpu, gscene, _settings(clipmap_update="full"))
     structure_step(b, frames, cam1)
     for k in range(LEVELS):
@@ -136,8 +143,9 @@ def test_incremental_equals_full_rebuild(world, move) -> None:
         ch7_a, ch7_b = a.read_accumulator(k, 7), b.read_accumulator(k, 7)
         assert np.array_equal(ch7_a[exposed], ch7_b[exposed]), f"level {k}: re-voxelized slab differs"
         assert np.all(ch7_a[~exposed] == SENTINEL), f"level {k}: voxels outside the slabs were rewritten"
-        differs = np.any(a.read_faces(k) != b.read_faces(k), axis=(0, -1))  # any face of the voxel
+        differs = np.any(c.read_faces(k) != b.read_faces(k), axis=(0, -1))  # any face of the voxel
         assert not differs[exposed].any(), f"level {k}: faces of the re-voxelized slabs differ"
+        print(f"level {k}: {100 * differs.mean():.3f} % of the voxels differ from the rebuild")
         assert differs.mean() <= 0.01, (k, float(differs.mean()))
 
 

@@ -175,11 +175,12 @@ class ShadowPass(RenderPass):
         return invalidation(moved, sun, points, (self.lo, self.hi), point_angle=6.0 / size)
 
     def bind_injection(self, program: moderngl.Program | moderngl.ComputeShader, lattice: object,
-                       units: Units | None = None) -> None:
-        """``bind_lights`` relative to the lattice origin, with the sun map fitted to ``lattice`` (a
+                       units: Units | None = None, origin: np.ndarray | None = None) -> None:
+        """``bind_lights`` relative to the lattice origin (or ``origin``: an injection frame's,
+        vbct.passes.voxelize.InjectFrame), with the sun map fitted to ``lattice`` (a
         vbct.passes.voxelize.Lattice; drawn first if it is not current)."""
         units = units or Units.for_program("lights")
-        origin = np.asarray(lattice.origin, dtype=np.float64)  # type: ignore[attr-defined]
+        origin = np.asarray(lattice.origin if origin is None else origin, dtype=np.float64)  # type: ignore[attr-defined]
         self.sky_injection.prepare(lattice)  # draws first: drawing binds the scene's material textures
         self.injection.bind(program, units, lattice, origin)
         self.sky_injection.bind(program, units, lattice, origin)

@@ -15,7 +15,7 @@ import moderngl
 
 from vbct.gl import Gpu
 from vbct.gpu_scene import GpuScene, set_uniforms
-from vbct.passes.voxelize import Lattice, dispatch_box, emission_scale, radiance_scale
+from vbct.passes.voxelize import InjectFrame, Lattice, dispatch_box, emission_scale, radiance_scale
 from vbct.structures.lattice import Counters, VoxelAccumulators
 
 IMAGE_UNIT_RADIANCE = 5  # voxel_inject_faces.comp (the accumulators take 0..3)
@@ -58,13 +58,15 @@ class FaceShading:
     def inject(self, lattice: Lattice, counters: Counters, shadows: object, atlas: moderngl.Texture3D,
                box_min: tuple[int, int, int], box_max: tuple[int, int, int], face_stride: int,
                out_offset: tuple[int, int, int] = (0, 0, 0), bias_voxels: float = 1.0,
-               prepare: Callable[[moderngl.ComputeShader], None] | None = None) -> None:
+               prepare: Callable[[moderngl.ComputeShader], None] | None = None,
+               frame: InjectFrame | None = None) -> None:
         """Six faces of the voxels in the box into level 0 of ``atlas`` (face blocks ``face_stride`` apart);
-        ``prepare`` binds what else the program needs (a region mask)."""
+        ``prepare`` binds what else the program needs (a region mask); ``frame``: positions in a fixed
+        reference lattice (a moving one's, vbct.passes.voxelize.InjectFrame)."""
         prog = self._inject
         # Lights relative to the lattice origin, with the sun map fitted to this lattice: first, since an
         # out-of-date map is drawn here, before this pass's images and buffers are bound.
-        shadows.bind_injection(prog, lattice)  # type: ignore[attr-defined]
+        shadows.bind_injection(prog, lattice, origin=None if frame is None else frame.origin)  # type: ignore[attr-defined]
         counters.bind()
         self.accumulators.bind()
         atlas.bind_to_image(IMAGE_UNIT_RADIANCE, read=False, write=True, level=0)
@@ -73,6 +75,8 @@ class FaceShading:
                      u_face_stride=int(face_stride), u_radiance_scale=float(self.radiance_scale),
                      u_emission_scale=tuple(self.emission_scale), u_bias_voxels=float(bias_voxels),
                      u_fractional=int(self.fractional))
+        if frame is not None:
+            set_uniforms(prog, **frame.uniforms())
         if prepare is not None:
             prepare(prog)
         dispatch_box(prog, box_min, box_max)

@@ -52,6 +52,20 @@ IMAGE_UNIT_ALBEDO, IMAGE_UNIT_NORMAL, IMAGE_UNIT_EMISSION, IMAGE_UNIT_RADIANCE =
 CULL_MARGIN_VOXELS = 3.0
 
 
+@dataclass(frozen=True)
+class InjectFrame:
+    """Where injection computes a moving lattice's voxel positions: lattice voxel v is voxel v + ``shift`` of a
+    fixed reference lattice whose voxel 0's min corner is ``origin`` (float64 world; lights are bound relative
+    to it). A clipmap level's voxel then gets the same float arithmetic, hence the same light, wherever its
+    window is: an incremental update equals a rebuild (shaders/common/voxel_lattice.glsl voxel_centre)."""
+
+    origin: np.ndarray
+    shift: tuple[int, int, int]
+
+    def uniforms(self) -> dict[str, object]:
+        return {"u_voxel_shift": tuple(int(x) for x in self.shift)}
+
+
 @dataclass
 class Lattice:
     """A voxel lattice. ``origin`` is float64 world; the GPU only ever gets it relative to a nearby point
@@ -71,7 +85,7 @@ class Lattice:
                 "u_lattice_dims": tuple(int(d) for d in self.dims),
                 "u_storage_dims": tuple(int(d) for d in (self.storage_dims or self.dims)),
                 "u_wrap_origin": tuple(int(x) for x in self.wrap_origin),
-                "u_storage_offset": tuple(int(x) for x in self.storage_offset)}
+                "u_storage_offset": tuple(int(x) for x in self.storage_offset), "u_voxel_shift": (0, 0, 0)}
 
     def storage_boxes(self, box_min: tuple[int, int, int], box_max: tuple[int, int, int]
                       ) -> list[tuple[tuple[int, int, int], tuple[int, int, int]]]:
@@ -295,12 +309,14 @@ class VoxelShading:
     def inject(self, lattice: Lattice, counters: Counters, shadows: object, radiance: moderngl.Texture3D,
                box_min: tuple[int, int, int], box_max: tuple[int, int, int],
                out_offset: tuple[int, int, int] = (0, 0, 0), bias_voxels: float = 1.0,
-               prepare: Callable[[moderngl.ComputeShader], None] | None = None) -> None:
-        """Radiance of the voxels in the box; ``prepare`` binds what else the program needs (a region mask)."""
+               prepare: Callable[[moderngl.ComputeShader], None] | None = None,
+               frame: InjectFrame | None = None) -> None:
+        """Radiance of the voxels in the box; ``prepare`` binds what else the program needs (a region mask);
+        ``frame``: positions in a fixed reference lattice (a moving one's)."""
         prog = self._inject
         # Lights relative to the lattice origin, with the sun map fitted to this lattice: first, since an
         # out-of-date map is drawn here, before this pass's images and buffers are bound.
-        shadows.bind_injection(prog, lattice)  # type: ignore[attr-defined]
+        shadows.bind_injection(prog, lattice, origin=None if frame is None else frame.origin)  # type: ignore[attr-defined]
         counters.bind()
         self.albedo.bind_to_image(IMAGE_UNIT_ALBEDO, read=True, write=False)
         self.normal.bind_to_image(IMAGE_UNIT_NORMAL, read=True, write=False)
@@ -312,6 +328,8 @@ class VoxelShading:
                      u_box_max=tuple(box_max), u_out_offset=tuple(out_offset),
                      u_radiance_scale=float(self.radiance_scale),
                      u_emission_scale=tuple(self.emission_scale), u_bias_voxels=float(bias_voxels))
+        if frame is not None:
+            set_uniforms(prog, **frame.uniforms())
         if prepare is not None:
             prepare(prog)
         dispatch_box(prog, box_min, box_max)

@@ -15,7 +15,7 @@ from typing import Any
 import numpy as np
 
 from vbct.errors import VbctError
-from vbct.passes.voxelize import Lattice, snap_index
+from vbct.passes.voxelize import InjectFrame, Lattice, snap_index
 from vbct.structures.lattice import Box, box_corners
 
 
@@ -45,6 +45,11 @@ class LevelGeometry:
         # another level origin may round to the other side (a whole layer of voxels flipping on a move).
         self.anchor = np.asarray(anchor if anchor is not None else (0.5 * self.voxel0,) * 3, dtype=np.float64)
         self.origins: list[np.ndarray | None] = [None] * levels  # o_k, global voxel index of lattice voxel 0
+        # Injection's fixed reference voxel per level (InjectFrame): the global voxel at the scene's centre.
+        lo, hi = scene.bounds()
+        centre = (np.asarray(lo, np.float64) + np.asarray(hi, np.float64)) / 2
+        self.references = [np.floor((centre - self.anchor) / self.level_voxel(k)).astype(np.int64)
+                           for k in range(levels)]
 
     def level_voxel(self, k: int) -> float:
         return self.voxel0 * 2.0 ** k
@@ -62,6 +67,18 @@ class LevelGeometry:
         o = self.origins[k] if origin is None else origin
         assert o is not None
         return Lattice.on_grid(self.anchor, self.level_voxel(k), o, (self.n,) * 3, storage_dims=(self.n,) * 3)
+
+    def inject_frame(self, k: int) -> InjectFrame:
+        """Level k's voxels as voxels of a lattice fixed at its reference voxel: injection then computes a
+        voxel's position from its global index alone (an incremental update injects what a rebuild does)."""
+        o = self.origins[k]
+        assert o is not None
+        ref = self.references[k]
+        shift = o - ref
+        if np.any(np.abs(shift) >= 2 ** 30):
+            raise VbctError(f"clipmap level {k}: the window is {int(np.abs(shift).max())} voxels from the scene")
+        return InjectFrame(self.anchor + ref.astype(np.float64) * self.level_voxel(k),
+                           tuple(int(x) for x in shift))  # type: ignore[arg-type]
 
     def inner_box(self, k: int) -> Box | None:
         """Level k's voxels that level k-1 also covers, in level k's lattice voxels."""

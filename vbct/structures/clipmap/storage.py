@@ -25,7 +25,7 @@ from vbct.gl import Gpu
 from vbct.gl_limits import supported_3d_texture_size
 from vbct.gpu_scene import GpuScene
 from vbct.passes.voxel_faces import FACE_BLOCKS, FaceShading, face_block
-from vbct.passes.voxelize import Lattice, VoxelShading, scene_has_injected_emission
+from vbct.passes.voxelize import InjectFrame, Lattice, VoxelShading, scene_has_injected_emission
 from vbct.structures.lattice import Box, Counters, VoxelAccumulators, read_volume, unscaled_radiance, unwrap
 from vbct.structures.region import Region, RegionMask
 
@@ -79,9 +79,10 @@ class LevelStorage:
         self.region_mask.bind(program, region is not None)
 
     def inject(self, k: int, lattice: Lattice, counters: Counters, shadows: object, box: Box,
-               bias_voxels: float, region: Region | None = None) -> None:
+               bias_voxels: float, region: Region | None = None, frame: InjectFrame | None = None) -> None:
         """Radiance of level k's voxels in the lattice box (only ``region``'s, when given; its box is ``box``):
-        into its storage texture, or (faces) into the interior of its six face blocks of the atlas."""
+        into its storage texture, or (faces) into the interior of its six face blocks of the atlas; positions
+        in ``frame`` (the level's fixed reference, LevelGeometry.inject_frame)."""
         shading = self.shading[k]
 
         def prepare(prog: moderngl.ComputeShader) -> None:
@@ -89,10 +90,11 @@ class LevelStorage:
 
         if isinstance(shading, FaceShading):
             shading.inject(lattice, counters, shadows, self.atlas, box[0], box[1], face_stride=self.block,
-                           out_offset=(1, 1, 1 + k * self.block), bias_voxels=bias_voxels, prepare=prepare)
+                           out_offset=(1, 1, 1 + k * self.block), bias_voxels=bias_voxels, prepare=prepare,
+                           frame=frame)
         else:
             shading.inject(lattice, counters, shadows, self.radiance[k], box[0], box[1], bias_voxels=bias_voxels,
-                           prepare=prepare)
+                           prepare=prepare, frame=frame)
 
     # --- read-back for tests and tools (lattice order: voxel v of the level's window at index v) ----------
     def read_counters(self) -> np.ndarray:

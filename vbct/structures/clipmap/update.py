@@ -146,11 +146,12 @@ class ClipmapUpdater:
         shadows: Any = frame.read("shadow_maps")
         for k in range(levels):
             lattice = self.geo.lattice(k)
+            frame_k = self.geo.inject_frame(k) if todo[k] or regions[k] is not None else None
             for box in todo[k]:
-                self.store.inject(k, lattice, self.store.counters[k], shadows, box, self.bias_voxels)
+                self.store.inject(k, lattice, self.store.counters[k], shadows, box, self.bias_voxels, frame=frame_k)
             if regions[k] is not None:
                 self.store.inject(k, lattice, self.store.counters[k], shadows, regions[k].box, self.bias_voxels,
-                                  regions[k])
+                                  regions[k], frame=frame_k)
             self.store.counters_dirty[k] |= bool(todo[k]) or regions[k] is not None
         injected = LevelBoxes(tuple(tuple(boxes) for boxes in todo), tuple(regions))
         frame.write("voxel_radiance", injected)
