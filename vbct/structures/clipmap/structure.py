@@ -16,6 +16,7 @@ from vbct.passes.voxelize import Lattice, Voxelizer
 from vbct.structures.base import StructurePass, VoxelStructure, relative_origin
 from vbct.structures.clipmap.filtering import LevelFilter
 from vbct.structures.clipmap.geometry import LevelGeometry
+from vbct.structures.clipmap.movers import LevelMovers
 from vbct.structures.clipmap.storage import LevelStorage
 from vbct.structures.clipmap.update import ClipmapUpdater
 from vbct.structures.lattice import Box, Counters, VoxelAccumulators
@@ -41,8 +42,9 @@ class ClipmapStructure(VoxelStructure):
         self.store = LevelStorage(gpu, scene, self.name, self.n, self.levels, self.coverage, faces=self.faces)
         self.radiance_scale = self.store.radiance_scale
         voxelizer = Voxelizer(gpu, scene, self.coverage, directional=self.faces)
+        movers = LevelMovers(gpu, self.name, self.store.prefix, voxelizer, self.store.accumulators)
         self.updater = ClipmapUpdater(scene, self.geometry, self.store, voxelizer,
-                                      self.mode, float(cfg.inject_bias_voxels))
+                                      self.mode, float(cfg.inject_bias_voxels), movers)
         self.filters = LevelFilter(gpu, self.geometry, self.store, self)
 
     # --- geometry of the levels (LevelGeometry) -------------------------------------------------------

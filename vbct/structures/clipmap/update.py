@@ -16,6 +16,7 @@ from vbct.gpu_scene import GpuScene
 from vbct.passes.base import Frame
 from vbct.passes.voxelize import Voxelizer
 from vbct.structures.clipmap.geometry import LevelGeometry
+from vbct.structures.clipmap.movers import MAX_RECORD_SIDE, LevelMovers, record_side
 from vbct.structures.clipmap.plan import (
     ClipmapUpdate,
     LevelBoxes,
@@ -25,7 +26,18 @@ from vbct.structures.clipmap.plan import (
     object_boxes,
 )
 from vbct.structures.clipmap.storage import LevelStorage
-from vbct.structures.lattice import Box, check_accumulator_overflow, disjoint, object_world_bounds, parts_bounds, whole
+from vbct.structures.lattice import (
+    Box,
+    box_intersect,
+    check_accumulator_overflow,
+    disjoint,
+    lattice_box,
+    object_world_bounds,
+    parts_bounds,
+    shift_box,
+    whole,
+    window,
+)
 
 Bounds = tuple[np.ndarray, np.ndarray]
 
@@ -36,8 +48,8 @@ def _overlaps(lo: np.ndarray, hi: np.ndarray, geo: Bounds) -> bool:
 
 class ClipmapUpdater:
     def __init__(self, scene: GpuScene, geometry: LevelGeometry, storage: LevelStorage, voxelizer: Voxelizer,
-                 mode: str, bias_voxels: float) -> None:
-        self.scene, self.geo, self.store, self.voxelizer = scene, geometry, storage, voxelizer
+                 mode: str, bias_voxels: float, movers: LevelMovers) -> None:
+        self.scene, self.geo, self.store, self.voxelizer, self.movers = scene, geometry, storage, voxelizer, movers
         self.mode, self.bias_voxels = mode, bias_voxels
         levels = geometry.levels
         # Geometry bounds: static once, dynamic objects per frame (levels/boxes outside them draw nothing).
@@ -49,6 +61,13 @@ class ClipmapUpdater:
         # Moving objects re-inject (and re-filter) their region per voxel; False: whole levels, as a light
         # change does (the oracle tests/test_clipmap_dynamic.py compares a moving camera's update with).
         self.use_region = True
+        # Levels whose moving objects go through records (vbct/structures/clipmap/movers.py), decided once.
+        self.replay = [mode != "full" and bool(self.local_boxes) and
+                       max(self._sides(k, 0.0)) <= MAX_RECORD_SIDE for k in range(levels)]
+
+    def _sides(self, k: int, time: float) -> list[int]:
+        return [record_side(o, b, time, self.geo.level_voxel(k), self.geo.n)
+                for o, b in zip(self.scene.scene.dynamic_objects, self.local_boxes, strict=True)]
 
     # --- voxelize -----------------------------------------------------------------------------------
     def voxelize(self, frame: Frame) -> bool:
@@ -80,10 +99,14 @@ class ClipmapUpdater:
             if skip[k]:
                 level, mine = [], []
             self.empty[k] = not has_geometry  # after this frame's update the level holds exactly this
-            ran |= self._revoxelize(k, level + mine, geo, time)
+            if self.replay[k]:
+                did = self._replay_level(k, level, bool(moved) and not skip[k], old[k], geo, time, now)
+            else:
+                did = self._revoxelize(k, level + mine, geo, time)
+            ran |= did
             boxes.append(tuple(level + mine))
             moving.append(tuple(mine))
-            self.store.counters_dirty[k] |= bool(level + mine)
+            self.store.counters_dirty[k] |= did
         for i in objects:
             self.dynamic_state[i] = (time, *now[i])
         reinject = tuple(() if k == 0 or full or skip[k] else
@@ -100,8 +123,27 @@ class ClipmapUpdater:
                 self.store.counters[k].reset()
                 self.store.counters_dirty[k] = False
 
-    def _revoxelize(self, k: int, boxes: list[Box], geo: Bounds, time: float) -> bool:
-        """Clear each box's sums and voxelize the geometry in it (boxes outside the geometry stay clear)."""
+    def _replay_level(self, k: int, level: list[Box], moved: bool, old: np.ndarray | None, geo: Bounds,
+                      time: float, now: dict[int, Bounds]) -> bool:
+        """A replay level: the exposed boxes from the static geometry alone, then every object re-recorded and
+        replayed (vbct/structures/clipmap/movers.py) if the window or an object moved."""
+        ran = self._revoxelize(k, level, geo, time, dynamic=False)
+        if not (level or moved):
+            return ran
+        n, new = self.geo.n, self.geo.origins[k]
+        assert new is not None
+        kept = None
+        if old is not None and whole(n) not in level:
+            inter = box_intersect(window(old, n), window(new, n))
+            kept = None if inter is None else shift_box(inter, new)
+        lattice = self.geo.lattice(k)
+        self.movers.update(k, lattice, new, kept, [lattice_box(lattice, *now[i], n) for i in sorted(now)],
+                           self._sides(k, time), time, self.store.counters[k])
+        return True
+
+    def _revoxelize(self, k: int, boxes: list[Box], geo: Bounds, time: float, dynamic: bool = True) -> bool:
+        """Clear each box's sums and voxelize the geometry in it (boxes outside the geometry stay clear;
+        ``dynamic`` False: the static geometry alone, at a replay level)."""
         lat = self.geo.lattice(k)
         for box in boxes:
             self.store.accumulators[k].clear_lattice_box(lat, box[0], box[1])
@@ -109,7 +151,7 @@ class ClipmapUpdater:
             bhi = lat.origin + np.asarray(box[1]) * lat.voxel_size
             if _overlaps(blo, bhi, geo):
                 self.voxelizer.run(lat, "accumulate", self.store.counters[k], accumulators=self.store.accumulators[k],
-                                   time=time, clip_min=box[0], clip_max=box[1], exact_clip=True)
+                                   time=time, clip_min=box[0], clip_max=box[1], exact_clip=True, dynamic=dynamic)
         return bool(boxes)
 
     # --- resolve and inject ---------------------------------------------------------------------------

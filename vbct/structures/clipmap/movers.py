@@ -1,0 +1,125 @@
+"""Clipmap moving objects by record and replay (the dense grid's scheme, vbct/structures/dense_movers.py, made
+exact under window moves): re-voxelizing a moved object's old and new boxes draws every static triangle in
+them, which at a coarse level is most of the scene (Sponza 64^3 x 6, level 5: 0.5-1 s per box, three movers
+a frame), while the object alone is a few thousand triangles.
+
+At a *replay level* the sums never hold a dynamic object from any voxelization of the scene: exposed slabs and
+whole levels are voxelized from the static geometry alone (ClipmapUpdater), and each object's contribution
+enters only through its record -- the object voxelized alone, in the level's lattice of this frame, into an
+SSBO over its box (lattice.AccumulatorRecord; same origin, voxel size and dims as the level, hence the same
+fragments). Every frame the level's window moved or an object moved, each object in the level is recorded
+anew and ``voxel_replay.comp`` (REPLAY_TOROIDAL) adds new record - old record per voxel: the old one only on
+the voxels the level kept (the fresh ones never had it), the new one everywhere in its box. By induction
+every voxel then holds static + the current records, exactly (modular integer sums), whatever lattice the
+kept voxels' static part was voxelized in: a moved object's voxels equal a rebuild's bit for bit.
+
+A level replays when every dynamic object's record fits ``MAX_RECORD_SIDE`` voxels a side there (the object's
+diagonal in level voxels plus the box slack): the coarse levels, where re-voxelizing boxes cost most; at the
+finer ones an object's box holds few static triangles and ClipmapUpdater re-voxelizes it whole, as before.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+
+from vbct.gl import Gpu
+from vbct.gpu_scene import set_uniforms
+from vbct.passes.voxelize import Lattice, Voxelizer, dispatch_box
+from vbct.structures.dense_movers import BOX_SLACK_VOXELS, record_lattice
+from vbct.structures.lattice import AccumulatorRecord, Box, Counters, VoxelAccumulators, box_union, box_volume
+
+MAX_RECORD_SIDE = 32  # voxels: 2 records of 32^3 x 17 channels = 4.5 MiB per object and level at most
+EMPTY: Box = ((0, 0, 0), (0, 0, 0))
+
+
+class _Records:
+    """One object's two records at one level and the global voxel box the current one covers."""
+
+    def __init__(self, gpu: Gpu, group: str, name: str, side: int, like: VoxelAccumulators) -> None:
+        self.side = side
+        self.sets = [AccumulatorRecord(gpu, group, f"{name}_record{s}", side, like) for s in range(2)]
+        self.old = 0  # index into sets of the record the sums hold
+        self.box: tuple[np.ndarray, np.ndarray] | None = None  # its global voxel box (None: nothing held)
+
+    def release(self) -> None:
+        for s in self.sets:
+            s.release()
+
+
+def record_side(obj: Any, local: tuple[np.ndarray, np.ndarray], time: float, voxel: float, n: int) -> int:
+    """Voxels a side a record of ``obj`` needs at a level of voxel size ``voxel``: its diagonal at ``time``
+    (any rotation fits) plus lattice_box's slack, at most the level's N."""
+    scale = float(np.linalg.norm(obj.animation.matrix(time)[:3, :3], 2))
+    diagonal = float(np.linalg.norm(local[1] - local[0])) * scale / voxel
+    return min(n, math.ceil(diagonal) + BOX_SLACK_VOXELS)
+
+
+class LevelMovers:
+    """Records of every dynamic object at each replay level of one clipmap (module docstring)."""
+
+    def __init__(self, gpu: Gpu, group: str, prefix: str, voxelizer: Voxelizer,
+                 accumulators: list[VoxelAccumulators]) -> None:
+        self.gpu, self.group, self.prefix, self.voxelizer = gpu, group, prefix, voxelizer
+        self.accumulators = accumulators
+        self.program = gpu.shaders.compute("voxel_replay.comp", {**accumulators[0].defines(), "REPLAY_TOROIDAL": 1})
+        self.records: dict[tuple[int, int], _Records] = {}
+        self.replayed_voxels = 0
+
+    def update(self, k: int, lattice: Lattice, origin: np.ndarray, kept: Box | None, boxes: list[Box],
+               sides: list[int], time: float, counters: Counters) -> None:
+        """Level k (``lattice``: this frame's window, whose voxel 0 is global voxel ``origin``): record every
+        object at ``time`` over its box (``boxes``, this lattice's voxels, empty outside the window) and replay
+        new - old, the old only on ``kept`` (None: the level kept nothing)."""
+        origin = np.asarray(origin, np.int64)
+        for i, (box, side) in enumerate(zip(boxes, sides, strict=True)):
+            rec = self.records.get((k, i))
+            if rec is None and not box_volume(box):
+                continue
+            if rec is not None and rec.side < side:  # the object grew past its records: take it out, reallocate
+                self._replay(k, rec, None, kept, origin, lattice)
+                rec.release()
+                rec = None
+            if rec is None:
+                rec = self.records[(k, i)] = _Records(self.gpu, self.group, f"{self.prefix}L{k}_mover{i}", side,
+                                                      self.accumulators[k])
+            new = box if box_volume(box) else None
+            if new is not None:
+                self.voxelizer.run(record_lattice(lattice, new, rec.side), "accumulate", counters,
+                                   accumulators=rec.sets[1 - rec.old], time=time, only_dynamic=i,
+                                   clip_min=new[0], clip_max=new[1], exact_clip=True)
+            self._replay(k, rec, new, kept, origin, lattice)
+
+    def _replay(self, k: int, rec: _Records, new: Box | None, kept: Box | None, origin: np.ndarray,
+                lattice: Lattice) -> None:
+        """sums += record(new) - record(old) (the old only on ``kept``) over the boxes' union; the old record is
+        zeroed and the new one becomes current. ``new`` None: only remove."""
+        old: Box | None = None
+        if rec.box is not None:
+            old = (tuple(int(x) for x in rec.box[0] - origin), tuple(int(x) for x in rec.box[1] - origin))  # type: ignore[assignment]
+        boxes = [b for b in (old, new) if b is not None]
+        if boxes:
+            union = boxes[0] if len(boxes) == 1 else box_union(boxes[0], boxes[1])
+            prog = self.program
+            self.accumulators[k].bind()
+            rec.sets[rec.old].bind(4)
+            rec.sets[1 - rec.old].bind(5)
+            o, nb, kb = old or EMPTY, new or EMPTY, kept or EMPTY
+            set_uniforms(prog, **lattice.uniforms(), u_box_min=union[0], u_box_max=union[1], u_old_min=o[0],
+                         u_old_max=o[1], u_new_min=nb[0], u_new_max=nb[1], u_kept_min=kb[0], u_kept_max=kb[1],
+                         u_record_side=rec.side, **self.accumulators[k].uniforms())
+            dispatch_box(prog, union[0], union[1])
+            self.gpu.ctx.memory_barrier()
+            self.replayed_voxels += box_volume(union)
+        if new is not None:
+            rec.old = 1 - rec.old
+            rec.box = (np.asarray(new[0], np.int64) + origin, np.asarray(new[1], np.int64) + origin)
+        else:
+            rec.box = None
+
+    def release(self) -> None:
+        for rec in self.records.values():
+            rec.release()
+        self.records.clear()
