@@ -271,6 +271,28 @@ def test_moving_camera_and_object(world, model: str) -> None:
         assert differs.mean() <= 0.01, (k, float(differs.mean()))
 
 
+@pytest.mark.parametrize("model", ["directional", "isotropic"])
+def test_replayed_object_is_exact_under_a_window_move(world, model: str) -> None:
+    """Replay levels (vbct/structures/clipmap/movers.py): with the camera moving, an object moved from T0 to T1
+    leaves every level's sums bit-identical to those of the same camera frames with the object at T1 all
+    along -- the kept voxels' static part was voxelized in the same lattices in both, and the object enters
+    only through its records, made in this frame's lattice (re-voxelizing the old box instead would not have
+    been exact: the kept voxels' fragments depend on the lattice they were voxelized in)."""
+    _, scene, _, frames = world
+    cam0 = moved_camera(scene.camera, (0.05, 0.05, 0.05))
+    cam1 = moved_camera(cam0, np.array([9.0, -5.0, 8.5]) * (scene_extent(scene) / N))
+    a, b = make(world, model), make(world, model)
+    assert all(a.updater.replay), a.updater.replay  # the atrium's mover fits a record at every level
+    structure_step(a, frames, cam0, T0)
+    structure_step(a, frames, cam1, T1)
+    structure_step(b, frames, cam0, T1)
+    structure_step(b, frames, cam1, T1)
+    for k in range(LEVELS):
+        rec = a.updater.movers.records[(k, 0)]
+        assert rec.box is not None and np.all(rec.box[1] > rec.box[0]), k  # the object is in the level
+        assert np.array_equal(sums(a, k), sums(b, k)), f"level {k}: sums differ"
+
+
 def _whole_level_reference(scene, model: str, cam0, cam1) -> dict[str, np.ndarray]:
     """The same two frames with whole levels re-injected (``use_region`` off), in a context of its own: its
     own motion and shadow passes see the object move too."""

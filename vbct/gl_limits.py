@@ -331,7 +331,8 @@ _STRUCTURE_SAMPLERS: dict[str, tuple[str, list[dict[str, object]]]] = {
 
 
 def _mover_variants(scene: str) -> Iterator[Variant]:
-    """The dense grid's movers (vbct/structures/dense_movers.py): voxelized into a record buffer, replayed."""
+    """The dense grid's movers (vbct/structures/dense_movers.py) and the clipmap's at its replay levels
+    (vbct/structures/clipmap/movers.py, toroidal sums): voxelized into a record buffer, replayed."""
     for channels, directional in ((8, 0), (11, 0), (17, 1), (20, 1)):
         model = {"ACC_DIRECTIONAL": 1} if directional else {}
         # the dense grid's --face-model (blend/extinction, mean, projected)
@@ -340,6 +341,7 @@ def _mover_variants(scene: str) -> Iterator[Variant]:
                 yield _v((scene, "voxelize.frag", "voxelize.geom"), VOXELIZE_ACCUMULATE=1, ACC_BUFFER=1,
                          ACC_CHANNELS=channels, **{f"COVERAGE_{coverage}": 1}, **model, **faces)
         yield _v(("voxel_replay.comp",), ACC_CHANNELS=channels, **model)
+        yield _v(("voxel_replay.comp",), ACC_CHANNELS=channels, REPLAY_TOROIDAL=1, **model)
 
 
 def _face_shading_variants() -> Iterator[Variant]:
