@@ -2,7 +2,9 @@
 re-filters, and the frame resources that carry them from pass to pass.
 
 ``incremental``: the slabs a camera move exposes, and each moving dynamic object's old and new box
-(everything in them is re-voxelized from scratch, so it is exact without subtraction); ``full`` (and the
+(everything in them is re-voxelized from scratch, so it is exact without subtraction; at a replay level,
+vbct/structures/clipmap/movers.py, the object is replayed from records instead and the boxes are what resolve
+and injection cover); ``full`` (and the
 first frame): every level whole. Voxels that leave a level's inner region (level k-1 moved) hold
 downsampled values and are re-injected. When objects move, injection and the inner-region downsample also
 cover a per-voxel region of each level (``changed_region``: the objects' boxes and shadow volumes,

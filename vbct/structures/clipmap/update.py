@@ -1,4 +1,5 @@
-"""Clipmap passes ``voxelize`` (clear + re-voxelize the planned boxes), ``resolve`` (sums -> attributes in
+"""Clipmap passes ``voxelize`` (clear + re-voxelize the planned boxes; at a replay level the static geometry
+there, the dynamic objects through their records: vbct/structures/clipmap/movers.py), ``resolve`` (sums -> attributes in
 those boxes) and ``inject`` (radiance in those boxes and where voxels left an inner region; everywhere when a
 light changed; when objects moved, also the voxels of their old and new boxes and shadow volumes, tested per
 voxel: plan.changed_region). Geometry is cut to each box without hardware clipping (Voxelizer.run exact_clip):
