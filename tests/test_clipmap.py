@@ -78,12 +78,15 @@ def test_incremental_equals_full_rebuild(world, move) -> None:
     b = ClipmapStructure(gpu, gscene, _settings(clipmap_update="full"))
     structure_step(b, shadow, cam1)
     counters = a.read_counters()
-    expected_volume = 0
+    expected_volume = inner_exposed = 0
     for k in range(LEVELS):
         new = a.origins[k]
         assert np.array_equal(new, b.origins[k])
         exposed = exposed_voxels(old[k], new, N) if np.all(np.abs(new - old[k]) < N) else np.ones((N,) * 3, bool)
         expected_volume += int(exposed.sum())
+        if k:  # exposed voxels in the inner region are not injected: the filter's downsample overwrites them
+            (x0, y0, z0), (x1, y1, z1) = a.inner_box(k)  # type: ignore[misc]
+            inner_exposed += int(exposed[x0:x1, y0:y1, z0:z1].sum())
         # Sums: exposed voxels are re-voxelized exactly like the full rebuild; the rest kept the sentinels.
         ch7_a, ch7_b = a.read_accumulator(k, 7), b.read_accumulator(k, 7)
         assert np.array_equal(ch7_a[exposed], ch7_b[exposed]), f"level {k}: re-voxelized slab differs"
@@ -102,9 +105,10 @@ def test_incremental_equals_full_rebuild(world, move) -> None:
         scale = max(float(np.abs(rad_b).max()), 1e-6)
         assert np.abs(rad_a - rad_b).max() <= 0.3 * scale  # a flipped sample moves a voxel's opacity by 1/4
         assert np.mean(np.all(rad_a == rad_b, axis=-1)) >= 0.99
-    # GPU counters: resolve wrote exactly the exposed slabs; injection those plus voxels leaving inner regions.
+    # GPU counters: resolve wrote exactly the exposed slabs; injection those outside the inner regions plus
+    # voxels leaving inner regions.
     assert int(counters[:, 4].sum()) == expected_volume
-    assert int(counters[:, 6].sum()) >= expected_volume
+    assert int(counters[:, 6].sum()) >= expected_volume - inner_exposed
 
 
 def test_still_camera_static_scene_does_no_work(world) -> None:

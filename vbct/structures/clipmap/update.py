@@ -29,6 +29,7 @@ from vbct.structures.clipmap.plan import (
 from vbct.structures.clipmap.storage import LevelStorage
 from vbct.structures.lattice import (
     Box,
+    box_difference,
     box_intersect,
     check_accumulator_overflow,
     disjoint,
@@ -190,7 +191,7 @@ class ClipmapUpdater:
         for k in range(levels):
             lattice = self.geo.lattice(k)
             frame_k = self.geo.inject_frame(k) if todo[k] or regions[k] is not None else None
-            for box in todo[k]:
+            for box in self._outside_inner(k, todo[k]):
                 self.store.inject(k, lattice, self.store.counters[k], shadows, box, self.bias_voxels, frame=frame_k)
             if regions[k] is not None:
                 self.store.inject(k, lattice, self.store.counters[k], shadows, regions[k].box, self.bias_voxels,
@@ -199,3 +200,12 @@ class ClipmapUpdater:
         injected = LevelBoxes(tuple(tuple(boxes) for boxes in todo), tuple(regions))
         frame.write("voxel_radiance", injected)
         return bool(injected)
+
+    def _outside_inner(self, k: int, boxes: list[Box]) -> list[Box]:
+        """The boxes less level k's inner region: the filter pass overwrites every injected box's inner voxels
+        with the downsample of level k-1 (plan.downsample_boxes covers them: the published boxes stay whole),
+        so injecting them was wasted (a jumped level: 1/8 of its voxels; Sponza's bench: 10-16 % of a slab)."""
+        inner = self.geo.inner_box(k) if k else None
+        if inner is None:
+            return boxes
+        return [piece for box in boxes for piece in box_difference(box, inner)]
