@@ -269,14 +269,13 @@ def test_emissive_panel_lights_the_floor_through_the_cones(gpu: Gpu, structure: 
       surface-aware footprint, so not asserted);
     - not at all when the scene marks its emission as a light proxy: the floor is black (no light at all).
     The panel itself shows its emission in both cases (drawn, whatever is injected)."""
-    # Dense and clipmap: isotropic voxels, the measured values above. Directional voxels (the default, with
-    # --face-model blend) measure 0.20 dense, 0.19 clipmap (0.27x, 0.26x): a sample blends the lit face (d_z^2)
+    # Isotropic voxels, the measured values above. Directional voxels (the default, with --face-model blend)
+    # measure 0.20 dense, 0.19 clipmap, 0.17 svo (0.27x, 0.26x, 0.22x): a sample blends the lit face (d_z^2)
     # with faces nothing faces (d_y^2, black but opaque). The dense grid's face mean (--face-model mean,
     # common/voxel_faces.glsl FACE_MEAN) measures 0.93 (1.25x: its faces lie half a voxel or more in front of
     # the panel, and the floor voxels at the panel's foot share its emission) -- reported in issue 11, not
     # bounded here.
-    modelled = structure in ("dense", "clipmap")
-    settings = {"structure": structure, "voxels": 32, **({"voxel_model": "isotropic"} if modelled else {})}
+    settings = {"structure": structure, "voxels": 32, "voxel_model": "isotropic"}
     lit = _render(panel_scene(proxy=False), gpu, **settings)
     dark = _render(panel_scene(proxy=True), gpu, **settings)
     near = _mean_at(lit, PANEL_CAMERA, NEAR_PANEL)
