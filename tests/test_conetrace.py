@@ -146,3 +146,15 @@ def test_cornell_bleeding_disappears_without_the_diffuse_term(gpu: Gpu) -> None:
     # With neither diffuse nor AO the diffuse cones are not traced at all.
     ind, _, _, _ = render_indirect(gpu, scene, terms=("direct", "specular"))
     assert not ind[..., :3].any()
+
+
+def test_aperture_changes_the_ao_only_below_the_footprint_cap(gpu: Gpu) -> None:
+    """--aperture's help text (vbct/settings.py): the surface footprint cap (diameter <= height / 3 above the
+    start surface, shaders/conetrace.glsl) binds for every t once the full aperture exceeds 2 atan(cos(theta) / 6),
+    <= 18.1 degrees for the 6-cone set. Below it a wider cone meets Cornell's walls sooner, so AO falls: measured
+    0.478 (5 degrees) -> 0.428 (15), bound a drop of at least 0.02. Above it the image is the same: 30 and 90
+    degrees give identical AO (bench/results/cone_footprint.md: no footprint rule tried honours the aperture and
+    keeps the open plane and the open-floor sky; one that does must change this test and the help text)."""
+    ao = {a: render_indirect(gpu, cornell(), aperture_deg=a, terms=("ao",))[0][..., 3] for a in (5.0, 15.0, 30.0, 90.0)}
+    assert ao[5.0].mean() - ao[15.0].mean() >= 0.02, (float(ao[5.0].mean()), float(ao[15.0].mean()))
+    assert np.array_equal(ao[30.0], ao[90.0])

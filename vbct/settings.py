@@ -30,7 +30,11 @@ VOXEL_VIEWS = ("diffuse", "specular", "ao", "voxels")  # views that show traced 
 @dataclass
 class TraceSettings(Options):
     cones: int = option(6, "diffuse cones", lo=1, hi=32)
-    aperture_deg: float = option(60.0, "diffuse cone full angle in degrees", lo=1.0, hi=179.0, flag="--aperture")
+    # The footprint cap (shaders/conetrace.glsl: diameter <= height above the start surface / 3) binds for
+    # full angles above 2 atan(cos(theta) / 6), <= 18 degrees for the 6-cone set (bench/results/cone_footprint.md).
+    aperture_deg: float = option(60.0, "diffuse cone full angle in degrees; the surface footprint cap "
+                                 "(diameter <= height / 3) binds above ~20 degrees, so wider apertures "
+                                 "give the same image", lo=1.0, hi=179.0, flag="--aperture")
     ao_falloff: float = option(1.0, "AO falloff lambda, in 1 / scene diagonal", cli=False, lo=0.0)
     diffuse_step: float = option(1.0, "diffuse cone step, in cone diameters", cli=False, lo=0.05)
     specular_step: float = option(0.5, "specular cone step, in cone diameters", cli=False, lo=0.05)
