@@ -40,6 +40,8 @@ RULES: dict[str, dict[str, object]] = {
     "lift1.5": {"CONE_LIFT": 1, "CONE_LIFT_REACH": 1.5},
     "lift2": {"CONE_LIFT": 1, "CONE_LIFT_REACH": 2.0},
     "split3": {"CONE_SPLIT": 1},
+    "relax0.25": {"CONE_RELAX": 1, "CONE_RELAX_SLOPE": 0.25},
+    "relax0.5": {"CONE_RELAX": 1, "CONE_RELAX_SLOPE": 0.5},
     "offset2": {"CONE_ORIGIN_EXTRA": 1},
     "offset3": {"CONE_ORIGIN_EXTRA": 2},
     "offset3-cap2": {"CONE_ORIGIN_EXTRA": 2, "CONE_CAP_DIV": 2.0},

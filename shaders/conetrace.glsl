@@ -32,6 +32,10 @@
 #define CONE_TEXEL_CAP 0          // study: the coarsest level whose plane texels the filter cannot reach
 #define CONE_TEXEL_REACH 1.5
 #endif
+#ifndef CONE_RELAX
+#define CONE_RELAX 0              // study: the cap floored at CONE_RELAX_SLOPE t
+#define CONE_RELAX_SLOPE 0.5
+#endif
 #ifndef CONE_ORIGIN_EXTRA
 #define CONE_ORIGIN_EXTRA 0       // study: extra voxels of origin offset along the normal
 #endif
@@ -78,6 +82,10 @@ ConeResult traceCone(vec3 origin, vec3 dir, float tan_half, float start, float s
         float l1 = dot(abs(surface_normal), vec3(1.0));
         float level = floor(log2(max(height / (CONE_TEXEL_REACH * fine * l1), 1e-6)));
         float diameter = max(min(2.0 * tan_half * t, fine * exp2(level + 0.49)), fine);
+#elif CONE_RELAX
+        // Study: the cap never below CONE_RELAX_SLOPE t (it then binds only where the cone is wider than that).
+        float cap = max(height / CONE_CAP_DIV, CONE_RELAX_SLOPE * t);
+        float diameter = max(min(2.0 * tan_half * t, cap), max(2.0 * u_min_step, voxelSizeAt(p)));
 #else
         float diameter = max(min(2.0 * tan_half * t, height / CONE_CAP_DIV), max(2.0 * u_min_step, voxelSizeAt(p)));
 #endif
