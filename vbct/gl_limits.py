@@ -443,4 +443,8 @@ def _variants() -> Iterator[Variant]:
                 yield _v(("svo_probe.comp",), alias, **defines)
 
 
-VARIANTS: tuple[Variant, ...] = tuple(_variants())
+# Programs including shaders/common/lights.glsl also compile with AREA_LIGHTS (vbct/scene/model.py light_defines).
+LIGHT_STAGES = {"direct.frag", "voxel_inject.comp", "voxel_inject_faces.comp", "svo_inject.comp"}
+VARIANTS: tuple[Variant, ...] = tuple(w for v in _variants() for w in (
+    (v, Variant(v.stages, tuple(sorted((*v.defines, ("AREA_LIGHTS", 1)))), v.aliases))
+    if set(v.stages) & LIGHT_STAGES else (v,)))

@@ -51,7 +51,11 @@ float point_visibility(int i, vec3 P, vec3 N, float offset_texels) {
     return pcf(u_point_shadow[i], coord, texel, (tile + lo) * scale, (tile + hi) * scale);
 }
 
+// AREA_LIGHTS only where the scene has one (vbct/scene/model.py light_defines): llvmpipe runs both sides of a
+// branch under a mask, so an untaken area path still cost the direct pass 2x (Sponza 43 -> 85 ms).
+#ifdef AREA_LIGHTS
 #include "common/area_light.glsl"
+#endif
 
 int light_count() { return u_has_sun + u_point_count; }
 
@@ -64,11 +68,13 @@ void light_incident(int i, vec3 P, vec3 N, float offset_texels, out vec3 L, out 
         return;
     }
     int k = i - u_has_sun;
+#ifdef AREA_LIGHTS
     if (int(u_point_position[k].w) == PROFILE_AREA) {
         area_incident(P, N, u_point_position[k].xyz, u_point_axis[k].xyz, u_point_intensity[k].rgb, offset_texels,
                       L, E);
         return;
     }
+#endif
     vec3 d = u_point_position[k].xyz - P;
     float r2 = max(dot(d, d), u_light_min_distance * u_light_min_distance);
     L = d * inversesqrt(r2);

@@ -11,6 +11,7 @@ import numpy as np
 from vbct.gpu_scene import mat4_bytes, set_uniforms
 from vbct.passes.base import Frame, Fullscreen, PassContext, RenderPass, lighting_target, read_rgb
 from vbct.passes.downsample import SUPERSAMPLED
+from vbct.scene.model import light_defines
 from vbct.scene.sky import sky_uniforms
 from vbct.settings import TERMS, VIEWS
 from vbct.units import Units
@@ -27,7 +28,7 @@ class DirectLightingPass(RenderPass):
         super().__init__(ctx.gpu, ctx.scene)
         size = ctx.settings.render_size
         self.target, self.fbo = lighting_target(ctx.gpu, "direct", size)
-        self.quad = Fullscreen(ctx.gpu, "direct.frag")
+        self.quad = Fullscreen(ctx.gpu, "direct.frag", defines=light_defines(ctx.scene.scene))
 
     def execute(self, frame: Frame) -> bool:
         prog = self.quad.program

@@ -16,6 +16,7 @@ import moderngl
 from vbct.gl import Gpu
 from vbct.gpu_scene import GpuScene, set_uniforms
 from vbct.passes.voxelize import InjectFrame, Lattice, dispatch_box, emission_scale, radiance_scale
+from vbct.scene.model import light_defines
 from vbct.structures.lattice import Counters, VoxelAccumulators
 
 IMAGE_UNIT_RADIANCE = 5  # voxel_inject_faces.comp (the accumulators take 0..3)
@@ -41,7 +42,7 @@ class FaceShading:
         # FACE_MEAN: per-face opacity for shaders/common/voxel_faces.glsl face_blend (the dense grid)
         # FACE_PROJECTED (with FACE_MEAN): the opacity is the coverage, not the light in front (voxel_inject_faces.comp)
         inject = {**defines, **({"REGION_MASK": 1} if region_mask else {}), **({"FACE_MEAN": 1} if face_mean else {}),
-                  **({"FACE_PROJECTED": 1} if face_projected else {})}
+                  **({"FACE_PROJECTED": 1} if face_projected else {}), **light_defines(scene.scene)}
         self._inject = gpu.shaders.compute("voxel_inject_faces.comp", inject)
         self.radiance_scale = radiance_scale(scene)
         self.emission_scale = emission_scale(scene)

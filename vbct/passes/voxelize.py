@@ -24,6 +24,7 @@ from vbct.errors import VbctError
 from vbct.gl import Gpu
 from vbct.gpu_scene import GpuScene, set_uniforms
 from vbct.scene.emitters import voxel_emitters
+from vbct.scene.model import light_defines
 from vbct.scene_chunks import BoxVolume
 from vbct.structures.lattice import (  # noqa: F401  (re-exported: the voxel passes' storage)
     ACC_CHANNELS_BASE,
@@ -288,6 +289,7 @@ class VoxelShading:
         inject_defines: dict[str, object] = {"HAS_EMISSION": 1} if self.emission is not None else {}
         if region_mask:  # the dense grid's per-voxel changed region (shaders/common/region_mask.glsl)
             inject_defines["REGION_MASK"] = 1
+        inject_defines.update(light_defines(scene.scene))
         self._inject = gpu.shaders.compute("voxel_inject.comp", inject_defines)
         self.radiance_scale = radiance_scale(scene)
         self.emission_scale = emission_scale(scene)

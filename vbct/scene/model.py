@@ -201,6 +201,12 @@ def area_radiance(light: PointLight) -> np.ndarray:
     return np.asarray(light.color, np.float64) * light.intensity / max(area, 1e-30)
 
 
+def light_defines(scene: Scene) -> dict[str, object]:
+    """Defines for programs that include shaders/common/lights.glsl: AREA_LIGHTS only when a light is an area
+    light (llvmpipe executes an untaken branch under a mask, so the area path costs every pixel otherwise)."""
+    return {"AREA_LIGHTS": 1} if any(p.profile == "area" for p in scene.point_lights) else {}
+
+
 @dataclass
 class Camera:
     eye: Vec3

@@ -35,20 +35,25 @@ FACE_BRICK_TEXELS = 2  # 2x2x2 texels per face and node (shaders/structures/svo.
 # The stages whose shaders differ for directional voxels: compiled with SVO_FACES when the SVO has faces.
 FACE_SHADERS = ("svo_leaf_accumulate.comp", "svo_leaf_resolve.comp", "svo_inject.comp", "svo_mipmap_insert.comp",
                 "svo_brick.comp")
+LIGHT_SHADERS = ("svo_inject.comp",)  # the SVO's programs that include shaders/common/lights.glsl
 
 
 class SvoKernels:
     """Compute programs (compiled once per define set), 1D dispatches over a 2D grid, and storage buffers
     named in the structure's memory group and checked against the binding limit."""
 
-    def __init__(self, gpu: Gpu, group: str, n: int, max_binding_bytes: int, faces: bool = False) -> None:
+    def __init__(self, gpu: Gpu, group: str, n: int, max_binding_bytes: int, faces: bool = False,
+                 light_defines: dict[str, object] | None = None) -> None:
         self.gpu, self.group, self.n, self.max_binding_bytes = gpu, group, n, max_binding_bytes
         self.faces = faces  # directional voxels: six faces per node (FACE_SHADERS get SVO_FACES)
+        self.light_defines = dict(light_defines or {})  # for LIGHT_SHADERS (vbct/scene/model.py light_defines)
         self._programs: dict[tuple[str, tuple], moderngl.ComputeShader] = {}
 
     def prog(self, name: str, **defines: object) -> moderngl.ComputeShader:
         if self.faces and name in FACE_SHADERS:
             defines["SVO_FACES"] = 1
+        if name in LIGHT_SHADERS:
+            defines.update(self.light_defines)
         key = (name, tuple(sorted(defines.items())))
         if key not in self._programs:
             self._programs[key] = self.gpu.shaders.compute(name, dict(defines))

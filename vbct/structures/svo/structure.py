@@ -29,6 +29,7 @@ from vbct.passes.voxelize import (
     radiance_scale,
     scene_has_injected_emission,
 )
+from vbct.scene.model import light_defines
 from vbct.structures.base import LatticeStructure, StructurePass, relative_origin
 from vbct.structures.lattice import Counters
 from vbct.structures.svo.bricks import Bricks
@@ -76,7 +77,7 @@ class SvoStructure(LatticeStructure):
         # One fragment list's cap (the binding limit; tests force a small one to exercise the x slabs).
         cap = self.config.max_list_bytes
         max_list_bytes = min(int(cap if cap is not None else limit), limit)
-        self.kernels = SvoKernels(gpu, self.name, n, limit, faces=self.faces)
+        self.kernels = SvoKernels(gpu, self.name, n, limit, faces=self.faces, light_defines=light_defines(scene.scene))
         counters = Counters(gpu, self.name, "svo_counters")
         emission = scene_has_injected_emission(scene)
         self.sampler = gpu.memory.sampler(self.name, filter=(moderngl.LINEAR, moderngl.LINEAR), repeat_x=False,
