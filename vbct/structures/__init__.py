@@ -22,7 +22,8 @@ register(StructureSpec("clipmap", "vbct.structures.clipmap:ClipmapStructure", Cl
                        "structures/clipmap.glsl", "L nested N^3 levels centred on the camera, toroidally updated",
                        "tab:orange"))
 register(StructureSpec("svo", "vbct.structures.svo:SvoStructure", SvoSettings, "structures/svo.glsl",
-                       "sparse voxel octree (8-node chunks, 3x3x3 bricks) with leaves at N^3", "tab:green"))
+                       "sparse voxel octree (8-node chunks; 3x3x3 bricks, 2x2x2 per face when directional) "
+                       "with leaves at N^3", "tab:green"))
 
 
 def structure_class(name: str) -> type:
