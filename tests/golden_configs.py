@@ -79,18 +79,25 @@ def record(names: list[str] | None = None) -> None:
 
 
 # The HDR images are float32; stored as they are, zlib finds little to share between neighbouring values.
-# Stored as four byte planes (all first bytes, then all second bytes, ...), the exponent bytes compress well:
-# lossless, so the bit-exact check is unchanged, and the file stays under the 2 MiB a tracked file may take.
+# Stored as four byte planes (all first bytes, then all second bytes, ...), the exponent bytes compress well.
+# Many entries are byte-identical (a still scene at both times, clipmap full vs incremental, SVO traversals):
+# each image is stored once and its twins name it (SAME_SUFFIX). Both are lossless, so the bit-exact check is
+# unchanged, and the file stays under the 2 MiB a tracked file may take.
 SHAPE_SUFFIX = "#shape"
+SAME_SUFFIX = "#same"
 
 
 def save_golden(arrays: dict[str, Any]) -> None:
     import numpy as np
 
     stored: dict[str, Any] = {}
+    first: dict[tuple[str, tuple[int, ...], bytes], str] = {}  # (dtype, shape, bytes) -> the key storing it
     for key, value in arrays.items():
         value = np.asarray(value)
-        if value.dtype == np.float32:
+        twin = first.setdefault((value.dtype.str, value.shape, value.tobytes()), key)
+        if twin != key:
+            stored[key + SAME_SUFFIX] = np.array(twin)
+        elif value.dtype == np.float32:
             stored[key] = np.ascontiguousarray(value).view(np.uint8).reshape(-1, 4).T.copy()
             stored[key + SHAPE_SUFFIX] = np.array(value.shape, dtype=np.int64)
         else:
@@ -105,10 +112,13 @@ def load_golden() -> dict[str, Any]:
         raw = {k: data[k] for k in data.files}
     out: dict[str, Any] = {}
     for key, value in raw.items():
-        if key.endswith(SHAPE_SUFFIX):
+        if key.endswith((SHAPE_SUFFIX, SAME_SUFFIX)):
             continue
         shape = raw.get(key + SHAPE_SUFFIX)
         out[key] = value if shape is None else value.T.copy().view(np.float32).reshape(tuple(shape))
+    for key, value in raw.items():
+        if key.endswith(SAME_SUFFIX):
+            out[key[: -len(SAME_SUFFIX)]] = out[str(value)].copy()
     return out
 
 
