@@ -1,11 +1,13 @@
 """Surface-aware cone footprint study (shaders/conetrace.glsl): the rule that keeps a cone's filter off the
 surface it starts on, per candidate, on the checks it trades between.
 
-The candidates are compile-time switches of the one tracer (CONE_CAP_DIV, CONE_LIFT, CONE_LIFT_REACH), added to
-every program this process compiles, so the product's code path is the one measured:
+The candidates are values of the one tracer's compile-time cap (CONE_CAP_DIV), added to every program this
+process compiles, so the product's code path is the one measured:
 - ``cap3`` (today's default): diameter <= height / 3 above the start surface's tangent plane;
-- ``cap2``, ``cap1.5``, ``cap1``: the same cap, height / 2, / 1.5, / 1;
-- ``liftR``: no cap; the full-aperture sample is lifted along the normal until R diameters clear the plane.
+- ``cap2``, ``cap1.5``, ``cap1``, ``nocap``: the same cap, height / 2, / 1.5, / 1, none.
+The other rules of bench/results/cone_footprint.md (lifted samples, split light/opacity, the plane-texel bound,
+a relaxed cap, origin offsets) were switches of shaders/conetrace.glsl at commit c25e502; none passed today's
+tests, so they were taken out of the shared tracer after the study (check that commit out to rerun them).
 
 Per candidate (the tests' own helpers, so the numbers are the tests' quantities): open-plane and closed-box AO
 (tests/test_directional.py), thin-wall and sealed-room leaks, the open-floor / canyon sky against Mitsuba
@@ -36,19 +38,6 @@ RULES: dict[str, dict[str, object]] = {
     "cap1.5": {"CONE_CAP_DIV": 1.5},
     "cap1": {"CONE_CAP_DIV": 1.0},
     "nocap": {"CONE_CAP_DIV": 1e-6},  # the full aperture everywhere
-    "lift1": {"CONE_LIFT": 1, "CONE_LIFT_REACH": 1.0},
-    "lift1.5": {"CONE_LIFT": 1, "CONE_LIFT_REACH": 1.5},
-    "lift2": {"CONE_LIFT": 1, "CONE_LIFT_REACH": 2.0},
-    "split3": {"CONE_SPLIT": 1},
-    "relax0.25": {"CONE_RELAX": 1, "CONE_RELAX_SLOPE": 0.25},
-    "relax0.5": {"CONE_RELAX": 1, "CONE_RELAX_SLOPE": 0.5},
-    "offset2": {"CONE_ORIGIN_EXTRA": 1},
-    "offset3": {"CONE_ORIGIN_EXTRA": 2},
-    "offset3-cap2": {"CONE_ORIGIN_EXTRA": 2, "CONE_CAP_DIV": 2.0},
-    "texel1.5": {"CONE_TEXEL_CAP": 1, "CONE_TEXEL_REACH": 1.5},
-    "texel2": {"CONE_TEXEL_CAP": 1, "CONE_TEXEL_REACH": 2.0},
-    "texel3": {"CONE_TEXEL_CAP": 1, "CONE_TEXEL_REACH": 3.0},
-    "split3-narrowstep": {"CONE_SPLIT": 1, "CONE_SPLIT_STEP_NARROW": 1},
 }
 OUT = ROOT / "bench" / "results" / "cone_footprint"
 

@@ -14,30 +14,9 @@
 // read coarse texels that contain the plane. The cap binds for every t once the full aperture exceeds
 // 2 atan(cos(theta) / 6) (theta: the cone's angle to the normal; 18 degrees for the 6-cone set's steepest
 // cone): above ~20-25 degrees --aperture no longer changes the image. bench/results/cone_footprint.md measures
-// the alternatives (the study-only switches below, all off by default); none keeps today's tests passing.
+// the alternatives (the other rules' code is in commit c25e502); none keeps today's tests passing.
 #ifndef CONE_CAP_DIV
-#define CONE_CAP_DIV 3.0          // the cap: diameter <= height / CONE_CAP_DIV
-#endif
-#ifndef CONE_LIFT
-#define CONE_LIFT 0               // study: no cap, the sample lifted until CONE_LIFT_REACH diameters clear
-#define CONE_LIFT_REACH 1.5
-#endif
-#ifndef CONE_SPLIT
-#define CONE_SPLIT 0              // study: light read at the full aperture, opacity at the cap
-#endif
-#ifndef CONE_SPLIT_STEP_NARROW
-#define CONE_SPLIT_STEP_NARROW 0  // study (with CONE_SPLIT): the step follows the capped diameter
-#endif
-#ifndef CONE_TEXEL_CAP
-#define CONE_TEXEL_CAP 0          // study: the coarsest level whose plane texels the filter cannot reach
-#define CONE_TEXEL_REACH 1.5
-#endif
-#ifndef CONE_RELAX
-#define CONE_RELAX 0              // study: the cap floored at CONE_RELAX_SLOPE t
-#define CONE_RELAX_SLOPE 0.5
-#endif
-#ifndef CONE_ORIGIN_EXTRA
-#define CONE_ORIGIN_EXTRA 0       // study: extra voxels of origin offset along the normal
+#define CONE_CAP_DIV 3.0  // the cap: diameter <= height / CONE_CAP_DIV (bench/cone_footprint.py varies it)
 #endif
 uniform float u_min_step;          // world units (half the finest voxel)
 uniform float u_max_distance;      // world units
@@ -54,9 +33,6 @@ struct ConeResult {
 
 ConeResult traceCone(vec3 origin, vec3 dir, float tan_half, float start, float step_factor, float max_dist,
                      vec3 surface_point, vec3 surface_normal) {
-#if CONE_ORIGIN_EXTRA
-    origin += surface_normal * (float(CONE_ORIGIN_EXTRA) * start);  // study: start k voxels further out
-#endif
     TraceState state;
     initTraceState(state, origin, dir);
     vec3 color = vec3(0.0);
@@ -65,37 +41,11 @@ ConeResult traceCone(vec3 origin, vec3 dir, float tan_half, float start, float s
     for (int i = 0; i < 512 && t < max_dist && alpha < 0.99; ++i) {
         vec3 p = origin + dir * t;
         float height = dot(p - surface_point, surface_normal);
-#if CONE_LIFT
-        // Study: the full aperture, the sample lifted along the start surface's normal until its filter
-        // reach (CONE_LIFT_REACH diameters) clears that surface.
-        float diameter = max(2.0 * tan_half * t, max(2.0 * u_min_step, voxelSizeAt(p)));
-        p += surface_normal * max(CONE_LIFT_REACH * diameter - height, 0.0);
-#elif CONE_SPLIT
-        // Study: the light is gathered at the full aperture, the opacity at the capped diameter (a second sample).
-        float diameter = max(2.0 * tan_half * t, max(2.0 * u_min_step, voxelSizeAt(p)));
-        float narrow = max(min(diameter, height / CONE_CAP_DIV), max(2.0 * u_min_step, voxelSizeAt(p)));
-#elif CONE_TEXEL_CAP
-        // Study: the coarsest level whose texels holding the start plane (texel centres within T/2 |n|_1 of it)
-        // the trilinear filter (T per axis, T |n|_1 along n) cannot reach: h > CONE_TEXEL_REACH T |n|_1; the
-        // diameter stays below the point where the nearest-mip rounding picks the next level (2^(L + 1/2)).
-        float fine = max(2.0 * u_min_step, voxelSizeAt(p));
-        float l1 = dot(abs(surface_normal), vec3(1.0));
-        float level = floor(log2(max(height / (CONE_TEXEL_REACH * fine * l1), 1e-6)));
-        float diameter = max(min(2.0 * tan_half * t, fine * exp2(level + 0.49)), fine);
-#elif CONE_RELAX
-        // Study: the cap never below CONE_RELAX_SLOPE t (it then binds only where the cone is wider than that).
-        float cap = max(height / CONE_CAP_DIV, CONE_RELAX_SLOPE * t);
-        float diameter = max(min(2.0 * tan_half * t, cap), max(2.0 * u_min_step, voxelSizeAt(p)));
-#else
         float diameter = max(min(2.0 * tan_half * t, height / CONE_CAP_DIV), max(2.0 * u_min_step, voxelSizeAt(p)));
-#endif
         // Past the bounds by more than the filter's reach nothing can be seen (surfaces on the boundary
         // texels still are: the border colour is 0, so the last texels' filter tails count).
         if (any(lessThan(p, u_trace_min - diameter)) || any(greaterThan(p, u_trace_max + diameter))) break;
         float step_len = max(step_factor * diameter, u_min_step);
-#if CONE_SPLIT && CONE_SPLIT_STEP_NARROW && !CONE_LIFT
-        step_len = max(step_factor * narrow, u_min_step);
-#endif
         vec4 s = sampleVoxels(state, p, diameter);
         // The sample stands for a slab `diameter` thick; the step may cover more or less of it.
         float a = 1.0 - pow(max(1.0 - s.a, 0.0), step_len / diameter);
@@ -108,9 +58,6 @@ ConeResult traceCone(vec3 origin, vec3 dir, float tan_half, float start, float s
         vec3 c = s.a > 0.0 ? s.rgb * (a / s.a) : vec3(0.0);
 #endif
         color += (1.0 - alpha) * c;
-#if CONE_SPLIT && !CONE_LIFT
-        if (narrow < diameter) a = 1.0 - pow(max(1.0 - sampleVoxels(state, p, narrow).a, 0.0), step_len / narrow);
-#endif
         occlusion += (1.0 - alpha) * a / (1.0 + u_ao_lambda * t);
         alpha += (1.0 - alpha) * a;
         t += step_len;
