@@ -20,6 +20,7 @@ is replayed out first, the replaced buffers released through GpuMemory).
 from __future__ import annotations
 
 import math
+from typing import Any
 
 import numpy as np
 
@@ -39,14 +40,15 @@ from vbct.structures.lattice import (
 BOX_SLACK_VOXELS = 4
 
 
-class _Records:
-    """One object's two records (old pose, new pose) and the box the old one covers."""
+class RecordPair:
+    """One object's two records (old pose, new pose) and the box the old one covers (the dense grid: its
+    lattice's voxels; a clipmap level: global voxels, since the level's window moves)."""
 
-    def __init__(self, gpu: Gpu, group: str, index: int, side: int, like: VoxelAccumulators) -> None:
+    def __init__(self, gpu: Gpu, group: str, name: str, side: int, like: VoxelAccumulators) -> None:
         self.side = side
-        self.sets = [AccumulatorRecord(gpu, group, f"mover{index}_record{k}", side, like) for k in range(2)]
+        self.sets = [AccumulatorRecord(gpu, group, f"{name}_record{k}", side, like) for k in range(2)]
         self.old: int = 0  # index into sets of the record holding the object's contribution
-        self.box: Box | None = None  # what sets[old] covers (None: nothing recorded)
+        self.box: Any = None  # what sets[old] covers (None: nothing recorded)
 
     def release(self) -> None:
         for s in self.sets:
@@ -62,7 +64,7 @@ class MoverRecords:
         self.voxelizer = voxelizer
         self.accumulators = accumulators
         self.program = gpu.shaders.compute("voxel_replay.comp", accumulators.defines())
-        self.records: dict[int, _Records] = {}
+        self.records: dict[int, RecordPair] = {}
         self.replayed_voxels = 0  # voxels the replay pass visited (union boxes), in all
         self.grown = 0  # records replaced by larger ones
 
@@ -79,14 +81,14 @@ class MoverRecords:
             rec = None
             self.grown += 1
         if rec is None:
-            rec = self.records[index] = _Records(self.gpu, self.group, index, side, self.accumulators)
+            rec = self.records[index] = RecordPair(self.gpu, self.group, f"mover{index}", side, self.accumulators)
         spare = rec.sets[1 - rec.old]
         self.voxelizer.run(record_lattice(lattice, box, rec.side), "accumulate", counters, accumulators=spare,
                            time=time, only_dynamic=index, clip_min=box[0], clip_max=box[1])
         self._replay(rec, box)
         rec.old, rec.box = 1 - rec.old, box
 
-    def _replay(self, rec: _Records, new_box: Box | None) -> None:
+    def _replay(self, rec: RecordPair, new_box: Box | None) -> None:
         """sums += record(new_box) - record(rec.box) over the two boxes' union, zeroing the old record.
         ``new_box`` None: only remove."""
         empty: Box = ((0, 0, 0), (0, 0, 0))

@@ -28,25 +28,11 @@ import numpy as np
 from vbct.gl import Gpu
 from vbct.gpu_scene import set_uniforms
 from vbct.passes.voxelize import Lattice, Voxelizer, dispatch_box
-from vbct.structures.dense_movers import BOX_SLACK_VOXELS, record_lattice
-from vbct.structures.lattice import AccumulatorRecord, Box, Counters, VoxelAccumulators, box_union, box_volume
+from vbct.structures.dense_movers import BOX_SLACK_VOXELS, RecordPair, record_lattice
+from vbct.structures.lattice import Box, Counters, VoxelAccumulators, box_union, box_volume
 
 MAX_RECORD_SIDE = 32  # voxels: 2 records of 32^3 x 17 channels = 4.5 MiB per object and level at most
 EMPTY: Box = ((0, 0, 0), (0, 0, 0))
-
-
-class _Records:
-    """One object's two records at one level and the global voxel box the current one covers."""
-
-    def __init__(self, gpu: Gpu, group: str, name: str, side: int, like: VoxelAccumulators) -> None:
-        self.side = side
-        self.sets = [AccumulatorRecord(gpu, group, f"{name}_record{s}", side, like) for s in range(2)]
-        self.old = 0  # index into sets of the record the sums hold
-        self.box: tuple[np.ndarray, np.ndarray] | None = None  # its global voxel box (None: nothing held)
-
-    def release(self) -> None:
-        for s in self.sets:
-            s.release()
 
 
 def record_side(obj: Any, local: tuple[np.ndarray, np.ndarray], time: float, voxel: float, n: int) -> int:
@@ -65,7 +51,7 @@ class LevelMovers:
         self.gpu, self.group, self.prefix, self.voxelizer = gpu, group, prefix, voxelizer
         self.accumulators = accumulators
         self.program = gpu.shaders.compute("voxel_replay.comp", {**accumulators[0].defines(), "REPLAY_TOROIDAL": 1})
-        self.records: dict[tuple[int, int], _Records] = {}
+        self.records: dict[tuple[int, int], RecordPair] = {}
         self.replayed_voxels = 0
 
     def update(self, k: int, lattice: Lattice, origin: np.ndarray, kept: Box | None, boxes: list[Box],
@@ -83,7 +69,7 @@ class LevelMovers:
                 rec.release()
                 rec = None
             if rec is None:
-                rec = self.records[(k, i)] = _Records(self.gpu, self.group, f"{self.prefix}L{k}_mover{i}", side,
+                rec = self.records[(k, i)] = RecordPair(self.gpu, self.group, f"{self.prefix}L{k}_mover{i}", side,
                                                       self.accumulators[k])
             new = box if box_volume(box) else None
             if new is not None:
@@ -92,7 +78,7 @@ class LevelMovers:
                                    clip_min=new[0], clip_max=new[1], exact_clip=True)
             self._replay(k, rec, new, kept, origin, lattice)
 
-    def _replay(self, k: int, rec: _Records, new: Box | None, kept: Box | None, origin: np.ndarray,
+    def _replay(self, k: int, rec: RecordPair, new: Box | None, kept: Box | None, origin: np.ndarray,
                 lattice: Lattice) -> None:
         """sums += record(new) - record(old) (the old only on ``kept``) over the boxes' union; the old record is
         zeroed and the new one becomes current. ``new`` None: only remove."""
