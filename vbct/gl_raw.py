@@ -16,3 +16,17 @@ def raw_gl() -> ctypes.CDLL:
         name = ctypes.util.find_library("OpenGL") or "libOpenGL.so.0"
         _libgl = ctypes.CDLL(name)
     return _libgl
+
+
+GL_TEXTURE_2D, GL_TEXTURE_3D = 0x0DE1, 0x806F
+
+
+def copy_image(src: object, dst: object, target: int, at: tuple[int, int, int], to: tuple[int, int, int],
+               size: tuple[int, int, int]) -> None:
+    """glCopyImageSubData (GL 4.3) of level 0: the texels ``size`` at ``at`` of moderngl texture ``src`` into
+    ``dst`` (same format) at ``to``, on the GPU; nothing when the region is empty."""
+    if min(size) <= 0:
+        return
+    name = ctypes.c_uint(target)
+    raw_gl().glCopyImageSubData(ctypes.c_uint(src.glo), name, 0, *at,  # type: ignore[attr-defined]
+                                ctypes.c_uint(dst.glo), name, 0, *to, *size)  # type: ignore[attr-defined]

@@ -22,7 +22,6 @@ apart): a few depth ulps, and rarely a texel on a triangle's edge.
 
 from __future__ import annotations
 
-import ctypes
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -31,24 +30,19 @@ from typing import Any
 import moderngl
 import numpy as np
 
-from vbct.gl_raw import raw_gl
+from vbct.gl_raw import GL_TEXTURE_2D, copy_image
 from vbct.structures.lattice import box_corners, object_world_bounds, parts_bounds
 
 Rect = tuple[int, int, int, int]  # x, y, width, height in texels
 Box = tuple[np.ndarray, np.ndarray]
-GL_TEXTURE_2D = 0x0DE1
 
 
 def copy_depth(src: moderngl.Texture, dst: moderngl.Texture, rect: Rect, to: tuple[int, int] | None = None) -> None:
     """Copy the texels ``rect`` of ``src`` into ``dst`` (same format) at ``to`` (default: the same place), on
     the GPU."""
     x, y, w, h = rect
-    if w <= 0 or h <= 0:
-        return
     tx, ty = (x, y) if to is None else to
-    target = ctypes.c_uint(GL_TEXTURE_2D)
-    raw_gl().glCopyImageSubData(ctypes.c_uint(src.glo), target, 0, x, y, 0,
-                                ctypes.c_uint(dst.glo), target, 0, tx, ty, 0, w, h, 1)
+    copy_image(src, dst, GL_TEXTURE_2D, (x, y, 0), (tx, ty, 0), (w, h, 1))
 
 
 def footprint(view_proj: np.ndarray, boxes: Sequence[Box], viewport: Rect) -> Rect | None:

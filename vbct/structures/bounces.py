@@ -25,14 +25,13 @@ not yet). ``--bounce-update`` says how the volumes follow a change of the direct
 
 from __future__ import annotations
 
-import ctypes
 import math
 from typing import Any, Protocol
 
 import moderngl
 import numpy as np
 
-from vbct.gl_raw import raw_gl
+from vbct.gl_raw import GL_TEXTURE_3D, copy_image
 from vbct.gpu_scene import set_uniforms
 from vbct.passes.conetrace import MAX_CONES, diffuse_cone_directions
 from vbct.passes.voxelize import dispatch_box
@@ -41,7 +40,6 @@ from vbct.units import Units
 
 IMAGE_UNIT_DIRECT, IMAGE_UNIT_OUT = 4, 5  # voxel_bounce.comp (attributes take 0..3)
 LIST_BINDING = 2  # the listed faces' SSBO (the counters take 1)
-GL_TEXTURE_3D = 0x806F
 
 
 class BounceHost(Protocol):
@@ -178,12 +176,9 @@ class Bounces:
 
     def _copy_direct(self, target: moderngl.Texture3D, box: Box) -> None:
         """The direct volume's level 0 over ``box`` into ``target``: what every face that gathers nothing keeps."""
-        gl, kind = raw_gl(), ctypes.c_uint(GL_TEXTURE_3D)
         for lo, hi in self.host.level0_boxes(box):
-            w, h, d = (int(b) - int(a) for a, b in zip(lo, hi, strict=True))
-            if min(w, h, d) > 0:
-                gl.glCopyImageSubData(ctypes.c_uint(self.host.radiance.glo), kind, 0, *lo,
-                                      ctypes.c_uint(target.glo), kind, 0, *lo, w, h, d)
+            size = tuple(int(b) - int(a) for a, b in zip(lo, hi, strict=True))
+            copy_image(self.host.radiance, target, GL_TEXTURE_3D, tuple(lo), tuple(lo), size)  # type: ignore[arg-type]
 
     def _stage(self, stage: int, box: Box, listed: int) -> None:
         host, prog = self.host, self.program
