@@ -10,7 +10,7 @@ from vbct.errors import VbctError
 from vbct.metrics import srgb_to_linear
 from vbct.mitsuba_probe import mitsuba as _mi
 from vbct.reference_sky import sky_emitter_dict
-from vbct.scene.emitters import check_emitters
+from vbct.scene.emitters import check_emitters, quad_matches
 from vbct.scene.materials import with_materials
 from vbct.scene.model import Camera, Material, MeshPart, PointLight, Scene, Texture, area_radiance, quad_area_normal
 
@@ -185,10 +185,8 @@ def _match_area_lights(scene: Scene, parts: list, diag: float) -> dict[int, Poin
     tol = 1e-3 * max(diag, 1e-9)
     part_light: dict[int, PointLight] = {}
     for pl in (pl for pl in scene.point_lights if pl.area_quad is not None):
-        q = np.asarray(pl.area_quad, np.float64)
         for i, (_, _, P, _) in enumerate(parts):
-            if i not in part_light and np.all(np.abs(P.min(axis=0) - q.min(axis=0)) <= tol) \
-                    and np.all(np.abs(P.max(axis=0) - q.max(axis=0)) <= tol):
+            if i not in part_light and quad_matches((P.min(axis=0), P.max(axis=0)), pl.area_quad, tol):
                 part_light[i] = pl
                 break
     return part_light

@@ -24,7 +24,7 @@ from vbct.errors import SceneError
 from vbct.scene.model import Scene
 
 
-def _matches(part_bounds: tuple[np.ndarray, np.ndarray], quad: object, tol: float) -> bool:
+def quad_matches(part_bounds: tuple[np.ndarray, np.ndarray], quad: object, tol: float) -> bool:
     q = np.asarray(quad, np.float64)
     lo, hi = part_bounds
     return bool(np.all(np.abs(lo - q.min(axis=0)) <= tol) and np.all(np.abs(hi - q.max(axis=0)) <= tol))
@@ -36,7 +36,7 @@ def _light_parts(scene: Scene) -> set[int]:
     tol = 1e-3 * max(float(np.linalg.norm(hi - lo)), 1e-9)
     quads = [pl.area_quad for pl in scene.point_lights if pl.area_quad is not None]
     bounds = [p.bounds() for p in scene.parts]
-    return {i for i, b in enumerate(bounds) if any(_matches(b, q, tol) for q in quads)}
+    return {i for i, b in enumerate(bounds) if any(quad_matches(b, q, tol) for q in quads)}
 
 
 def light_materials(scene: Scene) -> set[int]:
