@@ -49,7 +49,7 @@ def reference(scene: Any, size: int, spp: int, gpu: Any = None, bounces: int = 1
     rasterizer's albedo, direct image and emitter mask at the same pose (a renderer without a structure)."""
     from vbct.reference import render_reference
     from vbct.renderer import Renderer, RenderSettings
-    from vbct.report import read_gbuffer, surface_mask
+    from vbct.report_pixels import read_gbuffer, surface_mask
 
     b0 = render_reference(scene, size, size, spp, 0).astype(np.float64)
     b1 = render_reference(scene, size, size, spp, bounces).astype(np.float64)
