@@ -21,7 +21,7 @@ from typing import Any
 
 import numpy as np
 
-from vbct.convergence import measure, phase_change, reference, vct_indirect
+from vbct.convergence import clipmap_extent, measure, phase_change, reference, vct_indirect
 from vbct.gl import Gpu
 from vbct.outputs import save_json, save_png
 from vbct.scene.builtin import cornell
@@ -31,15 +31,6 @@ OFFSETS = ((0.25, 0.25, 0.25), (0.5, 0.5, 0.5))
 MEAN_TOL, DRIFT_TOL = 0.15, 0.05
 RMSE_TARGET = {64: 0.6, 128: 0.5, 256: 0.5}
 PHASE_TARGET = {64: 0.08, 128: 0.04}
-
-
-def clipmap_extent(scene: Any) -> float:
-    """The finest clipmap level's extent that holds the whole box around the camera (the window is centred
-    on the eye, snapped): twice the largest axis distance from the eye to the box, plus 5 %."""
-    lo, hi = scene.bounds()
-    eye = np.asarray(scene.camera.eye, np.float64)
-    reach = np.maximum(np.abs(lo - eye), np.abs(hi - eye)).max()
-    return float(2.0 * reach * 1.05)
 
 
 def configs(quick: bool, scene: Any) -> list[dict[str, Any]]:

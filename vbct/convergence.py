@@ -7,12 +7,14 @@ the one-bounce path-traced reference (Mitsuba 3: 1 bounce minus 0 bounces).
 - **Grid phase**: the same scene against the lattice moved by a fraction of a voxel (``lattice_offset``): the
   RMSE of the indirect term's change over its mean.
 
-Used by bench/convergence.py and tests/test_convergence.py; nothing here writes files.
+Used by bench/convergence.py, tests/test_convergence.py and the studies of ``vbct report``
+(vbct/report_studies.py); nothing here writes files.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -39,26 +41,45 @@ class Reference:
         return masked_rmse(self.albedo.astype(np.float64) * c, self.indirect, self.surfaces)
 
 
+def clipmap_extent(scene: Any) -> float:
+    """The finest clipmap level's extent that holds the whole box around the camera (the window is centred
+    on the eye, snapped): twice the largest axis distance from the eye to the box, plus 5 %."""
+    lo, hi = scene.bounds()
+    eye = np.asarray(scene.camera.eye, np.float64)
+    reach = np.maximum(np.abs(lo - eye), np.abs(hi - eye)).max()
+    return float(2.0 * reach * 1.05)
+
+
 def masked_rmse(a: np.ndarray, b: np.ndarray, mask: np.ndarray) -> float:
     d = (np.asarray(a, np.float64) - np.asarray(b, np.float64))[mask]
     return float(np.sqrt(np.mean(d * d)))
 
 
-def reference(scene: Any, size: int, spp: int, gpu: Any = None, bounces: int = 1) -> Reference:
-    """Mitsuba's 0- and ``bounces``-bounce images (cached by vbct.reference; max_depth bounces + 2) and the
-    rasterizer's albedo, direct image and emitter mask at the same pose (a renderer without a structure)."""
-    from vbct.reference import render_reference
+def raster(scene: Any, size: int, gpu: Any = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The rasterizer's direct-only image, albedo and non-emitter mask (H, W) at the scene's pose (a renderer
+    without a structure): what the ambient fit and the surface masks need, no path tracer involved."""
     from vbct.renderer import Renderer, RenderSettings
     from vbct.report_pixels import read_gbuffer, surface_mask
 
-    b0 = render_reference(scene, size, size, spp, 0).astype(np.float64)
-    b1 = render_reference(scene, size, size, spp, bounces).astype(np.float64)
     settings = RenderSettings.create(width=size, height=size, structure="none", terms=TERMS_WITHOUT)
     with Renderer(scene, settings, gpu=gpu) as r:
         direct = check_finite(r.render().hdr, "direct").astype(np.float64)
         r.configure(view="albedo")
         albedo = r.render().hdr.astype(np.float64)
         surfaces = surface_mask(read_gbuffer(r, "g_emission"))
+    return direct, albedo, surfaces
+
+
+def reference(scene: Any, size: int, spp: int, gpu: Any = None, bounces: int = 1, cache_dir: Path | None = None,
+              use_cache: bool = True) -> Reference:
+    """Mitsuba's 0- and ``bounces``-bounce images (cached by vbct.reference in ``cache_dir``; max_depth bounces
+    + 2) and the rasterizer's albedo, direct image and emitter mask at the same pose (:func:`raster`)."""
+    from vbct.reference import render_reference
+
+    cache = {"cache_dir": cache_dir, "use_cache": use_cache}
+    b0 = render_reference(scene, size, size, spp, 0, **cache).astype(np.float64)
+    b1 = render_reference(scene, size, size, spp, bounces, **cache).astype(np.float64)
+    direct, albedo, surfaces = raster(scene, size, gpu)
     return Reference(b1 - b0, b0, albedo, surfaces, direct)
 
 
