@@ -28,29 +28,11 @@ from vbct.convergence import measure, reference
 from vbct.gl import Gpu
 from vbct.outputs import save_json
 from vbct.renderer import Renderer, RenderSettings
+from vbct.report_bounces import refresh_ms
 from vbct.scene.builtin import cornell
 from vbct.scenes import load_scene
-from vbct.structures.lattice import whole
 
 SIZE, SPP, VOXELS = 64, 256, 64
-REPEATS = 3  # full refreshes timed after the build frame; the least is reported (a shared host's noise adds)
-
-
-def refresh_ms(r: Renderer) -> float:
-    """The least of REPEATS full refreshes (every stage over the whole grid), GPU work finished, in ms."""
-    bounces = r.structure.bounces
-    if bounces is None:
-        return 0.0
-    times = []
-    for _ in range(REPEATS):
-        r.gpu.ctx.finish()
-        t = time.perf_counter()
-        bounces.gather(whole(r.structure.n))
-        r.gpu.ctx.finish()
-        times.append(1000.0 * (time.perf_counter() - t))
-    return min(times)
-
-
 def cornell_row(gpu: Gpu, ref: Any, bounces: int, face_model: str) -> dict[str, Any]:
     s = RenderSettings.create("dense", width=SIZE, height=SIZE, voxels=VOXELS, bounces=bounces,
                               face_model=face_model, terms=("direct", "diffuse"))

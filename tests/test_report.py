@@ -22,7 +22,8 @@ from vbct.structures import available_structures
 
 require_mitsuba()  # after the imports: none of them imports Mitsuba itself
 
-SWEEP_NAMES = default_sweep()["structures"]  # the structure registry's report variants
+SWEEP_NAMES = default_sweep()["structures"]  # the registered structures
+MODELS = ("directional", "crassin")  # crassin: dense only, so the other structures' crassin rows are absent
 
 
 def _args(*argv: str) -> argparse.Namespace:
@@ -53,13 +54,14 @@ def _timed(d: dict) -> dict:
 
 def test_report_on_cornell_writes_everything(tmp_path: Path) -> None:
     out = tmp_path / "rep"
-    args = _args("--scene", "cornell", "--size", "48x48", "--spp", "16", "--frames", "2",
-                 "--sweep", "structures=" + ",".join(SWEEP_NAMES), "voxels=16,32", "cones=4", "presets=reference",
-                 "--cache-dir", str(tmp_path / "cache"), "--out", str(out))
+    args = _args("--scene", "cornell", "--size", "48x48", "--spp", "16", "--frames", "2", "--studies", "sweep",
+                 "--sweep", "structures=" + ",".join(SWEEP_NAMES), "models=" + ",".join(MODELS), "voxels=16,32",
+                 "cones=4", "presets=reference", "--cache-dir", str(tmp_path / "cache"), "--out", str(out))
     assert args.func is run_report
     assert run_report(args) == 0
     for name in ("report.json", "report.md", "pareto.png", "images.png", "images/reference_b1.png",
-                 "images/baseline_direct_plus_ambient.png", "images/dense-v16-c4_flip.png"):
+                 "images/baseline_direct_plus_ambient.png", "images/dense-directional-v16-c4_flip.png",
+                 "images/dense-crassin-v16-c4_flip.png"):
         assert (out / name).is_file() and (out / name).stat().st_size > 0, name
     assert not list(out.glob(".*.tmp")), "a temporary file was left behind"
     for png in ("pareto.png", "images.png"):
@@ -80,10 +82,12 @@ def test_report_on_cornell_writes_everything(tmp_path: Path) -> None:
 
     built = set(available_structures())
     assert sorted(r["absent"]) == sorted(s for s in SWEEP_NAMES if structure_of(s)[0] not in built)
-    assert len(r["configs"]) == len(SWEEP_NAMES) * 2  # every combination listed, built or not
+    assert len(r["configs"]) == len(SWEEP_NAMES) * len(MODELS) * 2  # every combination listed, built or not
     assert len(blocks) == 2 + sum(c["status"] == "ok" for c in r["configs"])
     for c in r["configs"]:
-        if structure_of(c["structure"])[0] in built:
+        if c["model"] == "crassin" and c["structure"] != "dense":  # refused before a frame: absent, its reason
+            assert c["status"] == "absent" and "crassin is dense only" in c["reason"] and "flip" not in c, c
+        elif structure_of(c["structure"])[0] in built:
             assert c["status"] == "ok", c
             _finite_numbers(c, METRICS)
             _finite_numbers(c["many"], ("flip", "rmse"))
@@ -92,11 +96,12 @@ def test_report_on_cornell_writes_everything(tmp_path: Path) -> None:
             assert m["structure_bytes"] > 0 and "conetrace" in m["passes"]
         else:  # not built: reported absent, never with numbers
             assert c["status"] == "absent" and "flip" not in c and "measurement" not in c
-    dense = {c["voxels"]: c["measurement"] for c in r["configs"] if c["structure"] == "dense"}
+    dense = {c["voxels"]: c["measurement"] for c in r["configs"] if c["label"] == "dense-directional"}
     assert dense[32]["structure_bytes"] > dense[16]["structure_bytes"]  # 8x the voxels: more memory
 
     md = (out / "report.md").read_text()
-    assert "| baseline: direct only |" in md and "| dense-v16-c4 |" in md
+    assert "| baseline: direct only |" in md and "| dense-directional-v16-c4 |" in md
+    assert "| dense-crassin-v16-c4 |" in md and "| svo-crassin-v16-c4 | reference | absent: svo:" in md
     for s in r["absent"]:
         assert f"| {s} | absent" in md
 
@@ -107,6 +112,7 @@ def test_report_on_cornell_writes_everything(tmp_path: Path) -> None:
     (["cones=0"], "out of range"),
     (["structures=dense,octree"], "unknown structure 'octree'"),
     (["bounces=2"], "unknown key 'bounces'"),
+    (["models=octree"], "unknown model 'octree'"),
     (["voxels"], "use KEY=V1,V2"),
     (["cones=4", "cones=6"], "given twice"),
 ])
@@ -126,8 +132,9 @@ def test_bad_sweep_fails_before_any_work(tmp_path: Path) -> None:
 
 def test_sweep_defaults_and_aliases() -> None:
     s = parse_sweep(None)
-    assert s == {"structures": ["dense", "dense-aniso", "clipmap", "svo"], "voxels": [64, 128, 256],
-                 "cones": [4, 6, 9], "presets": ["interactive", "quality", "reference"]}
+    assert s == {"structures": ["dense", "clipmap", "svo"], "models": ["isotropic", "crassin", "directional"],
+                 "voxels": [64, 128, 256], "cones": [4, 6, 9], "presets": ["interactive", "quality", "reference"]}
+    assert parse_sweep(["model=isotropic"])["models"] == ["isotropic"]
     s = parse_sweep(["structure=svo,dense,svo", "voxels=32"])
     assert s["structures"] == ["svo", "dense"] and s["voxels"] == [32] and s["cones"] == [4, 6, 9]
 
@@ -139,14 +146,14 @@ def test_presets_are_rows_and_moving_frames_pay_the_structure_updates(tmp_path: 
     out = tmp_path / "rep"
     args = _args("--scene", "atrium", "--size", "32x32", "--spp", "4", "--frames", "2", "--warmup", "0",
                  "--shadow-size", "256",  # the cascades (4 x 2048^2 by default) would be most of the test's time
-                 "--sweep", "structures=dense", "voxels=16", "cones=4", "presets=reference,interactive",
-                 "--cache-dir", str(tmp_path / "cache"), "--out", str(out))
+                 "--studies", "sweep", "--sweep", "structures=dense", "models=directional", "voxels=16", "cones=4",
+                 "presets=reference,interactive", "--cache-dir", str(tmp_path / "cache"), "--out", str(out))
     assert run_report(args) == 0
     r = json.loads((out / "report.json").read_text())
     validate(r)
     rows = {c["name"]: c for c in r["configs"]}
-    assert list(rows) == ["dense-v16-c4", "dense-v16-interactive"]
-    ref, fast = rows["dense-v16-c4"], rows["dense-v16-interactive"]
+    assert list(rows) == ["dense-directional-v16-c4", "dense-directional-v16-interactive"]
+    ref, fast = rows["dense-directional-v16-c4"], rows["dense-directional-v16-interactive"]
     assert (ref["preset"], ref["cones"], ref["temporal"], ref["accumulated_frames"]) == ("reference", 4, "off", 1)
     assert (fast["preset"], fast["gi_scale"], fast["temporal"], fast["accumulated_frames"]) == (
         "interactive", 2, "on", 16)
@@ -160,5 +167,6 @@ def test_presets_are_rows_and_moving_frames_pay_the_structure_updates(tmp_path: 
         assert update > 0 and m["frame_ms"]["mean"] >= update
         assert m["frame_ms"]["mean"] == pytest.approx(sum(p["mean"] for p in m["passes"].values()), abs=0.01)
     md = (out / "report.md").read_text()
-    assert "| dense-v16-interactive | interactive |" in md and "| dense-v16-c4 | reference |" in md
+    assert "| dense-directional-v16-interactive | interactive |" in md
+    assert "| dense-directional-v16-c4 | reference |" in md
     assert r["shadow_size"] == 256

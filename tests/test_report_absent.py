@@ -46,8 +46,9 @@ def unbuilt_structure() -> Iterator[str]:
 
 def test_report_lists_an_unbuilt_structure_as_absent(tmp_path: Path, unbuilt_structure: str) -> None:
     out = tmp_path / "rep"
-    args = _args("--scene", "cornell", "--size", "16x16", "--spp", "4", "--frames", "1",
-                 "--sweep", f"structures=dense,{unbuilt_structure}", "voxels=16", "cones=4", "presets=reference",
+    args = _args("--scene", "cornell", "--size", "16x16", "--spp", "4", "--frames", "1", "--studies", "sweep",
+                 "--sweep", f"structures=dense,{unbuilt_structure}", "models=directional", "voxels=16", "cones=4",
+                 "presets=reference",
                  "--cache-dir", str(tmp_path / "cache"), "--out", str(out))
     assert run_report(args) == 0
     r = json.loads((out / "report.json").read_text())

@@ -20,8 +20,10 @@ For one scene and camera:
    SSIM, the indirect-term RMSE; against the 'many' reference: FLIP and RMSE.
 
 Registered structures that are not built in this version are reported as absent (no numbers), never
-approximated. A configuration that fails (e.g. NaN in the image) is reported as an error row and the command
-exits 1 after writing everything else. Files: vbct.report_output.
+approximated; so is a configuration its structure refuses before the first frame (crassin voxels outside the
+dense grid), with the structure's one-line reason. A configuration that fails (e.g. NaN in the image) is
+reported as an error row and the command exits 1 after writing everything else. Files: vbct.report_output;
+the studies (--studies: convergence, leak, phase, bounces): vbct.report_studies.
 """
 
 from __future__ import annotations
@@ -29,6 +31,7 @@ from __future__ import annotations
 import argparse
 import logging
 import time as _time
+from contextlib import ExitStack
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -40,6 +43,7 @@ from vbct.command_options import add_measure_options, add_scene_options, add_sha
 from vbct.errors import VbctError
 from vbct.render_options import add_settings_options, settings_given
 from vbct.report_pixels import block_max, read_gbuffer, surface_mask
+from vbct.report_study_base import add_study_options
 from vbct.report_sweep import (
     SWEEP_HELP,
     Config,
@@ -77,6 +81,11 @@ def image_metrics(img: np.ndarray, ref: np.ndarray, exposure: float,
         diff = img.astype(np.float64)[surfaces] - ref.astype(np.float64)[surfaces]
         out["rmse_surfaces"] = float(np.sqrt(np.mean(diff * diff)))
     return out, flip_map
+
+
+class RefusedError(VbctError):
+    """A structure refused a configuration before its first frame (a voxel model it does not hold): the row is
+    absent, with this reason, not an error."""
 
 
 @dataclass
@@ -194,17 +203,30 @@ class Sweep:
         m["many"] = {"flip": flip_ldr(img_many, ref_many, self.exposure)[0], "rmse": rmse(img_many, ref_many)}
         return m, fmap
 
+    def _renderer(self, stack: ExitStack, settings: Any) -> tuple[Any, float, float | None]:
+        """The session's renderer for ``settings``; RefusedError when the structure refuses them before a frame."""
+        from vbct.renderer import NumericalError
+
+        try:
+            return stack.enter_context(self.session.renderer(self.scene, settings))
+        except NumericalError:
+            raise
+        except VbctError as e:
+            raise RefusedError(str(e).splitlines()[0] if str(e) else type(e).__name__) from e
+
     def config(self, cfg: Config, refs: References) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
         structure, variant = structure_of(cfg.structure)
         settings = self._settings(structure=structure, voxels=cfg.voxels, **cfg.settings(), **variant)
-        with self.session.renderer(self.scene, settings) as (r, setup_ms, compile_ms):
+        with ExitStack() as stack:
+            r, setup_ms, compile_ms = self._renderer(stack, settings)
             m, vct = self._measure(r, setup_ms, compile_ms)
             accumulated = self.accumulated(r)
             # The same renderer without its bounce terms (diffuse, specular). AO stays: it occludes the sky,
             # which the 0-bounce reference also sees occluded, so the difference is the bounce alone.
             vct_direct = self._render_with(r, terms=("direct", "ao"))
         metrics, fmap = self._metrics(vct, vct_direct, refs)
-        row = {"name": cfg.name, "structure": cfg.structure, "voxels": cfg.voxels, "cones": settings.trace.cones,
+        row = {"name": cfg.name, "structure": cfg.structure, "model": cfg.model, "label": cfg.label,
+               "voxels": cfg.voxels, "cones": settings.trace.cones,
                "preset": cfg.preset, "gi_scale": settings.trace.gi_scale, "temporal": settings.trace.temporal,
                "accumulated_frames": accumulated, "status": "ok", **metrics, "measurement": m.as_dict()}
         return row, {"vct": vct, "vct_direct": vct_direct, "flip": fmap}
@@ -233,18 +255,27 @@ def add_report_parser(subparsers: Any) -> argparse.ArgumentParser:
     add_memory_budget_option(p)
     add_settings_options(p)  # --materials (rasterizer and references), --ssaa (rasterizer)
     add_shadow_size_option(p)
+    add_study_options(p)  # --studies and their sizes (vbct.report_study_base)
     p.set_defaults(func=run_report, size=None, spp=None, frames=None, warmup=None)  # --quick or DEFAULTS
     return p
 
 
-def _check_request(args: argparse.Namespace) -> dict[str, list[Any]]:
-    """Everything that can be wrong with the command line, before any work: the sweep."""
+def _check_request(args: argparse.Namespace, plan: Any) -> dict[str, list[Any]]:
+    """Everything that can be wrong with the command line, before any work: the sweep, the studies' needs
+    (Mitsuba for the sweep, convergence and bounces; FLIP and SSIM for the sweep)."""
     import importlib.util
 
-    for mod, pkg in (("mitsuba", "mitsuba"), ("flip_evaluator", "flip-evaluator"), ("skimage", "scikit-image"),
-                     ("matplotlib", "matplotlib")):
+    from vbct.report_study_base import NEEDS_MITSUBA
+
+    needs = [("matplotlib", "matplotlib")]
+    if any(plan.wants(s) for s in NEEDS_MITSUBA):
+        needs.append(("mitsuba", "mitsuba"))
+    if plan.wants("sweep"):
+        needs += [("flip_evaluator", "flip-evaluator"), ("skimage", "scikit-image")]
+    for mod, pkg in needs:
         if importlib.util.find_spec(mod) is None:
-            raise VbctError(f"vbct report needs {pkg}, which is not installed: pip install 'vbct[reference]'")
+            raise VbctError(f"vbct report --studies {','.join(plan.studies)} needs {pkg}, which is not "
+                            "installed: pip install 'vbct[reference]'")
     sweep = parse_sweep(getattr(args, "sweep", None))
     quick = getattr(args, "quick", False)
     for key, value in (QUICK if quick else DEFAULTS).items():
@@ -275,8 +306,8 @@ def _run_configs(sw: Sweep, configs: list[Config], refs: References, available: 
     images: dict[str, dict[str, np.ndarray]] = {}
     failed = 0
     for cfg in configs:
-        base = {"name": cfg.name, "structure": cfg.structure, "voxels": cfg.voxels, "cones": cfg.cones,
-                "preset": cfg.preset}
+        base = {"name": cfg.name, "structure": cfg.structure, "model": cfg.model, "label": cfg.label,
+                "voxels": cfg.voxels, "cones": cfg.cones, "preset": cfg.preset}
         if structure_of(cfg.structure)[0] not in available:
             rows.append({**base, "status": "absent"})
             continue
@@ -284,6 +315,9 @@ def _run_configs(sw: Sweep, configs: list[Config], refs: References, available: 
         try:
             row, images[cfg.name] = sw.config(cfg, refs)
             log.debug("%s: %.1f ms, FLIP %.3f", cfg.name, row["measurement"]["frame_ms"]["median"], row["flip"])
+        except RefusedError as e:
+            row = {**base, "status": "absent", "reason": str(e)}
+            log.info("%s: absent: %s", cfg.name, e)
         except VbctError as e:  # e.g. NaN in the image, a structure refusing these settings
             failed += 1
             row = {**base, "status": "error", "error": str(e).splitlines()[0] if str(e) else type(e).__name__}
@@ -293,17 +327,24 @@ def _run_configs(sw: Sweep, configs: list[Config], refs: References, available: 
     return rows, images, failed
 
 
-def run_report(args: argparse.Namespace) -> int:
-    """Run the sweep and write the report; 0 when every built configuration rendered, 1 if any failed."""
+@dataclass
+class SweepPart:
+    """The sweep's share of a report: its document payload, what write_outputs needs, and its failures."""
+
+    scene: str
+    payload: dict[str, Any]
+    files: tuple[Any, ...]  # refs, baseline images, baseline FLIP maps, images per configuration
+    failed: int
+
+
+def _run_sweep(args: argparse.Namespace, session: Any, sweep: dict[str, list[Any]]) -> SweepPart:
+    """References, baselines and every sweep configuration on ``session``."""
     from vbct.argtypes import AUTO_BUDGET
-    from vbct.harness import Plan, Session, motion
-    from vbct.measurement_schema import document
+    from vbct.harness import Plan, motion
     from vbct.progress import bar
-    from vbct.report_output import write_outputs
     from vbct.scenes import load_scene
     from vbct.structures import available_structures
 
-    sweep = _check_request(args)
     scene = load_scene(args.scene, getattr(args, "assets", None),
                        cornell_light=getattr(args, "cornell_light", None))
     available = set(available_structures())
@@ -313,9 +354,8 @@ def run_report(args: argparse.Namespace) -> int:
         log.info("absent (not built in this version): %s", ", ".join(absent))
     plan = Plan(args.scenario, args.frames, args.warmup)
     motion(scene, plan.scenario)  # a scenario the scene cannot play is an error before any work
-    t_start = _time.perf_counter()
     runnable = sum(structure_of(c.structure)[0] in available for c in configs)
-    with Session() as session, bar(total=2 + runnable, desc="report", unit="step") as steps:
+    with bar(total=2 + runnable, desc="report", unit="step") as steps:
         sw = Sweep(scene, *args.size, args.spp, session, plan, exposure=args.exposure,
                    cache_dir=Path(args.cache_dir) if getattr(args, "cache_dir", None) else None,
                    use_cache=not getattr(args, "no_cache", False),
@@ -329,21 +369,52 @@ def run_report(args: argparse.Namespace) -> int:
         baselines, base_maps, base_imgs = sw.baseline(refs)
         steps.update(1)
         rows, images, failed = _run_configs(sw, configs, refs, available, steps)
-        report = document("report", scene.name, session.gl, session.clock, size=list(args.size), spp=args.spp,
-                          exposure=args.exposure, materials=sw.materials, ssaa=sw.ssaa, shadow_size=sw.shadow_size,
-                          plan={"scenario": plan.scenario, "frames": plan.frames, "warmup": plan.warmup,
-                                "accumulate": sw.accumulate},
-                          sweep=sweep, reference=refs.meta,
-                          baselines=baselines, configs=rows, absent=absent, available_structures=sorted(available),
-                          seconds=round(_time.perf_counter() - t_start, 2),
-                          files=["report.json", "report.md", "pareto.png", "images.png"])
-    colours = {name: v.colour for name, v in report_variants().items()}
-    write_outputs(Path(args.out), report, refs, base_imgs, base_maps, images, args.exposure, colours)
-    log.info("wrote %s/report.json, report.md, pareto.png, images.png, images/ (%d configurations, %d absent "
-             "structure(s), %d failed) in %.1f s", args.out, sum(r["status"] == "ok" for r in rows), len(absent),
-             failed, _time.perf_counter() - t_start)
-    return 1 if failed else 0
+    payload = {"size": list(args.size), "spp": args.spp, "exposure": args.exposure, "materials": sw.materials,
+               "ssaa": sw.ssaa, "shadow_size": sw.shadow_size,
+               "plan": {"scenario": plan.scenario, "frames": plan.frames, "warmup": plan.warmup,
+                        "accumulate": sw.accumulate},
+               "sweep": sweep, "reference": refs.meta, "baselines": baselines, "configs": rows, "absent": absent,
+               "available_structures": sorted(available)}
+    return SweepPart(scene.name, payload, (refs, base_imgs, base_maps, images), failed)
 
+
+def run_report(args: argparse.Namespace) -> int:
+    """Run the sweep and the studies (--studies) and write the report; 0 when every built configuration and
+    study row rendered (refused ones are absent, not failures), 1 if any failed."""
+    from vbct.harness import Session
+    from vbct.measurement_schema import document
+    from vbct.report_output import write_outputs, write_study_report
+    from vbct.report_studies import run_studies
+    from vbct.report_study_base import plan_from_args
+    from vbct.report_study_output import write_studies
+
+    plan = plan_from_args(args)
+    sweep = _check_request(args, plan)
+    t_start = _time.perf_counter()
+    with Session() as session:
+        part = _run_sweep(args, session, sweep) if plan.wants("sweep") else None
+        studies = run_studies(session.gpu, plan)
+        gl, clock = session.gl, session.clock
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    colours = {name: v.colour for name, v in report_variants().items()}
+    study_files, study_md = write_studies(out, studies, colours)
+    failed = (part.failed if part else 0) + sum(r["status"] == "error" for s in studies.values() for r in s["rows"])
+    files = ["report.json", "report.md", *(["pareto.png", "images.png"] if part else []), *study_files]
+    common = {"studies": studies, "study_plan": {"studies": list(plan.studies), "size": plan.size, "spp": plan.spp,
+                                                 "voxels": list(plan.voxels), "leak_voxels": plan.leak_voxels,
+                                                 "leak_size": plan.leak_size, "bounce_voxels": plan.bounce_voxels,
+                                                 "bounce_counts": list(plan.bounce_counts)},
+              "seconds": round(_time.perf_counter() - t_start, 2), "files": files}
+    if part is not None:
+        report = document("report", part.scene, gl, clock, **part.payload, **common)
+        write_outputs(out, report, *part.files, args.exposure, colours, extra_md=study_md)
+    else:
+        report = document("report", "studies", gl, clock, **common)
+        write_study_report(out, report, study_md)
+    log.info("wrote %s: %s (%d failed) in %.1f s", args.out, ", ".join(files), failed,
+             _time.perf_counter() - t_start)
+    return 1 if failed else 0
 
 __all__ = ["Config", "Sweep", "add_report_parser", "block_max", "default_sweep", "parse_sweep", "read_gbuffer",
            "run_report", "structure_of", "surface_mask", "sweep_configs"]

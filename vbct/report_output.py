@@ -39,6 +39,12 @@ def update_ms(row: dict[str, Any]) -> float:
 
 # ------------------------------------------------------------------------------------------------ figures
 _STYLES = ["-", "--", ":", "-."]
+_MARKERS = {"directional": "o", "crassin": "s", "isotropic": "^", None: "D"}  # by voxel model (None: its own)
+
+
+def label_of(row: dict[str, Any]) -> str:
+    """A row's curve name: its sweep name with its voxel model (rows of older reports: the sweep name)."""
+    return row.get("label") or row["structure"]
 
 
 def pareto_figure(rows: list[dict[str, Any]], baselines: dict[str, Any], title: str, colours: dict[str, str]) -> Any:
@@ -53,14 +59,15 @@ def pareto_figure(rows: list[dict[str, Any]], baselines: dict[str, Any], title: 
     kinds = list(dict.fromkeys(series(r) for r in ok))  # "6 cones" (the reference preset) or a preset's name
     for ax, key, label in ((axes[0], "flip", "FLIP (vs 1-bounce reference)"),
                            (axes[1], "indirect_rmse", "indirect-term RMSE (linear)")):
-        for s in dict.fromkeys(r["structure"] for r in ok):
+        for s in dict.fromkeys(label_of(r) for r in ok):
             for i, kind in enumerate(kinds):
-                pts = sorted((r for r in ok if r["structure"] == s and series(r) == kind), key=lambda r: r["voxels"])
+                pts = sorted((r for r in ok if label_of(r) == s and series(r) == kind), key=lambda r: r["voxels"])
                 if not pts:
                     continue
                 xs, ys = [frame_ms(p) for p in pts], [p[key] for p in pts]
-                ax.plot(xs, ys, _STYLES[i % len(_STYLES)], marker="o" if "cones" in kind else "^",
-                        color=colours.get(s, "tab:purple"), label=f"{s}, {kind}")
+                ax.plot(xs, ys, _STYLES[i % len(_STYLES)], marker=_MARKERS.get(pts[0].get("model"), "o"),
+                        fillstyle="full" if "cones" in kind else "none",
+                        color=colours.get(pts[0]["structure"], "tab:purple"), label=f"{s}, {kind}")
                 for p in pts:
                     ax.annotate(str(p["voxels"]), (frame_ms(p), p[key]), textcoords="offset points",
                                 xytext=(4, 4), fontsize=7)
@@ -148,6 +155,8 @@ def markdown(report: dict[str, Any]) -> str:
     for c in r["configs"]:
         if c["status"] == "ok":
             lines.append(row(c["name"], c))
+        elif c["status"] == "absent" and c.get("reason"):
+            lines.append(f"| {c['name']} | {c.get('preset', '')} | absent: {c['reason']} |" + " |" * 12)
         elif c["status"] == "error":
             lines.append(f"| {c['name']} | {c.get('preset', '')} | error: {c.get('error', '')} |" + " |" * 12)
     for s in r["absent"]:
@@ -163,8 +172,9 @@ def markdown(report: dict[str, Any]) -> str:
 
 def write_outputs(out: Path, report: dict[str, Any], refs: Any, base_imgs: dict[str, np.ndarray],
                   base_maps: dict[str, np.ndarray], images: dict[str, dict[str, np.ndarray]], exposure: float,
-                  colours: dict[str, str]) -> None:
-    """Every file of the report; report.json last, so its presence means the rest was written."""
+                  colours: dict[str, str], extra_md: str = "") -> None:
+    """Every file of the sweep's report (``extra_md``: the studies' section of report.md); report.json last, so
+    its presence means the rest was written."""
     from vbct.metrics import to_srgb8
 
     out.mkdir(parents=True, exist_ok=True)
@@ -184,7 +194,15 @@ def write_outputs(out: Path, report: dict[str, Any], refs: Any, base_imgs: dict[
     save_figure(out / "pareto.png", pareto_figure(report["configs"], report["baselines"], title, colours))
     # 56 dpi keeps the grid of every configuration under ~1.5 MB (the per-configuration PNGs are full size).
     save_figure(out / "images.png", images_figure(refs.images["b1"], entries, exposure, title), dpi=56)
-    save_text(out / "report.md", markdown(report))
+    save_text(out / "report.md", markdown(report) + ("\n" + extra_md if extra_md else ""))
+    save_json(out / "report.json", report)
+
+
+def write_study_report(out: Path, report: dict[str, Any], study_md: str) -> None:
+    """report.md and report.json of a report without the sweep (``--studies`` without ``sweep``)."""
+    head = (f"# vbct report: studies\n\nGL: {report['gl']['renderer']} ({report['gl']['version']}); clock: "
+            f"{report['clock']}; {report['seconds']} s.\n\n")
+    save_text(out / "report.md", head + study_md)
     save_json(out / "report.json", report)
 
 

@@ -3,16 +3,21 @@ the structures and voxel models tried, and the rule that turns a refusal into an
 
 from __future__ import annotations
 
+import argparse
 import logging
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from vbct.argtypes import choice_item, int_item, list_type
 from vbct.errors import VbctError
 
 log = logging.getLogger(__name__)
 STUDIES = ("sweep", "convergence", "leak", "phase", "bounces")
 NEEDS_MITSUBA = ("sweep", "convergence", "bounces")
+# --quick: the studies at their smallest (about 20 s on llvmpipe with the references cached).
+QUICK_STUDIES = {"study_size": 32, "study_spp": 16, "study_voxels": [32], "leak_voxels": 32, "leak_size": 32,
+                 "bounce_voxels": 32}
 
 
 @dataclass
@@ -87,5 +92,49 @@ def trace_settings(scene: Any, structure: str, voxels: int) -> dict[str, Any]:
     return {"extent": clipmap_extent(scene)} if structure == "clipmap" else {}
 
 
-__all__ = ["NEEDS_MITSUBA", "STUDIES", "StudyPlan", "absent", "attempt", "default_model", "errored", "structures",
-           "trace_settings", "voxel_models"]
+
+# ------------------------------------------------------------------------------------------------ command line
+def add_study_options(p: argparse.ArgumentParser) -> None:
+    """``--studies`` and the studies' sizes (vbct report)."""
+    d = StudyPlan()
+    p.add_argument("--studies", type=list_type("--studies", choice_item(STUDIES, "study")), default=list(STUDIES),
+                   metavar="LIST", help=f"what to run, comma-separated (default all: {','.join(STUDIES)}); sweep is "
+                                        "the error-against-run-time sweep of --sweep")
+    p.add_argument("--study-size", type=int_item(16, 1024), default=None, metavar="N",
+                   help=f"Cornell image side of the convergence, phase and bounce studies (default {d.size})")
+    p.add_argument("--study-spp", type=int_item(1, 1 << 16), default=None, metavar="N",
+                   help=f"Mitsuba samples per pixel of their references (default {d.spp})")
+    p.add_argument("--study-voxels", type=list_type("--study-voxels", int_item(16, 512, power_of_two=True)),
+                   default=None, metavar="LIST",
+                   help=f"voxel counts of the convergence and phase studies (default {','.join(map(str, d.voxels))})")
+    p.add_argument("--leak-voxels", type=int_item(16, 512, power_of_two=True), default=None, metavar="N",
+                   help=f"the sealed room's voxel count (default {d.leak_voxels})")
+    p.add_argument("--leak-size", type=int_item(16, 1024), default=None, metavar="N",
+                   help=f"the sealed room's image side (default {d.leak_size})")
+    p.add_argument("--bounce-counts", type=list_type("--bounce-counts", int_item(1, 16)), default=None,
+                   metavar="LIST", help=f"bounce counts of the bounce sweep (default "
+                                        f"{','.join(map(str, d.bounce_counts))})")
+    p.add_argument("--bounce-voxels", type=int_item(16, 512, power_of_two=True), default=None, metavar="N",
+                   help=f"the bounce sweep's voxel count (default {d.bounce_voxels})")
+
+
+def plan_from_args(args: argparse.Namespace) -> StudyPlan:
+    """The studies' plan from the command line (--quick: QUICK_STUDIES where no size is given)."""
+    quick = QUICK_STUDIES if getattr(args, "quick", False) else {}
+
+    def given(name: str, default: Any) -> Any:
+        v = getattr(args, name, None)
+        return quick.get(name, default) if v is None else v
+
+    d = StudyPlan()
+    cache = getattr(args, "cache_dir", None)
+    return StudyPlan(studies=tuple(getattr(args, "studies", None) or STUDIES), size=given("study_size", d.size),
+                     spp=given("study_spp", d.spp), voxels=tuple(given("study_voxels", d.voxels)),
+                     leak_voxels=given("leak_voxels", d.leak_voxels), leak_size=given("leak_size", d.leak_size),
+                     bounce_counts=tuple(given("bounce_counts", d.bounce_counts)),
+                     bounce_voxels=given("bounce_voxels", d.bounce_voxels),
+                     cache_dir=Path(cache) if cache else None, use_cache=not getattr(args, "no_cache", False))
+
+
+__all__ = ["NEEDS_MITSUBA", "QUICK_STUDIES", "STUDIES", "StudyPlan", "absent", "add_study_options", "attempt",
+           "default_model", "errored", "plan_from_args", "structures", "trace_settings", "voxel_models"]

@@ -1,7 +1,9 @@
 """``vbct report --sweep``: which configurations a report measures.
 
-A sweep is structures (the structure registry's report variants, e.g. ``dense-aniso``) x voxels, then per
-preset (vbct.presets): the ``reference`` preset (today's full-rate trace) once per cone count, every other
+A sweep is structures (the registered structures, or the registry's report variants, e.g. ``dense-aniso``) x
+voxel models (``models=``: every model by default, so error against run time shows what directional voxels
+buy; a variant that sets its own model keeps it; a model a structure refuses is an absent row) x voxels, then
+per preset (vbct.presets): the ``reference`` preset (today's full-rate trace) once per cone count, every other
 preset once with its own bundle (GI scale, temporal accumulation, cone count), so the presets appear as rows of
 error against run time beside the cone sweep.
 """
@@ -14,7 +16,7 @@ from typing import Any
 from vbct.argtypes import choice_item, comma_list, int_item
 from vbct.errors import VbctError
 
-SWEEP_KEYS = ("structures", "voxels", "cones", "presets")
+SWEEP_KEYS = ("structures", "models", "voxels", "cones", "presets")
 DEFAULT_VOXELS, DEFAULT_CONES = [64, 128, 256], [4, 6, 9]
 CONE_SWEPT = "reference"  # the preset whose rows sweep the cone count
 
@@ -39,15 +41,22 @@ def structure_of(name: str) -> tuple[str, dict[str, Any]]:
     return (v.structure, dict(v.changes)) if v is not None else (name, {})
 
 
+def voxel_models() -> list[str]:
+    from vbct.structures.settings import VOXEL_MODELS
+
+    return list(VOXEL_MODELS)
+
+
 def default_sweep() -> dict[str, list[Any]]:
     from vbct.presets import PRESET_NAMES
+    from vbct.structures import names
 
-    return {"structures": list(report_variants()), "voxels": list(DEFAULT_VOXELS), "cones": list(DEFAULT_CONES),
-            "presets": list(PRESET_NAMES)}
+    return {"structures": names(), "models": voxel_models(), "voxels": list(DEFAULT_VOXELS),
+            "cones": list(DEFAULT_CONES), "presets": list(PRESET_NAMES)}
 
 
-SWEEP_HELP = ("structures=<the registry's report variants> voxels=64,128,256 cones=4,6,9 "
-              "presets=reference,quality,interactive")
+SWEEP_HELP = ("structures=<the registered structures> models=isotropic,crassin,directional voxels=64,128,256 "
+              "cones=4,6,9 presets=reference,quality,interactive")
 
 
 def parse_sweep(tokens: list[str] | None) -> dict[str, list[Any]]:
@@ -56,14 +65,15 @@ def parse_sweep(tokens: list[str] | None) -> dict[str, list[Any]]:
     from vbct.presets import PRESET_NAMES
 
     sweep = default_sweep()
-    items = {"structures": choice_item(sweep_names(), "structure"),
+    items = {"structures": choice_item(sweep_names(), "structure"), "models": choice_item(voxel_models(), "model"),
              "voxels": int_item(8, 512, power_of_two=True), "cones": int_item(1, 32),
              "presets": choice_item(PRESET_NAMES, "preset")}
     seen: set[str] = set()
     for tok in tokens or []:
         key, sep, text = tok.partition("=")
         key = key.strip().lower()
-        key = {"structure": "structures", "voxel": "voxels", "cone": "cones", "preset": "presets"}.get(key, key)
+        key = {"structure": "structures", "model": "models", "voxel": "voxels", "cone": "cones",
+               "preset": "presets"}.get(key, key)
         if not sep or not text.strip():
             raise VbctError(f"--sweep {tok!r}: use KEY=V1,V2,... with KEY one of {', '.join(SWEEP_KEYS)} "
                             f"(e.g. --sweep {SWEEP_HELP})")
@@ -82,23 +92,47 @@ class Config:
     voxels: int
     cones: int | None  # None: the preset's own cone count
     preset: str = CONE_SWEPT
+    model: str | None = None  # --voxel-model; None: the structure's (or its variant's) own
+
+    @property
+    def label(self) -> str:
+        """The sweep name with its voxel model: one curve of the pareto plot per label and preset."""
+        return self.structure if self.model is None else f"{self.structure}-{self.model}"
 
     @property
     def name(self) -> str:
         if self.preset == CONE_SWEPT:
-            return f"{self.structure}-v{self.voxels}-c{self.cones}"
-        return f"{self.structure}-v{self.voxels}-{self.preset}"
+            return f"{self.label}-v{self.voxels}-c{self.cones}"
+        return f"{self.label}-v{self.voxels}-{self.preset}"
 
     def settings(self) -> dict[str, Any]:
         """The RenderSettings keywords of this row (a cone count given beside the preset wins)."""
-        return {"preset": self.preset, **({} if self.cones is None else {"cones": self.cones})}
+        return {"preset": self.preset, **({} if self.cones is None else {"cones": self.cones}),
+                **({} if self.model is None else {"voxel_model": self.model})}
+
+
+def models_of(name: str, models: list[str]) -> list[str | None]:
+    """The models a sweep name is swept over: none for a variant that sets its own (``dense-aniso``)."""
+    from vbct.structures.settings import ModelledLatticeSettings
+
+    structure, changes = structure_of(name)
+    if "voxel_model" in changes or "anisotropic" in changes:
+        return [None]
+    try:
+        from vbct.structures import spec
+
+        modelled = issubclass(spec(structure).settings, ModelledLatticeSettings)
+    except VbctError:
+        modelled = False
+    return list(models) if modelled and models else [None]
 
 
 def sweep_configs(sweep: dict[str, list[Any]]) -> list[Config]:
     presets = sweep.get("presets", [CONE_SWEPT])
     out = []
     for s in sweep["structures"]:
-        for v in sweep["voxels"]:
-            out += [Config(s, v, c) for c in sweep["cones"]] if CONE_SWEPT in presets else []
-            out += [Config(s, v, None, p) for p in presets if p != CONE_SWEPT]
+        for m in models_of(s, sweep.get("models", [])):
+            for v in sweep["voxels"]:
+                out += [Config(s, v, c, model=m) for c in sweep["cones"]] if CONE_SWEPT in presets else []
+                out += [Config(s, v, None, p, model=m) for p in presets if p != CONE_SWEPT]
     return out
