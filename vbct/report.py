@@ -246,8 +246,8 @@ def add_report_parser(subparsers: Any) -> argparse.ArgumentParser:
     p.add_argument("--quick", action="store_true",
                    help=f"a small sweep in about a minute: {QUICK['size'][0]}x{QUICK['size'][1]}, {QUICK['spp']} spp, "
                         f"voxels={QUICK['voxels'][0]} cones={QUICK['cones'][0]}, presets reference and interactive, "
-                        f"{QUICK['frames']} frames, {QUICK['shadow_size']}^2 cascades "
-                        "(options given explicitly still apply)")
+                        f"{QUICK['frames']} frames, {QUICK['shadow_size']}^2 cascades; the studies at 32^3, 32x32, "
+                        "16 spp (options given explicitly still apply)")
     p.add_argument("--exposure", type=positive_float, default=1.0, metavar="E", help="tone-map exposure")
     p.add_argument("--cache-dir", metavar="DIR", help="reference cache (default $VBCT_CACHE/reference)")
     p.add_argument("--no-cache", action="store_true", help="always path-trace the references")

@@ -132,8 +132,13 @@ def bounces_figure(study: dict[str, Any], colours: dict[str, str]) -> Any:
             for x, p in zip(xs, pts, strict=True):
                 b.annotate(f"N={p['bounces']}", (x, p["rmse_over_ambient"]), textcoords="offset points",
                            xytext=(4, 4), fontsize=7)
+    a.set_xticks(sorted(study["counts"]))
     a.set_xlabel("bounces N")
     a.set_ylabel("indirect mean (surfaces, RGB sum)")
+    gone = sorted({r["structure"] for r in study["rows"] if r["status"] == "absent"})
+    if gone:  # refused, not failed: say so on the figure
+        a.text(0.02, 0.02, f"absent for N >= 2 (one bounce only): {', '.join(gone)}", transform=a.transAxes,
+               fontsize=7, color="dimgray")
     b.set_xlabel("ms (llvmpipe): build frame / full refresh of the bounce volumes")
     b.set_ylabel("indirect RMSE / best constant's (same-N reference)")
     for ax in (a, b):
@@ -189,11 +194,16 @@ def bounces_md(study: dict[str, Any]) -> list[str]:
              "| structure | N | VCT indirect mean | reference mean | mean / ref | RMSE / ambient | build frame ms | "
              "bounce pass ms (build) | full refresh ms | ms per extra bounce |",
              "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|"]
-    lines += [f"| {r['structure']} | {r['bounces']} | {r['indirect_mean']:.5f} | {r['reference_indirect_mean']:.5f} "
-              f"| {r['mean_ratio']:.3f} | {r['rmse_over_ambient']:.3f} | {r['build_frame_ms']:.0f} | "
-              f"{r['build_bounce_ms']:.0f} | {r['refresh_ms']:.0f} | {r['ms_per_bounce']:.0f} |"
-              for r in _ok(study["rows"])]
-    return [*lines, "", *_not_ok(study["rows"], ("bounces",))]
+    for r in study["rows"]:
+        if r["status"] != "ok":  # absent (refused) or skipped: a row of the table, with its reason
+            lines.append(f"| {r['structure']} | {r['bounces']} | {r['status']}: {r.get('reason') or r.get('error')} |"
+                         + " |" * 7)
+            continue
+        lines.append(f"| {r['structure']} | {r['bounces']} | {r['indirect_mean']:.5f} | "
+                     f"{r['reference_indirect_mean']:.5f} | {r['mean_ratio']:.3f} | {r['rmse_over_ambient']:.3f} | "
+                     f"{r['build_frame_ms']:.0f} | {r['build_bounce_ms']:.0f} | {r['refresh_ms']:.0f} | "
+                     f"{r['ms_per_bounce']:.0f} |")
+    return [*lines, ""]
 
 
 FIGURES = {"convergence": ("convergence.png", convergence_md), "leak": ("leak.png", leak_md),
