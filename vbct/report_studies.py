@@ -18,6 +18,7 @@ files (vbct.report_study_output does).
 from __future__ import annotations
 
 import logging
+import os
 import time as _time
 from typing import Any
 
@@ -190,6 +191,7 @@ def run_studies(gpu: Any, plan: StudyPlan) -> dict[str, Any]:
                 t0 = _time.perf_counter()
                 out[name] = run()
                 out[name]["seconds"] = round(_time.perf_counter() - t0, 2)
+                out[name]["loadavg"] = [round(x, 2) for x in os.getloadavg()]  # shared host: timings are noisy
                 log.info("study %s: %d rows in %.1f s", name, len(out[name]["rows"]), out[name]["seconds"])
     return out
 

@@ -47,9 +47,9 @@ def convergence_figure(study: dict[str, Any], colours: dict[str, str]) -> Any:
                     color=_colour(colours, key[0]), label=f"{key[0]} {key[1]}")
     axes[0].axhspan(1 - MEAN_TOL, 1 + MEAN_TOL, color="tab:green", alpha=0.12, label="target +-15 %")
     axes[0].axhline(1.0, color="black", lw=0.8)
-    targets = sorted(RMSE_TARGET.items())
-    axes[1].step([n for n, _ in targets], [t for _, t in targets], where="post", color="tab:red", lw=1.0,
-                 label="target (0.6x at 64, 0.5x above)")
+    measured = sorted({r["voxels"] for r in ok if r["voxels"] in RMSE_TARGET})
+    axes[1].plot(measured, [RMSE_TARGET[n] for n in measured], "_", markersize=28, markeredgewidth=2,
+                 color="tab:red", label="target (0.6x at 64^3, 0.5x at 128^3 and 256^3)")
     axes[1].axhline(1.0, color="black", lw=0.8, ls="--", label="best constant ambient")
     for ax, label in zip(axes, ("indirect mean / reference", "indirect RMSE / best constant's"), strict=True):
         ax.set_xscale("log", base=2)
@@ -219,7 +219,9 @@ def write_studies(out: Path, studies: dict[str, Any], colours: dict[str, str]) -
         png, section = FIGURES[name]
         save_figure(out / png, makers[name](study), dpi=100)
         files.append(png)
-        md += [*section(study), f"({study['seconds']} s)", ""]
+        load = study.get("loadavg")
+        md += [*section(study), f"({study['seconds']} s" + (f", load average {' '.join(map(str, load))})" if load
+                                                         else ")"), ""]
     return files, "\n".join(md) + ("\n" if md else "")
 
 
