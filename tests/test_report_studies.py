@@ -122,7 +122,15 @@ def test_bounce_sweep(report: tuple[Path, dict]) -> None:
             assert "one bounce" in r["reason"], r
 
 
-def test_bad_study_is_one_clear_error() -> None:
+@pytest.mark.parametrize("argv, needle", [
+    (["--studies", "convergence,lightning"], "unknown study 'lightning'"),
+    (["--study-size", "8"], "8 is out of range; use 16..1024"),
+    (["--leak-voxels", "100"], "use a power of two from 16 to 512"),
+    (["--bounce-counts", "1,x"], "'x' is not a whole number"),
+])
+def test_bad_study_option_is_one_clear_error(capsys: pytest.CaptureFixture, argv: list[str], needle: str) -> None:
     with pytest.raises(SystemExit) as e:
-        _args("--studies", "convergence,lightning", "--out", "x")
+        _args(*argv, "--out", "x")
     assert e.value.code == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert needle in err[-1], err

@@ -94,27 +94,40 @@ def trace_settings(scene: Any, structure: str, voxels: int) -> dict[str, Any]:
 
 
 # ------------------------------------------------------------------------------------------------ command line
+def _whole(lo: int, hi: int, power_of_two: bool = False) -> Any:
+    """An argparse ``type=`` for one whole number in lo..hi, its reason in argparse's one-line error."""
+    item = int_item(lo, hi, power_of_two)
+
+    def parse(text: str) -> int:
+        try:
+            return item(text)
+        except ValueError as e:
+            raise argparse.ArgumentTypeError(str(e)) from None
+
+    return parse
+
+
 def add_study_options(p: argparse.ArgumentParser) -> None:
     """``--studies`` and the studies' sizes (vbct report)."""
     d = StudyPlan()
     p.add_argument("--studies", type=list_type("--studies", choice_item(STUDIES, "study")), default=list(STUDIES),
                    metavar="LIST", help=f"what to run, comma-separated (default all: {','.join(STUDIES)}); sweep is "
                                         "the error-against-run-time sweep of --sweep")
-    p.add_argument("--study-size", type=int_item(16, 1024), default=None, metavar="N",
+    p.add_argument("--study-size", type=_whole(16, 1024), default=None, metavar="N",
                    help=f"Cornell image side of the convergence, phase and bounce studies (default {d.size})")
-    p.add_argument("--study-spp", type=int_item(1, 1 << 16), default=None, metavar="N",
+    p.add_argument("--study-spp", type=_whole(1, 1 << 16), default=None, metavar="N",
                    help=f"Mitsuba samples per pixel of their references (default {d.spp})")
     p.add_argument("--study-voxels", type=list_type("--study-voxels", int_item(16, 512, power_of_two=True)),
                    default=None, metavar="LIST",
                    help=f"voxel counts of the convergence and phase studies (default {','.join(map(str, d.voxels))})")
-    p.add_argument("--leak-voxels", type=int_item(16, 512, power_of_two=True), default=None, metavar="N",
+    p.add_argument("--leak-voxels", type=_whole(16, 512, power_of_two=True), default=None, metavar="N",
                    help=f"the sealed room's voxel count (default {d.leak_voxels})")
-    p.add_argument("--leak-size", type=int_item(16, 1024), default=None, metavar="N",
+    p.add_argument("--leak-size", type=_whole(16, 1024), default=None, metavar="N",
                    help=f"the sealed room's image side (default {d.leak_size})")
     p.add_argument("--bounce-counts", type=list_type("--bounce-counts", int_item(1, 16)), default=None,
                    metavar="LIST", help=f"bounce counts of the bounce sweep (default "
                                         f"{','.join(map(str, d.bounce_counts))})")
-    p.add_argument("--bounce-voxels", type=int_item(16, 512, power_of_two=True), default=None, metavar="N",
+    p.add_argument("--bounce-voxels", type=_whole(16, 512, power_of_two=True), default=None, metavar="N",
                    help=f"the bounce sweep's voxel count (default {d.bounce_voxels})")
 
 
