@@ -27,6 +27,7 @@ import pytest
 
 pytest.importorskip("matplotlib")
 
+from vbct.measurement_schema import validate
 from vbct.mitsuba_probe import import_failure
 from vbct.report import add_report_parser, run_report
 
@@ -60,6 +61,7 @@ def report(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, dict]:
 
 def test_files_and_sections(report: tuple[Path, dict]) -> None:
     out, r = report
+    validate(r)  # the one measurement schema's envelope
     md = (out / "report.md").read_text()
     for name in r["studies"]:
         png = out / f"{name}.png"
