@@ -21,6 +21,15 @@ layout(rgba16f, binding = 0) uniform writeonly image3D u_bricks;
 uniform uint u_offset;
 uniform uint u_count;
 uniform int u_level;
+#ifdef SVO_NODE_LIST
+// Static/dynamic segregation (vbct/structures/svo/segregation.py): only the listed nodes of depth u_level
+// (svo_select.comp), instead of the level's range from u_offset.
+layout(std430, binding = 7) readonly buffer NodeList { uint node_list[]; };
+uniform uint u_list_base;
+#define SVO_THREAD_NODE(i) node_list[u_list_base + (i)]
+#else
+#define SVO_THREAD_NODE(i) (u_offset + (i))
+#endif
 
 #define SVO_NO_BRICK 0xFFFFFFFFu
 
@@ -65,7 +74,7 @@ void neighbour_bricks(uint n, uint w, int d, out uint nb[27]) {
 void main() {
     uint i = svo_thread_index(64u);
     if (i >= u_count) return;
-    uint n = u_offset + i;
+    uint n = SVO_THREAD_NODE(i);
     uint w = node_child[n];
     if ((w & SVO_OCCUPIED) == 0u) return;
     uint nb[27];
@@ -101,7 +110,7 @@ void main() {
 void main() {
     uint i = svo_thread_index(64u);
     if (i >= u_count) return;
-    uint n = u_offset + i;
+    uint n = SVO_THREAD_NODE(i);
     uint w = node_child[n];
     if ((w & SVO_OCCUPIED) == 0u) return;
     int d = u_level;

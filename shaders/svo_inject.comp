@@ -30,7 +30,12 @@ uniform int u_fractional;  // 1: opacity from MSAA coverage; 0: binary / conserv
 layout(std430, binding = 2) readonly buffer LeafAttributes { uvec4 attributes[]; };
 layout(std430, binding = 6) buffer NodeValues { vec4 node_values[]; };  // by brick index
 #endif
-uniform uint u_count;  // leaves
+uniform uint u_count;  // leaves (SVO_NODE_LIST: listed leaf nodes)
+#ifdef SVO_NODE_LIST
+// Static/dynamic segregation (vbct/structures/svo/segregation.py): only the listed leaf nodes (svo_select.comp).
+layout(std430, binding = 7) readonly buffer NodeList { uint node_list[]; };
+uniform uint u_list_base;
+#endif
 uniform vec3 u_lattice_origin;
 uniform float u_voxel_size;
 uniform float u_radiance_scale;
@@ -43,10 +48,20 @@ vec3 leaf_centre(uint leaf) {
     return u_lattice_origin + (vec3(v) + 0.5) * u_voxel_size;
 }
 
+// The leaf of thread t: t itself, or the leaf of the t-th listed node.
+uint thread_leaf(uint t) {
+#ifdef SVO_NODE_LIST
+    return node_child[node_list[u_list_base + t]] & SVO_PTR;
+#else
+    return t;
+#endif
+}
+
 #ifdef SVO_FACES
 void main() {
-    uint leaf = svo_thread_index(64u);
-    if (leaf >= u_count) return;
+    uint t = svo_thread_index(64u);
+    if (t >= u_count) return;
+    uint leaf = thread_leaf(t);
     uvec4 a = acc_albedo[leaf];
     uint w = a.w, wa = acc_faces[leaf * 13u + 12u];
     float opacity = u_fractional != 0 ? min(1.0, float(w) / 4.0) : min(float(w), 1.0);
@@ -69,8 +84,9 @@ void main() {
 }
 #else
 void main() {
-    uint leaf = svo_thread_index(64u);
-    if (leaf >= u_count) return;
+    uint t = svo_thread_index(64u);
+    if (t >= u_count) return;
+    uint leaf = thread_leaf(t);
     uvec4 at = attributes[leaf];
     vec4 albedo = unpackUnorm4x8(at.x);
     uint out_index = u_svo_leaf_brick_base + leaf;

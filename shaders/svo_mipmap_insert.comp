@@ -15,6 +15,15 @@ layout(std430, binding = 6) buffer NodeValues { vec4 node_values[]; };
 uniform uint u_offset;
 uniform uint u_count;
 uniform int u_level;
+#ifdef SVO_NODE_LIST
+// Static/dynamic segregation (vbct/structures/svo/segregation.py): only the listed nodes of depth u_level
+// (svo_select.comp), instead of the level's range from u_offset.
+layout(std430, binding = 7) readonly buffer NodeList { uint node_list[]; };
+uniform uint u_list_base;
+#define SVO_THREAD_NODE(i) node_list[u_list_base + (i)]
+#else
+#define SVO_THREAD_NODE(i) (u_offset + (i))
+#endif
 
 #ifdef SVO_FACES
 vec4 face_value(uint brick, int f) { return imageLoad(u_node_faces, svo_node_face_texel(brick, f)); }
@@ -23,7 +32,7 @@ vec4 face_value(uint brick, int f) { return imageLoad(u_node_faces, svo_node_fac
 void main() {
     uint i = svo_thread_index(256u);
     if (i >= u_count) return;
-    uint n = u_offset + i;
+    uint n = SVO_THREAD_NODE(i);
     uint w = node_child[n];
     if ((w & SVO_OCCUPIED) == 0u) return;
     uint c = w & SVO_PTR;

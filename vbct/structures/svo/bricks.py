@@ -8,22 +8,30 @@ from __future__ import annotations
 
 from typing import Any
 
+import moderngl
+
 from vbct.gpu_scene import set_uniforms
 from vbct.passes.base import Frame
-from vbct.structures.svo.kernels import SvoKernels
+from vbct.structures.svo.kernels import SSBO_NODE_LIST, SvoKernels
 from vbct.structures.svo.pool import NodePool, PoolUpdate
 
 
 class Bricks:
     def __init__(self, kernels: SvoKernels, structure: Any) -> None:
         self.k, self.structure = kernels, structure
+        # Static/dynamic segregation (segregation.py): when set, only the listed nodes of each depth.
+        self.segregation: Any = None
+
+    def _listed(self, d: int) -> tuple[moderngl.Buffer, int, int] | None:
+        sel = self.segregation.selection if self.segregation is not None else None
+        return sel.listed(d, bricks=True) if sel is not None else None
 
     def leaf_pass(self, frame: Frame) -> bool:
         """``svo_radiance_filter``: the leaf bricks, where the leaves were injected this frame."""
         radiance: PoolUpdate = frame.read("svo_leaf_radiance")
         frame.read("svo_neighbours")  # the bricks' gather walks the neighbour pointers found there
         if radiance:
-            self.filter_level(radiance.pool, radiance.pool.depth)
+            self.filter_level(radiance.pool, radiance.pool.depth, self._listed(radiance.pool.depth))
         frame.write("svo_leaf_bricks", PoolUpdate(radiance.pool, bool(radiance)))
         return bool(radiance)
 
@@ -34,17 +42,21 @@ class Bricks:
         frame.read("svo_leaf_bricks")
         if values:
             for d in range(values.pool.depth - 1, -1, -1):
-                self.filter_level(values.pool, d)
+                self.filter_level(values.pool, d, self._listed(d))
         frame.write("voxels", self.structure)
         return bool(values)
 
-    def filter_level(self, pool: NodePool, d: int) -> None:
-        """Bricks of depth d from the node values (radiance filter at d = D, mipmap filter above)."""
-        cnt = int(pool.level_count[d])
-        if not cnt or not pool.leaf_total or pool.bricks is None:
+    def filter_level(self, pool: NodePool, d: int, listed: tuple[moderngl.Buffer, int, int] | None = None) -> None:
+        """Bricks of depth d from the node values (radiance filter at d = D, mipmap filter above); ``listed``
+        (node list, first entry, count): those nodes only."""
+        cnt = int(pool.level_count[d]) if listed is None else listed[2]
+        if not cnt or pool.bricks is None or (listed is None and not pool.leaf_total):
             return
-        prog = self.k.prog("svo_brick.comp")
+        prog = self.k.prog("svo_brick.comp", **({"SVO_NODE_LIST": 1} if listed else {}))
         pool.bind()
+        if listed is not None:
+            listed[0].bind_to_storage_buffer(SSBO_NODE_LIST)
+            set_uniforms(prog, u_list_base=listed[1])
         pool.bind_values(1, write=False)
         pool.bricks.bind_to_image(0, read=False, write=True)
         set_uniforms(prog, **pool.uniforms(), u_offset=int(pool.level_offset[d]), u_count=cnt, u_level=d)

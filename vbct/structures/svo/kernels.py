@@ -27,6 +27,7 @@ SSBO_LEAF_EMISSION, SSBO_LEAF_POSITION, SSBO_FRAGMENTS, SSBO_NODE_CHILD, SSBO_NO
 SSBO_LEAF_ATTRIBUTES, SSBO_LEAF_ALBEDO, SSBO_LEAF_NORMAL, SSBO_NODE_VALUES, SSBO_FRAGMENT_VALUES = 2, 6, 7, 6, 7
 SSBO_BLOCK_SUMS, SSBO_LEVEL_OCCUPIED, SSBO_PROBE_IN, SSBO_PROBE_OUT = 6, 7, 6, 7
 SSBO_NEIGHBOURS = (0, 1, 2, 5, 6, 7)  # X+ X- Y+ Y- Z+ Z-
+SSBO_NODE_LIST = 7  # SVO_NODE_LIST: the nodes svo_inject / svo_brick / svo_mipmap_insert work on (segregation.py)
 # Directional voxels (SVO_FACES): the leaf face sums take the normal sums' binding in the accumulation and
 # resolve, and the attributes' neighbour in the injection (which reads the albedo sums where the attributes were).
 SSBO_LEAF_FACES, SSBO_INJECT_FACES = 7, 5

@@ -8,6 +8,8 @@ from __future__ import annotations
 
 from typing import Any
 
+import moderngl
+
 from vbct.gpu_scene import set_uniforms
 from vbct.passes.base import Frame
 from vbct.passes.voxelize import Lattice
@@ -21,6 +23,7 @@ from vbct.structures.svo.kernels import (
     SSBO_LEAF_FACES,
     SSBO_LEAF_NORMAL,
     SSBO_LEAF_POSITION,
+    SSBO_NODE_LIST,
     SvoKernels,
 )
 from vbct.structures.svo.pool import NodePool, PoolUpdate
@@ -36,14 +39,8 @@ class Leaves:
         L = pool.leaf_total
         if not L:
             return
-        assert pool.leaf_position is not None
+        self.add(pool, lists)
         defines = {"HAS_EMISSION": 1} if self.emission else {}
-        acc = self.k.prog("svo_leaf_accumulate.comp", **defines)
-        pool.bind()
-        self._bind_sums(pool)
-        pool.leaf_position.bind_to_storage_buffer(SSBO_LEAF_POSITION)
-        self.k.run_per_fragment(acc, lists, **pool.uniforms())
-        self.k.barrier()
         res = self.k.prog("svo_leaf_resolve.comp", **defines)
         self.counters.reset()
         self._bind_sums(pool)
@@ -56,6 +53,16 @@ class Leaves:
         c = self.counters.read()
         check_accumulator_overflow(c, f"SVO {self.k.n}^3 leaves")
         self.work["leaves_resolved"] = int(c[4])
+
+    def add(self, pool: NodePool, lists: list[FragmentList] | tuple[FragmentList, ...]) -> None:
+        """The fragments' payloads added into their leaves' integer sums (and the leaves' positions)."""
+        assert pool.leaf_position is not None
+        acc = self.k.prog("svo_leaf_accumulate.comp", **({"HAS_EMISSION": 1} if self.emission else {}))
+        pool.bind()
+        self._bind_sums(pool)
+        pool.leaf_position.bind_to_storage_buffer(SSBO_LEAF_POSITION)
+        self.k.run_per_fragment(acc, lists, **pool.uniforms())
+        self.k.barrier()
 
     @staticmethod
     def _bind_sums(pool: NodePool) -> None:
@@ -86,13 +93,16 @@ class Injection:
         frame.write("svo_leaf_radiance", PoolUpdate(nodes.pool, run))
         return run
 
-    def inject(self, pool: NodePool, shadows: Any) -> None:
-        L = pool.leaf_total
+    def inject(self, pool: NodePool, shadows: Any, listed: tuple[moderngl.Buffer, int, int] | None = None) -> None:
+        """Every leaf, or (``listed``: node list, first entry, count) the listed leaf nodes only
+        (vbct/structures/svo/segregation.py)."""
+        L = pool.leaf_total if listed is None else listed[2]
         if not L:
             return
         assert pool.leaf_position is not None
         emission = pool.faces and pool.leaf_emission is not None  # isotropic leaves: emission in the attributes
-        prog = self.k.prog("svo_inject.comp", **({"HAS_EMISSION": 1} if emission else {}))
+        defines: dict[str, object] = {"HAS_EMISSION": 1} if emission else {}
+        prog = self.k.prog("svo_inject.comp", **defines, **({"SVO_NODE_LIST": 1} if listed else {}))
         # First: an out-of-date injection map is drawn here, before the pool's buffers are bound.
         shadows.bind_injection(prog, self.lattice)  # leaf positions relative to the lattice origin
         pool.bind()
@@ -108,6 +118,9 @@ class Injection:
             assert pool.leaf_attributes is not None
             pool.leaf_attributes.bind_to_storage_buffer(SSBO_LEAF_ATTRIBUTES)
         pool.bind_values(0, read=False)
+        if listed is not None:
+            listed[0].bind_to_storage_buffer(SSBO_NODE_LIST)
+            set_uniforms(prog, u_list_base=listed[1])
         set_uniforms(prog, **pool.uniforms(), u_count=L, u_lattice_origin=(0.0, 0.0, 0.0),
                      u_voxel_size=float(self.lattice.voxel_size), u_radiance_scale=float(self.radiance_scale),
                      u_emission_scale=tuple(float(x) for x in self.emission_scale), u_bias_voxels=self.bias_voxels)

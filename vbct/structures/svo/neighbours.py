@@ -15,10 +15,11 @@ class Neighbours:
 
     def execute(self, frame: Frame) -> bool:
         nodes: PoolUpdate = frame.read("svo_nodes")
-        if nodes:
+        run = bool(nodes) and bool(nodes.pool.neighbours)  # a segregated pool keeps none (segregation.py)
+        if run:
             self.find(nodes.pool)
         frame.write("svo_neighbours", PoolUpdate(nodes.pool, bool(nodes)))
-        return bool(nodes)
+        return run
 
     def find(self, pool: NodePool) -> None:
         prog = self.k.prog("svo_neighbours.comp")

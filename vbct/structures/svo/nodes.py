@@ -83,11 +83,13 @@ class NodeBuilder:
         self.k, self.depth, self.emission = kernels, depth, emission
         self.pool = NodePool.empty(kernels, depth)  # the current pool (the root alone until the first build)
 
-    def construct(self, lists: list[FragmentList] | tuple[FragmentList, ...]) -> NodePool:
-        """Flag / allocate / initialise, level by level, into an exactly sized node pool."""
+    def construct(self, lists: list[FragmentList] | tuple[FragmentList, ...],
+                  reserve: tuple[int, int] = (0, 0)) -> NodePool:
+        """Flag / allocate / initialise, level by level, into an exactly sized node pool; ``reserve``: room for
+        that many dynamic chunks and leaves after the static ones (vbct/structures/svo/segregation.py)."""
         for name in POOL_BUFFERS:
             self.k.release(name)
-        if sum(f.count for f in lists) == 0:
+        if sum(f.count for f in lists) == 0 and not any(reserve):
             return self._finish(NodePool.empty(self.k, self.depth))
         D = self.depth
         levels = _Levels(D)
@@ -101,12 +103,13 @@ class NodeBuilder:
             self._flag(scratch.buffer, lists, d)
             block_sums = self._scan(levels, d, block_sums, result, scratch)
         node_count = int(levels.offset[D] + levels.count[D])
-        node_child = self.k.buffer("node_child", node_count * 4)
+        node_child = self.k.buffer("node_child", (node_count + 8 * reserve[0]) * 4, zero=any(reserve))
         self.k.gpu.ctx.copy_buffer(node_child, scratch.buffer, size=node_count * 4)
         for name in SCRATCH:
             self.k.release(name)
         self.k.release("block_sums")
-        return self._finish(NodePool(D, node_child, levels.occ, levels.offset, levels.count))
+        return self._finish(NodePool(D, node_child, levels.occ, levels.offset, levels.count,
+                                     reserve_chunks=int(reserve[0]), reserve_leaves=int(reserve[1])))
 
     def _flag(self, scratch: moderngl.Buffer, lists: list[FragmentList] | tuple[FragmentList, ...], d: int) -> None:
         """Each fragment marks its cell's node at depth d occupied."""
@@ -145,12 +148,13 @@ class NodeBuilder:
 
     def _finish(self, pool: NodePool) -> NodePool:
         """Allocate the exactly sized per-node and per-brick arrays; parent pointers."""
-        k, P, B, L = self.k, pool.node_count, pool.brick_total, pool.leaf_total
+        k, P, B, L = self.k, pool.node_capacity, pool.brick_capacity, pool.leaf_capacity
         levels = np.stack([pool.level_offset, pool.level_count, pool.occupied_counts,
                            np.concatenate([[0], np.cumsum(pool.occupied_counts)[:-1]])], axis=1).astype(np.uint32)
         k.gpu.memory.buffer(k.group, "svo_levels", data=levels.tobytes(), replace=True)
         pool.node_parent = k.buffer("node_parent", P * 4, zero=True)
-        pool.neighbours = [k.buffer(f"node_neighbour_{n}", P * 4, zero=True) for n in NEIGHBOUR_NAMES]
+        if not (pool.reserve_chunks or pool.reserve_leaves):  # segregated: none kept (bricks climb parents)
+            pool.neighbours = [k.buffer(f"node_neighbour_{n}", P * 4, zero=True) for n in NEIGHBOUR_NAMES]
         pool.leaf_albedo = k.buffer("leaf_albedo", L * 16, zero=True)
         pool.leaf_emission = k.buffer("leaf_emission", L * 16, zero=True) if self.emission else None
         pool.leaf_position = k.buffer("leaf_position", L * 4, zero=True)
@@ -172,7 +176,7 @@ class NodeBuilder:
             pool.node_faces = k.gpu.memory.texture3d(k.group, "svo_node_faces", (6 * cx, cy, cz), 4, "f2",
                                                      replace=True)
         interior = int(pool.level_offset[self.depth]) if self.depth else 0
-        if P > 1 and interior:
+        if pool.node_count > 1 and interior:
             prog = k.prog("svo_parent.comp")
             pool.bind()
             set_uniforms(prog, **pool.uniforms(), u_count=interior)

@@ -43,6 +43,10 @@ class NodePool:
     leaf_faces: moderngl.Buffer | None = None  # directional voxels: the leaves' face sums (13 per leaf)
     node_faces: moderngl.Texture3D | None = None  # directional voxels: the node values, six texels per brick
     faces: bool = False  # directional voxels: six face values per brick, face blocks in the brick pool
+    # Static/dynamic segregation (vbct/structures/svo/segregation.py): room after the static nodes for dynamic
+    # chunks (8 nodes each, interior bricks after the static ones) and after the static leaves for dynamic leaves.
+    reserve_chunks: int = 0
+    reserve_leaves: int = 0
 
     @classmethod
     def empty(cls, kernels: SvoKernels, depth: int) -> NodePool:
@@ -69,8 +73,26 @@ class NodePool:
     def brick_total(self) -> int:
         return self.chunk_total + self.leaf_total
 
+    @property
+    def node_capacity(self) -> int:
+        """Nodes the arrays hold: the static ones and the reserved dynamic chunks."""
+        return self.node_count + 8 * self.reserve_chunks
+
+    @property
+    def leaf_capacity(self) -> int:
+        return self.leaf_total + self.reserve_leaves
+
+    @property
+    def brick_capacity(self) -> int:
+        return self.brick_total + self.reserve_chunks + self.reserve_leaves
+
+    @property
+    def leaf_brick_base(self) -> int:
+        """Brick index of leaf 0: after the static and the reserved dynamic interior bricks."""
+        return self.chunk_total + self.reserve_chunks
+
     def uniforms(self) -> dict[str, object]:
-        return {"u_svo_depth": self.depth, "u_svo_leaf_brick_base": self.chunk_total,
+        return {"u_svo_depth": self.depth, "u_svo_leaf_brick_base": self.leaf_brick_base,
                 "u_svo_brick_cols": (int(self.brick_cols[0]), int(self.brick_cols[1]))}
 
     def bind_values(self, image_unit: int, read: bool = True, write: bool = True) -> None:

@@ -41,6 +41,7 @@ from vbct.structures.svo.mipmap import MipmapInsert
 from vbct.structures.svo.neighbours import Neighbours
 from vbct.structures.svo.nodes import NodeBuilder
 from vbct.structures.svo.pool import NodePool, PoolUpdate
+from vbct.structures.svo.segregation import Segregation
 from vbct.units import Units
 
 # Pass name -> the thesis' Table 5.2 row.
@@ -95,6 +96,12 @@ class SvoStructure(LatticeStructure):
             self.fragments.fold = StaticFold(self.kernels, self.nodes, self.leaves, max_list_bytes)
         self.mipmap = MipmapInsert(self.kernels)
         self.bricks = Bricks(self.kernels, self)
+        # Directional voxels with dynamic objects: the static/dynamic segregation (segregation.py). Tests set it
+        # to None before the first frame for the full rebuild of every frame.
+        self.segregation: Segregation | None = None
+        if self.faces and scene.scene.dynamic_objects:
+            self.segregation = Segregation(self.kernels, self.nodes, self.leaves, self.lattice,
+                                           list(scene.scene.dynamic_objects))
 
     @property
     def pool(self) -> NodePool:
@@ -108,8 +115,9 @@ class SvoStructure(LatticeStructure):
                 StructurePass(self, "svo_octree", self.octree_pass, reads=("svo_fragments",), writes=("svo_nodes",)),
                 StructurePass(self, "svo_neighbours", self.neighbours.execute, reads=("svo_nodes",),
                               writes=("svo_neighbours",)),
-                StructurePass(self, "svo_inject", self.injection.execute,
-                              reads=("svo_nodes", "shadow_maps", "shadows_changed"), writes=("svo_leaf_radiance",)),
+                StructurePass(self, "svo_inject", self.inject_pass,
+                              reads=("svo_nodes", "shadow_maps", "shadows_changed", "shadow_invalidation"),
+                              writes=("svo_leaf_radiance",)),
                 StructurePass(self, "svo_radiance_filter", self.bricks.leaf_pass,
                               reads=("svo_leaf_radiance", "svo_neighbours"), writes=("svo_leaf_bricks",)),
                 StructurePass(self, "svo_mipmap_insert", self.mipmap.execute, reads=("svo_leaf_radiance",),
@@ -118,14 +126,39 @@ class SvoStructure(LatticeStructure):
                               reads=("svo_node_values", "svo_leaf_bricks"), writes=("voxels",))]
 
     def octree_pass(self, frame: Frame) -> bool:
-        """``svo_octree``: the node build and the leaves' sums, when the fragment lists were rebuilt."""
+        """``svo_octree``: the node build and the leaves' sums, when the fragment lists were rebuilt (segregated:
+        the kept static pool with the dynamic fragments inserted)."""
         fragments: FragmentSet = frame.read("svo_fragments")
-        if fragments:
+        if fragments and self.segregation is not None:
+            self._segregate()
+        elif fragments:
             pool = self.nodes.construct(fragments.lists)
             self.leaves.accumulate(pool, fragments.lists)
+        if fragments:
             self.fragments.release_nodes()  # each fragment's node serves the build only (4 bytes a fragment)
         frame.write("svo_nodes", PoolUpdate(self.pool, bool(fragments)))
         return bool(fragments)
+
+    def _segregate(self) -> None:
+        """The segregated update's topology; from then on the stages work on its node lists."""
+        assert self.segregation is not None
+        self.segregation.update(self.fragments.static_lists, self.fragments.dynamic_lists)
+        self.bricks.segregation = self.mipmap.segregation = self.segregation
+
+    def inject_pass(self, frame: Frame) -> bool:
+        """``svo_inject``: every leaf (full build), or the segregated update's affected leaves."""
+        seg = self.segregation
+        if seg is None or seg.pool is None:
+            return self.injection.execute(frame)
+        nodes: PoolUpdate = frame.read("svo_nodes")
+        run = bool(nodes) or bool(frame.read("shadows_changed"))
+        if run:
+            invalid = frame.read("shadow_invalidation")
+            everything = seg.rebuilt or invalid.everything
+            sel = seg.select(everything, None if everything else seg.region(invalid, frame.time))
+            self.injection.inject(nodes.pool, frame.read("shadow_maps"), sel.listed(self.depth, bricks=False))
+        frame.write("svo_leaf_radiance", PoolUpdate(nodes.pool, run))
+        return run
 
     def glsl_defines(self) -> dict[str, object]:
         defines: dict[str, object] = {"SVO_TOPDOWN": 1} if self.traversal == "topdown" else {}
@@ -163,7 +196,8 @@ class SvoStructure(LatticeStructure):
                                  "node_values": node_values,
                                  "other": sum(mem.values()) - node_pool - bricks - fragments - node_values},
                 "thesis_passes": dict(THESIS_PASSES),
-                "work": {**self.fragments.work, **self.leaves.work}}
+                "work": {**self.fragments.work, **self.leaves.work,
+                         **(self.segregation.work if self.segregation is not None else {})}}
 
     def release(self) -> None:
         self.fragments.static_lists, self.fragments.dynamic_lists = [], []
