@@ -1,6 +1,10 @@
 // SVO static/dynamic segregation (vbct/structures/svo/segregation.py): the dynamic fragments inserted into the
-// kept static octree at depth u_level, in two passes per level (SVO_INSERT_PHASE), without locks:
-//   0 (flag): each fragment steps from its node at u_level - 1 to its cell's node and marks it with one
+// kept static octree, without locks (SVO_INSERT_PHASE):
+//   2 (walk, once): each fragment descends through occupied nodes as far as they go and keeps the deepest node
+//     reached; one that reaches its leaf is done (most do: movers overlap static leaves, and ~18 directional
+//     records share a leaf), the others are appended to the pending list with the depth they stopped at;
+//   then per depth u_level, over the pending fragments only:
+//   0 (flag): each steps from its node at u_level - 1 to its cell's node and marks it with one
 //     atomicCompSwap 0 -> SVO_MARKED (an unoccupied static node, or a node of a dynamic chunk); occupied nodes
 //     are left as they are;
 //   1 (allocate): of the fragments on a marked node, the one whose atomicCompSwap SVO_MARKED -> SVO_CLAIMED
@@ -13,10 +17,13 @@
 #include "structures/svo.glsl"
 layout(local_size_x = 256) in;
 layout(std430, binding = 0) buffer NodeCell { uint node_cell[]; };  // packed cell at the node's depth
-layout(std430, binding = 1) buffer DynamicCount { uint dyn_count[]; };  // [0] chunks, [1] leaves, [2] overflow
+layout(std430, binding = 1) buffer DynamicCount { uint dyn_count[]; };  // [0] chunks, [1] leaves, [2] overflow,
+                                                                       // [3] pending fragments
+layout(std430, binding = 6) buffer Pending { uint pending[]; };  // fragment index | stop depth << 27
 layout(std430, binding = 2) readonly buffer FragmentList { uvec4 fragments[]; };
 layout(std430, binding = 5) buffer FragmentNode { uint frag_node[]; };
-uniform uint u_count;        // fragments in this list
+uniform uint u_count;        // walk: fragments in this list; flag / allocate: its pending fragments
+uniform uint u_pending_base; // this list's first pending entry
 uniform int u_level;         // depth of the nodes marked / allocated, 1 .. D
 uniform uint u_first_node;   // first node of the dynamic region (the static node count, 1 + 8 static chunks)
 uniform uint u_chunk_cap;    // dynamic chunks reserved
@@ -28,19 +35,43 @@ uniform uint u_leaf_cap;     // dynamic leaves reserved
 
 uint pack_cell(uvec3 c) { return (c.x << 20) | (c.y << 10) | c.z; }
 
-void main() {
-    uint i = svo_thread_index(256u);
-    if (i >= u_count) return;
+uvec3 fragment_position(uint i) {
     uint packed_position = fragments[i].x & 0x3FFFFFFFu;
-    uvec3 pos = uvec3(packed_position >> 20, packed_position >> 10, packed_position) & 0x3FFu;
+    return uvec3(packed_position >> 20, packed_position >> 10, packed_position) & 0x3FFu;
+}
+
+void main() {
+    uint t = svo_thread_index(256u);
+    if (t >= u_count) return;
+#if SVO_INSERT_PHASE == 2
+    uint i = t;
+    uvec3 pos = fragment_position(i);
+    uint node = 0u;
+    int d = 0;
+    for (; d < u_svo_depth; ++d) {
+        uvec3 o = (pos >> uint(u_svo_depth - d - 1)) & 1u;
+        uint child = (node_child[node] & SVO_PTR) + (o.x | (o.y << 1) | (o.z << 2));
+        if ((node_child[child] & SVO_OCCUPIED) == 0u) break;
+        node = child;
+    }
+    frag_node[i] = node;
+    if (d < u_svo_depth) pending[u_pending_base + atomicAdd(dyn_count[3], 1u)] = i | (uint(d) << 27);
+    return;
+#else
+    uint e = pending[u_pending_base + t];
+    uint i = e & 0x7FFFFFFu;
+    if (u_level <= int(e >> 27)) return;  // its node at this depth exists
+    uvec3 pos = fragment_position(i);
+#endif
 #if SVO_INSERT_PHASE == 0
-    uint parent = u_level == 1 ? 0u : frag_node[i];
+    uint parent = frag_node[i];
     uvec3 o = (pos >> uint(u_svo_depth - u_level)) & 1u;
     uint node = (node_child[parent] & SVO_PTR) + (o.x | (o.y << 1) | (o.z << 2));
-    atomicCompSwap(node_child[node], 0u, SVO_MARKED);
+    if (node_child[node] == 0u) atomicCompSwap(node_child[node], 0u, SVO_MARKED);
     frag_node[i] = node;
-#else
+#elif SVO_INSERT_PHASE == 1
     uint node = frag_node[i];
+    if (node_child[node] != SVO_MARKED) return;
     if (atomicCompSwap(node_child[node], SVO_MARKED, SVO_CLAIMED) != SVO_MARKED) return;
     if (u_level == u_svo_depth) {
         uint j = atomicAdd(dyn_count[1], 1u);

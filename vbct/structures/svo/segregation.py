@@ -45,7 +45,8 @@ from vbct.structures.svo.leaves import Leaves
 from vbct.structures.svo.nodes import NodeBuilder
 from vbct.structures.svo.pool import NodePool
 
-SSBO_DYNAMIC_COUNT = 1  # svo_dynamic_insert.comp: chunks, leaves, overflow
+SSBO_DYNAMIC_COUNT = 1  # svo_dynamic_insert.comp: chunks, leaves, overflow, pending fragments
+SSBO_PENDING = 6  # svo_dynamic_insert.comp: the fragments whose leaf is new
 SUM_STRIDES = {"albedo": 16, "faces": 52, "emission": 16}  # bytes per leaf of each sum buffer
 MIN_RESERVE = 1024
 
@@ -140,40 +141,62 @@ class Segregation:
         self._reset(pool)
         k, D, P = self.k, self.depth, pool.node_count
         lists = [f for f in dynamic if f.count]
-        for i, f in enumerate(lists):
-            assert f.stride == 1
-            k.release(f"fragment_nodes_d{i}")
-            f.nodes = k.buffer(f"fragment_nodes_d{i}", f.count * 4)
         count = k.buffer("dynamic_count", 16, zero=True)
-        phases = [k.prog("svo_dynamic_insert.comp", SVO_INSERT_PHASE=p) for p in (0, 1)]
+        pending = self._walk(pool, lists, count)
         uniforms = dict(pool.uniforms(), u_first_node=P, u_chunk_cap=pool.reserve_chunks,
                         u_leaf_base=pool.leaf_total, u_leaf_cap=pool.reserve_leaves)
+        phases = [k.prog("svo_dynamic_insert.comp", SVO_INSERT_PHASE=p) for p in (0, 1)]
         ranges = [(0, 0)] * (D + 1)
         chunks = 0
         for d in range(1, D + 1):
             for prog in phases:
-                pool.bind()
-                self.cells.bind_to_storage_buffer(SSBO_NODE_CELL)
-                count.bind_to_storage_buffer(SSBO_DYNAMIC_COUNT)
-                for f in lists:
-                    f.buffer.bind_to_storage_buffer(SSBO_FRAGMENTS)
-                    assert f.nodes is not None
-                    f.nodes.bind_to_storage_buffer(SSBO_FRAGMENT_NODES)
-                    set_uniforms(prog, **uniforms, u_count=f.count, u_level=d)
-                    k.run(prog, f.count, 256)
+                for f, base, n in pending:
+                    self._bind_insert(pool, f, count)
+                    set_uniforms(prog, **uniforms, u_count=n, u_pending_base=base, u_level=d)
+                    k.run(prog, n, 256)
                 k.barrier()
             if d < D:
-                now = int(np.frombuffer(count.read(4), np.uint32)[0])
-                ranges[d + 1] = (P + 8 * chunks, 8 * (min(now, pool.reserve_chunks) - chunks))
-                chunks = min(now, pool.reserve_chunks)
-        got = np.frombuffer(count.read(12), np.uint32).astype(np.int64)
+                now = min(int(np.frombuffer(count.read(4), np.uint32)[0]), pool.reserve_chunks)
+                ranges[d + 1] = (P + 8 * chunks, 8 * (now - chunks))
+                chunks = now
+        got = np.frombuffer(count.read(16), np.uint32).astype(np.int64)
         self.used = (min(int(got[0]), pool.reserve_chunks), min(int(got[1]), pool.reserve_leaves))
         if got[2]:
             return int(got[0]), int(got[1])
         self.dynamic_ranges = ranges
         self.leaves.add(pool, lists)
-        self.work.update(dynamic_chunks=int(got[0]), dynamic_leaves=int(got[1]))
+        self.work.update(dynamic_chunks=int(got[0]), dynamic_leaves=int(got[1]), dynamic_fragments_pending=int(got[3]))
         return None
+
+    def _bind_insert(self, pool: NodePool, f: FragmentList, count: Any) -> None:
+        pool.bind()
+        self.cells.bind_to_storage_buffer(SSBO_NODE_CELL)
+        count.bind_to_storage_buffer(SSBO_DYNAMIC_COUNT)
+        self.pending.bind_to_storage_buffer(SSBO_PENDING)
+        f.buffer.bind_to_storage_buffer(SSBO_FRAGMENTS)
+        assert f.nodes is not None
+        f.nodes.bind_to_storage_buffer(SSBO_FRAGMENT_NODES)
+
+    def _walk(self, pool: NodePool, lists: list[FragmentList], count: Any) -> list[tuple[FragmentList, int, int]]:
+        """Every fragment down the existing tree (svo_dynamic_insert.comp, walk); per list, (list, first pending
+        entry, pending fragments): those whose leaf does not exist yet."""
+        k = self.k
+        self.pending = k.buffer("pending", sum(f.count for f in lists) * 4)
+        walk = k.prog("svo_dynamic_insert.comp", SVO_INSERT_PHASE=2)
+        out, base = [], 0
+        for i, f in enumerate(lists):
+            assert f.stride == 1
+            k.release(f"fragment_nodes_d{i}")
+            f.nodes = k.buffer(f"fragment_nodes_d{i}", f.count * 4)
+            self._bind_insert(pool, f, count)
+            set_uniforms(walk, **pool.uniforms(), u_count=f.count, u_pending_base=base)
+            k.run(walk, f.count, 256)
+            k.barrier()
+            total = int(np.frombuffer(count.read(4, offset=12), np.uint32)[0])
+            if total > base:
+                out.append((f, base, total - base))
+            base = total
+        return out
 
     # --- affected nodes ----------------------------------------------------------------------------------
     def region(self, invalid: ShadowInvalidation, time: float) -> Region | None:
