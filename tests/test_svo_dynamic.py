@@ -1,0 +1,183 @@
+"""The SVO's static/dynamic segregation (issue 12, item 1; vbct/structures/svo/segregation.py): when an object
+moves, the kept static octree gets the dynamic fragments re-inserted, and only the affected leaves are
+re-injected, their bricks re-filtered and their ancestors re-mipped -- and the result equals a full rebuild at the
+new pose, compared by position (the node order differs): node face values and face bricks within one fp16 step,
+the leaves' integer sums bit-exact.
+
+The region the work counters are held to is computed here from the published ``shadow_invalidation`` (the volumes'
+own ``contains`` on voxel centres, every voxel the old and new boxes touch, dilated by one with SciPy:
+voxel_tools.expected_region), not with the structure's code. Atrium's mover is lifted off the floor so that it
+makes leaves of its own (dynamic chunks and leaves), not only adds to the floor's."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+from scipy.ndimage import binary_dilation
+from svo_positions import face_bricks, face_values, leaf_sums, walk
+from voxel_tools import expected_region
+
+from vbct.gl import Gpu
+from vbct.renderer import Renderer, RenderSettings
+from vbct.scene.builtin import atrium, atrium_static
+from vbct.scene.model import Animation, Keyframe, PointLight
+
+T0, T1 = 0.0, 1.0
+# One fp16 step (llvmpipe's image stores round toward zero: 2^-10 relative; subnormals 2^-24 absolute, in the
+# stored units, i.e. radiance times radiance_scale): the update runs the full build's arithmetic on the same
+# inputs, so in practice it is exact.
+FP16_REL, FP16_SUBNORMAL = 2.0**-10, 2.0**-24
+SENTINEL = np.array([1234.0, -77.0, 0.5, 0.25], np.float16)  # no injected or filtered value is negative
+
+
+def scene_with(lights: str):
+    s = atrium()
+    keys = [Keyframe(0.0, (-6.0, 2.5, 1.5), (0, 0, 0)), Keyframe(1.0, (-4.0, 3.0, 0.5), (0, 40, 0)),
+            Keyframe(2.0, (-6.0, 2.5, 1.5), (0, 0, 0))]
+    mover = dataclasses.replace(s.dynamic_objects[0], animation=Animation(keys, loop=True))
+    s = dataclasses.replace(s, dynamic_objects=[mover])
+    if lights == "sun+point":  # a point light beside the mover: frustum volumes too
+        lo, hi = s.bounds()
+        above = (lo + hi) / 2 + np.array([0.0, 0.3 * (hi - lo)[1], 0.0])
+        s = dataclasses.replace(s, point_lights=[PointLight(tuple(float(v) for v in above), intensity=2.0)])
+    return s
+
+
+def settings(n: int) -> RenderSettings:
+    return RenderSettings.create(width=24, height=16, structure="svo", voxels=n, shadow_size=512)
+
+
+def snapshot(r: Renderer) -> list[dict[str, np.ndarray]]:
+    """Per depth, by cell: keys, face values, face bricks (and at the leaves the integer sums)."""
+    pool = r.structure.pool
+    out = []
+    for lv in walk(pool):
+        entry = {"key": lv["key"], "values": face_values(pool, lv["brick"]), "bricks": face_bricks(pool, lv["brick"])}
+        if lv["leaf"][:1].size and lv["leaf"][0] >= 0:
+            entry["sums"] = leaf_sums(pool, lv["leaf"])
+        out.append(entry)
+    return out
+
+
+def rebuild(scene, n: int, gpu: Gpu, t: float) -> list[dict[str, np.ndarray]]:
+    """A full build at ``t`` (no segregation: the octree from every fragment list, every node lit)."""
+    with Renderer(scene, settings(n), gpu=gpu) as r:
+        r.structure.segregation = None
+        r.render(t)
+        return snapshot(r)
+
+
+def assert_same_by_position(got: list[dict], want: list[dict]) -> int:
+    """Same occupied cells per depth, values and bricks within one fp16 step, sums bit-exact; returns how many
+    values and texels are bit-identical."""
+    exact = 0
+    for d, (g, w) in enumerate(zip(got, want, strict=True)):
+        assert np.array_equal(g["key"], w["key"]), f"depth {d}: the occupied cells differ"
+        for name in ("values", "bricks"):
+            tol = FP16_REL * np.abs(w[name]) + FP16_SUBNORMAL
+            bad = np.abs(g[name] - w[name]) > tol
+            assert not bad.any(), f"depth {d} {name}: {int(bad.sum())} beyond one fp16 step"
+            exact += int((g[name] == w[name]).sum())
+        if "sums" in w:
+            assert np.array_equal(g["sums"], w["sums"]), f"depth {d}: leaf sums differ"
+    return exact
+
+
+def cells_of(keys: np.ndarray) -> np.ndarray:
+    return np.stack([keys >> 20, (keys >> 10) & 0x3FF, keys & 0x3FF], axis=1)
+
+
+def region_and_leaves(r: Renderer, n: int) -> tuple[np.ndarray, np.ndarray]:
+    """The reference region (bool [x, y, z]) and the occupied leaves' cells after the update."""
+    inv = r.resources["shadow_invalidation"]
+    assert not inv.everything and inv.boxes
+    return expected_region(r.structure.lattice, inv, n), cells_of(walk(r.structure.pool)[-1]["key"])
+
+
+@pytest.mark.parametrize("lights, n", [("sun", 64), ("sun+point", 32)])
+def test_moved_object_updates_only_its_region_and_matches_a_rebuild(gpu: Gpu, lights: str, n: int) -> None:
+    scene = scene_with(lights)
+    want = rebuild(scene, n, gpu, T1)
+    with Renderer(scene, settings(n), gpu=gpu) as r:
+        assert r.structure.segregation is not None
+        r.render(T0)
+        before = snapshot(r)
+        out = r.render(T1)
+        got = snapshot(r)
+        work = dict(r.structure.segregation.work)
+        region, leaves = region_and_leaves(r, n)
+    assert "svo_octree" in out.passes and "svo_inject" in out.passes and "svo_mipmap_filter" in out.passes
+    assert work["static_builds"] == 1 and work["dynamic_leaves"] > 0 and work["dynamic_chunks"] > 0
+    exact = assert_same_by_position(got, want)
+    in_region = region[tuple(leaves.T)]
+    allowed = int(in_region.sum())
+    assert 0 < work["leaves_injected"] <= 1.1 * allowed, (work["leaves_injected"], allowed)
+    ring = binary_dilation(region, structure=np.ones((3, 3, 3), bool))[tuple(leaves.T)]
+    assert 0 < work["leaf_bricks_filtered"] <= 1.1 * int(ring.sum()), (work["leaf_bricks_filtered"], int(ring.sum()))
+    assert int(ring.sum()) < 0.5 * len(leaves), (int(ring.sum()), len(leaves))  # a part: the bound means something
+    # Leaves present at both poses whose value changed lie inside the region.
+    common, a, b = np.intersect1d(before[-1]["key"], got[-1]["key"], return_indices=True)
+    changed = np.any(before[-1]["values"][a] != got[-1]["values"][b], axis=(1, 2))
+    assert changed.any()
+    assert region[tuple(cells_of(common[changed]).T)].all()
+    print(f"{lights} {n}^3: injected {work['leaves_injected']} of {len(leaves)} leaves (region {allowed}), bricks "
+          f"{work['leaf_bricks_filtered']} (ring {int(ring.sum())}), re-mipped {work['nodes_remipped']}; "
+          f"{exact} values bit-identical to the rebuild")
+
+
+def test_sentinels_outside_the_region_survive(gpu: Gpu) -> None:
+    """Sentinels written into leaves' node values outside the region, and into leaf bricks outside the region
+    dilated by one, are still there, bit for bit, after the move back (the same old and new boxes and volumes)."""
+    n = 32
+    with Renderer(scene_with("sun+point"), settings(n), gpu=gpu) as r:
+        r.render(T0)
+        r.render(T1)
+        region, _ = region_and_leaves(r, n)
+        ring = binary_dilation(region, structure=np.ones((3, 3, 3), bool))
+        pool = r.structure.pool
+        leaf = walk(pool)[-1]
+        cells = cells_of(leaf["key"])
+        rng = np.random.default_rng(7)
+        value_picks = rng.choice(np.flatnonzero(~region[tuple(cells.T)]), 32, replace=False)
+        brick_picks = rng.choice(np.flatnonzero(~ring[tuple(cells.T)]), 32, replace=False)
+        cx, cy, _ = pool.brick_cols
+        for b in leaf["brick"][value_picks]:
+            for f in range(6):
+                pool.node_faces.write(SENTINEL.tobytes(), viewport=(int(b % cx + f * cx), int(b // cx % cy),
+                                                                    int(b // (cx * cy)), 1, 1, 1))
+        for b in leaf["brick"][brick_picks]:
+            ox, oy, oz = 2 * (b % cx), 2 * (b // cx % cy), 2 * (b // (cx * cy))
+            pool.bricks.write(np.tile(SENTINEL, 8).tobytes(), viewport=(int(ox), int(oy), int(oz), 2, 2, 2))  # face 0
+        r.render(T0)
+        assert r.structure.pool is pool
+        values = face_values(pool, leaf["brick"][value_picks])
+        bricks = face_bricks(pool, leaf["brick"][brick_picks])[:, 0]
+        injected = r.structure.segregation.work["leaves_injected"]
+    assert injected > 0
+    assert np.array_equal(values, np.broadcast_to(SENTINEL.astype(np.float32), values.shape))
+    assert np.array_equal(bricks, np.broadcast_to(SENTINEL.astype(np.float32), bricks.shape))
+
+
+def test_reserve_overflow_rebuilds_with_room_and_matches(gpu: Gpu) -> None:
+    """Past the reserved dynamic room the pool is rebuilt with more and the frame still matches a rebuild."""
+    n = 32
+    scene = scene_with("sun")
+    want = rebuild(scene, n, gpu, T1)
+    with Renderer(scene, settings(n), gpu=gpu) as r:
+        r.structure.segregation._initial_reserve = lambda dynamic: (1, 1)
+        r.render(T1)
+        got = snapshot(r)
+        work = r.structure.segregation.work
+        pool = r.structure.pool
+    assert work["static_builds"] == 2 and pool.reserve_leaves > work["dynamic_leaves"] > 1
+    assert_same_by_position(got, want)
+
+
+def test_a_still_scene_builds_as_before(gpu: Gpu) -> None:
+    """No dynamic object: no segregation (the octree is built once, from every list, exactly sized)."""
+    with Renderer(atrium_static(), settings(32), gpu=gpu) as r:
+        r.render(T0)
+        assert r.structure.segregation is None
+        assert r.structure.pool.reserve_chunks == 0 and r.structure.pool.reserve_leaves == 0
