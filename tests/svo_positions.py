@@ -55,7 +55,8 @@ def face_bricks(pool: NodePool, bricks: np.ndarray) -> np.ndarray:
     out = []
     for f in range(6):
         ox, oy, oz = 2 * (b % cx) + 2 * cx * (f % 3), 2 * ((b // cx) % cy) + 2 * cy * (f // 3), 2 * (b // (cx * cy))
-        out.append(data[ox[:, None, None, None] + r[None, :, None, None], oy[:, None, None, None] + r[None, None, :, None],
+        out.append(data[ox[:, None, None, None] + r[None, :, None, None],
+                        oy[:, None, None, None] + r[None, None, :, None],
                         oz[:, None, None, None] + r[None, None, None, :]])
     return np.stack(out, axis=1)
 

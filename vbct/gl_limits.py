@@ -374,13 +374,12 @@ def _svo_face_variants(scene: str) -> Iterator[Variant]:
                 yield _v((scene, "voxelize.frag", "voxelize.geom"), **{f"VOXELIZE_{output}": 1,
                                                                        f"COVERAGE_{coverage}": 1},
                          FACE_RECORDS=1, ACC_CHANNELS=channels)
-    for emission in ({}, {"HAS_EMISSION": 1}):
-        for name in ("svo_leaf_accumulate.comp", "svo_leaf_resolve.comp", "svo_inject.comp"):
-            yield _v((name,), SVO_FACES=1, **emission)
-    for name in ("svo_mipmap_insert.comp", "svo_brick.comp"):
-        yield _v((name,), SVO_FACES=1)
-    yield _v(("svo_aggregate.comp",))  # vbct/structures/svo/fold.py
-    yield _v(("svo_aggregate.comp",), HAS_EMISSION=1)
+    for emission in ({}, {"HAS_EMISSION": 1}):  # and the static/dynamic segregation's node lists (svo/segregation.py)
+        for name in ("svo_leaf_accumulate.comp", "svo_leaf_resolve.comp", "svo_inject.comp", "svo_aggregate.comp"):
+            yield _v((name,), **({} if name == "svo_aggregate.comp" else {"SVO_FACES": 1}), **emission)
+        yield _v(("svo_inject.comp",), SVO_FACES=1, SVO_NODE_LIST=1, **emission)
+    for listed in ({}, {"SVO_NODE_LIST": 1}):
+        yield from (_v((name,), SVO_FACES=1, **listed) for name in ("svo_mipmap_insert.comp", "svo_brick.comp"))
 
 
 def _variants() -> Iterator[Variant]:
@@ -424,10 +423,11 @@ def _variants() -> Iterator[Variant]:
         yield _v(("clipmap_atlas.comp",), **faces)
         yield _v(("clipmap_downsample.comp",), **faces, REGION_MASK=1)  # region mask: image 6, counters SSBO 1
     for name in ("svo_flag.comp", "svo_parent.comp", "svo_neighbours.comp", "svo_inject.comp",
-                 "svo_mipmap_insert.comp", "svo_brick.comp", "svo_leaf_values.comp"):
+                 "svo_mipmap_insert.comp", "svo_brick.comp", "svo_leaf_values.comp", "svo_cells.comp",
+                 "svo_select.comp"):
         yield _v((name,))
     for phase in range(3):
-        yield _v(("svo_scan.comp",), SCAN_PHASE=phase)
+        yield from (_v(("svo_scan.comp",), SCAN_PHASE=phase), _v(("svo_dynamic_insert.comp",), SVO_INSERT_PHASE=phase))
     for name in ("svo_leaf_accumulate.comp", "svo_leaf_resolve.comp"):
         yield _v((name,))
         yield _v((name,), HAS_EMISSION=1)
