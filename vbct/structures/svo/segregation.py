@@ -84,10 +84,17 @@ class Segregation:
         assert self.pool is not None
         return self.pool
 
-    @staticmethod
-    def _initial_reserve(dynamic: list[FragmentList]) -> tuple[int, int]:
-        fragments = sum(f.count for f in dynamic)  # directional records: several per leaf
-        return (fragments // 4 + MIN_RESERVE, fragments // 4 + MIN_RESERVE)
+    def _initial_reserve(self, dynamic: list[FragmentList]) -> tuple[int, int]:
+        """Room for the objects' surfaces: per object 6 d^2 leaves (d: its box diagonal in leaves at its largest
+        keyframe scale), as many chunks; a power of two. From the objects alone, never their pose, so that every
+        pose lays the pool out alike (the brick pool's layout moves the sampler's rounding)."""
+        leaves = MIN_RESERVE
+        for obj, (lo, hi) in zip(self.objects, self.local_boxes, strict=True):
+            scale = max(abs(k.scale) for k in obj.animation.keyframes)
+            d = float(np.linalg.norm(np.asarray(hi) - np.asarray(lo))) * scale / self.lattice.voxel_size
+            leaves += 6 * int(np.ceil(d)) ** 2
+        room = 1 << (leaves - 1).bit_length()
+        return (room, room)
 
     def _build_static(self, static: list[FragmentList], reserve: tuple[int, int]) -> None:
         k, ctx = self.k, self.k.gpu.ctx
