@@ -74,9 +74,9 @@ class FragmentLists:
             self.static_lists = self._build_lists(time, static=True, dynamic=False, tag="s")
             if self.fold is not None and self.has_dynamic:  # a static scene builds its octree once: nothing to fold
                 self.static_lists = self.fold(self.static_lists)
-        if self.has_dynamic:
+        if self.has_dynamic and not self._append_again(time):
             self.release(self.dynamic_lists)
-            self.dynamic_lists = self._build_lists(time, static=False, dynamic=True, tag="d")
+            self.dynamic_lists = self._build_lists(time, static=False, dynamic=True, tag="d", slack=True)
         self.work["fragments"] = sum(f.count for f in self.lists)
         self.work["fragment_lists"] = len(self.lists)
         return self.lists
@@ -126,12 +126,33 @@ class FragmentLists:
         boxes.sort(key=lambda bc: bc[0][0][0])
         return boxes
 
-    def _build_lists(self, time: float, static: bool, dynamic: bool, tag: str) -> list[FragmentList]:
-        """Count, then append into exactly sized lists."""
+    def _append_again(self, time: float) -> bool:
+        """The dynamic objects appended straight into last frame's one dynamic list, when they fit its room (no
+        count pass: one raster of the movers instead of two); False: they must be counted and sized again."""
+        if len(self.dynamic_lists) != 1 or self.built_time is None:
+            return False
+        f = self.dynamic_lists[0]
+        room = f.buffer.size // FRAGMENT_BYTES
+        self.counters.reset()
+        self.voxelizer.run(self.lattice, "append", self.counters, time=time, fragment_list=f.buffer, capacity=room,
+                           clip_min=f.box[0], clip_max=f.box[1], static=False, dynamic=True)
+        c = self.counters.read()
+        if c[2] or int(c[3]) > room:
+            return False
+        f.count = int(c[3])
+        return True
+
+    def _build_lists(self, time: float, static: bool, dynamic: bool, tag: str,
+                     slack: bool = False) -> list[FragmentList]:
+        """Count, then append into exactly sized lists (``slack``: with a quarter more room, which the next
+        frames append into while the objects fit: ``_append_again``)."""
         lists = []
         for i, (box, count) in enumerate(self._slabs(time, static, dynamic)):
             name = f"fragments_{tag}{i}"
-            buf = self.k.buffer(name, count * FRAGMENT_BYTES)
+            room = count + count // 4 + 1024 if slack else count
+            if room * FRAGMENT_BYTES > self.max_list_bytes:
+                room = count
+            buf = self.k.buffer(name, room * FRAGMENT_BYTES)
             if count:
                 self.counters.reset()
                 self.voxelizer.run(self.lattice, "append", self.counters, time=time, fragment_list=buf,

@@ -37,8 +37,8 @@ from vbct.gpu_scene import set_uniforms
 from vbct.passes.voxelize import Lattice
 from vbct.shadow_regions import ShadowInvalidation
 from vbct.structures.lattice import Box, lattice_box, object_world_bounds, parts_bounds
-from vbct.structures.region import Region, invalidated_voxels
-from vbct.structures.svo.affected import SSBO_NODE_CELL, AffectedNodes, Selection
+from vbct.structures.region import Region
+from vbct.structures.svo.affected import SSBO_NODE_CELL, AffectedNodes, Selection, leaf_region
 from vbct.structures.svo.fragments import FragmentList
 from vbct.structures.svo.kernels import SSBO_FRAGMENT_NODES, SSBO_FRAGMENTS, SvoKernels
 from vbct.structures.svo.leaves import Leaves
@@ -154,8 +154,8 @@ class Segregation:
         uniforms = dict(pool.uniforms(), u_first_node=P, u_chunk_cap=pool.reserve_chunks,
                         u_leaf_base=pool.leaf_total, u_leaf_cap=pool.reserve_leaves)
         phases = [k.prog("svo_dynamic_insert.comp", SVO_INSERT_PHASE=p) for p in (0, 1)]
-        ranges = [(0, 0)] * (D + 1)
-        chunks = 0
+        # The chunk counter after each depth, copied on the GPU (one read-back at the end, not one a depth).
+        snapshots = k.buffer("dynamic_snapshots", 4 * (D + 1), zero=True)
         for d in range(1, D + 1):
             for prog in phases:
                 for f, base, n in pending:
@@ -163,10 +163,11 @@ class Segregation:
                     set_uniforms(prog, **uniforms, u_count=n, u_pending_base=base, u_level=d)
                     k.run(prog, n, 256)
                 k.barrier()
-            if d < D:
-                now = min(int(np.frombuffer(count.read(4), np.uint32)[0]), pool.reserve_chunks)
-                ranges[d + 1] = (P + 8 * chunks, 8 * (now - chunks))
-                chunks = now
+            k.gpu.ctx.copy_buffer(snapshots, count, size=4, write_offset=4 * d)
+        after = np.minimum(np.frombuffer(snapshots.read(), np.uint32).astype(np.int64), pool.reserve_chunks)
+        # Chunks allocated at depth e - 1 hold the nodes of depth e (the root's chunk is static).
+        ranges = [(P + 8 * int(after[e - 2]), 8 * int(after[e - 1] - after[e - 2])) if e >= 2 else (0, 0)
+                  for e in range(D + 1)]
         got = np.frombuffer(count.read(16), np.uint32).astype(np.int64)
         self.used = (min(int(got[0]), pool.reserve_chunks), min(int(got[1]), pool.reserve_leaves))
         if got[2]:
@@ -225,8 +226,7 @@ class Segregation:
         boxes: list[Box] = [lattice_box(self.lattice, *object_world_bounds(o, time, b), n)
                             for o, b in zip(self.objects, self.local_boxes, strict=True)]
         boxes += [lattice_box(self.lattice, lo, hi, n) for lo, hi in invalid.boxes]
-        boxes = [b for b in boxes if all(h > lo for lo, h in zip(b[0], b[1], strict=True))]
-        return invalidated_voxels(self.lattice, n, invalid, tuple(boxes))
+        return leaf_region(self.lattice, n, invalid, tuple(boxes))
 
     def select(self, everything: bool, region: Region | None) -> Selection:
         """This frame's node lists: every node (``everything``), or those the region marks."""
