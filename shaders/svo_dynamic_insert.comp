@@ -1,11 +1,11 @@
 // SVO static/dynamic segregation (vbct/structures/svo/segregation.py): the dynamic fragments inserted into the
 // kept static octree, without locks (SVO_INSERT_PHASE):
 //   2 (walk): each fragment descends through occupied nodes as far as they go and keeps the deepest node
-//     reached. u_append: one whose leaf does not exist yet enters its leaf position into a hash set (open
+//     reached. One whose leaf does not exist yet enters its leaf position into a hash set (open
 //     addressing, atomicCompSwap per slot: each probe either claims a slot or finds a key, so it is lock-free),
 //     and the one that entered it is appended to the pending list with the depth it stopped at: one fragment per
-//     new leaf (a mover's fine mesh gives hundreds of records a leaf). After the insertion the walk runs again
-//     without u_append: every fragment then reaches its leaf (for the sums);
+//     new leaf (a mover's fine mesh gives hundreds of records a leaf). After the insertion every fragment
+//     reaches its leaf (svo_leaf_accumulate.comp SVO_DESCEND finds it for the sums);
 //   then per depth u_level, over the pending fragments only:
 //   0 (flag): each steps from its node at u_level - 1 to its cell's node and marks it with one
 //     atomicCompSwap 0 -> SVO_MARKED (an unoccupied static node, or a node of a dynamic chunk); occupied nodes
@@ -25,7 +25,6 @@ layout(std430, binding = 1) buffer DynamicCount { uint dyn_count[]; };  // [0] c
 layout(std430, binding = 6) buffer Pending { uint pending[]; };  // fragment index | stop depth << 27
 layout(std430, binding = 7) buffer LeafSet { uint leaf_set[]; };  // walk: leaf position + 1, 0 = free slot
 uniform uint u_set_mask;     // hash set slots - 1 (a power of two, at least twice the fragments)
-uniform int u_append;        // walk: enter new leaves into the set and the pending list
 layout(std430, binding = 2) readonly buffer FragmentList { uvec4 fragments[]; };
 layout(std430, binding = 5) buffer FragmentNode { uint frag_node[]; };
 uniform uint u_count;        // walk: fragments in this list; flag / allocate: its pending fragments
@@ -61,11 +60,13 @@ void main() {
         node = child;
     }
     frag_node[i] = node;
-    if (d == u_svo_depth || u_append == 0) return;
+    if (d == u_svo_depth) return;
     uint key = ((pos.x << 20) | (pos.y << 10) | pos.z) + 1u;
     uint slot = (key * 2654435761u) & u_set_mask;
     for (uint probe = 0u; probe <= u_set_mask; ++probe) {
-        uint found = atomicCompSwap(leaf_set[slot], 0u, key);
+        // A plain read first: the hundreds of records of one leaf find its key without contending for the slot.
+        uint found = leaf_set[slot];
+        if (found == 0u) found = atomicCompSwap(leaf_set[slot], 0u, key);
         if (found == key) return;  // another fragment of this leaf entered it
         if (found == 0u) break;
         slot = (slot + 1u) & u_set_mask;

@@ -47,6 +47,22 @@ void add_folded(uint i, uint leaf) {
 }
 #endif
 
+#ifdef SVO_DESCEND
+// Static/dynamic segregation (vbct/structures/svo/segregation.py): the fragment's leaf by a descent from the root
+// (every fragment's leaf exists once the dynamic fragments are inserted).
+uint fragment_leaf(uint i, uint packed_position) {
+    uvec3 pos = uvec3(packed_position >> 20, packed_position >> 10, packed_position) & 0x3FFu;
+    uint node = 0u;
+    for (int d = 0; d < u_svo_depth; ++d) {
+        uvec3 o = (pos >> uint(u_svo_depth - d - 1)) & 1u;
+        node = (node_child[node] & SVO_PTR) + (o.x | (o.y << 1) | (o.z << 2));
+    }
+    return node_child[node] & SVO_PTR;
+}
+#else
+uint fragment_leaf(uint i, uint packed_position) { return node_child[frag_node[i]] & SVO_PTR; }
+#endif
+
 void main() {
     uint i = svo_thread_index(256u);
     if (i >= u_count) return;
@@ -54,7 +70,7 @@ void main() {
     if (u_stride > 1u) { add_folded(i, node_child[frag_node[i]] & SVO_PTR); return; }
 #endif
     uvec4 f = fragments[i];
-    uint leaf = node_child[frag_node[i]] & SVO_PTR;
+    uint leaf = fragment_leaf(i, f.x & 0x3FFFFFFFu);
     uint weight = (f.y >> 24) & 7u;
 #ifdef SVO_FACES
     if ((f.x & (1u << 30)) != 0u) atomicAdd(acc_albedo[leaf].w, weight);

@@ -54,10 +54,12 @@ class Leaves:
         check_accumulator_overflow(c, f"SVO {self.k.n}^3 leaves")
         self.work["leaves_resolved"] = int(c[4])
 
-    def add(self, pool: NodePool, lists: list[FragmentList] | tuple[FragmentList, ...]) -> None:
-        """The fragments' payloads added into their leaves' integer sums (and the leaves' positions)."""
+    def add(self, pool: NodePool, lists: list[FragmentList] | tuple[FragmentList, ...], descend: bool = False) -> None:
+        """The fragments' payloads added into their leaves' integer sums (and the leaves' positions); ``descend``:
+        each fragment finds its leaf from the root (SVO_DESCEND), not from the node build's fragment nodes."""
         assert pool.leaf_position is not None
-        acc = self.k.prog("svo_leaf_accumulate.comp", **({"HAS_EMISSION": 1} if self.emission else {}))
+        defines: dict[str, object] = {"HAS_EMISSION": 1} if self.emission else {}
+        acc = self.k.prog("svo_leaf_accumulate.comp", **defines, **({"SVO_DESCEND": 1} if descend else {}))
         pool.bind()
         self._bind_sums(pool)
         pool.leaf_position.bind_to_storage_buffer(SSBO_LEAF_POSITION)

@@ -173,8 +173,7 @@ class Segregation:
         if got[2]:
             return int(got[0]), int(got[1])
         self.dynamic_ranges = ranges
-        self._walk(pool, lists, count, append=False)  # every fragment to its leaf, for the sums
-        self.leaves.add(pool, lists)
+        self.leaves.add(pool, lists, descend=True)
         self.work.update(dynamic_chunks=int(got[0]), dynamic_leaves=int(got[1]), dynamic_fragments_pending=int(got[3]))
         return None
 
@@ -187,31 +186,25 @@ class Segregation:
         assert f.nodes is not None
         f.nodes.bind_to_storage_buffer(SSBO_FRAGMENT_NODES)
 
-    def _walk(self, pool: NodePool, lists: list[FragmentList], count: Any,
-              append: bool = True) -> list[tuple[FragmentList, int, int]]:
-        """Every fragment down the existing tree (svo_dynamic_insert.comp, walk); ``append``: per list, (list,
-        first pending entry, pending fragments): one fragment per leaf that does not exist yet."""
+    def _walk(self, pool: NodePool, lists: list[FragmentList], count: Any) -> list[tuple[FragmentList, int, int]]:
+        """Every fragment down the existing tree (svo_dynamic_insert.comp, walk); per list, (list, first pending
+        entry, pending fragments): one fragment per leaf that does not exist yet."""
         k = self.k
         fragments = sum(f.count for f in lists)
         slots = 1 << max(4, (2 * fragments - 1).bit_length())
-        if append:
-            self.pending = k.buffer("pending", fragments * 4)
-            self.leaf_set = k.buffer("leaf_set", slots * 4, zero=True)
+        self.pending = k.buffer("pending", fragments * 4)
+        self.leaf_set = k.buffer("leaf_set", slots * 4, zero=True)
         walk = k.prog("svo_dynamic_insert.comp", SVO_INSERT_PHASE=2)
         out, base = [], 0
         for i, f in enumerate(lists):
             assert f.stride == 1
-            if append:
-                k.release(f"fragment_nodes_d{i}")
-                f.nodes = k.buffer(f"fragment_nodes_d{i}", f.count * 4)
+            k.release(f"fragment_nodes_d{i}")
+            f.nodes = k.buffer(f"fragment_nodes_d{i}", f.count * 4)
             self._bind_insert(pool, f, count)
             self.leaf_set.bind_to_storage_buffer(SSBO_LEAF_SET)
-            set_uniforms(walk, **pool.uniforms(), u_count=f.count, u_pending_base=base, u_set_mask=slots - 1,
-                         u_append=int(append))
+            set_uniforms(walk, **pool.uniforms(), u_count=f.count, u_pending_base=base, u_set_mask=slots - 1)
             k.run(walk, f.count, 256)
             k.barrier()
-            if not append:
-                continue
             total = int(np.frombuffer(count.read(4, offset=12), np.uint32)[0])
             if total > base:
                 out.append((f, base, total - base))
