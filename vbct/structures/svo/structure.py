@@ -1,7 +1,9 @@
 """The SVO structure: its stages wired into passes (names = Table 5.2 of the thesis), its sampler binding
 and its statistics. Each pass takes what the one before produced this frame from the frame's resources
 (``FragmentSet``, then ``PoolUpdate`` s: the pool, and whether the stage changed it) and does nothing when
-that did not change; what persists between frames is the stages' GPU data (lists, pool, bricks).
+that did not change; what persists between frames is the stages' GPU data (lists, pool, bricks). With dynamic
+objects and directional voxels the update is segregated (segregation.py): the static octree is kept, the
+dynamic fragments are re-inserted each frame, and injection, filters and mipmap run over the affected nodes only.
 
 Tracing (shaders/structures/svo.glsl): descend to the depth of the cone diameter, quadrilinear between it and
 its parent; ``cached`` restarts from the previous sample's node via parent pointers, ``topdown`` descends
