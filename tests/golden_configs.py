@@ -21,7 +21,11 @@ SCENES = ("cornell", "atrium")
 # golden_diff: RMSE / mean 4.6-5.3 %, max |d| 0.073, soft shadows and the exact near field; with
 # --cornell-light point the old images are reproduced bit for bit; atrium bit-identical).
 # The SVO likewise: "svo" / "svo_topdown" are the isotropic images recorded before, bit for bit;
-# "svo_directional(_topdown)" were recorded when directional voxels became the SVO's default.
+# "svo_directional(_topdown)" were recorded when directional voxels became the SVO's default, and atrium's
+# re-recorded with the static/dynamic segregation (vbct/structures/svo/segregation.py: reserved dynamic room moves
+# the bricks in the brick pool; node values and bricks equal by position, tests/test_svo_dynamic.py; golden_diff:
+# RMSE / mean 1.6 %, max |d| 0.14; the old full build with only its brick pool's columns changed differs from
+# the old images by max |d| 0.09-0.10 too: the sampler's result depends on where a brick sits; Cornell unchanged).
 ISO = {"structure": "dense", "voxels": 32, "voxel_model": "isotropic"}
 CLIP_ISO = {"structure": "clipmap", "voxels": 32, "levels": 4, "voxel_model": "isotropic"}
 SVO_ISO = {"structure": "svo", "voxels": 32, "voxel_model": "isotropic"}
