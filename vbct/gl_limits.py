@@ -378,6 +378,7 @@ def _svo_face_variants(scene: str) -> Iterator[Variant]:
         for name in ("svo_leaf_accumulate.comp", "svo_leaf_resolve.comp", "svo_inject.comp", "svo_aggregate.comp"):
             yield _v((name,), **({} if name == "svo_aggregate.comp" else {"SVO_FACES": 1}), **emission)
         yield _v(("svo_inject.comp",), SVO_FACES=1, SVO_NODE_LIST=1, **emission)
+        yield _v(("svo_leaf_accumulate.comp",), SVO_FACES=1, SVO_DESCEND=1, **emission)
     for listed in ({}, {"SVO_NODE_LIST": 1}):
         yield from (_v((name,), SVO_FACES=1, **listed) for name in ("svo_mipmap_insert.comp", "svo_brick.comp"))
 
@@ -422,9 +423,8 @@ def _variants() -> Iterator[Variant]:
     for faces in ({}, {"FACES": 1}):  # isotropic and directional clipmap levels
         yield _v(("clipmap_atlas.comp",), **faces)
         yield _v(("clipmap_downsample.comp",), **faces, REGION_MASK=1)  # region mask: image 6, counters SSBO 1
-    for name in ("svo_flag.comp", "svo_parent.comp", "svo_neighbours.comp", "svo_inject.comp",
-                 "svo_mipmap_insert.comp", "svo_brick.comp", "svo_leaf_values.comp", "svo_cells.comp",
-                 "svo_select.comp"):
+    for name in (f"svo_{s}.comp" for s in ("flag", "parent", "neighbours", "inject", "mipmap_insert", "brick",
+                                           "leaf_values", "cells", "select")):
         yield _v((name,))
     for phase in range(3):
         yield from (_v(("svo_scan.comp",), SCAN_PHASE=phase), _v(("svo_dynamic_insert.comp",), SVO_INSERT_PHASE=phase))
