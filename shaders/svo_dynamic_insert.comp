@@ -62,7 +62,13 @@ void main() {
     frag_node[i] = node;
     if (d == u_svo_depth) return;
     uint key = ((pos.x << 20) | (pos.y << 10) | pos.z) + 1u;
-    uint slot = (key * 2654435761u) & u_set_mask;
+    // murmur3's finaliser: every key bit reaches the low bits the mask keeps (a plain multiplicative hash's low
+    // bits see only z, and the leaves of one mover share a few z: long probe chains).
+    uint h = key ^ (key >> 16);
+    h *= 0x85ebca6bu;
+    h ^= h >> 13;
+    h *= 0xc2b2ae35u;
+    uint slot = (h ^ (h >> 16)) & u_set_mask;
     for (uint probe = 0u; probe <= u_set_mask; ++probe) {
         // A plain read first: the hundreds of records of one leaf find its key without contending for the slot.
         uint found = leaf_set[slot];
