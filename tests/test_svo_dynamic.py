@@ -181,3 +181,22 @@ def test_a_still_scene_builds_as_before(gpu: Gpu) -> None:
         r.render(T0)
         assert r.structure.segregation is None
         assert r.structure.pool.reserve_chunks == 0 and r.structure.pool.reserve_leaves == 0
+
+
+def test_dynamic_list_past_its_room_is_counted_again(gpu: Gpu) -> None:
+    """The movers are appended into last frame's list while they fit; past its room they are counted and the
+    list sized again (fragments.py ``_append_again``), and the frame still matches a rebuild."""
+    n = 32
+    scene = scene_with("sun")
+    want = rebuild(scene, n, gpu, T1)
+    with Renderer(scene, settings(n), gpu=gpu) as r:
+        r.render(T0)
+        lists = r.structure.fragments.dynamic_lists
+        assert len(lists) == 1 and lists[0].count > 1
+        lists[0].buffer = r.structure.kernels.buffer(lists[0].name[len("svo_"):], 16)  # room for one fragment
+        r.render(T1)
+        got = snapshot(r)
+        again = r.structure.fragments.dynamic_lists[0]
+        room, count = again.buffer.size // 16, again.count
+    assert room >= count > 1
+    assert_same_by_position(got, want)
