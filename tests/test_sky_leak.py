@@ -27,10 +27,15 @@ import numpy as np
 import pytest
 from leak_scenes import clipmap_extent_holding, room_bounds, sealed_room
 from scipy import ndimage
+from sky_scenes import open_floor
 
+from vbct.passes.sky_inject import sky_directions, sky_volumes
 from vbct.renderer import Renderer, RenderSettings
-from vbct.scene.model import Scene
+from vbct.scene.builtin import _Builder
+from vbct.scene.model import Animation, DynamicObject, Keyframe, Scene
 from vbct.scene.sky import Sky
+from vbct.shadow_regions import sun_volume
+from vbct.structures.probe import probe_samples
 
 SKY = Sky.constant((1.0, 1.0, 1.0))
 BOUND = 0.02  # issue 11 item 5: <= 2 % of the sunlit (here: sky-lit) open ground
@@ -117,3 +122,57 @@ def test_room_is_closed_at_level_0(n: int, yaw: float) -> None:
     assert np.all(world_lo >= lo - voxel) and np.all(world_hi <= hi + voxel), (world_lo, world_hi)
     assert min(xs.max() - xs.min(), zs.max() - zs.min()) + 1 >= 8
 
+
+def _roofed_floor(dynamic: bool) -> Scene:
+    """The open floor (tests/sky_scenes.py) under a 3 x 3 m slab 0.2 m thick, 1 m up: a static part, or a moving
+    object that has arrived there at t = 1 (from 3.5 m aside at t = 0)."""
+    base = open_floor(SKY)
+    b = _Builder()
+    if not dynamic:
+        b.box((-1.5, 0.9, -1.5), (1.5, 1.1, 1.5))
+        return dataclasses.replace(base, parts=[*base.parts, b.part(0, "roof")])
+    b.box((-1.5, -0.1, -1.5), (1.5, 0.1, 1.5))
+    keys = [Keyframe(0.0, (-3.5, 1.0, 0.0)), Keyframe(1.0, (0.0, 1.0, 0.0))]
+    return dataclasses.replace(base, dynamic_objects=[DynamicObject("roof", [b.part(0, "roof")],
+                                                                    Animation(keys, loop=False))])
+
+
+def _floor_radiance_under_the_roof(dynamic: bool) -> float:
+    """The voxels' radiance of the floor under the roof's middle (x = -1, 0, 1 m), read looking down (its +y
+    faces), after the frames at t = 0 and t = 1."""
+    s = RenderSettings.create(width=32, height=32, structure="dense", voxels=64, terms=("diffuse",),
+                              preset="reference")
+    with Renderer(_roofed_floor(dynamic), s) as r:
+        r.render(0.0)
+        r.render(1.0)
+        st = r.structure
+        voxel = st.voxel_size()
+        points = np.array([[x, 0.5 * voxel, 0.0] for x in (-1.0, 0.0, 1.0)])
+        got = probe_samples(r.gpu, st, points, np.full(len(points), voxel), direction=(0.0, -1.0, 0.0))
+        return float((got[:, :3].mean(axis=1) / got[:, 3]).mean() / st.radiance_scale)
+
+
+def test_a_mover_shadows_the_sky_injection() -> None:
+    """A moved object must shadow the sky it hides from the voxels in its region: the floor under a roof that
+    moved there holds the radiance it holds under the same roof built static. Measured 0.1775 both (equal to
+    fp32); the open floor holds 0.800 (albedo 0.8 x L), and so did the floor under the moved roof while the sky
+    maps held the static geometry only. Bound 0.04, 5 % of the open floor's: the same geometry in the same
+    place, drawn by the same maps, may differ only by the mover's own voxels' rasterization."""
+    assert abs(_floor_radiance_under_the_roof(True) - _floor_radiance_under_the_roof(False)) <= 0.04
+
+
+@pytest.mark.parametrize("offset", [(1.0, 0.0, 0.0), (3.0, 2.0, -4.0), (-9.0, 7.0, 9.0)])
+def test_sky_volumes_are_the_union_of_the_directions_sun_volumes(offset: tuple[float, float, float]) -> None:
+    """vbct.passes.sky_inject.SkyVolumes (its direction table skips most points) contains exactly the points the
+    K SunVolumes of the same box contain (the region re-injected when the box moves): over the scene and near
+    the box, where every point is a candidate."""
+    scene = (np.array([-10.0, 0.0, -10.0]), np.array([10.0, 8.0, 10.0]))
+    lo, hi = np.array([-0.35, 0.0, -0.35]) + offset, np.array([0.35, 0.7, 0.35]) + offset
+    rng = np.random.default_rng(1)
+    points = np.concatenate([rng.uniform(*scene, size=(60_000, 3)), rng.uniform(lo - 1.0, hi + 1.0, size=(20_000, 3))])
+    want = np.zeros(len(points), bool)
+    for d in sky_directions():
+        want |= sun_volume(d, lo, hi, scene)[0].contains(points)
+    got = sky_volumes(lo, hi, scene)[0].contains(points)
+    assert want.sum() > 1000 and (~want).sum() > 1000  # both sides are tested
+    assert np.array_equal(got, want), int((got != want).sum())

@@ -26,7 +26,7 @@ from vbct.gpu_scene import set_uniforms
 from vbct.passes.area_shadow import AreaShadow
 from vbct.passes.base import Frame, PassContext, RenderPass
 from vbct.passes.shadow_draw import DepthDrawer
-from vbct.passes.sky_inject import SkyInjectionMaps
+from vbct.passes.sky_inject import SkyInjectionMaps, with_sky_volumes
 from vbct.passes.sun_inject import InjectionMaps
 from vbct.scene.model import PointLight, area_radiance
 from vbct.shadow_cache import CachedDepth, DepthTile, MoverBoxes
@@ -132,6 +132,7 @@ class ShadowPass(RenderPass):
             return False  # nothing moved since the maps were drawn
         # The sun's injection maps, redrawn when a lattice asks: their static layers only if a light changed.
         self.injection.invalidate(frame.time, static=not self._rendered or motion.lights_changed)
+        self.sky_injection.invalidate(frame.time)  # its maps draw the movers (vbct/passes/sky_inject.py)
         self._draw_points(frame.time, static=not self._rendered or motion.lights_changed)
         self._rendered = True
         frame.stats["shadow_faces"] = int(self.scene.scene.sun is not None) + sum(
@@ -172,7 +173,8 @@ class ShadowPass(RenderPass):
         points = [np.asarray(p.position, np.float64) for p in s.point_lights if p.profile != "area"]
         points += list(self.area.samples) if self.area is not None else []
         size = min(self.point_size, self.area.size) if self.area is not None else self.point_size
-        return invalidation(moved, sun, points, (self.lo, self.hi), point_angle=6.0 / size)
+        inv = invalidation(moved, sun, points, (self.lo, self.hi), point_angle=6.0 / size)
+        return inv if s.sky is None else with_sky_volumes(inv, moved, (self.lo, self.hi))
 
     def bind_injection(self, program: moderngl.Program | moderngl.ComputeShader, lattice: object,
                        units: Units | None = None, origin: np.ndarray | None = None) -> None:

@@ -9,25 +9,35 @@ the quadrature normalised per normal so that an unoccluded constant sky gives ex
 2x2 percentage-closer lookup in map k, looked up offset along n like the sun's. A sealed room is dark: every direction's
 map sees its roof or walls.
 
-Cached: the maps hold the static geometry only. A fixed lattice (the dense grid, the SVO's leaves) gets maps
-fitted to it, drawn once. A moving lattice (a clipmap level, a toroidal window) gets maps fitted to the whole
-scene instead, drawn once and never refitted: a level's sky visibility is then one fixed function of the world
-position, whatever the window's path (an incremental update and a rebuild at the new place read the same
-maps, so kept voxels need no re-injection when a level moves), and a moving camera draws no sky map at all
-(lattice-fitted maps were refitted whenever a level left its margin: 24 scene draws per level and frame on
-Sponza's camera path, 7-12 s of its 13-s frames). Tile of a scene map: ``SKY_TEXELS_PER_VOXEL`` texels per
-voxel of the asking level over the scene's diagonal, rounded up to a power of two, at most
-``SKY_SCENE_TILE_CAP``; levels of the same tile share one map (Sponza 64^3 x 6: 1024 for levels 0-2, 512, 256,
-128 for levels 3-5: the two finest levels get 0.7 / 1.4 texels per voxel, against 2 with a lattice fit).
-Moving objects therefore cast no sky shadow into the voxels (their own voxels are lit with the static
-geometry's sky visibility); at trace time they occlude the cones as everything does. Drawing K maps of every
-dynamic pose would cost K scene draws a frame, and their sky shadow is soft and small. Tile size of a lattice
-fit: ``SKY_TEXELS_PER_VOXEL`` texels per voxel over the lattice's diagonal, at most ``SKY_TILE_CAP``: the sky's
+Cached: the maps hold the static geometry, drawn once per lattice, and the moving objects over them. A fixed
+lattice (the dense grid, the SVO's leaves) gets maps fitted to it. A moving lattice (a clipmap level, a
+toroidal window) gets maps fitted to the whole scene instead, never refitted: a level's sky visibility is then
+one fixed function of the world position and the time, whatever the window's path (an incremental update and
+a rebuild at the new place read the same maps), and a moving camera draws no sky map at all (lattice-fitted
+maps were refitted whenever a level left its margin: 24 scene draws per level and frame on Sponza's camera
+path, 7-12 s of its 13-s frames). Tile of a scene map: ``SKY_TEXELS_PER_VOXEL`` texels per voxel of the asking
+level over the scene's diagonal, rounded up to a power of two, at most ``SKY_SCENE_TILE_CAP``; levels of the
+same tile share one map (Sponza 64^3 x 6: 1024 for levels 0-2, 512, 256, 128 for levels 3-5: the two finest
+levels get 0.7 / 1.4 texels per voxel, against 2 with a lattice fit). Tile size of a lattice fit:
+``SKY_TEXELS_PER_VOXEL`` texels per voxel over the lattice's diagonal, at most ``SKY_TILE_CAP``: the sky's
 shadows are K directions blurred together, not the sun's sharp edge.
+
+Moving objects shadow the sky too: a scene with dynamic objects keeps each atlas as a static and a working
+layer (vbct/shadow_cache.py CachedDepth, the point lights' scheme), and when an object moved (the ShadowPass's
+``invalidate``) the working layer is restored from the static one where the objects were and they are drawn
+at their new pose, each only in the tiles its box covers. The voxels they shadow are re-injected through the
+ShadowPass's ``shadow_invalidation``: each moved box's volume along every one of the K directions
+(``sky_volumes``). A floor under a moved roof: 0.177 like under the same roof built static, against 0.800 (the
+open sky's) when the maps held the static geometry only (tests/test_sky_leak.py). A scene without dynamic
+objects keeps one layer (the same draws, the same depths). Cost, the atrium's frames with its mover moving
+(160 x 90, preset reference, llvmpipe at load 6-7, paired with main): dense 64^3 124-240 -> 463-677 ms, clipmap
+64^3 x 6 510-734 ms -> 2.1-2.7 s: the 24 directions' volumes reach the scene's bounds, so the re-injected
+region's box is most of each lattice (the map draws themselves: ~35 ms a frame).
 """
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 from typing import Any
@@ -39,7 +49,9 @@ from vbct.gpu_scene import set_uniforms
 from vbct.passes.shadow_draw import DepthDrawer
 from vbct.passes.sun_inject import lattice_bounds, lattice_key, leaves_box, moving_margin
 from vbct.scene.sky import sky_uniforms
+from vbct.shadow_cache import CachedDepth, DepthTile, MoverBoxes
 from vbct.shadow_fit import SunFit, fit_lattice, inject_map_size
+from vbct.shadow_regions import Box, ShadowInvalidation, sun_volume
 from vbct.transforms import relative_to
 from vbct.units import Units
 
@@ -60,14 +72,106 @@ def sky_directions(count: int = SKY_DIRECTIONS) -> np.ndarray:
     return np.stack([r * np.cos(phi), y, r * np.sin(phi)], axis=1)
 
 
+LUT_THETA, LUT_PHI = 256, 512  # SkyVolumes' direction table: cells of pi / 256 in polar angle and azimuth
+
+
+def _direction_cell(v: np.ndarray) -> np.ndarray:
+    """Cell index (polar x azimuth, flattened) of unit directions v (N, 3) in the direction table."""
+    t = np.minimum((np.arccos(np.clip(v[:, 1], -1.0, 1.0)) * (LUT_THETA / np.pi)).astype(np.int64), LUT_THETA - 1)
+    f = ((np.arctan2(v[:, 2], v[:, 0]) + np.pi) * (LUT_PHI / (2.0 * np.pi))).astype(np.int64) % LUT_PHI
+    return t * LUT_PHI + f
+
+
+def _nearest_direction_table(dirs: np.ndarray) -> np.ndarray:
+    """Per cell, a lower bound of the angle from any direction in it to the nearest of ``dirs``: the centre's
+    angle less the cell's angular radius (at most half its polar plus half its azimuthal width)."""
+    t = (np.arange(LUT_THETA) + 0.5) * (np.pi / LUT_THETA)
+    f = (np.arange(LUT_PHI) + 0.5) * (2.0 * np.pi / LUT_PHI) - np.pi
+    tt, ff = np.meshgrid(t, f, indexing="ij")
+    centres = np.stack([np.sin(tt) * np.cos(ff), np.cos(tt), np.sin(tt) * np.sin(ff)], axis=-1).reshape(-1, 3)
+    angle = np.arccos(np.clip(centres @ dirs.T, -1.0, 1.0)).min(axis=1)
+    return np.maximum(angle - 0.5 * (np.pi / LUT_THETA + 2.0 * np.pi / LUT_PHI), 0.0)
+
+
+@dataclass(frozen=True)
+class SkyVolumes:
+    """What a caster box can shadow in the sky's injection: the union of its volumes along each map direction,
+    each the box's light-space bounding box extruded away from that direction (vbct/shadow_regions.py
+    SunVolume's prism, the same test). K SunVolumes tested apart cost 2.5 s a frame over the dense 64^3
+    grid's centres (atrium's mover, old and new box), so a point is tested exactly only if it can be in one:
+    a prism lies within sqrt(2) rho of its axis (rho: the box's half diagonal) and at most rho beyond the box
+    towards the sky, so a point farther than sqrt(3) rho sees some direction within asin(sqrt(2) rho / D) of
+    its own direction to the box; a table of the angle to the nearest direction decides that per point."""
+
+    centre: np.ndarray  # (3,) the box's centre
+    radius: float  # rho
+    dirs: np.ndarray  # (K, 3) towards the sky
+    rotations: np.ndarray  # (K, 3, 3) world -> light
+    lo: np.ndarray  # (K, 3) light-space min of the box
+    hi: np.ndarray  # (K, 3)
+    table: np.ndarray  # _nearest_direction_table(dirs)
+
+    def contains(self, points: np.ndarray) -> np.ndarray:
+        p = np.asarray(points, np.float64)
+        w = self.centre - p  # towards the box
+        dist = np.sqrt(np.einsum("ij,ij->i", w, w))
+        r = self.radius * 1.001 + 1e-9  # padded: rounding
+        near = dist <= np.sqrt(3.0) * r
+        far = ~near
+        reach = np.arcsin(np.minimum(np.sqrt(2.0) * r / np.maximum(dist[far], 1e-30), 1.0)) + 1e-6
+        near[far] = self.table[_direction_cell(w[far] / dist[far, None])] <= reach
+        out = np.zeros(len(p), bool)
+        i = np.nonzero(near)[0]
+        if len(i) == 0:
+            return out
+        q = (p[i] @ self.rotations.reshape(-1, 3).T).reshape(len(i), -1, 3)  # (n, K, 3): light space
+        inside = (q[..., 0] >= self.lo[:, 0]) & (q[..., 0] <= self.hi[:, 0]) & (q[..., 1] >= self.lo[:, 1]) \
+            & (q[..., 1] <= self.hi[:, 1]) & (q[..., 2] <= self.hi[:, 2])
+        out[i] = inside.any(axis=1)
+        return out
+
+
+_TABLES: dict[int, np.ndarray] = {}
+
+
+def _table(count: int) -> np.ndarray:
+    if count not in _TABLES:
+        _TABLES[count] = _nearest_direction_table(sky_directions(count))
+    return _TABLES[count]
+
+
+def sky_volumes(lo: np.ndarray, hi: np.ndarray, scene: Box, count: int = SKY_DIRECTIONS) -> tuple[SkyVolumes, Box]:
+    """The caster box [lo, hi]'s SkyVolumes and their world bounding box clipped to the scene."""
+    dirs = sky_directions(count)
+    made = [sun_volume(d, lo, hi, scene) for d in dirs]
+    bounds = (np.min([b[0] for _, b in made], axis=0), np.max([b[1] for _, b in made], axis=0))
+    lo, hi = np.asarray(lo, np.float64), np.asarray(hi, np.float64)
+    vol = SkyVolumes((lo + hi) / 2, float(np.linalg.norm(hi - lo)) / 2, dirs,
+                     np.stack([v.rotation[:3, :3] for v, _ in made]), np.stack([v.lo for v, _ in made]),
+                     np.stack([v.hi for v, _ in made]), _table(count))
+    return vol, bounds
+
+
+def with_sky_volumes(inv: ShadowInvalidation, moved: list[Box], scene: Box) -> ShadowInvalidation:
+    """``inv`` (the sun's and point lights' volumes of the ``moved`` boxes) with their sky volumes added."""
+    if inv.everything or not moved:
+        return inv
+    made = [sky_volumes(lo, hi, scene) for lo, hi in moved]
+    return dataclasses.replace(inv, volumes=inv.volumes + tuple(v for v, _ in made),  # type: ignore[arg-type]
+                               bounds=inv.bounds + tuple(b for _, b in made))
+
+
 @dataclass
 class SkyMaps:
-    texture: moderngl.Texture
+    texture: moderngl.Texture  # the atlas sampled (the working layer when ``layers``)
     fbo: moderngl.Framebuffer
     tile: int  # texels per tile side
     fits: list[SunFit]
     box: tuple[np.ndarray, np.ndarray]
     scene_wide: bool = False  # fitted to the scene (a moving lattice's): never refitted
+    layers: CachedDepth | None = None  # static + working layer: the scene has dynamic objects
+    static_drawn: bool = False  # the static layer holds these fits
+    generation: int = -1  # SkyInjectionMaps generation its dynamic objects were drawn at
 
 
 MapKey = tuple[object, ...]  # ("lattice", voxel size, dims) or ("scene", tile)
@@ -83,6 +187,8 @@ class SkyInjectionMaps:
         self.dirs = sky_directions()
         self.maps: dict[MapKey, SkyMaps] = {}
         self.draws = 0
+        self.movers = MoverBoxes(scene)  # the dynamic objects' bounds
+        self.generation, self.time = 0, 0.0
         self.namespace = gpu.memory.namespace  # the ShadowPass's, as the sun's injection maps
 
     def _cap(self, limit: int) -> int:
@@ -104,37 +210,60 @@ class SkyInjectionMaps:
         old = self.maps.get(key)
         scene_wide = key[0] == "scene"
         if old is not None:
-            tex, fbo, tile = old.texture, old.fbo, old.tile
+            tex, fbo, tile, layers = old.texture, old.fbo, old.tile, old.layers
         else:
             if scene_wide:
                 tile = int(key[1])  # type: ignore[call-overload]
             else:
                 tile = inject_map_size(lattice.voxel_size, tuple(int(d) for d in lattice.dims),  # type: ignore[arg-type]
                                        SKY_TEXELS_PER_VOXEL, self._cap(SKY_TILE_CAP))
-            name = f"inject_sky_{len(self.maps)}"
-            tex = self.gpu.memory.depth_texture("shadow", name, (SKY_ATLAS[0] * tile, SKY_ATLAS[1] * tile))
-            tex.compare_func = ""  # raw depths: the shader compares (shaders/common/sky_inject.glsl says why)
-            tex.filter = (moderngl.NEAREST, moderngl.NEAREST)
-            fbo = self.gpu.memory.track("shadow", self.gpu.ctx.framebuffer(depth_attachment=tex), f"{name}_fbo")
+            tex, fbo, layers = self._atlas(f"inject_sky_{len(self.maps)}", (SKY_ATLAS[0] * tile, SKY_ATLAS[1] * tile))
         lo, hi = (self.lo, self.hi) if scene_wide else lattice_bounds(lattice)
         fits = [fit_lattice(d, lo, hi, tile, self.lo, self.hi) for d in self.dirs]
-        maps = SkyMaps(tex, fbo, tile, fits, (lo, hi), scene_wide)
+        maps = SkyMaps(tex, fbo, tile, fits, (lo, hi), scene_wide, layers)
         self._draw(maps)
         return maps
 
+    def _atlas(self, name: str, size: tuple[int, int]) -> tuple[moderngl.Texture, moderngl.Framebuffer,
+                                                                 CachedDepth | None]:
+        """The sampled depth atlas and its framebuffer: the working layer of two when the scene has movers."""
+        layers = CachedDepth(self.gpu.memory, "shadow", name, size) if self.movers.objects else None
+        if layers is not None:
+            tex, fbo = layers.texture, layers.fbo
+        else:
+            tex = self.gpu.memory.depth_texture("shadow", name, size)
+            fbo = self.gpu.memory.track("shadow", self.gpu.ctx.framebuffer(depth_attachment=tex), f"{name}_fbo")
+        tex.compare_func = ""  # raw depths: the shader compares (shaders/common/sky_inject.glsl says why)
+        tex.filter = (moderngl.NEAREST, moderngl.NEAREST)
+        return tex, fbo, layers
+
     def _draw(self, m: SkyMaps) -> None:
-        """Every direction's tile, static geometry only (the module docstring says why)."""
+        """Every direction's tile: the static geometry if not drawn yet, then the movers at ``self.time``."""
         centre = (m.box[0] + m.box[1]) / 2
-        m.fbo.clear(depth=1.0)
         self.drawer.begin()
         try:
-            for k, fit in enumerate(m.fits):
-                x, y = (k % SKY_ATLAS[0]) * m.tile, (k // SKY_ATLAS[0]) * m.tile
-                self.drawer.draw(m.fbo, fit.view_proj, centre, 0.0, viewport=(x, y, m.tile, m.tile), clear=False,
-                                 dynamic=False)
+            if m.layers is not None:
+                tiles = [DepthTile(fit.view_proj, centre, self._viewport(k, m.tile)) for k, fit in enumerate(m.fits)]
+                m.layers.update(self.drawer, tiles, [not m.static_drawn] * len(tiles), self.movers.at(self.time),
+                                self.time)
+            else:
+                m.fbo.clear(depth=1.0)
+                for k, fit in enumerate(m.fits):
+                    self.drawer.draw(m.fbo, fit.view_proj, centre, 0.0, viewport=self._viewport(k, m.tile),
+                                     clear=False, dynamic=False)
         finally:
             self.drawer.end()
+        m.static_drawn, m.generation = True, self.generation
         self.draws += 1
+
+    @staticmethod
+    def _viewport(k: int, tile: int) -> tuple[int, int, int, int]:
+        return (k % SKY_ATLAS[0]) * tile, (k // SKY_ATLAS[0]) * tile, tile, tile
+
+    def invalidate(self, time: float) -> None:
+        """A caster moved (the ShadowPass): every map draws its dynamic objects at ``time`` when next asked for."""
+        self.generation += 1
+        self.time = time
 
     def current(self, lattice: Any) -> SkyMaps:
         key = self._key(lattice)
@@ -143,6 +272,8 @@ class SkyInjectionMaps:
             with self.gpu.memory.scope(self.namespace):
                 m = self._allocate(key, lattice)
             self.maps[key] = m
+        elif m.layers is not None and m.generation != self.generation:
+            self._draw(m)  # the movers moved since
         return m
 
     def prepare(self, lattice: Any) -> None:
