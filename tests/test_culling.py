@@ -208,10 +208,11 @@ def test_frames_culled_equal_unculled(gpu: Gpu, atrium: Any, config: dict[str, A
 
 
 def test_depth_map_without_a_fragment_stage_for_opaque_chunks_is_the_same(gpu: Gpu, scene: GpuScene) -> None:
-    """DepthDrawer draws static chunks without a cut-out material with no fragment stage (shaders/
-    shadow_opaque.frag) and the others with shadow.frag's discard: the depth map equals the one program's bit for
-    bit (nearest depth whatever the order), and the cut-out chunks must take the discarding program (all
-    through the empty one, the holes fill in)."""
+    """DepthDrawer draws static chunks and dynamic objects without a cut-out material with no fragment stage
+    (shaders/shadow_opaque.frag) and the others with shadow.frag's discard: the depth map equals the one
+    program's bit for bit (nearest depth whatever the order), the dynamic objects' too (the mover alone, as the
+    shadow caches draw it), and the cut-out chunks must take the discarding program (all through the empty one,
+    the holes fill in)."""
     depth = gpu.memory.depth_texture("test_culling", "depth_split", (256, 256))
     fbo = gpu.memory.framebuffer("test_culling", depth=depth)
     drawer = DepthDrawer(gpu, scene)
@@ -221,18 +222,23 @@ def test_depth_map_without_a_fragment_stage_for_opaque_chunks_is_the_same(gpu: G
     view_proj = ortho(-r, r, -r, r, 0.1 * r, 3.0 * r) @ look_at(centre + 1.5 * r * np.array([0.32, 0.91, 0.27]),
                                                                centre)
 
-    def draw(cutout: np.ndarray) -> bytes:
-        kept, scene.cutout_chunks = scene.cutout_chunks, cutout
+    def draw(cutout: np.ndarray, dynamic_cutout: list[bool], **only: Any) -> bytes:
+        kept = scene.cutout_chunks, scene.cutout_dynamic
+        scene.cutout_chunks, scene.cutout_dynamic = cutout, dynamic_cutout
         try:
             drawer.begin()
-            drawer.draw(fbo, view_proj, centre, 0.0)
+            drawer.draw(fbo, view_proj, centre, 0.0, **only)
             drawer.end()
             return depth.read()
         finally:
-            scene.cutout_chunks = kept
+            scene.cutout_chunks, scene.cutout_dynamic = kept
 
-    cutout = scene.cutout_chunks
+    cutout, movers = scene.cutout_chunks, scene.cutout_dynamic
     assert 0 < cutout.sum() < len(cutout)  # the atrium has both kinds of chunk
-    split = draw(cutout)
-    assert split == draw(np.ones_like(cutout))  # everything through shadow.frag
-    assert split != draw(np.zeros_like(cutout))  # everything without a fragment stage: the cut-outs cast
+    assert movers == [False]  # and a mover without a cut-out: drawn with no fragment stage
+    split = draw(cutout, movers)
+    assert split == draw(np.ones_like(cutout), [True])  # everything through shadow.frag
+    assert split != draw(np.zeros_like(cutout), [False])  # everything without a fragment stage: the cut-outs cast
+    mover = draw(cutout, movers, static=False, only_dynamic=0)
+    assert np.frombuffer(mover, "f4").min() < 1.0  # the mover is in the map
+    assert mover == draw(cutout, [True], static=False, only_dynamic=0)

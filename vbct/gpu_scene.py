@@ -197,6 +197,9 @@ class GpuScene:
         self.cutout_chunks = chunks_with(self.chunks, triangles, vertices["m"],
                                          np.array([m.has_alpha_mask for m in scene.materials] or [False]))
         self.static = self._buffers("static", vertices, triangles, origin)
+        # Dynamic objects with a cut-out material: depth maps draw the others without a fragment stage too.
+        self.cutout_dynamic = [any(scene.materials[p.material].has_alpha_mask for p in obj.parts)
+                               for obj in scene.dynamic_objects]
         self.dynamic: list[MeshBuffers] = []
         for i, obj in enumerate(scene.dynamic_objects):
             origin = buffer_origin(obj.parts)

@@ -20,9 +20,9 @@ class DepthDrawer:
     def __init__(self, gpu: Any, scene: Any, slope_bias: tuple[float, float] = (2.0, 4.0)) -> None:
         self.gpu, self.scene, self.slope_bias = gpu, scene, slope_bias
         self.program = gpu.shaders.program("common/scene.vert", "shadow.frag")
-        # Static chunks without a cut-out material: no fragment stage (shaders/shadow_opaque.frag). The depth map
-        # is the same: depth-tested writes keep the nearest depth whatever the draw order, and the vertex stage
-        # (the same source) rasterizes the same depths.
+        # Static chunks and dynamic objects without a cut-out material: no fragment stage
+        # (shaders/shadow_opaque.frag). The depth map is the same: depth-tested writes keep the nearest depth
+        # whatever the draw order, and the vertex stage (the same source) rasterizes the same depths.
         self.opaque = gpu.shaders.program("common/scene.vert", "shadow_opaque.frag")
         # Cumulative work counters (draw calls and triangles submitted, static and dynamic apart): the shadow
         # caches' tests and frame stats read differences of these. They count what was asked for; what chunk
@@ -55,13 +55,19 @@ class DepthDrawer:
         to_clip = mat4_bytes(relative_to(view_proj, o))
         cull = ClipVolume(view_proj)  # only what lies in the map's clip volume (the near and far planes clip too)
         split = static and only_dynamic is None
-        if split:
-            self.opaque["u_view_proj"].write(to_clip)  # type: ignore[union-attr]
-            self.scene.draw(self.opaque, time, static=True, dynamic=False, world_to_frame=translation(-o),
-                            cull=cull, cutout=False)
+        frame = translation(-o)
+        self.opaque["u_view_proj"].write(to_clip)  # type: ignore[union-attr]
         self.program["u_view_proj"].write(to_clip)  # type: ignore[union-attr]
-        self.scene.draw(self.program, time, static=static, dynamic=dynamic, only_dynamic=only_dynamic,
-                        world_to_frame=translation(-o), cull=cull, cutout=True if split else None)
+        if split:
+            self.scene.draw(self.opaque, time, static=True, dynamic=False, world_to_frame=frame, cull=cull,
+                            cutout=False)
+            self.scene.draw(self.program, time, static=True, dynamic=False, world_to_frame=frame, cull=cull,
+                            cutout=True)
+        # Each dynamic object through the program its materials need (the same depths, any order).
+        objects = [only_dynamic] if only_dynamic is not None else range(len(self.scene.dynamic)) if dynamic else []
+        for i in objects:
+            program = self.program if self.scene.cutout_dynamic[i] else self.opaque
+            self.scene.draw(program, time, static=False, only_dynamic=i, world_to_frame=frame, cull=cull)
         self._count(static and only_dynamic is None, dynamic, only_dynamic)
 
     def _count(self, static: bool, dynamic: bool, only: int | None) -> None:
