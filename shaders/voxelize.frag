@@ -30,6 +30,7 @@ uniform vec3 u_clip_min;
 uniform vec3 u_clip_max;
 uniform vec3 u_emission_scale;  // emission is stored as 8 bits relative to this per channel
 uniform int u_subtract;         // 1: remove this geometry's earlier contribution (modular, hence exact)
+uniform float u_raster_offset;  // x of the tile this draw rasterizes in (Voxelizer.run tile): pixel = voxel
 
 uint amount(uint v) { return u_subtract != 0 ? 0u - v : v; }
 
@@ -218,7 +219,7 @@ void main() {
     atomicAdd(counters[1], 1u);
     vec4 albedo = material_albedo(g_material, g_uv, -1.0);
     if (material_is_hole(g_material, albedo.a)) discard;
-    vec2 px = gl_FragCoord.xy;
+    vec2 px = gl_FragCoord.xy - vec2(u_raster_offset, 0.0);  // whole pixels: exact
 #ifdef COVERAGE_CONSERVATIVE
     if (px.x < g_aabb.x || px.y < g_aabb.y || px.x > g_aabb.z || px.y > g_aabb.w) discard;
     uint weight = 1u;

@@ -51,6 +51,7 @@ IMAGE_UNIT_ALBEDO, IMAGE_UNIT_NORMAL, IMAGE_UNIT_EMISSION, IMAGE_UNIT_RADIANCE =
 # Chunks and objects are culled against the clip box grown by this many voxels: the geometry stage keeps every
 # triangle within 2 voxels of the box (shaders/voxelize.geom), so anything 3 voxels out draws nothing.
 CULL_MARGIN_VOXELS = 3.0
+BIN_PIXELS = 64  # llvmpipe's screen tile (bin), rasterized by one thread: voxelizer tiles start on bin edges
 
 
 @dataclass(frozen=True)
@@ -154,7 +155,7 @@ class Voxelizer:
         self.directional = directional  # accumulate per-face sums (directional voxels)
         self.face_mean = face_mean  # the dense grid's face model (shaders/common/voxel_faces.glsl FACE_MEAN)
         self.face_projected = face_projected  # FACE_PROJECTED (voxelize.frag FACE_IN_FRONT)
-        self._fbos: dict[int, moderngl.Framebuffer] = {}
+        self._fbos: dict[tuple[int, int], moderngl.Framebuffer] = {}
 
     def program(self, output: str, record: bool = False) -> moderngl.Program:
         """``record``: accumulate into a dense mover's record buffer (ACC_BUFFER), not the images."""
@@ -172,19 +173,32 @@ class Voxelizer:
             defines["ACC_BUFFER"] = 1
         return self.gpu.shaders.program("common/scene.vert", "voxelize.frag", "voxelize.geom", defines=defines)
 
-    def _framebuffer(self, raster: int) -> moderngl.Framebuffer:
-        if raster not in self._fbos:
+    def _framebuffer(self, raster: int, tile: tuple[int, int]) -> moderngl.Framebuffer:
+        """The empty framebuffer of a raster x raster voxelization in tile k of ``tile`` (k, count) side by side,
+        bound. One pixel is still one voxel (shaders/voxelize.frag u_raster_offset). llvmpipe rasterizes each
+        64^2 screen tile on one thread, and a small object covers a few pixels of one: draws in different
+        tiles, with no ``run(barrier=...)`` (a finish on llvmpipe) between them, are shaded on different
+        threads. Tile 0 is the usual raster, bit for bit; another gives the same fragments, whose interpolated
+        attributes may differ in the last float bit (larger window coordinates): a caller keeps an object in
+        one tile."""
+        key = (raster, tile[1])
+        stride = tile_stride(raster)
+        if key not in self._fbos:
             samples = 0 if self.coverage == "conservative" else 4
-            self._fbos[raster] = self.gpu.memory.track(
-                "voxelizer", self.gpu.ctx.empty_framebuffer((raster, raster), samples=samples))
-        return self._fbos[raster]
+            size = (stride * (tile[1] - 1) + raster, raster)
+            self._fbos[key] = self.gpu.memory.track("voxelizer", self.gpu.ctx.empty_framebuffer(size, samples=samples))
+        fbo = self._fbos[key]
+        fbo.viewport = (tile[0] * stride, 0, raster, raster)
+        fbo.use()
+        return fbo
 
     def run(self, lattice: Lattice, output: str, counters: Counters, *, time: float = 0.0,
             accumulators: VoxelAccumulators | AccumulatorRecord | None = None,
             fragment_list: moderngl.Buffer | None = None, capacity: int = 0,
             clip_min: tuple[float, float, float] | None = None,
             clip_max: tuple[float, float, float] | None = None, static: bool = True, dynamic: bool = True,
-            only_dynamic: int | None = None, subtract: bool = False, exact_clip: bool = False) -> None:
+            only_dynamic: int | None = None, subtract: bool = False, exact_clip: bool = False,
+            tile: tuple[int, int] = (0, 1), barrier: bool = True) -> None:
         """Voxelize into ``output``. ``clip_min/max`` is a sub-box in lattice voxels (default: the lattice).
 
         ``exact_clip``: hardware clipping only EXACT_CLIP_MARGIN voxels outside the box, where it changes no
@@ -193,15 +207,14 @@ class Voxelizer:
         exactly the fragments a whole-lattice voxelization gives it (shaders/voxelize.geom). (Clipping a
         triangle at a box face that crosses its dominant axis moves the MSAA centroid and splits the coverage
         weight between the voxels on both sides; the clipmap re-voxelizes slabs beside old data and needs the
-        exact form.)"""
+        exact form.) ``tile`` (k, count) and ``barrier``: see ``_framebuffer``."""
         if output == "append" and max(lattice.dims) > MAX_APPEND_LATTICE:
             raise VbctError(f"fragment lists pack 10 bits per axis: lattices up to {MAX_APPEND_LATTICE}^3, "
                             f"asked for {max(lattice.dims)}")
         ctx = self.gpu.ctx
         prog = self.program(output, record=isinstance(accumulators, AccumulatorRecord))
         raster = int(max(lattice.dims))
-        fbo = self._framebuffer(raster)
-        fbo.use()
+        self._framebuffer(raster, tile)
         ctx.disable(moderngl.DEPTH_TEST | moderngl.CULL_FACE)
         self.scene.bind_materials()
         counters.bind()
@@ -223,7 +236,8 @@ class Voxelizer:
                      u_clip_min=box_lo, u_clip_max=box_hi,
                      u_raster_size=float(raster), u_emission_scale=tuple(self.emission_scale),
                      u_subtract=int(subtract), u_capacity=int(capacity),
-                     u_clip_margin=EXACT_CLIP_MARGIN if exact_clip else 0.0, **acc_uniforms)
+                     u_clip_margin=EXACT_CLIP_MARGIN if exact_clip else 0.0,
+                     u_raster_offset=float(tile[0] * tile_stride(raster)), **acc_uniforms)
         clip_planes = 6
         for i in range(clip_planes):
             ctx.enable_direct(0x3000 + i)  # GL_CLIP_DISTANCE0..5: the sub-box clip
@@ -233,7 +247,13 @@ class Voxelizer:
         finally:
             for i in range(clip_planes):
                 ctx.disable_direct(0x3000 + i)
-        ctx.memory_barrier()
+        if barrier:
+            ctx.memory_barrier()
+
+
+def tile_stride(raster: int) -> int:
+    """Pixels from one voxelizer tile to the next: the raster rounded up to whole bins, so no bin holds two."""
+    return -(-raster // BIN_PIXELS) * BIN_PIXELS
 
 
 def scene_has_injected_emission(scene: GpuScene) -> bool:

@@ -29,7 +29,7 @@ from vbct.passes.voxel_faces import FACE_BLOCKS, FaceShading, face_block
 from vbct.passes.voxelize import Lattice, Voxelizer, VoxelShading, dispatch_box, scene_has_injected_emission
 from vbct.structures.base import LatticeStructure, LatticeUpdate, StructurePass, relative_origin
 from vbct.structures.bounces import Bounces
-from vbct.structures.dense_movers import MoverRecords
+from vbct.structures.dense_movers import Move, MoverRecords, mover_tiles
 from vbct.structures.lattice import (
     Box,
     Counters,
@@ -78,6 +78,7 @@ class DenseStructure(LatticeStructure):
         # Movers are subtracted by replaying what they added (vbct/structures/dense_movers.py); None: by
         # re-rasterizing the old pose (the former path, kept as the oracle tests/test_dense_movers.py uses).
         self.movers: MoverRecords | None = MoverRecords(gpu, self.name, self.voxelizer, self.accumulators)
+        self.mover_tiles = mover_tiles([sum(p.triangle_count for p in o.parts) for o in scene.scene.dynamic_objects])
         self._radiance_storage(size)
         self.mipmap_program = gpu.shaders.compute("dense_mipmap.comp", {"FACES": 1} if faces else None)
         # Crassin's 6-direction mips (levels >= 1 per travel direction), see dense_mipmap.comp.
@@ -189,6 +190,7 @@ class DenseStructure(LatticeStructure):
             self.static_done = True
             dirty.append(whole(self.n))
         replayed = self.movers.replayed_voxels if self.movers else 0
+        moves: list[Move] = []
         for i in range(len(self.scene.scene.dynamic_objects)):
             previous = self.dynamic_state.get(i)
             if previous is not None and i not in motion.moved:
@@ -196,28 +198,34 @@ class DenseStructure(LatticeStructure):
             box = self._object_box(i, frame.time)
             if previous is not None:
                 dirty.append(previous[1])
-            self._move_object(i, box, frame.time, previous)
+            moves.append(self._move(i, box, frame.time))
+            if self.movers is None:
+                self._rerasterize(moves[-1], previous)
             self.dynamic_state[i] = (frame.time, box)
             dirty.append(box)
+        if self.movers is not None and moves:
+            self.movers.update(moves, self.counters)
         self.work["replayed_voxels"] = (self.movers.replayed_voxels - replayed) if self.movers else 0
         self.work["fragments"] = int(self.counters.read()[0]) if dirty else 0
         frame.write("voxel_sums", LatticeUpdate(tuple(dirty)))
         return bool(dirty)
 
-    def _move_object(self, i: int, box: Box, time: float, previous: tuple[float, Box] | None) -> None:
-        """Object ``i``'s old contribution (``previous``: time and clip box) out of the sums, its new one in."""
-        if self.movers is not None:
-            lo, hi = self.local_boxes[i]
-            scale = np.linalg.norm(self.scene.scene.dynamic_objects[i].animation.matrix(time)[:3, :3], 2)
-            diagonal = float(np.linalg.norm(hi - lo)) * float(scale) / self.lattice.voxel_size
-            self.movers.update(i, self.lattice, box, time, self.counters, diagonal)
-            return
+    def _move(self, i: int, box: Box, time: float) -> Move:
+        """Object ``i``'s update at ``time`` into ``box``, in its raster tile (dense_movers.mover_tiles)."""
+        lo, hi = self.local_boxes[i]
+        scale = np.linalg.norm(self.scene.scene.dynamic_objects[i].animation.matrix(time)[:3, :3], 2)
+        diagonal = float(np.linalg.norm(hi - lo)) * float(scale) / self.lattice.voxel_size
+        return Move(i, self.lattice, box, time, diagonal, self.mover_tiles[i])
+
+    def _rerasterize(self, m: Move, previous: tuple[float, Box] | None) -> None:
+        """The former path (``movers`` None): the old contribution (``previous``: time and clip box) subtracted
+        by rasterizing the old pose again, the new one added; in the object's tile, as the records are."""
         if previous is not None:  # remove the old contribution exactly, with the same clip box
             self.voxelizer.run(self.lattice, "accumulate", self.counters, accumulators=self.accumulators,
-                               time=previous[0], only_dynamic=i, clip_min=previous[1][0], clip_max=previous[1][1],
-                               subtract=True)
+                               time=previous[0], only_dynamic=m.index, clip_min=previous[1][0],
+                               clip_max=previous[1][1], subtract=True, tile=m.tile)
         self.voxelizer.run(self.lattice, "accumulate", self.counters, accumulators=self.accumulators,
-                           time=time, only_dynamic=i, clip_min=box[0], clip_max=box[1])
+                           time=m.time, only_dynamic=m.index, clip_min=m.box[0], clip_max=m.box[1], tile=m.tile)
 
     def resolve(self, frame: Frame) -> bool:
         sums: LatticeUpdate = frame.read("voxel_sums")

@@ -12,6 +12,9 @@ object would have added to the grid. ``shaders/voxel_replay.comp`` then adds new
 boxes' union and zeroes the old record: the sums end bit-identical to subtracting at the old pose and adding
 at the new one (modular uint arithmetic, order-independent).
 
+All moved objects are voxelized into their records first and replayed after: with no finish between their
+draws, objects in different raster tiles (``mover_tiles``) are shaded on different llvmpipe threads.
+
 Two records per object (old, new) swap each update. Their side is the object's bounding-box diagonal in
 voxels plus the lattice box's margins, which any rotation fits; a scaled-up object grows them (the old record
 is replayed out first, the replaced buffers released through GpuMemory).
@@ -20,6 +23,7 @@ is replayed out first, the replaced buffers released through GpuMemory).
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -55,6 +59,33 @@ class RecordPair:
             s.release()
 
 
+@dataclass(frozen=True)
+class Move:
+    """Dynamic object ``index`` voxelized at ``time`` into the clip box ``box`` of ``lattice``, in raster tile
+    ``tile`` (Voxelizer.run); ``diagonal_voxels``: its bounding-box diagonal in voxels (the record's size)."""
+
+    index: int
+    lattice: Lattice
+    box: Box
+    time: float
+    diagonal_voxels: float
+    tile: tuple[int, int] = (0, 1)
+
+
+def mover_tiles(triangles: list[int], tiles: int = 2) -> list[tuple[int, int]]:
+    """A raster tile per object (Voxelizer.run ``tile``), balancing their triangles over at most ``tiles``
+    tiles (largest first, each to the lightest tile; llvmpipe here has 2 raster threads). A lone object gets
+    tile 0 of 1: the usual raster, bit for bit. Fixed per scene, so an object keeps its tile."""
+    count = max(1, min(tiles, len(triangles)))
+    load = [0] * count
+    out = [(0, count)] * len(triangles)
+    for i in sorted(range(len(triangles)), key=lambda i: (-triangles[i], i)):
+        k = load.index(min(load))
+        load[k] += triangles[i]
+        out[i] = (k, count)
+    return out
+
+
 class MoverRecords:
     """Add-with-record and replay-subtract for the dense grid's dynamic objects (see the module docstring)."""
 
@@ -68,25 +99,35 @@ class MoverRecords:
         self.replayed_voxels = 0  # voxels the replay pass visited (union boxes), in all
         self.grown = 0  # records replaced by larger ones
 
-    def update(self, index: int, lattice: Lattice, box: Box, time: float, counters: Counters,
-               diagonal_voxels: float) -> None:
-        """Object ``index``: voxelize it at ``time`` into the spare record (clip box ``box``), then remove its
-        recorded contribution from the sums and add the new one, in one replay pass."""
-        side = min(max(lattice.dims), math.ceil(diagonal_voxels) + BOX_SLACK_VOXELS)
-        side = max(side, *(hi - lo for lo, hi in zip(box[0], box[1], strict=True)))
-        rec = self.records.get(index)
+    def update(self, moves: list[Move], counters: Counters) -> None:
+        """Each moved object voxelized at its new pose into its spare record, all before any replay (draws in
+        different tiles rasterize in parallel); then per object one replay pass removes its recorded
+        contribution from the sums and adds the new one."""
+        recs = [self._records(m) for m in moves]
+        for m, rec in zip(moves, recs, strict=True):
+            self.voxelizer.run(record_lattice(m.lattice, m.box, rec.side), "accumulate", counters,
+                               accumulators=rec.sets[1 - rec.old], time=m.time, only_dynamic=m.index,
+                               clip_min=m.box[0], clip_max=m.box[1], tile=m.tile, barrier=False)
+        self.gpu.ctx.memory_barrier()
+        for m, rec in zip(moves, recs, strict=True):
+            self._replay(rec, m.box)
+            rec.old, rec.box = 1 - rec.old, m.box
+
+    def _records(self, m: Move) -> RecordPair:
+        """Object ``m.index``'s records, replaced by larger ones (the old contribution replayed out first) when
+        its box outgrew them."""
+        side = min(max(m.lattice.dims), math.ceil(m.diagonal_voxels) + BOX_SLACK_VOXELS)
+        side = max(side, *(hi - lo for lo, hi in zip(m.box[0], m.box[1], strict=True)))
+        rec = self.records.get(m.index)
         if rec is not None and rec.side < side:  # grown past its records: remove the old one, then reallocate
             self._replay(rec, None)
             rec.release()
             rec = None
             self.grown += 1
         if rec is None:
-            rec = self.records[index] = RecordPair(self.gpu, self.group, f"mover{index}", side, self.accumulators)
-        spare = rec.sets[1 - rec.old]
-        self.voxelizer.run(record_lattice(lattice, box, rec.side), "accumulate", counters, accumulators=spare,
-                           time=time, only_dynamic=index, clip_min=box[0], clip_max=box[1])
-        self._replay(rec, box)
-        rec.old, rec.box = 1 - rec.old, box
+            rec = RecordPair(self.gpu, self.group, f"mover{m.index}", side, self.accumulators)
+            self.records[m.index] = rec
+        return rec
 
     def _replay(self, rec: RecordPair, new_box: Box | None) -> None:
         """sums += record(new_box) - record(rec.box) over the two boxes' union, zeroing the old record.
