@@ -285,7 +285,7 @@ def write_outputs(out: Path, doc: dict[str, Any], refs: list[dict[str, Any]], ma
     md = markdown(doc)
     save_json(out / "preset_error.json", doc)
     save_text(out / "preset_error.md", md)
-    save_figure(out / "error_maps.png", error_maps_figure(doc, refs, maps), dpi=110)
+    save_figure(out / "error_maps.png", error_maps_figure(doc, refs, maps), dpi=75)
     save_figure(out / "ratios.png", ratios_figure(doc))
     return md
 
