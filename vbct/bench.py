@@ -29,7 +29,7 @@ _PACKAGE = Path(__file__).resolve().parent
 SHARED_CODE = ("vbct/passes/voxelize.py", "vbct/passes/conetrace.py", "vbct/structures/base.py",
                "vbct/structures/lattice.py", "shaders/common/voxel_weight.glsl",
                "shaders/voxelize.geom", "shaders/voxelize.frag", "shaders/voxel_resolve.comp",
-               "shaders/voxel_inject.comp", "shaders/voxel_clear.comp", "shaders/conetrace.glsl",
+               "shaders/voxel_inject.comp", "shaders/conetrace.glsl",
                "shaders/conetrace.frag", "shaders/common/voxel_lattice.glsl",
                "shaders/common/voxel_accumulators.glsl")
 # --quick: a small sweep in well under a minute on llvmpipe.

@@ -407,7 +407,6 @@ def _variants() -> Iterator[Variant]:
             for mean in ({}, {"FACE_MEAN": 1}, {"FACE_MEAN": 1, "FACE_PROJECTED": 1}):  # clipmap's, dense grid's
                 yield _v((scene, "voxelize.frag", "voxelize.geom"), VOXELIZE_ACCUMULATE=1, ACC_DIRECTIONAL=1,
                          ACC_CHANNELS=channels, **{f"COVERAGE_{coverage}": 1}, **mean)
-    yield _v(("voxel_clear.comp",))
     yield from _mover_variants(scene)
     for channels in (8, 11):
         yield _v(("voxel_resolve.comp",), ACC_CHANNELS=channels)

@@ -16,7 +16,7 @@ import numpy as np
 from vbct.errors import VbctError
 from vbct.gl import Gpu, read_texture_level
 from vbct.gl_limits import SUPPORTED_LIMITS
-from vbct.gpu_scene import set_uniforms
+from vbct.gl_raw import clear_uint_image
 
 if TYPE_CHECKING:
     from vbct.passes.voxelize import Lattice
@@ -213,7 +213,6 @@ class VoxelAccumulators:
         # prefix: memory names are global, so a structure holding several sets (clipmap levels) names them apart
         self.images = [gpu.memory.texture3d(group, f"{prefix}accumulators{i}", shape, 1, "u4")
                        for i, shape in enumerate(shapes)]
-        self._clear = gpu.shaders.compute("voxel_clear.comp")
         self.clear()
 
     def tile(self, channel: int) -> tuple[int, tuple[int, int, int]]:
@@ -255,11 +254,11 @@ class VoxelAccumulators:
         extent = [b - a for a, b in zip(box_min, box_max, strict=True)]
         if min(extent) <= 0:
             return
+        self.gpu.ctx.memory_barrier()  # shader writes before the clear (a texture update) are done first
         for c in range(self.channels):
             index, offset = self.tile(c)
-            self.images[index].bind_to_image(0, read=False, write=True)
-            set_uniforms(self._clear, u_box_min=tuple(box_min), u_box_max=tuple(box_max), u_offset=offset)
-            self._clear.run(*(-(-e // 4) for e in extent))
+            clear_uint_image(self.images[index], tuple(a + o for a, o in zip(box_min, offset, strict=True)),
+                             tuple(extent))  # type: ignore[arg-type]
         self.gpu.ctx.memory_barrier()
 
     def clear_lattice_box(self, lattice: Lattice, box_min: tuple[int, int, int],
