@@ -6,8 +6,9 @@ shadowed as well as those in it, with >= ``texels_per_voxel`` texels per voxel o
 The clipmap gets a map per level, not one over its outermost extent: 2 texels per finest voxel over the
 coarsest level's extent would be 2 * N * 2^(L-1) * sqrt(3) texels a side (128^3 x 6: 14,000^2, 750 MiB),
 while each level only injects voxels of its own size. A level (a toroidal window: it moves) is fitted with a
-margin of N/8 voxels a side, and refitted only when it leaves it; its texel size and grid never depend on
-where it was before, so an incremental update injects what a rebuild at the new place does.
+margin of N/8 voxels a side, and refitted only when its voxels within the scene's bounds (the rest holds no
+geometry) project outside the map's footprint; its texel size, grid and depth range never depend on where it
+was before, so an incremental update injects what a rebuild at the new place does.
 
 Size: ``inject_map_size``, capped by GL_MAX_TEXTURE_SIZE and by what the memory budget has left; a capped map
 has fewer texels per voxel, which ``texels_per_voxel`` in ``stats()`` reports, with one warning.
@@ -31,6 +32,7 @@ from vbct.gpu_scene import mat4_bytes, set_uniforms
 from vbct.passes.shadow_draw import DepthDrawer
 from vbct.shadow_cache import CachedDepth, DepthTile, MoverBoxes
 from vbct.shadow_fit import SunFit, fit_lattice, inject_map_size
+from vbct.structures.lattice import box_corners
 from vbct.transforms import relative_to
 from vbct.units import Units
 
@@ -61,6 +63,26 @@ def leaves_box(lattice: Any, box: tuple[np.ndarray, np.ndarray]) -> bool:
     """Whether ``lattice`` reaches outside ``box`` (its map must be refitted)."""
     lo, hi = lattice_bounds(lattice)
     return bool(np.any(lo < box[0]) or np.any(hi > box[1]))
+
+
+SCENE_PAD_VOXELS = 2  # a voxel looks up its shadow up to ~a voxel outside it (the offset along its normal)
+FOOTPRINT_MARGIN_TEXELS = 2  # and reads texels up to 2 away (3x3 taps of 2x2 PCF)
+
+
+def scene_part(lattice: Any, scene: tuple[np.ndarray, np.ndarray]) -> tuple[np.ndarray, np.ndarray] | None:
+    """The lattice's world box within the scene's bounds, padded by SCENE_PAD_VOXELS of its voxels (None: it
+    holds none of the scene). Its voxels outside hold no geometry and inject nothing, whatever the map."""
+    lo, hi = lattice_bounds(lattice)
+    pad = SCENE_PAD_VOXELS * float(lattice.voxel_size)
+    lo, hi = np.maximum(lo, np.asarray(scene[0]) - pad), np.minimum(hi, np.asarray(scene[1]) + pad)
+    return None if np.any(lo >= hi) else (lo, hi)
+
+
+def in_footprint(fit: SunFit, lo: np.ndarray, hi: np.ndarray) -> bool:
+    """Whether the world box [lo, hi] projects inside ``fit``'s map, FOOTPRINT_MARGIN_TEXELS from its edges (its
+    depth range is the whole scene's, vbct/shadow_fit.py: every caster above the box is in the map)."""
+    corners = np.concatenate([box_corners(lo, hi), np.ones((8, 1))], axis=1) @ fit.view_proj.T
+    return bool(np.all(np.abs(corners[:, :2] / corners[:, 3:]) <= 1.0 - 2.0 * FOOTPRINT_MARGIN_TEXELS / fit.size))
 
 
 @dataclass
@@ -139,13 +161,23 @@ class InjectionMaps:
         """The map for ``lattice`` (a vbct.passes.voxelize.Lattice), refitted and redrawn as needed."""
         key = lattice_key(lattice)
         m = self.maps.get(key)
-        if m is None or leaves_box(lattice, m.box):
+        if m is None or self._leaves(m, lattice):
             with self.gpu.memory.scope(self.namespace):
                 m = self._allocate(key, lattice)
             self.maps[key] = m
         if m.generation != self.generation or m.static_generation != self.static_generation:
             self._draw(m)
         return m
+
+    def _leaves(self, m: InjectionMap, lattice: Any) -> bool:
+        """Whether ``m`` no longer serves ``lattice``: a fixed lattice left its box; a moving one (a clipmap level)
+        has voxels within the scene whose lookups fall outside the map's footprint (a coarse level whose map
+        holds the whole scene keeps it while its window moves: Sponza 64^3 x 6 on its camera path redrew the
+        262k static triangles into levels 2-4's maps every frame)."""
+        if not m.margin:
+            return leaves_box(lattice, m.box)
+        part = scene_part(lattice, (self.lo, self.hi))
+        return part is not None and not in_footprint(m.fit, *part)
 
     def _draw(self, m: InjectionMap) -> None:
         """The static layer if the light changed or the map was refitted, then the dynamic objects over it."""
