@@ -21,7 +21,19 @@
 #define FACE_SUMS_INJECT
 #include "common/face_sums.glsl"
 #include "common/region_mask.glsl"
+// INJECT_LIST (the clipmap, vbct/passes/voxel_faces.py compact): two passes. 1: every voxel of the box as below,
+// but the non-empty ones are appended to a list instead of lit; 2: the listed voxels lit, 64 to a workgroup.
+// llvmpipe runs 8 invocations in lockstep, so a lit voxel among empty ones made the others wait through its
+// lighting (Sponza's finest clipmap level: 2.4 k of 262 k voxels hold geometry). Each voxel's values are the
+// same either way (light_faces), only the order of the work changes.
+#if defined(INJECT_LIST) && INJECT_LIST == 2
+layout(local_size_x = 64) in;
+#else
 layout(local_size_x = 4, local_size_y = 4, local_size_z = 4) in;
+#endif
+#ifdef INJECT_LIST
+layout(std430, binding = 4) buffer InjectList { uint list_count; uint list[]; };  // box-relative, 10 bits an axis
+#endif
 layout(rgba16f, binding = 5) uniform writeonly image3D u_radiance_out;
 layout(std430, binding = 1) coherent buffer Counters { uint counters[]; };  // [6] voxels injected
 uniform ivec3 u_box_min;
@@ -33,17 +45,9 @@ uniform vec3 u_emission_scale;
 uniform float u_bias_voxels;     // shadow lookup offset along each face's normal, in voxels
 uniform int u_fractional;        // 1: opacity from MSAA coverage; 0: binary / conservative
 
-void main() {
-    ivec3 v = u_box_min + ivec3(gl_GlobalInvocationID);
-    if (any(greaterThanEqual(v, u_box_max)) || outside_region(v)) return;
-    ivec3 t = storage_texel(v);
-    atomicAdd(counters[6], 1u);
-    uint w = acc_load(ACC_WEIGHT, t), wa = acc_load(ACC_ALBEDO_WEIGHT, t);
+// The six faces of voxel v (storage texel t) that holds fragments (w or wa > 0).
+void light_faces(ivec3 v, ivec3 t, uint w, uint wa) {
     ivec3 out_t = t + u_out_offset;
-    if (w == 0u && wa == 0u) {
-        for (int f = 0; f < 6; ++f) imageStore(u_radiance_out, out_t + face_block(f) * u_face_stride, vec4(0.0));
-        return;
-    }
     // Coverage from this voxel's own fragments; the faces' light from the fragments whose faces it holds, which
     // may cover the voxel behind it (voxelize.frag face_sums).
     float opacity = u_fractional != 0 ? min(1.0, float(w) / 4.0) : min(float(w), 1.0);
@@ -88,5 +92,32 @@ void main() {
         imageStore(u_radiance_out, out_t + face_block(f) * u_face_stride,
                    face_blend_value(face_normal(f, t, wa), P, albedo, emission, u_bias_voxels * u_voxel_size,
                                     emitting, opacity, u_radiance_scale));
+#endif
+}
+
+void main() {
+#if defined(INJECT_LIST) && INJECT_LIST == 2
+    if (gl_GlobalInvocationID.x >= list_count) return;
+    uint p = list[gl_GlobalInvocationID.x];
+    ivec3 v = u_box_min + ivec3(p & 1023u, (p >> 10) & 1023u, p >> 20);
+    ivec3 t = storage_texel(v);
+    light_faces(v, t, acc_load(ACC_WEIGHT, t), acc_load(ACC_ALBEDO_WEIGHT, t));
+#else
+    ivec3 v = u_box_min + ivec3(gl_GlobalInvocationID);
+    if (any(greaterThanEqual(v, u_box_max)) || outside_region(v)) return;
+    ivec3 t = storage_texel(v);
+    atomicAdd(counters[6], 1u);
+    uint w = acc_load(ACC_WEIGHT, t), wa = acc_load(ACC_ALBEDO_WEIGHT, t);
+    if (w == 0u && wa == 0u) {
+        ivec3 out_t = t + u_out_offset;
+        for (int f = 0; f < 6; ++f) imageStore(u_radiance_out, out_t + face_block(f) * u_face_stride, vec4(0.0));
+        return;
+    }
+#ifdef INJECT_LIST
+    ivec3 d = v - u_box_min;
+    list[atomicAdd(list_count, 1u)] = uint(d.x) | (uint(d.y) << 10) | (uint(d.z) << 20);
+#else
+    light_faces(v, t, w, wa);
+#endif
 #endif
 }

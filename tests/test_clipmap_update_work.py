@@ -15,6 +15,7 @@ from drive import StructureFrames, moved_camera, structure_step
 from vbct.gl import Gpu
 from vbct.gpu_scene import GpuScene
 from vbct.passes.sun_inject import FOOTPRINT_MARGIN_TEXELS, in_footprint, lattice_key, leaves_box, scene_part
+from vbct.passes.voxel_faces import FaceShading
 from vbct.passes.voxelize import Lattice
 from vbct.renderer import RenderSettings
 from vbct.scenes import load_scene
@@ -102,3 +103,37 @@ def test_coarse_level_keeps_its_sun_map_and_injects_what_a_fresh_map_gives(world
     step = np.maximum(np.abs(want), 2.0 ** -14) * 2.0 ** -10
     close = np.abs(got - want) <= step
     assert close.mean() >= 0.998, f"{1 - close.mean():.3%} of face values differ by more than one fp16 step"
+
+
+def test_two_pass_injection_equals_one_pass_and_lights_only_voxels_with_fragments(world) -> None:
+    """The clipmap's directional injection lists the voxels holding fragments, then lights them densely
+    (voxel_inject_faces.comp INJECT_LIST): every level's faces equal the one-pass injection's bit for bit, and
+    the lit pass runs over exactly the voxels whose coverage or albedo weight is non-zero."""
+    gpu, scene, gscene = world
+    with gpu.memory.scope("test_two_pass"):  # a ShadowPass beside the other tests'
+        _two_pass_levels(gpu, scene, gscene)
+
+
+def _two_pass_levels(gpu: Gpu, scene: object, gscene: GpuScene) -> None:
+    frames = StructureFrames(gpu, gscene)
+    c = ClipmapStructure(gpu, gscene, _settings())
+    structure_step(c, frames, moved_camera(scene.camera, (0.05, 0.05, 0.05)))  # type: ignore[attr-defined]
+    store = c.store
+    for k in range(LEVELS):
+        compact = store.shading[k]
+        assert isinstance(compact, FaceShading) and compact.compact is not None
+
+        def inject(shading: FaceShading, k: int = k) -> np.ndarray:
+            """The whole level injected (its inner region too, unlike an update) by ``shading``."""
+            shading.inject(c.lattice(k), store.counters[k], frames.shadow, store.atlas, (0, 0, 0), (N, N, N),
+                           face_stride=store.block, out_offset=(1, 1, 1 + k * store.block),
+                           bias_voxels=c.updater.bias_voxels, prepare=lambda p: store.use_region(p, None),
+                           frame=c.geometry.inject_frame(k))
+            return c.read_faces(k, raw=True)
+
+        two_pass = inject(compact)
+        with_fragments = (c.read_accumulator(k, 3) > 0) | (c.read_accumulator(k, 16) > 0)  # coverage, albedo weight
+        assert int(np.frombuffer(compact.compact.read(4), np.uint32)[0]) == int(with_fragments.sum()) > 0
+        assert two_pass.any()
+        one_pass = inject(FaceShading(gpu, gscene, c.coverage, store.accumulators[k], region_mask=True))
+        assert np.array_equal(one_pass, two_pass), f"level {k}: the one-pass injection differs"

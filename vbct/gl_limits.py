@@ -350,8 +350,9 @@ def _face_shading_variants() -> Iterator[Variant]:
         yield _v(("voxel_resolve.comp",), ACC_CHANNELS=channels, ACC_DIRECTIONAL=1)
         yield _v(("voxel_inject_faces.comp",), ACC_CHANNELS=channels, ACC_DIRECTIONAL=1)
         # the changed-region mask (vbct/structures/region.py): one more image, unit 6; the dense grid's
-        # --face-model blend | mean, the clipmap's faces (no FACE_MEAN)
-        for mean in ({}, {"FACE_MEAN": 1}, {"FACE_MEAN": 1, "FACE_PROJECTED": 1}):
+        # --face-model blend | mean, the clipmap's faces (no FACE_MEAN) in two passes (the list, then its voxels)
+        for mean in ({}, {"FACE_MEAN": 1}, {"FACE_MEAN": 1, "FACE_PROJECTED": 1}, {"INJECT_LIST": 1},
+                     {"INJECT_LIST": 2}):
             yield _v(("voxel_inject_faces.comp",), ACC_CHANNELS=channels, ACC_DIRECTIONAL=1, REGION_MASK=1, **mean)
 
 

@@ -12,6 +12,7 @@ from __future__ import annotations
 from collections.abc import Callable
 
 import moderngl
+import numpy as np
 
 from vbct.gl import Gpu
 from vbct.gpu_scene import GpuScene, set_uniforms
@@ -20,6 +21,7 @@ from vbct.scene.model import light_defines
 from vbct.structures.lattice import Counters, VoxelAccumulators
 
 IMAGE_UNIT_RADIANCE = 5  # voxel_inject_faces.comp (the accumulators take 0..3)
+LIST_BINDING, LIT_GROUP = 4, 64  # voxel_inject_faces.comp INJECT_LIST: the list's SSBO binding, pass 2's group
 FACE_BLOCKS = (3, 2, 1)  # the face atlas: face f at block (f % 3, f // 3, 0)
 FACES = ("px", "nx", "py", "ny", "pz", "nz")
 
@@ -32,7 +34,8 @@ class FaceShading:
     """Resolve (overflow check) and directional injection of one lattice's sums into a face atlas."""
 
     def __init__(self, gpu: Gpu, scene: GpuScene, coverage: str, accumulators: VoxelAccumulators,
-                 region_mask: bool = False, face_mean: bool = False, face_projected: bool = False) -> None:
+                 region_mask: bool = False, face_mean: bool = False, face_projected: bool = False,
+                 compact: moderngl.Buffer | None = None) -> None:
         self.gpu = gpu
         self.accumulators = accumulators
         self.fractional = coverage == "msaa"
@@ -44,6 +47,12 @@ class FaceShading:
         inject = {**defines, **({"REGION_MASK": 1} if region_mask else {}), **({"FACE_MEAN": 1} if face_mean else {}),
                   **({"FACE_PROJECTED": 1} if face_projected else {}), **light_defines(scene.scene)}
         self._inject = gpu.shaders.compute("voxel_inject_faces.comp", inject)
+        # ``compact``: a list buffer of 4 (1 + voxels) bytes (the owner's: several lattices may share it): inject in
+        # two passes, the voxels that hold fragments listed, then lit densely (voxel_inject_faces.comp INJECT_LIST)
+        self.compact = compact
+        if compact is not None:
+            self._list_pass = gpu.shaders.compute("voxel_inject_faces.comp", {**inject, "INJECT_LIST": 1})
+            self._lit_pass = gpu.shaders.compute("voxel_inject_faces.comp", {**inject, "INJECT_LIST": 2})
         self.radiance_scale = radiance_scale(scene)
         self.emission_scale = emission_scale(scene)
 
@@ -64,22 +73,37 @@ class FaceShading:
         """Six faces of the voxels in the box into level 0 of ``atlas`` (face blocks ``face_stride`` apart);
         ``prepare`` binds what else the program needs (a region mask); ``frame``: positions in a fixed
         reference lattice (a moving one's, vbct.passes.voxelize.InjectFrame)."""
-        prog = self._inject
-        # Lights relative to the lattice origin, with the sun map fitted to this lattice: first, since an
-        # out-of-date map is drawn here, before this pass's images and buffers are bound.
-        shadows.bind_injection(prog, lattice, origin=None if frame is None else frame.origin)  # type: ignore[attr-defined]
-        counters.bind()
-        self.accumulators.bind()
-        atlas.bind_to_image(IMAGE_UNIT_RADIANCE, read=False, write=True, level=0)
-        set_uniforms(prog, **lattice.uniforms(relative_to=lattice.origin), **self.accumulators.uniforms(),
-                     u_box_min=tuple(box_min), u_box_max=tuple(box_max), u_out_offset=tuple(out_offset),
-                     u_face_stride=int(face_stride), u_radiance_scale=float(self.radiance_scale),
-                     u_emission_scale=tuple(self.emission_scale), u_bias_voxels=float(bias_voxels),
-                     u_fractional=int(self.fractional))
-        if frame is not None:
-            set_uniforms(prog, **frame.uniforms())
-        if prepare is not None:
-            prepare(prog)
-        dispatch_box(prog, box_min, box_max)
+        def setup(prog: moderngl.ComputeShader) -> None:
+            # Lights relative to the lattice origin, with the sun map fitted to this lattice: first, since an
+            # out-of-date map is drawn here, before this pass's images and buffers are bound.
+            shadows.bind_injection(prog, lattice, origin=None if frame is None else frame.origin)  # type: ignore[attr-defined]
+            counters.bind()
+            self.accumulators.bind()
+            atlas.bind_to_image(IMAGE_UNIT_RADIANCE, read=False, write=True, level=0)
+            set_uniforms(prog, **lattice.uniforms(relative_to=lattice.origin), **self.accumulators.uniforms(),
+                         u_box_min=tuple(box_min), u_box_max=tuple(box_max), u_out_offset=tuple(out_offset),
+                         u_face_stride=int(face_stride), u_radiance_scale=float(self.radiance_scale),
+                         u_emission_scale=tuple(self.emission_scale), u_bias_voxels=float(bias_voxels),
+                         u_fractional=int(self.fractional))
+            if frame is not None:
+                set_uniforms(prog, **frame.uniforms())
+            if prepare is not None:
+                prepare(prog)
+
+        if self.compact is None:
+            setup(self._inject)
+            dispatch_box(self._inject, box_min, box_max)
+            self.gpu.ctx.memory_barrier()
+            return
+        self.compact.write(bytes(4))  # the list's count
+        setup(self._list_pass)
+        self.compact.bind_to_storage_buffer(LIST_BINDING)
+        dispatch_box(self._list_pass, box_min, box_max)
         self.gpu.ctx.memory_barrier()
+        listed = int(np.frombuffer(self.compact.read(4), np.uint32)[0])
+        if listed:
+            setup(self._lit_pass)
+            self.compact.bind_to_storage_buffer(LIST_BINDING)
+            self._lit_pass.run(-(-listed // LIT_GROUP))
+            self.gpu.ctx.memory_barrier()
 

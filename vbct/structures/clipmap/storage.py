@@ -53,13 +53,16 @@ class LevelStorage:
         self.accumulators: list[VoxelAccumulators] = []
         self.shading: list[VoxelShading | FaceShading] = []
         self.radiance: list[moderngl.Texture3D] = []  # isotropic only: per-level toroidal storage
+        # Directional injection in two passes (voxel_inject_faces.comp INJECT_LIST): one list serves every level,
+        # since levels inject one after another.
+        inject_list = gpu.memory.buffer(group, f"{prefix}inject_list", reserve=4 * (1 + n ** 3)) if faces else None
         for k in range(levels):
             p = f"{prefix}L{k}_"
             self.counters.append(Counters(gpu, group, f"{p}counters"))
             acc = VoxelAccumulators(gpu, group, size, emission, prefix=p, directional=faces)
             self.accumulators.append(acc)
             if faces:
-                self.shading.append(FaceShading(gpu, scene, coverage, acc, region_mask=True))
+                self.shading.append(FaceShading(gpu, scene, coverage, acc, region_mask=True, compact=inject_list))
             else:
                 self.shading.append(VoxelShading(gpu, scene, group, size, coverage, acc, prefix=p, region_mask=True))
                 self.radiance.append(gpu.memory.texture3d(group, f"{p}radiance", size, 4, "f2"))
