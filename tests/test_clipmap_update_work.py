@@ -119,6 +119,7 @@ def _two_pass_levels(gpu: Gpu, scene: object, gscene: GpuScene) -> None:
     c = ClipmapStructure(gpu, gscene, _settings())
     structure_step(c, frames, moved_camera(scene.camera, (0.05, 0.05, 0.05)))  # type: ignore[attr-defined]
     store = c.store
+    tiny = gpu.memory.buffer("test", "tiny_inject_list", reserve=4 * (1 + 5 * N * N))
     for k in range(LEVELS):
         compact = store.shading[k]
         assert isinstance(compact, FaceShading) and compact.compact is not None
@@ -137,3 +138,13 @@ def _two_pass_levels(gpu: Gpu, scene: object, gscene: GpuScene) -> None:
         assert two_pass.any()
         one_pass = inject(FaceShading(gpu, gscene, c.coverage, store.accumulators[k], region_mask=True))
         assert np.array_equal(one_pass, two_pass), f"level {k}: the one-pass injection differs"
+        # A list that holds 5 rows of the box at a time: the box is injected in z slabs, with the same faces.
+        small = FaceShading(gpu, gscene, c.coverage, store.accumulators[k], region_mask=True, compact=tiny)
+        atlas_zero(store)
+        assert np.array_equal(inject(small), two_pass), f"level {k}: the slab-wise injection differs"
+
+
+def atlas_zero(store: object) -> None:
+    """Every face of every level zero, so that what an injection leaves unwritten shows."""
+    atlas = store.atlas  # type: ignore[attr-defined]
+    atlas.write(bytes(atlas.width * atlas.height * atlas.depth * 8))

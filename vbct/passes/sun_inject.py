@@ -172,8 +172,8 @@ class InjectionMaps:
     def _leaves(self, m: InjectionMap, lattice: Any) -> bool:
         """Whether ``m`` no longer serves ``lattice``: a fixed lattice left its box; a moving one (a clipmap level)
         has voxels within the scene whose lookups fall outside the map's footprint (a coarse level whose map
-        holds the whole scene keeps it while its window moves: Sponza 64^3 x 6 on its camera path redrew the
-        262k static triangles into levels 2-4's maps every frame)."""
+        holds the whole scene keeps it while its window moves: on Sponza's camera path, 64^3 x 6, level 4 had
+        redrawn all 262k static triangles into its map every frame)."""
         if not m.margin:
             return leaves_box(lattice, m.box)
         part = scene_part(lattice, (self.lo, self.hi))

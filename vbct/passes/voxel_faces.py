@@ -73,7 +73,7 @@ class FaceShading:
         """Six faces of the voxels in the box into level 0 of ``atlas`` (face blocks ``face_stride`` apart);
         ``prepare`` binds what else the program needs (a region mask); ``frame``: positions in a fixed
         reference lattice (a moving one's, vbct.passes.voxelize.InjectFrame)."""
-        def setup(prog: moderngl.ComputeShader) -> None:
+        def setup(prog: moderngl.ComputeShader, lo: tuple[int, int, int], hi: tuple[int, int, int]) -> None:
             # Lights relative to the lattice origin, with the sun map fitted to this lattice: first, since an
             # out-of-date map is drawn here, before this pass's images and buffers are bound.
             shadows.bind_injection(prog, lattice, origin=None if frame is None else frame.origin)  # type: ignore[attr-defined]
@@ -81,7 +81,7 @@ class FaceShading:
             self.accumulators.bind()
             atlas.bind_to_image(IMAGE_UNIT_RADIANCE, read=False, write=True, level=0)
             set_uniforms(prog, **lattice.uniforms(relative_to=lattice.origin), **self.accumulators.uniforms(),
-                         u_box_min=tuple(box_min), u_box_max=tuple(box_max), u_out_offset=tuple(out_offset),
+                         u_box_min=tuple(lo), u_box_max=tuple(hi), u_out_offset=tuple(out_offset),
                          u_face_stride=int(face_stride), u_radiance_scale=float(self.radiance_scale),
                          u_emission_scale=tuple(self.emission_scale), u_bias_voxels=float(bias_voxels),
                          u_fractional=int(self.fractional))
@@ -91,19 +91,23 @@ class FaceShading:
                 prepare(prog)
 
         if self.compact is None:
-            setup(self._inject)
+            setup(self._inject, box_min, box_max)
             dispatch_box(self._inject, box_min, box_max)
             self.gpu.ctx.memory_barrier()
             return
-        self.compact.write(bytes(4))  # the list's count
-        setup(self._list_pass)
-        self.compact.bind_to_storage_buffer(LIST_BINDING)
-        dispatch_box(self._list_pass, box_min, box_max)
-        self.gpu.ctx.memory_barrier()
-        listed = int(np.frombuffer(self.compact.read(4), np.uint32)[0])
-        if listed:
-            setup(self._lit_pass)
+        # Slabs along z that the list holds (the list's capacity is at least a slab's N^2 voxels).
+        step = max(1, (self.compact.size // 4 - 1) // max(1, (box_max[0] - box_min[0]) * (box_max[1] - box_min[1])))
+        for z in range(box_min[2], box_max[2], step):
+            lo, hi = (box_min[0], box_min[1], z), (box_max[0], box_max[1], min(z + step, box_max[2]))
+            self.compact.write(bytes(4))  # the list's count
+            setup(self._list_pass, lo, hi)
             self.compact.bind_to_storage_buffer(LIST_BINDING)
-            self._lit_pass.run(-(-listed // LIT_GROUP))
+            dispatch_box(self._list_pass, lo, hi)
             self.gpu.ctx.memory_barrier()
+            listed = int(np.frombuffer(self.compact.read(4), np.uint32)[0])
+            if listed:
+                setup(self._lit_pass, lo, hi)
+                self.compact.bind_to_storage_buffer(LIST_BINDING)
+                self._lit_pass.run(-(-listed // LIT_GROUP))
+                self.gpu.ctx.memory_barrier()
 

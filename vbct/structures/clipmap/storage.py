@@ -9,7 +9,9 @@ face atlas, each level's six faces as (N+2)^3 blocks at (f % 3, f // 3, k) block
 interior texel 1 + (g mod N): the atlas is the storage (no per-level copies of six faces: 6 (N+2)^3 per
 level against the isotropic N^3 + (N+2)^3), and the filter pass only refreshes its wrap borders.
 
-One r8ui region mask (vbct/structures/region.py) serves every level in turn: injection and the inner-region
+Directional injection runs in two passes (vbct/passes/voxel_faces.py ``compact``): the voxels holding fragments
+are listed, then lit 64 to a workgroup; one list serves every level in turn, as does one r8ui region mask
+(vbct/structures/region.py): injection and the inner-region
 downsample of a level over its changed region (moving objects) upload it just before their dispatch."""
 
 from __future__ import annotations
@@ -30,6 +32,7 @@ from vbct.structures.lattice import Box, Counters, VoxelAccumulators, read_volum
 from vbct.structures.region import Region, RegionMask
 
 _uid = itertools.count()
+LIST_ENTRIES = 64 ** 3  # the injection list's capacity: at least one 512^2 slab
 
 
 class LevelStorage:
@@ -54,8 +57,9 @@ class LevelStorage:
         self.shading: list[VoxelShading | FaceShading] = []
         self.radiance: list[moderngl.Texture3D] = []  # isotropic only: per-level toroidal storage
         # Directional injection in two passes (voxel_inject_faces.comp INJECT_LIST): one list serves every level,
-        # since levels inject one after another.
-        inject_list = gpu.memory.buffer(group, f"{prefix}inject_list", reserve=4 * (1 + n ** 3)) if faces else None
+        # since levels inject one after another; 1 MiB at most (FaceShading splits bigger boxes into z slabs).
+        entries = min(n ** 3, LIST_ENTRIES)
+        inject_list = gpu.memory.buffer(group, f"{prefix}inject_list", reserve=4 * (1 + entries)) if faces else None
         for k in range(levels):
             p = f"{prefix}L{k}_"
             self.counters.append(Counters(gpu, group, f"{p}counters"))
