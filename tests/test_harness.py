@@ -80,6 +80,33 @@ def test_scenario_poses() -> None:
     assert [p.camera for p in both] == [p.camera for p in cam]
 
 
+def test_stepped_poses_play_the_path_at_its_speed() -> None:
+    scene = _with_path(atrium())  # the path runs from t=2 to t=6 (4 s)
+    both = poses(scene, Plan("both", frames=3, warmup=1, time=0.5, frame_step=1.5))
+    assert [p.time for p in both] == pytest.approx([0.5 + 1.5 * i for i in range(5)])  # objects at their speed
+    path = scene.camera_path
+    want = [path.at(2.0 + (0.5 + 1.5 * i) % 4.0, scene.camera) for i in range(5)]  # the camera wraps its 4 s
+    assert [p.camera for p in both] == want
+    assert both[2].camera != both[3].camera  # 3.5 s and 5.0 s along: it moves
+    with pytest.raises(VbctError, match="frame step"):
+        Plan("both", frame_step=0.0)
+
+
+def test_frame_step_option() -> None:
+    import argparse
+
+    from vbct.command_options import DEFAULT_FRAME_STEP, add_measure_options
+
+    ap = argparse.ArgumentParser()
+    add_measure_options(ap, frames=4, warmup=1, scenario="both")
+    assert ap.parse_args([]).frame_step == DEFAULT_FRAME_STEP
+    assert ap.parse_args(["--frame-step", "spread"]).frame_step is None
+    assert ap.parse_args(["--frame-step", "0.05"]).frame_step == 0.05
+    for bad in ("0", "-1", "nan", "fast"):
+        with pytest.raises(SystemExit):
+            ap.parse_args(["--frame-step", bad])
+
+
 def test_scenarios_without_motion() -> None:
     with pytest.raises(VbctError, match="no camera path"):
         poses(cornell(), Plan("camera"))

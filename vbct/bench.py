@@ -194,7 +194,7 @@ def run_bench(args: argparse.Namespace) -> int:
     if not built & set(structures):
         raise VbctError(f"--structures {','.join(structures)}: none of them is built in this version")
     scene = load_scene(args.scene, args.assets, cornell_light=args.cornell_light)
-    plan = Plan(args.scenario, args.frames, args.warmup)
+    plan = Plan(args.scenario, args.frames, args.warmup, frame_step=args.frame_step)
     motion(scene, plan.scenario)  # a scenario the scene cannot play is an error before any work
     from vbct.command_options import shadow_size_given
     from vbct.render_options import settings_given

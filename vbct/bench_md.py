@@ -75,6 +75,12 @@ def _code(report: dict[str, Any]) -> list[str]:
     return out
 
 
+def _step(seconds: float | None) -> str:
+    if seconds is None:
+        return "frames spread over the whole path"
+    return f"{seconds:g} s of scene time a frame: the path played at its speed at {1.0 / seconds:g} fps"
+
+
 def markdown(report: dict[str, Any]) -> str:
     from vbct import thesis
     from vbct.bench_budget import budget_md, targets_md
@@ -82,8 +88,8 @@ def markdown(report: dict[str, Any]) -> str:
     runs = [r for r in report["runs"] if "measurement" in r]
     m0 = runs[0]["measurement"] if runs else None
     how = (f"{m0['frames']} timed frames, scenario `{m0['scenario']}` (camera moves: {m0['camera_moves']}, "
-           f"objects move: {m0['objects_move']}), after a compile frame, the build frame and {m0['warmup']} "
-           "warm-up frame(s)" if m0 else "no configuration ran")
+           f"objects move: {m0['objects_move']}; {_step(m0.get('frame_step_s'))}), after a compile frame, the "
+           f"build frame and {m0['warmup']} warm-up frame(s)" if m0 else "no configuration ran")
     renderer = report["gl"]["renderer"]
     size = f"{report['size'][0]}x{report['size'][1]}"
     out = [f"# vbct bench: {report['scene']} {size} ({renderer})", "",

@@ -5,6 +5,7 @@ vbct.argtypes (plain value parsers, imported by the settings layer) because thes
 from __future__ import annotations
 
 import argparse
+import math
 
 from vbct.argtypes import image_size, non_negative_int, positive_int
 
@@ -26,8 +27,28 @@ def add_scene_options(parser: argparse.ArgumentParser, size: tuple[int, int] = (
                         help=f"image size (default {size[0]}x{size[1]})")
 
 
+# Seconds of scene time between measured frames: the camera path and the objects played at their own speed
+# at 5 frames a second, issue 12's target rate (Sponza's path: ~40 units and a few degrees a frame). Spreading
+# 6 frames over the whole 10-s path instead made every frame a jump of ~420 units: camera cuts that rebuild a
+# clipmap's finest levels whole and discard the temporal history, which no flythrough does.
+DEFAULT_FRAME_STEP = 0.2
+
+
+def frame_step(text: str) -> float | None:
+    """``--frame-step``: seconds (> 0), or ``spread`` (None: the frames spread over the whole path)."""
+    if text == "spread":
+        return None
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected seconds or 'spread', got {text!r}") from None
+    if not (math.isfinite(value) and value > 0):
+        raise argparse.ArgumentTypeError(f"expected a positive number of seconds or 'spread', got {text!r}")
+    return value
+
+
 def add_measure_options(parser: argparse.ArgumentParser, frames: int, warmup: int, scenario: str) -> None:
-    """``--scenario``, ``--frames`` and ``--warmup`` of the measurement harness (vbct.harness)."""
+    """``--scenario``, ``--frames``, ``--warmup`` and ``--frame-step`` of the measurement harness (vbct.harness)."""
     from vbct.harness import SCENARIOS
 
     parser.add_argument("--scenario", choices=SCENARIOS, default=scenario,
@@ -36,6 +57,10 @@ def add_measure_options(parser: argparse.ArgumentParser, frames: int, warmup: in
                         help=f"timed frames after the build frame and the warm-up frames (default {frames})")
     parser.add_argument("--warmup", type=non_negative_int, default=warmup, metavar="W",
                         help=f"frames rendered and discarded after the build frame (default {warmup})")
+    parser.add_argument("--frame-step", type=frame_step, default=DEFAULT_FRAME_STEP, metavar="SECONDS|spread",
+                        help=f"scene time between frames: the path and objects played at their speed at 1/SECONDS "
+                             f"frames a second (default {DEFAULT_FRAME_STEP}: 5 fps), or 'spread' over the whole "
+                             f"path (every frame a jump)")
 
 
 def add_preset_option(parser: argparse.ArgumentParser) -> None:

@@ -14,8 +14,11 @@ viewer's timing statistics and every ``bench/*.py``.
    (``numpy.percentile``, linear interpolation), mean, min and max over the timed frames. A pass skipped in
    a frame (nothing to do) counts 0 ms in that frame; ``ran`` says in how many timed frames it ran.
 
-**Scenarios** pose frame i of the ``n = 1 + warmup + frames`` frames at ``u_i = i / (n - 1)`` of the
-scenario's duration (the camera path's, else the longest object animation's, else 1 s):
+**Scenarios** pose frame i of the ``n = 1 + warmup + frames`` frames at scene time ``time + i * frame_step``
+(``Plan.frame_step``: the path played at its own speed at 1 / frame_step frames a second, wrapping at the
+scenario's duration), or, with ``frame_step=None``, at ``u_i = i / (n - 1)`` of the scenario's duration (the
+camera path's, else the longest object animation's, else 1 s) -- frames spread over the whole path, each a
+jump of a fifth of it with 6 frames: camera cuts, not a flythrough:
 
 - ``still``: the scene camera, scene time fixed at ``Plan.time``;
 - ``camera``: the scene's camera path at ``u_i``, objects frozen at ``Plan.time``;
@@ -32,6 +35,7 @@ waited for only after the last frame); the clock's name and the GL renderer come
 from __future__ import annotations
 
 import logging
+import math
 import time as _time
 from collections import deque
 from collections.abc import Callable, Iterable, Iterator
@@ -66,18 +70,22 @@ def _shader_key(settings: Any) -> str:
 @dataclass(frozen=True)
 class Plan:
     """What to measure: a scenario, ``frames`` timed frames after the build frame and ``warmup`` discarded
-    ones, starting at scene time ``time``."""
+    ones, starting at scene time ``time``, ``frame_step`` seconds of scene time apart (None: spread over the
+    scenario's duration)."""
 
     scenario: str = "still"
     frames: int = 5
     warmup: int = DEFAULT_WARMUP
     time: float = 0.0
+    frame_step: float | None = None
 
     def __post_init__(self) -> None:
         if self.scenario not in SCENARIOS:
             raise VbctError(f"unknown scenario '{self.scenario}' (choose from {', '.join(SCENARIOS)})")
         if self.frames < 1 or self.warmup < 0:
             raise VbctError(f"frames must be >= 1 and warm-up frames >= 0 (got {self.frames}, {self.warmup})")
+        if self.frame_step is not None and not (math.isfinite(self.frame_step) and self.frame_step > 0):
+            raise VbctError(f"frame step must be a positive number of seconds (got {self.frame_step})")
 
     @property
     def total(self) -> int:
@@ -120,11 +128,15 @@ def poses(scene: Any, plan: Plan) -> list[Pose]:
     n = plan.total
     out = []
     for i in range(n):
-        u = i / (n - 1) if n > 1 else 0.0
+        if plan.frame_step is None:
+            offset = (i / (n - 1) if n > 1 else 0.0) * m.duration
+        else:  # played at the path's speed; the camera wraps around its path (objects loop on their own)
+            offset = i * plan.frame_step
         camera = scene.camera
         if m.camera_moves:
-            camera = scene.camera_path.at(scene.camera_path.keys[0].time + u * m.duration, scene.camera)
-        out.append(Pose(plan.time + u * m.duration if m.objects_move else plan.time, camera))
+            along = math.fmod(plan.time + offset, m.duration) if plan.frame_step is not None else offset
+            camera = scene.camera_path.at(scene.camera_path.keys[0].time + along, scene.camera)
+        out.append(Pose(plan.time + offset if m.objects_move else plan.time, camera))
     return out
 
 
@@ -210,7 +222,8 @@ class Measurement:
     def as_dict(self) -> dict[str, Any]:
         """The ``measurement`` block of the JSON schema."""
         return {"scenario": self.plan.scenario, "frames": self.plan.frames, "warmup": self.plan.warmup,
-                "start_time": self.plan.time, **self.motion.as_dict(), "clock": self.clock,
+                "start_time": self.plan.time, "frame_step_s": self.plan.frame_step, **self.motion.as_dict(),
+                "clock": self.clock,
                 "compile_ms": None if self.compile_ms is None else round(self.compile_ms, 1),
                 "setup_ms": round(self.setup_ms, 3), "build": frame_record(self.build),
                 "frame_ms": self.timed.frame_ms(), "wall_ms": summarize(r.wall_ms for r in self.timed.results),

@@ -352,7 +352,7 @@ def _run_sweep(args: argparse.Namespace, session: Any, sweep: dict[str, list[Any
     absent = [s for s in sweep["structures"] if structure_of(s)[0] not in available]
     if absent:
         log.info("absent (not built in this version): %s", ", ".join(absent))
-    plan = Plan(args.scenario, args.frames, args.warmup)
+    plan = Plan(args.scenario, args.frames, args.warmup, frame_step=args.frame_step)
     motion(scene, plan.scenario)  # a scenario the scene cannot play is an error before any work
     runnable = sum(structure_of(c.structure)[0] in available for c in configs)
     with bar(total=2 + runnable, desc="report", unit="step") as steps:
