@@ -49,9 +49,11 @@ ConeResult traceCone(vec3 origin, vec3 dir, float tan_half, float start, float s
         vec4 s = sampleVoxels(state, p, diameter);
         // The sample stands for a slab `diameter` thick; the step may cover more or less of it.
         float a = 1.0 - pow(max(1.0 - s.a, 0.0), step_len / diameter);
-#ifdef DENSE_FACES
-        // Directional faces may emit in front of their surface where nothing absorbs (structures/dense.glsl):
-        // the limit of a / s.a for small opacity, k (1 - (k - 1) s.a / 2) with k = step / diameter.
+#if defined(DENSE_FACES) || defined(SVO_FACES)
+        // Directional faces may emit in front of their surface where nothing absorbs (structures/dense.glsl;
+        // the SVO's face bricks likewise, 2.5 % of atrium's face texels): the limit of a / s.a for small
+        // opacity, k (1 - (k - 1) s.a / 2) with k = step / diameter. Dropping that radiance at s.a = 0 only
+        // made the image jump with weights of 1e-5 (tests/test_svo_layout.py).
         float k = step_len / diameter;
         vec3 c = s.rgb * (s.a > 1e-3 ? a / s.a : k * (1.0 - 0.5 * (k - 1.0) * s.a));
 #else

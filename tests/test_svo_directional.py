@@ -117,8 +117,9 @@ def test_bricks_equal_the_dense_directional_mips(gpu: Gpu, scene: str) -> None:
         assert min(exact) > 0.99, exact  # and nearly all bit-identical
 
 
-# 128^3, turned 45 degrees, the thin walls leak past the 5 % bound: slab 5.0 %, quad 5.7 % (64^3: 3.6 %, 4.3 %).
-MISSED_AT_128 = pytest.mark.xfail(reason="SVO 128^3: a 45-degree thin wall leaks 5.0-5.7 % (bound 5 %)", strict=True)
+# 128^3, turned 45 degrees, the thin quad leaks past the 5 % bound: 5.7 % (64^3: 4.2 %); the slab 4.99 %, just
+# under it (5.01 % before the brick clamp kept off the next brick, shaders/structures/svo.glsl SVO_EDGE).
+MISSED_AT_128 = pytest.mark.xfail(reason="SVO 128^3: a 45-degree thin quad leaks 5.7 % (bound 5 %)", strict=True)
 
 
 @pytest.mark.parametrize("n", [64, 128])
@@ -127,9 +128,9 @@ MISSED_AT_128 = pytest.mark.xfail(reason="SVO 128^3: a 45-degree thin wall leaks
 def test_thin_wall_keeps_the_far_side_dark(gpu: Gpu, monkeypatch: pytest.MonkeyPatch, request: pytest.FixtureRequest,
                                            kind: str, yaw: float, n: int) -> None:
     """tests/test_directional.py's thin wall (its lattice: test_directional.N) and its bounds (2 %, 5 % at 45
-    degrees). Measured: 64^3 slab 0.22 % / 3.6 %, quad 0.32 % / 4.3 %; 128^3 slab 0.23 % / 5.0 %, quad
-    0.37 % / 5.7 % (isotropic SVO quad: 75 % / 68 %)."""
-    if n == 128 and yaw == 45.0:
+    degrees). Measured: 64^3 slab 0.22 % / 3.6 %, quad 0.30 % / 4.2 %; 128^3 slab 0.23 % / 4.99 %, quad
+    0.31 % / 5.7 % (isotropic SVO quad: 75 % / 68 %)."""
+    if n == 128 and yaw == 45.0 and kind == "quad":
         request.applymarker(MISSED_AT_128)
     monkeypatch.setattr(test_directional, "N", n)
     leak = wall_leak(gpu, kind, yaw, structure="svo")
@@ -139,7 +140,7 @@ def test_thin_wall_keeps_the_far_side_dark(gpu: Gpu, monkeypatch: pytest.MonkeyP
 @pytest.mark.parametrize("n", [64, 128])
 @pytest.mark.parametrize("yaw", [0.0, 45.0])
 def test_sealed_room_stays_dark_inside(gpu: Gpu, monkeypatch: pytest.MonkeyPatch, yaw: float, n: int) -> None:
-    """tests/test_directional.py's sealed room (2 %). Measured: 64^3 1.2 % / 1.8 %, 128^3 1.4 % / 1.3 %."""
+    """tests/test_directional.py's sealed room (2 %). Measured: 64^3 1.4 % / 1.8 %, 128^3 1.4 % / 1.3 %."""
     monkeypatch.setattr(test_directional, "N", n)
     leak = room_leak(gpu, yaw, structure="svo")
     assert leak <= 0.02, (yaw, leak)

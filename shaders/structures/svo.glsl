@@ -26,7 +26,7 @@
 // reproduce the dense trilinear field exactly but costs 6 x 216 bytes a node (3.5x the isotropic SVO): 2x2x2
 // is 6 x 64. The six faces are blocks of one pool texture, 3 x 2 as in the dense atlas (face_block), a brick
 // at the same place in each; a sample clamps half a texel inside its brick, so it never reads another face
-// or brick, and picks its faces by a coordinate offset, never by choosing a sampler.
+// or brick (SVO_EDGE below), and picks its faces by a coordinate offset, never by choosing a sampler.
 // Static leaves folded into records (svo_aggregate.comp): uints per record, a multiple of 4 (uvec4 lists).
 #define SVO_AGGREGATE_UINTS 24u
 #ifdef SVO_FACES
@@ -86,6 +86,16 @@ uniform sampler3D u_svo_bricks;
 uniform vec3 u_svo_origin;       // world position of leaf voxel (0,0,0)'s min corner
 uniform float u_svo_voxel;       // leaf voxel edge (world)
 uniform vec3 u_svo_pool_size;    // brick pool size in texels
+// Samples clamp SVO_EDGE texels inside their brick's (face's) outer texel centres, not onto them: the sampler
+// rebuilds the texel coordinate as (texel / u_svo_pool_size) * size in fp32, off by up to one ulp of the pool
+// coordinate (llvmpipe, measured: 2^-17 texels at x ~ 200, 2^-14 at x ~ 1000-2046; 2^-13 = one ulp below
+// 2048, the 3D texture limit). Clamped onto a centre, that error gave the next brick in the pool (another node,
+// another face) a weight of up to 2^-13, which neighbour and how much depending on where the brick sits in the
+// pool: directional images moved by up to 0.05 with the pool's width (atrium 64^3, tests/test_svo_layout.py;
+// amplified by the tracer, which dropped a face's radiance at opacity exactly 0 and kept it at 1e-5, see
+// conetrace.glsl). 2^-10 texels is 8 ulps of margin, so the footprint never leaves the brick (neighbour weight
+// exactly 0), at the price of at most 2^-10 of the difference between a brick's two outer texels.
+#define SVO_EDGE (1.0 / 1024.0)
 
 // The deepest node reached by the previous sample of this cone (depth -1: none yet, -2: the octree is empty).
 // A cone's samples move about one cell at a time and its target depth only decreases, so the next lookup
@@ -113,18 +123,20 @@ void initTraceState(inout TraceState s, vec3 origin, vec3 direction) {
 
 // Trilinear sample of a node's brick (node word w, at `depth`, cell `cell`) at leaf-unit point p.
 vec4 svo_brick_sample(uint w, int depth, vec3 p, ivec3 cell) {
-    vec3 f = clamp(p * (1.0 / float(1 << (u_svo_depth - depth))) - vec3(cell), 0.0, 1.0);
-    vec3 texel = vec3(svo_brick_origin(svo_brick(w, depth))) + 0.5 + 2.0 * f;
+    vec3 f = p * (1.0 / float(1 << (u_svo_depth - depth))) - vec3(cell);
+    vec3 inside = clamp(0.5 + 2.0 * f, 0.5 + SVO_EDGE, 2.5 - SVO_EDGE);  // texel centres 0.5 .. 2.5, SVO_EDGE in
+    vec3 texel = vec3(svo_brick_origin(svo_brick(w, depth))) + inside;
     return textureLod(u_svo_bricks, texel / u_svo_pool_size, 0.0);
 }
 
 #ifdef SVO_FACES
 // One face of a node's brick (face block offset `block`, atlas block units) at leaf-unit point p: texel
-// coordinate 2 f in the brick (texel centres at the cell points 1/4 and 3/4), clamped half a texel inside.
+// coordinate 2 f in the brick (texel centres at the cell points 1/4 and 3/4), clamped half a texel inside
+// (less SVO_EDGE, so the filter never reaches the next brick or face block).
 vec4 svo_face_sample(ivec3 origin, float scale, vec3 p, ivec3 cell, vec2 block) {
     vec3 f = p * scale - vec3(cell);
     vec2 face_block_size = vec2(SVO_BRICK_TEXELS * u_svo_brick_cols);
-    vec3 texel = vec3(origin) + clamp(2.0 * f, 0.5, 1.5) + vec3(block * face_block_size, 0.0);
+    vec3 texel = vec3(origin) + clamp(2.0 * f, 0.5 + SVO_EDGE, 1.5 - SVO_EDGE) + vec3(block * face_block_size, 0.0);
     return textureLod(u_svo_bricks, texel / u_svo_pool_size, 0.0);
 }
 #endif
