@@ -26,6 +26,10 @@ SCENES = ("cornell", "atrium")
 # the bricks in the brick pool; node values and bricks equal by position, tests/test_svo_dynamic.py; golden_diff:
 # RMSE / mean 1.6 %, max |d| 0.14; the old full build with only its brick pool's columns changed differs from
 # the old images by max |d| 0.09-0.10 too: the sampler's result depends on where a brick sits; Cornell unchanged).
+# Every SVO entry re-recorded when that was fixed (shaders/structures/svo.glsl SVO_EDGE: the filter never reaches
+# the next brick; conetrace.glsl: SVO faces take the dense faces' small-opacity limit; tests/test_svo_layout.py;
+# golden_diff: svo_directional(_topdown) Cornell RMSE / mean 1.67 %, max |d| 0.063, atrium 2.69 %, 0.099;
+# svo(_topdown) Cornell 4.0e-7, atrium 1.3e-6, max |d| 2e-5; every other configuration bit-identical).
 ISO = {"structure": "dense", "voxels": 32, "voxel_model": "isotropic"}
 CLIP_ISO = {"structure": "clipmap", "voxels": 32, "levels": 4, "voxel_model": "isotropic"}
 SVO_ISO = {"structure": "svo", "voxels": 32, "voxel_model": "isotropic"}
