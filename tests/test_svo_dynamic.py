@@ -7,7 +7,13 @@ the leaves' integer sums bit-exact.
 The region the work counters are held to is computed here from the published ``shadow_invalidation`` (the volumes'
 own ``contains`` on voxel centres, every voxel the old and new boxes touch, dilated by one with SciPy:
 voxel_tools.expected_region), not with the structure's code. Atrium's mover is lifted off the floor so that it
-makes leaves of its own (dynamic chunks and leaves), not only adds to the floor's."""
+makes leaves of its own (dynamic chunks and leaves), not only adds to the floor's.
+
+The region bound is the segregation's: with the atrium's sky on, each moved box's 24 sky volumes (vbct/passes/
+sky_inject.py) reach the scene's bounds and the exact region is most of the leaves (3298 of 4847 at 32^3), so
+the bound is checked with the sky off (the atrium without its sky: sun, point light) and with the sky on under
+``sky_update 4`` (vbct/passes/sky_defer.py), whose frame's region is the sun's plus one slab of the sky's
+(``ShadowInvalidation.on``: the deferred volumes' slab of this lattice). The other tests keep the sky on."""
 
 from __future__ import annotations
 
@@ -32,8 +38,8 @@ FP16_REL, FP16_SUBNORMAL = 2.0**-10, 2.0**-24
 SENTINEL = np.array([1234.0, -77.0, 0.5, 0.25], np.float16)  # no injected or filtered value is negative
 
 
-def scene_with(lights: str):
-    s = atrium()
+def scene_with(lights: str, sky: bool = True):
+    s = atrium() if sky else dataclasses.replace(atrium(), sky=None)
     keys = [Keyframe(0.0, (-6.0, 2.5, 1.5), (0, 0, 0)), Keyframe(1.0, (-4.0, 3.0, 0.5), (0, 40, 0)),
             Keyframe(2.0, (-6.0, 2.5, 1.5), (0, 0, 0))]
     mover = dataclasses.replace(s.dynamic_objects[0], animation=Animation(keys, loop=True))
@@ -45,8 +51,9 @@ def scene_with(lights: str):
     return s
 
 
-def settings(n: int) -> RenderSettings:
-    return RenderSettings.create(width=24, height=16, structure="svo", voxels=n, shadow_size=512)
+def settings(n: int, sky_update: str | int = "every") -> RenderSettings:
+    return RenderSettings.create(width=24, height=16, structure="svo", voxels=n, shadow_size=512,
+                                 sky_update=sky_update)
 
 
 def snapshot(r: Renderer) -> list[dict[str, np.ndarray]]:
@@ -93,14 +100,17 @@ def region_and_leaves(r: Renderer, n: int) -> tuple[np.ndarray, np.ndarray]:
     """The reference region (bool [x, y, z]) and the occupied leaves' cells after the update."""
     inv = r.resources["shadow_invalidation"]
     assert not inv.everything and inv.boxes
-    return expected_region(r.structure.lattice, inv, n), cells_of(walk(r.structure.pool)[-1]["key"])
+    lattice = r.structure.lattice
+    return expected_region(lattice, inv.on(lattice), n), cells_of(walk(r.structure.pool)[-1]["key"])
 
 
-@pytest.mark.parametrize("lights, n", [("sun", 64), ("sun+point", 32)])
-def test_moved_object_updates_only_its_region_and_matches_a_rebuild(gpu: Gpu, lights: str, n: int) -> None:
-    scene = scene_with(lights)
+@pytest.mark.parametrize("lights, n, sky", [("sun", 64, False), ("sun+point", 32, False), ("sun+point", 32, True)])
+def test_moved_object_updates_only_its_region_and_matches_a_rebuild(gpu: Gpu, lights: str, n: int, sky: bool) -> None:
+    """Sky on, ``sky_update 4``: the region bound is T0 -> T1's frame (one slab of the sky's region); the rebuild
+    equality holds 3 still frames later, when every slab of the sky's region has been re-injected once."""
+    scene = scene_with(lights, sky)
     want = rebuild(scene, n, gpu, T1)
-    with Renderer(scene, settings(n), gpu=gpu) as r:
+    with Renderer(scene, settings(n, 4 if sky else "every"), gpu=gpu) as r:
         assert r.structure.segregation is not None
         r.render(T0)
         before = snapshot(r)
@@ -108,9 +118,12 @@ def test_moved_object_updates_only_its_region_and_matches_a_rebuild(gpu: Gpu, li
         got = snapshot(r)
         work = dict(r.structure.segregation.work)
         region, leaves = region_and_leaves(r, n)
+        for _ in range(3 if sky else 0):
+            r.render(T1)
+        settled = snapshot(r)
     assert "svo_octree" in out.passes and "svo_inject" in out.passes and "svo_mipmap_filter" in out.passes
     assert work["static_builds"] == 1 and work["dynamic_leaves"] > 0 and work["dynamic_chunks"] > 0
-    exact = assert_same_by_position(got, want)
+    exact = assert_same_by_position(settled, want)
     in_region = region[tuple(leaves.T)]
     allowed = int(in_region.sum())
     assert 0 < work["leaves_injected"] <= 1.1 * allowed, (work["leaves_injected"], allowed)

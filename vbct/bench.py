@@ -92,7 +92,8 @@ def bench_one(session: Any, scene: Any, structure: str, voxels: int, size: tuple
     return {"structure": structure, "voxels": voxels, "size": list(size), **changes, "preset": preset,
             "settings": {"gi_scale": settings.trace.gi_scale, "temporal": settings.trace.temporal,
                          "cones": settings.trace.cones, "voxel": settings.summary().get("voxel"),
-                         "bounces": settings.bounces, "bounce_update": settings.bounce_update},
+                         "bounces": settings.bounces, "bounce_update": settings.bounce_update,
+                         "sky_update": settings.sky_update},
             "measurement": m.as_dict()}
 
 

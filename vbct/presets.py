@@ -33,14 +33,15 @@ class Preset:
     shadow_size: int | None = None  # texels per side of each sun cascade
     bounces: int | None = None  # RenderSettings.bounces (vbct/structures/bounces.py); None: 1, direct light only
     bounce_update: str | int | None = None  # RenderSettings.bounce_update
+    sky_update: str | int | None = None  # RenderSettings.sky_update (None: every, the movers' sky exact)
     diffuse_step: float | None = None  # TraceSettings.diffuse_step / specular_step: the cones' steps, in
     specular_step: float | None = None  # diameters
 
     def settings(self) -> dict[str, Any]:
         out: dict[str, Any] = {"gi_scale": self.gi_scale, "temporal": self.temporal, "cones": self.cones,
                                "specular_rate": self.specular_rate}
-        for key in ("voxel_model", "shadow_mode", "shadow_size", "bounces", "bounce_update", "diffuse_step",
-                    "specular_step"):
+        for key in ("voxel_model", "shadow_mode", "shadow_size", "bounces", "bounce_update", "sky_update",
+                    "diffuse_step", "specular_step"):
             if getattr(self, key) is not None:
                 out[key] = getattr(self, key)
         return out
@@ -67,7 +68,7 @@ PRESETS: dict[str, Preset] = {
     "interactive": Preset("half-resolution diffuse and specular cones, diffuse temporally accumulated, longer "
                           "cone steps; cached 1024^2 sun cascades", gi_scale=2, temporal="on",
                           cones=6, specular_rate="gi", view_size=(640, 360), shadow_mode="cached", shadow_size=1024,
-                          diffuse_step=2.0, specular_step=1.0),
+                          diffuse_step=2.0, specular_step=1.0, sky_update=8),
     # Full rate with more cones and no history: temporal accumulation at full resolution flickered 2.4x the
     # reference (vbct.stability on the atrium: 0.097 against 0.040; its 3 x 3 clamp box is too small for the
     # frame-wide change of a cone rotation), so a GPU spends its time on cones instead.

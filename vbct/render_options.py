@@ -100,13 +100,14 @@ def _owners(classes: list[type]) -> str:
 
 
 
-SETTINGS_FLAGS = ("materials", "ssaa", "bounces", "bounce_update")  # what reference, report and bench may set
+# what reference, report and bench may set
+SETTINGS_FLAGS = ("materials", "ssaa", "bounces", "bounce_update", "sky_update")
 
 
 def add_settings_options(p: argparse.ArgumentParser, only: tuple[str, ...] = SETTINGS_FLAGS) -> None:
-    """RenderSettings' own flags (``--materials``, ``--ssaa``, ``--bounces``, ``--bounce-update``) for the
-    commands that build settings themselves (reference, report, bench), generated from the fields' option()
-    metadata as `vbct render`'s are."""
+    """RenderSettings' own flags (``--materials``, ``--ssaa``, ``--bounces``, ``--bounce-update``,
+    ``--sky-update``) for the commands that build settings themselves (reference, report, bench), generated
+    from the fields' option() metadata as `vbct render`'s are."""
     from vbct.options import add_arguments
     from vbct.settings import RenderSettings
 

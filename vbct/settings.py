@@ -48,16 +48,23 @@ class TraceSettings(Options):
                                 "scale, bilaterally upsampled (gi; needs --gi-scale 2 or 4)", choices=("full", "gi"))
 
 
-def parse_bounce_update(text: str) -> str | int:
-    """``--bounce-update``: "every", or K frames (a whole number) over which a full refresh is spread."""
+def _every_or_frames(flag: str) -> Any:
+    """A parser for ``flag``: "every", or K frames (a whole number) over which an update is spread."""
     import argparse
 
-    if text == "every":
-        return text
-    try:
-        return int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"bad --bounce-update '{text}': use every or a number of frames") from None
+    def parse(text: str) -> str | int:
+        if text == "every":
+            return text
+        try:
+            return int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"bad {flag} '{text}': use every or a number of frames") from None
+
+    return parse
+
+
+parse_bounce_update = _every_or_frames("--bounce-update")
+parse_sky_update = _every_or_frames("--sky-update")
 
 
 def _aliases(cls: type) -> dict[str, str]:
@@ -108,6 +115,11 @@ class RenderSettings(Options):
     bounce_update: str | int = option("every", "how the bounce volumes follow a change: every (all of them, the "
                                       "frame the voxels change) or K (the changed region at once, the rest one "
                                       "1/K slab a frame)", lo=1, hi=MAX_BOUNCE_UPDATE, parse=parse_bounce_update)
+    # The movers' sky shadows (vbct/passes/sky_defer.py): re-injected exactly the frame they move, or in 1/K slabs.
+    sky_update: str | int = option("every", "how the voxels follow the moving objects' sky shadows: every (the "
+                                   "frame they move) or K (one 1/K slab a frame, exact K frames after they stop; "
+                                   "the sun and point lights stay exact)", lo=1, hi=MAX_BOUNCE_UPDATE,
+                                   parse=parse_sky_update)
 
     @classmethod
     def create(cls, structure: str = "none", **flat: Any) -> RenderSettings:
@@ -178,9 +190,9 @@ class RenderSettings(Options):
 
         if self.preset not in PRESET_NAMES:
             raise VbctError(f"--preset {self.preset}: choose from {', '.join(PRESET_NAMES)}")
-        if isinstance(self.bounce_update, str) and self.bounce_update != "every":
-            raise VbctError(f"--bounce-update {self.bounce_update}: use every or a whole number of frames 1 to "
-                            f"{MAX_BOUNCE_UPDATE}")
+        for flag, value in (("--bounce-update", self.bounce_update), ("--sky-update", self.sky_update)):
+            if isinstance(value, str) and value != "every":
+                raise VbctError(f"{flag} {value}: use every or a whole number of frames 1 to {MAX_BOUNCE_UPDATE}")
         if self.bounces > 1 and self.structure == "none":
             raise VbctError(f"--bounces {self.bounces}: needs a voxel structure (--structure dense)")
         if not 1 <= self.shadow_cascades <= 4:

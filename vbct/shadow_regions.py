@@ -5,11 +5,18 @@ A sun volume is the box's light-space bounding box extruded away from the sun (a
 superset of the exact shadow of the box, exact for a box aligned with the light frame); a point-light volume
 is the set of points whose segment to the light crosses the box (exact for the box). Both come with a
 world-space bounding box clipped to the scene, for cheap overlap tests before the exact ``contains``.
+
+A volume can also be deferred (``Deferred``: the movers' sky volumes under ``sky_update K``,
+vbct/passes/sky_defer.py): this frame only its voxels in one slab of K along a scene axis, counted in the
+voxels of whichever lattice asks (``ShadowInvalidation.on``), so every structure gets the same slab of its own
+lattice from the one invalidation object.
 """
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass, field
+from typing import Any, Protocol
 
 import numpy as np
 
@@ -17,6 +24,17 @@ from vbct.shadow_fit import sun_rotation
 from vbct.structures.lattice import box_corners
 
 Box = tuple[np.ndarray, np.ndarray]
+# A voxel's slab counts its global row floor(origin / voxel + SLAB_PHASE) + i: a moving lattice (a clipmap level,
+# origin = anchor + index x voxel) then puts a world voxel in the same slab wherever its window lies. The phase
+# keeps the floor away from the fractions a default anchor gives (0.5 voxel0: 1/2, 1/4, ... of a level's voxel),
+# where float rounding of origin / voxel could flip a whole row between two frames.
+SLAB_PHASE = 0.318
+
+
+class Lattice(Protocol):  # vbct.passes.voxelize.Lattice (not imported: the passes import this module)
+    origin: np.ndarray
+    voxel_size: float
+    dims: tuple[int, int, int]
 
 
 @dataclass(frozen=True)
@@ -55,17 +73,82 @@ class PointVolume:
 
 
 @dataclass(frozen=True)
+class Deferred:
+    """A volume (with its world bounds) whose voxels this frame are those in slab ``part`` of ``parts``."""
+
+    volume: Any  # anything with contains(points) -> bool array
+    bounds: Box
+    axis: int  # the world axis the slabs cut
+    part: int
+    parts: int
+
+
+@dataclass(frozen=True)
+class InSlab:
+    """``volume`` restricted to the voxel centres of slab ``part``: rows g of ``thickness`` voxels (global rows,
+    see SLAB_PHASE), slab (g // thickness) mod ``parts``. Tested first, so the volume sees only that slab."""
+
+    volume: Any
+    axis: int
+    voxel: float
+    thickness: int
+    parts: int
+    part: int
+
+    def contains(self, points: np.ndarray) -> np.ndarray:
+        p = np.atleast_2d(np.asarray(points, np.float64))
+        g = np.floor(p[:, self.axis] / self.voxel + (SLAB_PHASE - 0.5)).astype(np.int64)  # a centre: row + 1/2
+        i = np.nonzero((g // self.thickness) % self.parts == self.part)[0]
+        out = np.zeros(len(p), bool)
+        if len(i):
+            out[i] = self.volume.contains(p[i])
+        return out
+
+
+def slab_pieces(d: Deferred, lattice: Lattice) -> tuple[InSlab, list[Box]]:
+    """``d`` on ``lattice``: its slab test and its bounds cut to the slab's rows of the lattice (at most two runs:
+    a slab is ceil(dims / parts) rows, so a window of dims rows meets it at most twice)."""
+    a, v = d.axis, float(lattice.voxel_size)
+    n = int(lattice.dims[a])
+    thickness = -(-n // d.parts)
+    g0 = int(np.floor(float(lattice.origin[a]) / v + SLAB_PHASE))
+    rows = ((g0 + np.arange(n)) // thickness) % d.parts == d.part
+    edges = np.flatnonzero(np.diff(np.concatenate([[0], rows.astype(np.int8), [0]])))
+    pieces = []
+    for start, stop in zip(edges[::2], edges[1::2], strict=True):
+        lo, hi = np.array(d.bounds[0], np.float64), np.array(d.bounds[1], np.float64)
+        lo[a] = max(lo[a], float(lattice.origin[a]) + start * v)
+        hi[a] = min(hi[a], float(lattice.origin[a]) + stop * v)
+        if lo[a] <= hi[a]:
+            pieces.append((lo, hi))
+    return InSlab(d.volume, a, v, thickness, d.parts, d.part), pieces
+
+
+@dataclass(frozen=True)
 class ShadowInvalidation:
     """This frame's invalidated region: everything (``everything``: first frame, a light changed) or the moved
     objects' old and new boxes and their shadow volumes (empty when nothing moved)."""
 
     everything: bool
     boxes: tuple[Box, ...] = ()  # moved objects' old and new boxes (world)
-    volumes: tuple[SunVolume | PointVolume, ...] = ()
+    volumes: tuple[Any, ...] = ()  # SunVolume, PointVolume, the sky's SkyVolumes, InSlab: contains(points)
     bounds: tuple[Box, ...] = field(default=())  # world AABB of each volume, clipped to the scene
+    deferred: tuple[Deferred, ...] = ()  # volumes due this frame in one slab only (``on`` resolves them)
 
     def __bool__(self) -> bool:
-        return self.everything or bool(self.boxes)
+        return self.everything or bool(self.boxes) or bool(self.volumes) or bool(self.deferred)
+
+    def on(self, lattice: Lattice) -> ShadowInvalidation:
+        """This invalidation for ``lattice``'s voxels: each deferred volume becomes a volume of its slab's voxels
+        of this lattice (bounds cut to the slab's rows), so a region built from it is exactly this frame's share."""
+        if not self.deferred:
+            return self
+        volumes, bounds = list(self.volumes), list(self.bounds)
+        for d in self.deferred:
+            slab, pieces = slab_pieces(d, lattice)
+            volumes += [slab] * len(pieces)
+            bounds += pieces
+        return dataclasses.replace(self, volumes=tuple(volumes), bounds=tuple(bounds), deferred=())
 
     def contains(self, points: np.ndarray) -> np.ndarray:
         p = np.atleast_2d(np.asarray(points, np.float64))
@@ -74,7 +157,7 @@ class ShadowInvalidation:
         hit = np.zeros(len(p), bool)
         for lo, hi in self.boxes:
             hit |= np.all((p >= lo) & (p <= hi), axis=1)
-        for v in self.volumes:
+        for v in (*self.volumes, *(d.volume for d in self.deferred)):  # deferred whole: lattice-free, a superset
             hit |= v.contains(p)
         return hit
 

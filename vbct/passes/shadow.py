@@ -26,7 +26,8 @@ from vbct.gpu_scene import set_uniforms
 from vbct.passes.area_shadow import AreaShadow
 from vbct.passes.base import Frame, PassContext, RenderPass
 from vbct.passes.shadow_draw import DepthDrawer
-from vbct.passes.sky_inject import SkyInjectionMaps, with_sky_volumes
+from vbct.passes.sky_defer import SkyUpdate
+from vbct.passes.sky_inject import SkyInjectionMaps
 from vbct.passes.sun_inject import InjectionMaps
 from vbct.scene.model import PointLight, area_radiance
 from vbct.shadow_cache import CachedDepth, DepthTile, MoverBoxes
@@ -74,6 +75,7 @@ class ShadowPass(RenderPass):
         self.movers = MoverBoxes(scene)  # the dynamic objects' bounds, scanned once
         self.injection = InjectionMaps(gpu, scene, ctx.settings.inject_shadow_texels, self.drawer, self.movers)
         self.sky_injection = SkyInjectionMaps(gpu, scene, self.drawer)  # the sky's K visibility maps per lattice
+        self.sky_update = SkyUpdate(ctx.settings.sky_update, (self.lo, self.hi))  # the movers' sky volumes
         self.point_caches: list[CachedDepth] = []  # static layer + the sampled one (vbct/shadow_cache.py)
         self.point_faces: list[list[np.ndarray | None]] = []  # world -> clip per face (float64)
         self.point_face_rotations: list[list[np.ndarray | None]] = []  # light-relative world -> clip
@@ -126,8 +128,10 @@ class ShadowPass(RenderPass):
         motion = frame.read("scene_motion")
         frame.write("shadow_maps", self)
         changed = not self._rendered or bool(motion.moved) or motion.lights_changed
-        frame.write("shadows_changed", changed)
-        frame.write("shadow_invalidation", self._invalidation(frame.time, motion))
+        invalid = self._invalidation(frame.time, motion)
+        # Owed sky slabs (sky_update K, vbct/passes/sky_defer.py) re-inject on frames where nothing moved too.
+        frame.write("shadows_changed", changed or bool(invalid.deferred))
+        frame.write("shadow_invalidation", invalid)
         if not changed:
             return False  # nothing moved since the maps were drawn
         # The sun's injection maps, redrawn when a lattice asks: their static layers only if a light changed.
@@ -174,7 +178,7 @@ class ShadowPass(RenderPass):
         points += list(self.area.samples) if self.area is not None else []
         size = min(self.point_size, self.area.size) if self.area is not None else self.point_size
         inv = invalidation(moved, sun, points, (self.lo, self.hi), point_angle=6.0 / size)
-        return inv if s.sky is None else with_sky_volumes(inv, moved, (self.lo, self.hi))
+        return inv if s.sky is None else self.sky_update.apply(inv, moved)
 
     def bind_injection(self, program: moderngl.Program | moderngl.ComputeShader, lattice: object,
                        units: Units | None = None, origin: np.ndarray | None = None) -> None:

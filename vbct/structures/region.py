@@ -98,7 +98,9 @@ def voxel_centres(lattice: Lattice, box: Box) -> np.ndarray:
 def invalidated_voxels(lattice: Lattice, n: int, inv: ShadowInvalidation, extra: tuple[Box, ...] = (),
                        dilation: int = 1) -> Region | None:
     """The voxels whose centres ``inv`` contains, dilated by ``dilation``, plus the ``extra`` boxes; None when
-    the region is empty. ``inv.everything`` is the caller's case (a whole rebuild)."""
+    the region is empty. ``inv.everything`` is the caller's case (a whole rebuild). Deferred volumes count
+    this frame's slab of this lattice (ShadowInvalidation.on)."""
+    inv = inv.on(lattice)
     candidates = [lattice_box(lattice, lo, hi, n, margin=dilation) for lo, hi in (*inv.boxes, *inv.bounds)]
     candidates = [b for b in (*candidates, *extra) if all(h > lo for lo, h in zip(b[0], b[1], strict=True))]
     if not candidates:

@@ -53,7 +53,8 @@ def leaf_region(lattice: Lattice, n: int, inv: ShadowInvalidation, extra: tuple[
     """``invalidated_voxels`` (vbct/structures/region.py) with each volume's ``contains`` evaluated over its own
     bounds' voxels (one voxel of margin) instead of over the union of all bounds: the same voxels within a voxel
     of the scene (each volume's bounds are the volume clipped to the scene), a fraction of the tests when the
-    sun prisms of three movers span the lattice apart."""
+    sun prisms of three movers span the lattice apart. Deferred volumes: this frame's slab of the leaves."""
+    inv = inv.on(lattice)
     parts = [(lattice_box(lattice, lo, hi, n, margin=1), v.contains) for v, (lo, hi) in zip(inv.volumes, inv.bounds,
                                                                                               strict=True)]
     parts += [(lattice_box(lattice, lo, hi, n, margin=1), _in_box(lo, hi)) for lo, hi in inv.boxes]

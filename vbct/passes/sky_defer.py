@@ -1,0 +1,66 @@
+"""How the movers' sky volumes reach ``shadow_invalidation`` (RenderSettings ``sky_update``).
+
+``every``: each moved box's sky volumes (vbct/passes/sky_inject.py ``with_sky_volumes``) in the frame it
+moved, exactly. The 24 directions' volumes reach the scene's bounds, so that region is most of each lattice
+(the atrium's dense 64^3 moving frames 124-240 -> 463-677 ms with it).
+
+``K`` (a whole number): the sun's and point lights' volumes and the moved boxes themselves stay exact every
+frame; the sky volumes are re-injected one slab at a time. Each moved box's volumes stay pending for K frames,
+and frame f re-injects their voxels in slab f mod K (``Deferred``: slabs of ceil(dims / K) rows along the
+scene's longest axis, in each lattice's own voxel rows: vbct/shadow_regions.py ``ShadowInvalidation.on``), so
+a box seen again (it is still moving, or its old box is a later frame's new one) restarts its K frames. After
+the objects stop, every pending voxel is re-injected once at their final pose within K frames: the voxels are
+then exactly ``every``'s (the same shader on the same maps), and the sky's share of each frame's work is 1/K of
+the region (+ one dilated row each side of a slab). Why deferring is acceptable: a sky-volume voxel's
+injected light changes by at most the weight of the directions the box occludes, one of the 24 in the
+quadrature (shaders/common/sky_inject.glsl: E = pi sum_k L_k max(0, n.d_k) vis_k / sum_k max(0, n.d_k)) for
+most voxels of a volume (a voxel far from the box sees it along at most a few directions), and that error
+lasts at most K frames; the sun's hard shadow and the point lights' are never deferred.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+
+from vbct.passes.sky_inject import SkyVolumes, sky_volumes, with_sky_volumes
+from vbct.shadow_regions import Box, Deferred, ShadowInvalidation
+
+
+class SkyUpdate:
+    """The sky volumes' schedule for one ShadowPass: ``every`` or a number of slabs (see the module docstring)."""
+
+    def __init__(self, mode: str | int, scene: Box) -> None:
+        self.parts = None if mode == "every" else int(mode)
+        self.scene = scene
+        self.axis = int(np.argmax(np.asarray(scene[1]) - np.asarray(scene[0])))  # the most rows to spread over
+        self.frame = 0
+        self.pending: dict[bytes, tuple[SkyVolumes, Box, set[int]]] = {}  # box key -> volumes, bounds, slabs left
+
+    @property
+    def busy(self) -> bool:
+        """Slabs still owed: the consumers must run next frame even if nothing moves."""
+        return bool(self.pending)
+
+    def apply(self, inv: ShadowInvalidation, moved: list[Box]) -> ShadowInvalidation:
+        """``inv`` (the sun's and point lights' volumes of the ``moved`` boxes) with this frame's sky share."""
+        if self.parts is None:
+            return with_sky_volumes(inv, moved, self.scene)
+        part = self.frame % self.parts
+        self.frame += 1
+        if inv.everything:  # every voxel is re-injected: nothing stays owed
+            self.pending.clear()
+            return inv
+        for lo, hi in moved:
+            key = np.asarray(lo, np.float64).tobytes() + np.asarray(hi, np.float64).tobytes()
+            vol, bounds = self.pending[key][:2] if key in self.pending else sky_volumes(lo, hi, self.scene)
+            self.pending[key] = (vol, bounds, set(range(self.parts)))
+        due = []
+        for key, (vol, bounds, left) in list(self.pending.items()):
+            if part in left:
+                due.append(Deferred(vol, bounds, self.axis, part, self.parts))
+                left.discard(part)
+            if not left:
+                del self.pending[key]
+        return dataclasses.replace(inv, deferred=tuple(due)) if due else inv
