@@ -14,7 +14,6 @@ and ``svo_select.comp`` lists each depth's occupied nodes whose cell is marked.
 
 from __future__ import annotations
 
-from collections.abc import Callable
 from dataclasses import dataclass
 
 import moderngl
@@ -23,9 +22,9 @@ import numpy as np
 from vbct.gpu_scene import set_uniforms
 from vbct.passes.voxelize import Lattice
 from vbct.shadow_regions import ShadowInvalidation
-from vbct.structures.lattice import Box, box_union, box_volume, lattice_box
+from vbct.structures.lattice import Box, box_union
 from vbct.structures.reference import dilate
-from vbct.structures.region import Region, coarsen, voxel_centres
+from vbct.structures.region import Region, coarsen, invalidated_voxels
 from vbct.structures.svo.kernels import SvoKernels
 from vbct.structures.svo.pool import NodePool
 
@@ -50,38 +49,9 @@ class Selection:
 
 
 def leaf_region(lattice: Lattice, n: int, inv: ShadowInvalidation, extra: tuple[Box, ...]) -> Region | None:
-    """``invalidated_voxels`` (vbct/structures/region.py) with each volume's ``contains`` evaluated over its own
-    bounds' voxels (one voxel of margin) instead of over the union of all bounds: the same voxels within a voxel
-    of the scene (each volume's bounds are the volume clipped to the scene), a fraction of the tests when the
-    sun prisms of three movers span the lattice apart. Deferred volumes: this frame's slab of the leaves."""
-    inv = inv.on(lattice)
-    parts = [(lattice_box(lattice, lo, hi, n, margin=1), v.contains) for v, (lo, hi) in zip(inv.volumes, inv.bounds,
-                                                                                              strict=True)]
-    parts += [(lattice_box(lattice, lo, hi, n, margin=1), _in_box(lo, hi)) for lo, hi in inv.boxes]
-    parts = [(b, f) for b, f in parts if box_volume(b)]
-    boxes = [b for b, _ in parts] + [b for b in extra if box_volume(b)]
-    if not boxes:
-        return None
-    frame = boxes[0]
-    for b in boxes[1:]:
-        frame = box_union(frame, b)
-    mask = np.zeros(tuple(h - lo for lo, h in zip(frame[0], frame[1], strict=True)), bool)
-    for b, contains in parts:
-        inside = contains(voxel_centres(lattice, b)).reshape(tuple(h - lo for lo, h in zip(b[0], b[1], strict=True)))
-        mask[_slices(b, frame)] |= inside
-    mask = dilate(mask, 1)
-    for b in extra:
-        if box_volume(b):
-            mask[_slices(b, frame)] = True
-    return Region(frame, mask) if mask.any() else None
-
-
-def _in_box(lo: np.ndarray, hi: np.ndarray) -> Callable[[np.ndarray], np.ndarray]:
-    return lambda p: np.all((p >= lo) & (p <= hi), axis=1)
-
-
-def _slices(box: Box, frame: Box) -> tuple[slice, ...]:
-    return tuple(slice(a - f, b - f) for a, b, f in zip(box[0], box[1], frame[0], strict=True))
+    """The dense grid's ``invalidated_voxels`` over the leaves (each volume over its own bounds' voxels, this
+    frame's slab of any deferred volume), dilated by one leaf, plus the ``extra`` boxes."""
+    return invalidated_voxels(lattice, n, inv, extra)
 
 
 def level_masks(region: Region, depth: int) -> list[tuple[Box, np.ndarray]]:
