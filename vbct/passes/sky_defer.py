@@ -12,10 +12,14 @@ a box seen again (it is still moving, or its old box is a later frame's new one)
 the objects stop, every pending voxel is re-injected once at their final pose within K frames: the voxels are
 then exactly ``every``'s (the same shader on the same maps), and the sky's share of each frame's work is 1/K of
 the region (+ one dilated row each side of a slab). Why deferring is acceptable: a sky-volume voxel's
-injected light changes by at most the weight of the directions the box occludes, one of the 24 in the
-quadrature (shaders/common/sky_inject.glsl: E = pi sum_k L_k max(0, n.d_k) vis_k / sum_k max(0, n.d_k)) for
-most voxels of a volume (a voxel far from the box sees it along at most a few directions), and that error
-lasts at most K frames; the sun's hard shadow and the point lights' are never deferred.
+injected light changes by the quadrature weight of the directions the box newly hides or uncovers
+(shaders/common/sky_inject.glsl: E = pi sum_k L_k max(0, n.d_k) vis_k / sum_k max(0, n.d_k)): a voxel farther
+than ~4.5 half-diagonals rho from the box sees it along one of the 24 directions at most (a direction's prism
+reaches it within asin(sqrt 2 rho / D) of its line to the box, under half the 37-40 degrees between
+neighbouring directions), so its error is at most one direction's weight of its sky light (1/24 of an open
+sky's), for at most K frames. Voxels nearer the box can lose several directions and wait as long: the box's own
+voxels (dilated by one) are exact, its near surroundings are not. The sun's and point lights' shadows, the hard
+ones, are never deferred.
 """
 
 from __future__ import annotations

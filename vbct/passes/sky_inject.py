@@ -32,7 +32,9 @@ open sky's) when the maps held the static geometry only (tests/test_sky_leak.py)
 objects keeps one layer (the same draws, the same depths). Cost, the atrium's frames with its mover moving
 (160 x 90, preset reference, llvmpipe at load 6-7, paired with main): dense 64^3 124-240 -> 463-677 ms, clipmap
 64^3 x 6 510-734 ms -> 2.1-2.7 s: the 24 directions' volumes reach the scene's bounds, so the re-injected
-region's box is most of each lattice (the map draws themselves: ~35 ms a frame).
+region's box is most of each lattice (the map draws themselves: ~35 ms a frame). RenderSettings ``sky_update
+K`` (the interactive preset's) spreads those voxels over K frames, exact K frames after the objects stop
+(vbct/passes/sky_defer.py).
 """
 
 from __future__ import annotations
