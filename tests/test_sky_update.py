@@ -1,8 +1,9 @@
 """``sky_update K`` (vbct/passes/sky_defer.py): the movers' sky volumes re-injected one 1/K slab a frame.
 
 On the atrium (its sky on, its mover moving): after the objects stop, K - 1 more frames (the last moving frame
-does one slab) leave the dense grid exactly where ``every`` leaves it (every mip level, within one fp16 step:
-the same shader on the same maps, so in practice bit-identical); each moving frame re-injects no more than the
+does one slab) leave the dense grid and the clipmap (3 levels of 32^3) exactly where ``every`` leaves them
+(every mip level / clipmap level, asserted bit-identical: the same shader on the same maps; one fp16 step is
+checked first to say how far off a failure is); each moving frame re-injects no more than the
 sun's region (every voxel of ``every``'s region without the sky volumes) and ``every``'s region within the
 frame's slab and one row beyond each side (the dilation), both computed here with SciPy from the published
 invalidation (tests/voxel_tools.py ``expected_region``), not with the structure's code. The SVO's affected
@@ -30,13 +31,16 @@ FP16_REL, FP16_SUBNORMAL = 2.0**-10, 2.0**-24  # one fp16 step (tests/test_dense
 
 
 def settings(structure: str, update: str | int) -> RenderSettings:
+    extra = {"levels": 3} if structure == "clipmap" else {}
     return RenderSettings.create(width=24, height=16, structure=structure, voxels=N, shadow_size=512,
-                                 sky_update=update)
+                                 sky_update=update, **extra)
 
 
 def levels(r: Renderer) -> list[np.ndarray]:
+    """Every level as stored (dense: its mips; clipmap: its levels, raw)."""
     s = r.structure
-    return [s.read_faces(k) if s.faces else s.read_level(k) for k in range(s.levels)]
+    raw = {"raw": True} if r.settings.structure == "clipmap" else {}
+    return [s.read_faces(k, **raw) if s.faces else s.read_level(k, **raw) for k in range(s.levels)]
 
 
 def assert_same(got: list[np.ndarray], want: list[np.ndarray]) -> int:
@@ -49,12 +53,13 @@ def assert_same(got: list[np.ndarray], want: list[np.ndarray]) -> int:
     return differ
 
 
-def test_k_converges_to_every_k_frames_after_the_objects_stop(gpu: Gpu) -> None:
-    with Renderer(atrium(), settings("dense", "every"), gpu=gpu) as r:
+@pytest.mark.parametrize("structure", ["dense", "clipmap"])
+def test_k_converges_to_every_k_frames_after_the_objects_stop(gpu: Gpu, structure: str) -> None:
+    with Renderer(atrium(), settings(structure, "every"), gpu=gpu) as r:
         for t in MOVING:
             r.render(t)
         want = levels(r)
-    with Renderer(atrium(), settings("dense", K), gpu=gpu) as r:
+    with Renderer(atrium(), settings(structure, K), gpu=gpu) as r:
         for t in MOVING:
             r.render(t)
         owed = levels(r)
