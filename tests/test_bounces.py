@@ -23,6 +23,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import itertools
 
 import numpy as np
@@ -113,12 +114,16 @@ def _traced_faces(r: Renderer) -> np.ndarray:
 
 
 def test_amortized_bounces_follow_a_move_within_n_minus_1_times_k_frames(gpu: Gpu) -> None:
+    """The atrium without its sky: with it, the mover's 24 sky volumes (vbct/passes/sky_inject.py) make the
+    changed region, which the bounces take at once, most of the grid, and nothing is left to lag (lag[0] == 0
+    since the movers shadow the sky)."""
     k, stages = 2, 2
-    with Renderer(atrium(), _atrium_settings("every"), gpu=gpu) as r:
+    scene = dataclasses.replace(atrium(), sky=None)
+    with Renderer(scene, _atrium_settings("every"), gpu=gpu) as r:
         r.render(time=0.0)
         r.render(time=1.0)  # the mover moves by several voxels
         every = _traced_faces(r)
-    with Renderer(atrium(), _atrium_settings(k), gpu=gpu) as r:
+    with Renderer(scene, _atrium_settings(k), gpu=gpu) as r:
         r.render(time=0.0)
         lag = []
         for _ in range(stages * k):
