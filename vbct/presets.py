@@ -66,7 +66,7 @@ PRESETS: dict[str, Preset] = {
     # 1.06 -> 1.21 and 0.73 -> 0.82. Flicker (atrium) 0.0528 -> 0.0541 (reference 0.0508), popping ratio
     # 2.32 -> 2.30 (bench/results/perf_frame.md).
     # The movers' sky shadows in 1/8 slabs a frame (vbct/passes/sky_defer.py; exact 8 frames after they stop):
-    # Sponza dense 64^3 inject 1133-1462 -> 579-600 ms a moving frame (paired, load 5.5-7; bench/results/sky_update.md).
+    # Sponza dense 64^3 inject 634-1462 -> 264-600 ms a moving frame (paired, load 4.5-7; bench/results/sky_update.md).
     "interactive": Preset("half-resolution diffuse and specular cones, diffuse temporally accumulated, longer "
                           "cone steps; cached 1024^2 sun cascades", gi_scale=2, temporal="on",
                           cones=6, specular_rate="gi", view_size=(640, 360), shadow_mode="cached", shadow_size=1024,
