@@ -33,14 +33,15 @@ class Preset:
     shadow_size: int | None = None  # texels per side of each sun cascade
     bounces: int | None = None  # RenderSettings.bounces (vbct/structures/bounces.py); None: 1, direct light only
     bounce_update: str | int | None = None  # RenderSettings.bounce_update
+    sky_update: str | int | None = None  # RenderSettings.sky_update (None: every, the movers' sky exact)
     diffuse_step: float | None = None  # TraceSettings.diffuse_step / specular_step: the cones' steps, in
     specular_step: float | None = None  # diameters
 
     def settings(self) -> dict[str, Any]:
         out: dict[str, Any] = {"gi_scale": self.gi_scale, "temporal": self.temporal, "cones": self.cones,
                                "specular_rate": self.specular_rate}
-        for key in ("voxel_model", "shadow_mode", "shadow_size", "bounces", "bounce_update", "diffuse_step",
-                    "specular_step"):
+        for key in ("voxel_model", "shadow_mode", "shadow_size", "bounces", "bounce_update", "sky_update",
+                    "diffuse_step", "specular_step"):
             if getattr(self, key) is not None:
                 out[key] = getattr(self, key)
         return out
@@ -64,10 +65,12 @@ PRESETS: dict[str, Preset] = {
     # frame, <= 1.15 after 16): atrium 3 poses 1.20-1.22 -> 1.33-1.38 and 0.67-0.74 -> 0.73-0.78; Sponza
     # 1.06 -> 1.21 and 0.73 -> 0.82. Flicker (atrium) 0.0528 -> 0.0541 (reference 0.0508), popping ratio
     # 2.32 -> 2.30 (bench/results/perf_frame.md).
+    # The movers' sky shadows in 1/8 slabs a frame (vbct/passes/sky_defer.py; exact 8 frames after they stop):
+    # Sponza dense 64^3 inject 634-1462 -> 264-600 ms a moving frame (paired, load 4.5-7; bench/results/sky_update.md).
     "interactive": Preset("half-resolution diffuse and specular cones, diffuse temporally accumulated, longer "
                           "cone steps; cached 1024^2 sun cascades", gi_scale=2, temporal="on",
                           cones=6, specular_rate="gi", view_size=(640, 360), shadow_mode="cached", shadow_size=1024,
-                          diffuse_step=2.0, specular_step=1.0),
+                          diffuse_step=2.0, specular_step=1.0, sky_update=8),
     # Full rate with more cones and no history: temporal accumulation at full resolution flickered 2.4x the
     # reference (vbct.stability on the atrium: 0.097 against 0.040; its 3 x 3 clamp box is too small for the
     # frame-wide change of a cone rotation), so a GPU spends its time on cones instead.
