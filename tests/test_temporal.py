@@ -10,6 +10,8 @@ G-buffer's motion vectors, on the real GL passes.
 - A moved object leaves no ghost: where it was, the history is rejected (object ID and depth) and the result is
   the frame without history; on the static surfaces whose light it changed, the clamp drops most of the old
   light at once.
+- A camera cut forgets the history: the frame after a jump (detected, vbct.camera_cut, or declared with
+  ``render(cut=True)``) is bit for bit a fresh renderer's first frame at that camera; a path-sized step keeps it.
 """
 
 from __future__ import annotations
@@ -172,3 +174,59 @@ def test_light_that_changed_with_the_move_is_clamped(gpu: Gpu) -> None:
     kept = float(np.dot((out - fresh)[changed][:, :3].ravel(), d) / np.dot(d, d))
     print(f"{int(changed.sum())} px whose light changed keep {kept:.3f} of the old light")
     assert kept < 0.5
+
+
+def _cut_settings() -> RenderSettings:
+    return RenderSettings.create("dense", width=SIZE, height=SIZE, voxels=32, shadow_size=512,
+                                 preset="interactive")
+
+
+def _moved_camera(camera: Camera, dx: float) -> Camera:
+    """``camera`` moved by ``dx`` along x, looking the same way (no turn)."""
+    return Camera(eye=tuple(np.add(camera.eye, [dx, 0.0, 0.0])), target=tuple(np.add(camera.target, [dx, 0.0, 0.0])),
+                  up=camera.up, fov_y_deg=camera.fov_y_deg, near=camera.near, far=camera.far)
+
+
+def _fresh(gpu: Gpu, scene, camera: Camera) -> tuple[np.ndarray, np.ndarray]:
+    with Renderer(scene, _cut_settings(), gpu=gpu) as r:
+        hdr = r.render(0.0, camera=camera).hdr
+        return hdr, read_rgba(r.resource("indirect"))
+
+
+@pytest.mark.parametrize("declared", [False, True])
+def test_a_camera_cut_forgets_the_history(gpu: Gpu, declared: bool) -> None:
+    """The interactive preset after 6 frames at the atrium's camera. Detected: the camera jumps 6 units along the
+    hall (0.23 of the scene's 26.4-unit diagonal, over vbct.camera_cut's 0.125); declared: it moves a path step
+    (0.1 units) with ``cut=True``. Either way the frame is exactly a fresh renderer's first frame there (same
+    jitter and cone rotation, no history: bit for bit, image and indirect term) and says so in its stats."""
+    scene = atrium_static()
+    here = scene.camera
+    there = _moved_camera(here, 0.1 if declared else -6.0)
+    with Renderer(scene, _cut_settings(), gpu=gpu) as r:
+        for _ in range(6):
+            r.render(0.0, camera=here)
+        got = r.render(0.0, camera=there, cut=declared)
+        indirect = read_rgba(r.resource("indirect"))
+        n = r.pass_named("gi_temporal").history_length()
+    fresh_hdr, fresh_indirect = _fresh(gpu, scene, there)
+    assert got.stats.get("camera_cut") is True
+    assert n.max() <= 1  # at most this frame's own exact sample
+    assert np.array_equal(got.hdr, fresh_hdr)
+    assert np.array_equal(indirect, fresh_indirect)
+
+
+def test_a_path_step_keeps_the_history(gpu: Gpu) -> None:
+    """Steps of 0.2 units (0.008 diagonals, about what the viewer's capped flying moves in 0.1 s without Shift)
+    along the hall: no cut, the history grows (median 2 exact visits after 8 frames at gi-scale 2, 4 pixels per
+    block) and the frame differs from a fresh renderer's."""
+    scene = atrium_static()
+    with Renderer(scene, _cut_settings(), gpu=gpu) as r:
+        for k in range(8):
+            camera = _moved_camera(scene.camera, -0.2 * k)
+            got = r.render(0.0, camera=camera)
+            assert "camera_cut" not in got.stats
+        n = r.pass_named("gi_temporal").history_length()
+    fresh_hdr, _ = _fresh(gpu, scene, camera)
+    hit = n > 0
+    assert np.median(n[hit]) >= 2
+    assert not np.array_equal(got.hdr, fresh_hdr)

@@ -16,7 +16,7 @@
     last cascade is refitted at once whenever it no longer holds its slice (nothing falls past it).
   - **Scroll.** A refit keeps the cascade's texel size while it is near what the slice asks for, so the new
     map is the old one moved by whole texels and its static layer scrolls (vbct/shadow_cache.py).
-  A sun change, and the first frame, refit every cascade.
+  A sun change, a camera cut (vbct.camera_cut) and the first frame refit every cascade.
 
 Measured on Sponza's camera path (bench/cascade_refits.py, 4 cascades of 1024^2): ``exact`` redraws 4 static
 cascades a frame; ``cached`` (MARGIN 0.25) 1.00 a frame when the 10 s path is 6 frames (``vbct bench
@@ -46,9 +46,10 @@ class CascadeKeeper:
         self.on_scene = [False] * count  # the kept fit is the scene's square (cached mode)
 
     def choose(self, sun: np.ndarray, spheres: list[tuple[np.ndarray, float]],
-               sun_changed: bool) -> tuple[list[SunFit], list[bool]]:
-        """This frame's fits and which cascades were refitted (their static layer must be redrawn)."""
-        if sun_changed:
+               refit_all: bool) -> tuple[list[SunFit], list[bool]]:
+        """This frame's fits and which cascades were refitted (their static layer must be redrawn);
+        ``refit_all``: the sun changed or the camera cut, nothing kept is of use."""
+        if refit_all:
             self.kept = [None] * self.count
         if self.mode == "exact":
             fits = [fit_square(sun, c, r, self.size, self.lo, self.hi) for c, r in spheres]

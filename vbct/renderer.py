@@ -17,6 +17,7 @@ from typing import Any
 
 import numpy as np
 
+from vbct.camera_cut import is_camera_cut
 from vbct.errors import VbctError
 from vbct.gl import Gpu, current_egl_context, restore_egl_context
 from vbct.gl_memory import budget_for
@@ -93,6 +94,9 @@ class Renderer:
         self.graph: RenderGraph | None = None
         self.resources: dict[str, Any] = {}  # the last frame's resources (read-backs, the viewer's present)
         self.frames = 0
+        self._last_camera: Camera | None = None  # the previous frame's (camera-cut detection)
+        lo, hi = self.scene.bounds()
+        self._diagonal = float(np.linalg.norm(np.subtract(hi, lo)))
         try:
             with self.gpu.memory.scope(self.namespace):
                 self.gpu_scene = GpuScene(self.gpu, self.scene, texture_size=self.settings.texture_size)
@@ -163,15 +167,20 @@ class Renderer:
         return self.graph.find(name) if self.graph is not None else None
 
     # --- frames -----------------------------------------------------------------------------------------
-    def render(self, time: float = 0.0, camera: Camera | None = None, readback: bool = True) -> FrameResult:
+    def render(self, time: float = 0.0, camera: Camera | None = None, readback: bool = True,
+               cut: bool = False) -> FrameResult:
         """Render one frame. ``readback=False`` (the viewer) leaves the image on the GPU: ``hdr`` is empty and
-        the present shader marks non-finite pixels instead."""
+        the present shader marks non-finite pixels instead. ``cut=True``: the camera cut (the temporal history
+        is forgotten) whether or not it moved far enough for vbct.camera_cut to notice."""
         with self.gpu.memory.scope(self.namespace):
-            return self._render(time, camera, readback)
+            return self._render(time, camera, readback, cut)
 
-    def _render(self, time: float, camera: Camera | None, readback: bool) -> FrameResult:
+    def _render(self, time: float, camera: Camera | None, readback: bool, cut: bool) -> FrameResult:
         t0 = _time.perf_counter()
-        frame = Frame(time=time, camera=camera or self.scene.camera, size=self.settings.render_size)
+        camera = camera or self.scene.camera
+        cut = cut or is_camera_cut(self._last_camera, camera, self._diagonal)
+        self._last_camera = camera
+        frame = Frame(time=time, camera=camera, size=self.settings.render_size, cut=cut)
         clock = self.gpu.clock
         clock.begin_frame()  # on the GPU clock this reads the finished earlier frames' queries, never waiting
         ran = self.graph.run(frame, self._section) if self.graph is not None else {}
@@ -183,6 +192,8 @@ class Renderer:
             check_finite(hdr, self.scene.name)
         self.frames += 1
         stats = dict(frame.stats)
+        if cut:
+            stats["camera_cut"] = True
         if self.structure is not None:
             stats[self.structure.name] = self.structure.stats()
         result = FrameResult(hdr=hdr, passes=times.passes, skipped=skipped, frame_ms=times.total_ms,

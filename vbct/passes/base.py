@@ -35,6 +35,9 @@ class Frame:
     resources: dict[str, Any] = field(default_factory=dict)
     stats: dict[str, Any] = field(default_factory=dict)  # per-pass counters for the JSON report
     running: RenderPass | None = None  # set by the graph around each pass's execute
+    # The camera jumped since the previous frame (vbct.camera_cut, or the caller said so): passes with history
+    # forget it and restart their sequences, so that the frame is a fresh renderer's first one at this camera.
+    cut: bool = False
 
     def read(self, name: str) -> Any:
         p = self.running

@@ -124,9 +124,13 @@ class CascadePass(RenderPass):
             return False
         sun = np.asarray(self.scene.scene.sun.direction, np.float64)  # type: ignore[union-attr]
         old = self.fits
-        self.fits, stale = self.keeper.choose(sun, self.spheres(frame), motion.lights_changed)
+        # A camera cut refits and redraws every cascade, as the first frame does: the stagger would leave the
+        # near cascades on the old pose for a few frames (their pixels falling through to coarser ones), and
+        # the cut frame is then a fresh renderer's first frame (vbct.camera_cut).
+        refit_all = motion.lights_changed or frame.cut
+        self.fits, stale = self.keeper.choose(sun, self.spheres(frame), refit_all)
         # A refit that moved its map by whole texels keeps the overlap of its static layer (and its origin).
-        scroll = self.keeper.mode == "cached" and bool(old) and not motion.lights_changed  # exact: true redraws
+        scroll = self.keeper.mode == "cached" and bool(old) and not refit_all  # exact: true redraws
         shifts = [texel_shift(a.view_proj, b.view_proj, self.size) if s and scroll else None
                   for a, b, s in zip(old or self.fits, self.fits, stale, strict=True)]
         self.redrawn = [i for i, x in enumerate(stale) if x]  # cascades whose static layer this frame redraws

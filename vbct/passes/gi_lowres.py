@@ -119,6 +119,8 @@ class GiDownsamplePass(RenderPass):
 
     def execute(self, frame: Frame) -> bool:
         gbuffer = frame.read("gbuffer")
+        if frame.cut:  # a camera cut: the sequence starts again, as in a fresh renderer (vbct.camera_cut)
+            self.frame_index = 0
         k = self.frame_index
         self.frame_index += 1
         lr = self.lowres

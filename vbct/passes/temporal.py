@@ -79,6 +79,8 @@ class TemporalPass(RenderPass):
         return splits_diffuse(settings) and settings.trace.temporal == "on"
 
     def execute(self, frame: Frame) -> bool:
+        if frame.cut:
+            self.reset()
         prog = self.quad.program
         write, read = self.frames % 2, (self.frames + 1) % 2
         self.gpu.ctx.disable(moderngl.DEPTH_TEST)
