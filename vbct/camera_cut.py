@@ -16,16 +16,21 @@ ever trips them (numbers for Sponza, diagonal 4637 units, scenes/sponza_path.jso
   step at MAX_STEP_S = 0.1 s per axis (vbct/viewer_input.py) at 0.15 diagonals/s, x4 with Shift: at most
   sqrt(3) x 0.1 x 0.15 x 4 = 0.104 diagonals a frame at wheel 0 (0.026 without Shift). The Sponza path moves at
   most 0.049 diagonals/s, so it trips only at frames longer than 2.5 s (the interactive preset: 0.36 s dense,
-  1.6 s SVO at 640x360). The bench's cuts move 0.16 (pose 0 -> 1, 1 -> 2) and 0.32 (2 -> 0) diagonals.
+  1.6 s SVO at 640x360). ``vbct bench`` spreads its 1 + warm-up + timed frames over the 10 s path: 5 frames
+  (``--quick``) step 2.5 s, 0.121 diagonals at most, no cut; 6 (``--frames 4``) 0.097; only a 4-frame plan
+  (3.3 s steps, 0.162) cuts at every step. bench/preset_error.py's cuts move 0.16 (pose 0 -> 1, 1 -> 2) and
+  0.32 (2 -> 0) diagonals.
 - direction: a turn of more than CUT_TURN_DEG between the two view directions. A pure rotation reprojects
   exactly (no parallax), so this catches what the position test cannot, a turn in place: 45 degrees is half
-  the horizontal field of view (91 degrees at 60 vertical and 16:9), past it less than half of the previous
-  view is still on screen and the rest has nothing to reproject. The path
-  turns at most 12.7 degrees/s (3.5 s frames to trip it); the viewer's mouse look needs a 196-pixel drag
-  within one frame (0.004 rad per pixel).
+  the horizontal field of view (91 degrees at 60 vertical and 16:9); past it less than half of the previous
+  view is still on screen. The path turns at most 12.7 degrees/s (3.5 s frames to trip it; 27.8 degrees in
+  the quick bench's 2.5 s steps; 18.5 at preset_error's cut to pose 2, which the position test catches); the
+  viewer's mouse look needs a 196-pixel drag within one frame (0.004 rad per pixel).
 
 A false cut costs one frame of a fresh renderer's quality (which meets issue 12's 1.5x bound); a missed one
-leaves the stale light: the thresholds err on the low side of what free flying does.
+keeps the stale light for up to MAX_HISTORY visits. So the position threshold sits just above capped flying
+(1.2x the Shift step at wheel 0), not far above it: flying with Shift and the wheel raised (speed x 1.25 a
+notch) trips it, and is then reset every frame, like a cold start.
 """
 
 from __future__ import annotations
