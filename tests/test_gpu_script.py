@@ -40,8 +40,15 @@ def test_gpu_script_quick(tmp_path: Path) -> None:
         m = next(r["measurement"] for r in doc["runs"] if r["structure"] == structure)
         mapped = [n for row in entry["rows"] for n in row["passes"]]
         # every pass of the graph lands in exactly one thesis row (or "other"): none lost, none twice
-        expected = m["passes"] if structure == "clipmap" else {**m["build"]["passes"], **m["passes"]}
+        # (the SVO table lists every pass the structure owns, one that never ran included: a segregated pool
+        # of a scene with movers has no neighbour pass to run, and its row says "never")
+        expected = m["passes"] if structure == "clipmap" else {**m["build"]["passes"], **m["passes"],
+                                                               **dict.fromkeys(m["structure_passes"])}
         assert sorted(mapped) == sorted(expected)
+        if structure == "svo":
+            ran = {**m["build"]["passes"], **m["passes"]}
+            runs = {n: w for row in entry["rows"] for n, w in row["runs"].items()}
+            assert all(runs[n] == "never" for n in m["structure_passes"] if n not in ran), runs
         # (the same numbers summed in another order: equal to float rounding)
         total = sum(p["median"] for p in m["passes"].values())
         assert sum(row["median_ms"] for row in entry["rows"]) == pytest.approx(total, rel=1e-12)

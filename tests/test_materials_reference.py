@@ -93,7 +93,7 @@ def test_report_with_diffuse_materials_and_ssaa(tmp_path) -> None:
     out = tmp_path / "rep"
     args = p.parse_args(["report", "--scene", "cornell", "--size", "32x32", "--spp", "4", "--frames", "1",
                          "--warmup", "0", "--sweep", "structures=dense", "voxels=16", "cones=4", "presets=reference",
-                         "--materials",
+                         "--studies", "sweep", "--materials",
                          "diffuse", "--ssaa", "2", "--cache-dir", str(tmp_path / "cache"), "--out", str(out)])
     assert run_report(args) == 0
     report = json.loads((out / "report.json").read_text())
