@@ -137,14 +137,14 @@ class CachedDepth:
         for rect in self._dirty:
             self._copy(self.static, self.texture, rect, rect[:2])
         self._dirty = []
-        for tile in tiles:
-            for i, box in enumerate(boxes):  # each object only where it can cover texels: vertex work is the cost
-                rect = footprint(tile.view_proj, [box], tile.viewport)
-                if rect is not None:
-                    drawer.draw(self.fbo, tile.view_proj, tile.origin, time, viewport=tile.viewport, clear=False,
-                                static=False, only_dynamic=i)
-                    self._dirty.append(rect)
-                    drew = True
+        for tile in tiles:  # each object only where it can cover texels (vertex work is the cost), in one call
+            rects = [footprint(tile.view_proj, [box], tile.viewport) for box in boxes]
+            seen = [i for i, rect in enumerate(rects) if rect is not None]
+            if seen:
+                drawer.draw(self.fbo, tile.view_proj, tile.origin, time, viewport=tile.viewport, clear=False,
+                            static=False, only_dynamic=seen)
+                self._dirty.extend(rect for rect in rects if rect is not None)
+                drew = True
         return drew
 
     def _scroll(self, tile: Rect, shift: tuple[int, int]) -> list[Rect]:

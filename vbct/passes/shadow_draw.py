@@ -3,6 +3,7 @@ the sun's cascades, the injection maps and the point lights' cube atlases."""
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from typing import Any
 
 import moderngl
@@ -42,8 +43,8 @@ class DepthDrawer:
 
     def draw(self, fbo: moderngl.Framebuffer, view_proj: np.ndarray, origin: np.ndarray, time: float,
              viewport: tuple[int, int, int, int] | None = None, clear: bool = True, static: bool = True,
-             dynamic: bool = True, only_dynamic: int | None = None) -> None:
-        """Draw the scene (its ``static`` geometry and/or its ``dynamic`` objects, or dynamic object
+             dynamic: bool = True, only_dynamic: int | Sequence[int] | None = None) -> None:
+        """Draw the scene (its ``static`` geometry and/or its ``dynamic`` objects, or the dynamic object(s)
         ``only_dynamic`` alone) at ``time`` with the world -> clip ``view_proj``, relative to ``origin``
         (float64: the large translations cancel before the cast)."""
         if viewport is not None:
@@ -63,18 +64,35 @@ class DepthDrawer:
                             cutout=False)
             self.scene.draw(self.program, time, static=True, dynamic=False, world_to_frame=frame, cull=cull,
                             cutout=True)
-        # Each dynamic object through the program its materials need (the same depths, any order).
-        objects = [only_dynamic] if only_dynamic is not None else range(len(self.scene.dynamic)) if dynamic else []
-        for i in objects:
-            program = self.program if self.scene.cutout_dynamic[i] else self.opaque
-            self.scene.draw(program, time, static=False, only_dynamic=i, world_to_frame=frame, cull=cull)
-        self._count(static and only_dynamic is None, dynamic, only_dynamic)
+        objects = _objects(only_dynamic, len(self.scene.dynamic) if dynamic else 0)
+        self._draw_dynamic(objects, time, frame, cull)
+        self._count(static and only_dynamic is None, objects)
 
-    def _count(self, static: bool, dynamic: bool, only: int | None) -> None:
+    def _draw_dynamic(self, objects: list[int], time: float, frame: np.ndarray, cull: ClipVolume) -> None:
+        """Each dynamic object through the program its materials need (the same depths, any order); one
+        GpuScene.draw when they all share a program and are all the scene's (its animation matrices computed
+        once: the sky maps draw the movers into 24 tiles a frame, ~0.4 ms of Python a call on llvmpipe)."""
+        cutout = self.scene.cutout_dynamic
+        if objects and len(objects) == len(self.scene.dynamic) and len({bool(cutout[i]) for i in objects}) == 1:
+            program = self.program if cutout[objects[0]] else self.opaque
+            self.scene.draw(program, time, static=False, dynamic=True, world_to_frame=frame, cull=cull)
+            return
+        for i in objects:
+            program = self.program if cutout[i] else self.opaque
+            self.scene.draw(program, time, static=False, only_dynamic=i, world_to_frame=frame, cull=cull)
+
+    def _count(self, static: bool, objects: list[int]) -> None:
         c, scene = self.counts, self.scene
         if static and scene.static.index_count:
             c["static_draws"] += 1
             c["static_triangles"] += scene.static.index_count // 3
-        drawn = [scene.dynamic[only]] if only is not None else scene.dynamic if dynamic else []
+        drawn = [scene.dynamic[i] for i in objects]
         c["dynamic_draws"] += len(drawn)
         c["dynamic_triangles"] += sum(b.index_count // 3 for b in drawn)
+
+
+def _objects(only: int | Sequence[int] | None, count: int) -> list[int]:
+    """The dynamic objects a draw asks for: ``only`` (one or several), else all ``count`` of them."""
+    if only is None:
+        return list(range(count))
+    return [int(only)] if isinstance(only, (int, np.integer)) else [int(i) for i in only]
