@@ -116,11 +116,13 @@ class CachedDepth:
         self.copied_texels = 0  # cumulative, for the counters
 
     def update(self, drawer: Any, tiles: Sequence[DepthTile], stale: Sequence[bool], boxes: Sequence[Box],
-               time: float, shifts: Sequence[tuple[int, int] | None] | None = None) -> bool:
+               time: float, shifts: Sequence[tuple[int, int] | None] | None = None,
+               moving: Sequence[bool] | None = None) -> bool:
         """Redraw the static layer of the ``stale`` tiles (a tile whose new map is its old one moved by whole
         texels, ``shifts``, keeps the overlap and draws the exposed strips only); then restore the working
         layer from the static one where it differs and draw the dynamic objects (``boxes``: their world boxes
-        at ``time``) over it. The caller calls only when a tile is stale or a mover moved. Returns whether
+        at ``time``) over it. The caller calls only when a tile is stale or a mover moved. ``moving``: the tiles
+        whose dynamic objects are redrawn (default all; the others keep theirs, as last drawn). Returns whether
         anything was drawn."""
         drew = False
         for k, (tile, redraw) in enumerate(zip(tiles, stale, strict=True)):
@@ -134,10 +136,8 @@ class CachedDepth:
                     self.static_fbo.scissor = None
                 self._dirty.append(tile.viewport)
                 drew = True
-        for rect in self._dirty:
-            self._copy(self.static, self.texture, rect, rect[:2])
-        self._dirty = []
-        for tile in tiles:  # each object only where it can cover texels (vertex work is the cost), in one call
+        redo = self._restore(tiles, None if moving is None else [m or st for m, st in zip(moving, stale, strict=True)])
+        for tile in redo:  # each object only where it can cover texels (vertex work is the cost), in one call
             rects = [footprint(tile.view_proj, [box], tile.viewport) for box in boxes]
             seen = [i for i, rect in enumerate(rects) if rect is not None]
             if seen:
@@ -146,6 +146,21 @@ class CachedDepth:
                 self._dirty.extend(rect for rect in rects if rect is not None)
                 drew = True
         return drew
+
+    def _restore(self, tiles: Sequence[DepthTile], moving: Sequence[bool] | None) -> list[DepthTile]:
+        """Copy the static layer over the dirty rectangles of the ``moving`` tiles (all when None, or when a
+        rectangle lies in no single tile) and return those tiles; the other tiles' rectangles stay dirty."""
+        owner = [next((k for k, t in enumerate(tiles) if _inside(r, t.viewport)), -1) for r in self._dirty]
+        if moving is None or -1 in owner:
+            moving = [True] * len(tiles)
+        keep = []
+        for rect, k in zip(self._dirty, owner, strict=True):
+            if moving[k]:
+                self._copy(self.static, self.texture, rect, rect[:2])
+            else:
+                keep.append(rect)
+        self._dirty = keep
+        return [t for t, m in zip(tiles, moving, strict=True) if m]
 
     def _scroll(self, tile: Rect, shift: tuple[int, int]) -> list[Rect]:
         """Move the static tile's content by ``shift`` (through the same place of the working layer: no copy
@@ -174,3 +189,8 @@ class CachedDepth:
     def invalidate(self) -> None:
         """The whole working layer must come from the static one again (it was cleared or drawn over)."""
         self._dirty = [(0, 0, *self.size)]
+
+
+def _inside(rect: Rect, outer: Rect) -> bool:
+    return outer[0] <= rect[0] and outer[1] <= rect[1] and rect[0] + rect[2] <= outer[0] + outer[2] \
+        and rect[1] + rect[3] <= outer[1] + outer[3]

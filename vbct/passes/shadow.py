@@ -74,8 +74,8 @@ class ShadowPass(RenderPass):
         self._object_boxes: list[tuple[np.ndarray, np.ndarray]] | None = None
         self.movers = MoverBoxes(scene)  # the dynamic objects' bounds, scanned once
         self.injection = InjectionMaps(gpu, scene, ctx.settings.inject_shadow_texels, self.drawer, self.movers)
-        self.sky_injection = SkyInjectionMaps(gpu, scene, self.drawer)  # the sky's K visibility maps per lattice
         self.sky_update = SkyUpdate(ctx.settings.sky_update, (self.lo, self.hi))  # the movers' sky volumes
+        self.sky_injection = SkyInjectionMaps(gpu, scene, self.drawer, self.sky_update.parts)  # K maps a lattice
         self.point_caches: list[CachedDepth] = []  # static layer + the sampled one (vbct/shadow_cache.py)
         self.point_faces: list[list[np.ndarray | None]] = []  # world -> clip per face (float64)
         self.point_face_rotations: list[list[np.ndarray | None]] = []  # light-relative world -> clip
@@ -128,6 +128,7 @@ class ShadowPass(RenderPass):
         motion = frame.read("scene_motion")
         frame.write("shadow_maps", self)
         changed = not self._rendered or bool(motion.moved) or motion.lights_changed
+        self.sky_injection.tick()
         invalid = self._invalidation(frame.time, motion)
         # Owed sky slabs (sky_update K, vbct/passes/sky_defer.py) re-inject on frames where nothing moved too.
         frame.write("shadows_changed", changed or bool(invalid.deferred))
@@ -136,7 +137,7 @@ class ShadowPass(RenderPass):
             return False  # nothing moved since the maps were drawn
         # The sun's injection maps, redrawn when a lattice asks: their static layers only if a light changed.
         self.injection.invalidate(frame.time, static=not self._rendered or motion.lights_changed)
-        self.sky_injection.invalidate(frame.time)  # its maps draw the movers (vbct/passes/sky_inject.py)
+        self.sky_injection.invalidate(frame.time, invalid.everything)  # its maps draw the movers (sky_inject.py)
         self._draw_points(frame.time, static=not self._rendered or motion.lights_changed)
         self._rendered = True
         frame.stats["shadow_faces"] = int(self.scene.scene.sun is not None) + sum(

@@ -33,8 +33,8 @@ objects keeps one layer (the same draws, the same depths). Cost, the atrium's fr
 (160 x 90, preset reference, llvmpipe at load 6-7, paired with main): dense 64^3 124-240 -> 463-677 ms, clipmap
 64^3 x 6 510-734 ms -> 2.1-2.7 s: the 24 directions' volumes reach the scene's bounds, so the re-injected
 region's box is most of each lattice (the map draws themselves: ~35 ms a frame). RenderSettings ``sky_update
-K`` (the interactive preset's) spreads those voxels over K frames, exact K frames after the objects stop
-(vbct/passes/sky_defer.py).
+K`` (the interactive preset's) spreads those voxels over K frames and the movers' redraw over the tiles (1/K of
+them a frame), exact 2K - 2 frames after the objects stop (vbct/passes/sky_defer.py).
 """
 
 from __future__ import annotations
@@ -173,7 +173,9 @@ class SkyMaps:
     scene_wide: bool = False  # fitted to the scene (a moving lattice's): never refitted
     layers: CachedDepth | None = None  # static + working layer: the scene has dynamic objects
     static_drawn: bool = False  # the static layer holds these fits
-    generation: int = -1  # SkyInjectionMaps generation its dynamic objects were drawn at
+    generation: int = -1  # SkyInjectionMaps generation its dynamic objects were drawn at (all tiles)
+    tile_generation: list[int] = dataclasses.field(default_factory=list)  # per tile (``sky_update K``)
+    tile_tick: list[int] = dataclasses.field(default_factory=list)  # the tick each tile's movers were drawn at
 
 
 MapKey = tuple[object, ...]  # ("lattice", voxel size, dims) or ("scene", tile)
@@ -182,8 +184,10 @@ MapKey = tuple[object, ...]  # ("lattice", voxel size, dims) or ("scene", tile)
 class SkyInjectionMaps:
     """The sky's K visibility maps of each lattice that injects; nothing when the scene has no sky."""
 
-    def __init__(self, gpu: Any, scene: Any, drawer: DepthDrawer) -> None:
+    def __init__(self, gpu: Any, scene: Any, drawer: DepthDrawer, parts: int | None = None) -> None:
         self.gpu, self.scene, self.drawer = gpu, scene, drawer
+        self.parts = parts  # sky_update K: the movers redrawn in a round-robin 1/K of the tiles a tick
+        self.ticks, self.full_tick = 0, -1  # ShadowPass frames; the tick every stale tile must be drawn at
         self.sky = scene.scene.sky
         self.lo, self.hi = scene.scene.bounds()
         self.dirs = sky_directions()
@@ -246,8 +250,11 @@ class SkyInjectionMaps:
         try:
             if m.layers is not None:
                 tiles = [DepthTile(fit.view_proj, centre, self._viewport(k, m.tile)) for k, fit in enumerate(m.fits)]
+                due = self._due(m)
                 m.layers.update(self.drawer, tiles, [not m.static_drawn] * len(tiles), self.movers.at(self.time),
-                                self.time)
+                                self.time, moving=due)
+                for k in range(len(tiles)) if due is None else np.nonzero(due)[0]:
+                    m.tile_generation[k], m.tile_tick[k] = self.generation, self.ticks
             else:
                 m.fbo.clear(depth=1.0)
                 for k, fit in enumerate(m.fits):
@@ -255,17 +262,41 @@ class SkyInjectionMaps:
                                      clear=False, dynamic=False)
         finally:
             self.drawer.end()
-        m.static_drawn, m.generation = True, self.generation
+        m.static_drawn = True
+        if m.layers is None or all(g == self.generation for g in m.tile_generation):
+            m.generation = self.generation
         self.draws += 1
+
+    def _due(self, m: SkyMaps) -> list[bool] | None:
+        """The tiles whose movers are redrawn now: all (None) under ``every``, on a first draw and on a tick
+        that re-injects everything; under ``sky_update K`` the stale tiles of this tick's 1/K round-robin share
+        and any stale tile drawn K or more ticks ago (a map not asked for on its tiles' tick), so a tile read
+        at tick t shows the movers as they were at tick t - K + 1 or later (vbct/passes/sky_defer.py relies
+        on that bound)."""
+        n = len(m.fits)
+        if len(m.tile_generation) != n:
+            m.tile_generation, m.tile_tick = [-1] * n, [-1] * n
+        if self.parts is None or not m.static_drawn or self.full_tick == self.ticks:
+            return None
+        t, k = self.ticks, self.parts
+        return [g != self.generation and (i % k == t % k or d <= t - k)
+                for i, (g, d) in enumerate(zip(m.tile_generation, m.tile_tick, strict=True))]
 
     @staticmethod
     def _viewport(k: int, tile: int) -> tuple[int, int, int, int]:
         return (k % SKY_ATLAS[0]) * tile, (k // SKY_ATLAS[0]) * tile, tile, tile
 
-    def invalidate(self, time: float) -> None:
-        """A caster moved (the ShadowPass): every map draws its dynamic objects at ``time`` when next asked for."""
+    def invalidate(self, time: float, everything: bool = False) -> None:
+        """A caster moved (the ShadowPass): every map draws its dynamic objects at ``time`` when next asked for
+        (under ``sky_update K`` its due tiles; all of them when every voxel is re-injected, ``everything``)."""
         self.generation += 1
         self.time = time
+        if everything:
+            self.full_tick = self.ticks
+
+    def tick(self) -> None:
+        """A ShadowPass frame went by (the round-robin's clock, moving or not)."""
+        self.ticks += 1
 
     def current(self, lattice: Any) -> SkyMaps:
         key = self._key(lattice)
