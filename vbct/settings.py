@@ -117,7 +117,7 @@ class RenderSettings(Options):
                                       "1/K slab a frame)", lo=1, hi=MAX_BOUNCE_UPDATE, parse=parse_bounce_update)
     # The movers' sky shadows (vbct/passes/sky_defer.py): re-injected exactly the frame they move, or in 1/K slabs.
     sky_update: str | int = option("every", "how the voxels follow the moving objects' sky shadows: every (the "
-                                   "frame they move) or K (one 1/K slab a frame, exact K frames after they stop; "
+                                   "frame they move) or K (one 1/K slab a frame, exact 2K - 2 frames after they stop; "
                                    "the sun and point lights stay exact)", lo=1, hi=MAX_BOUNCE_UPDATE,
                                    parse=parse_sky_update)
 
