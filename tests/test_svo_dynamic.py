@@ -106,8 +106,9 @@ def region_and_leaves(r: Renderer, n: int) -> tuple[np.ndarray, np.ndarray]:
 
 @pytest.mark.parametrize("lights, n, sky", [("sun", 64, False), ("sun+point", 32, False), ("sun+point", 32, True)])
 def test_moved_object_updates_only_its_region_and_matches_a_rebuild(gpu: Gpu, lights: str, n: int, sky: bool) -> None:
-    """Sky on, ``sky_update 4``: the region bound is T0 -> T1's frame (one slab of the sky's region); the rebuild
-    equality holds 3 still frames later, when every slab of the sky's region has been re-injected once."""
+    """Sky on, ``sky_update 4``: the region bound is T0 -> T1's frame (no more than one slab of the sky's region);
+    the rebuild equality holds 2K - 2 = 6 still frames later (vbct/passes/sky_defer.py: a moved box's slabs wait
+    K - 1 frames for the round-robin sky-map tiles, then K - 1 more), when every slab has been re-injected once."""
     scene = scene_with(lights, sky)
     want = rebuild(scene, n, gpu, T1)
     with Renderer(scene, settings(n, 4 if sky else "every"), gpu=gpu) as r:
@@ -118,7 +119,7 @@ def test_moved_object_updates_only_its_region_and_matches_a_rebuild(gpu: Gpu, li
         got = snapshot(r)
         work = dict(r.structure.segregation.work)
         region, leaves = region_and_leaves(r, n)
-        for _ in range(3 if sky else 0):
+        for _ in range(2 * 4 - 2 if sky else 0):
             r.render(T1)
         settled = snapshot(r)
     assert "svo_octree" in out.passes and "svo_inject" in out.passes and "svo_mipmap_filter" in out.passes
