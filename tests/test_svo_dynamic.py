@@ -29,6 +29,7 @@ from vbct.gl import Gpu
 from vbct.renderer import Renderer, RenderSettings
 from vbct.scene.builtin import atrium, atrium_static
 from vbct.scene.model import Animation, Keyframe, PointLight
+from vbct.structures.svo.affected import level_masks
 
 T0, T1 = 0.0, 1.0
 # One fp16 step (llvmpipe's image stores round toward zero: 2^-10 relative; subnormals 2^-24 absolute, in the
@@ -214,3 +215,32 @@ def test_dynamic_list_past_its_room_is_counted_again(gpu: Gpu) -> None:
         room, count = again.buffer.size // 16, again.count
     assert room >= count > 1
     assert_same_by_position(got, want)
+
+
+def test_selection_lists_the_marked_cells_occupied_nodes(gpu: Gpu) -> None:
+    """The top-down selection (svo_select.comp SVO_SELECT_CELLS) against a CPU walk of the pool: per depth, the
+    value and brick lists hold, as sets and without duplicates, exactly the occupied nodes whose cell the masks
+    mark (affected.level_masks, bit 0 / bit 1), static and dynamic nodes alike."""
+    n = 32
+    with Renderer(scene_with("sun+point", sky=False), settings(n), gpu=gpu) as r:
+        r.render(T0)
+        r.render(T1)
+        seg = r.structure.segregation
+        sel, region = seg.selection, seg.affected.region
+        assert sel is not None and region is not None
+        levels = walk(r.structure.pool)
+        values = np.frombuffer(sel.value_list.read(), np.uint32)
+        bricks = np.frombuffer(sel.brick_list.read(), np.uint32)
+        dynamic_seen = 0
+        for d, ((lo, hi), byte) in enumerate(level_masks(region, seg.depth)):
+            cells = cells_of(levels[d]["key"])
+            inside = np.all((cells >= lo) & (cells < hi), axis=1)
+            bits = np.zeros(len(cells), np.uint8)
+            bits[inside] = byte[tuple((cells[inside] - np.asarray(lo)).T)]
+            for bit, listed, count in ((1, values, sel.values[d]), (2, bricks, sel.bricks[d])):
+                got = listed[int(sel.base[d]):int(sel.base[d]) + int(count)]
+                want = levels[d]["node"][(bits & bit) != 0]
+                assert len(got) == len(np.unique(got)), f"depth {d}: a node listed twice"
+                assert np.array_equal(np.sort(got), np.sort(want)), f"depth {d} bit {bit}"
+            dynamic_seen += int(np.sum(levels[d]["node"][(bits & 1) != 0] >= r.structure.pool.node_count))
+        assert dynamic_seen > 0 and sel.values[-1] > 0  # dynamic nodes were among those selected

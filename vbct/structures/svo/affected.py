@@ -7,9 +7,10 @@ frusta), dilated by one leaf for the shadow lookups' offset and PCF footprint, p
 objects' lattice boxes touch (their fragments' leaves, old and new). Values change there; bricks in that region
 dilated by one cell (a brick's 27 texels gather the 26 neighbours' values). One level up a node's value changes
 where one of its children's does (``coarsen``: flags propagate to the ancestors level by level), its brick in
-that dilated by one cell of its depth. The masks are built on the CPU over the region's box only, uploaded
-into one r8ui image per depth (bit 0: value, bit 1: brick) over the union of this and the last upload's box,
-and ``svo_select.comp`` lists each depth's occupied nodes whose cell is marked.
+that dilated by one cell of its depth. The masks are built on the CPU over the region's box only; their marked
+cells (bit 0: value, bit 1: brick) are uploaded as one list, and ``svo_select.comp`` descends from the root to
+each marked cell's node and lists it when occupied: the work follows the few thousand marked cells, not the
+pool's hundreds of thousands of nodes (Sponza 128^3: 348k nodes scanned before).
 """
 
 from __future__ import annotations
@@ -22,14 +23,14 @@ import numpy as np
 from vbct.gpu_scene import set_uniforms
 from vbct.passes.voxelize import Lattice
 from vbct.shadow_regions import ShadowInvalidation
-from vbct.structures.lattice import Box, box_union
+from vbct.structures.lattice import Box
 from vbct.structures.reference import dilate
 from vbct.structures.region import Region, coarsen, invalidated_voxels
 from vbct.structures.svo.kernels import SvoKernels
 from vbct.structures.svo.pool import NodePool
 
-IMAGE_UNIT_MASK = 6  # svo_select.comp u_mask
 SSBO_NODE_CELL, SSBO_SELECT_COUNT, SSBO_VALUE_LIST, SSBO_BRICK_LIST = 0, 1, 6, 7
+SSBO_MARKED_CELLS = 0  # svo_select.comp SVO_SELECT_CELLS (node_cell is not bound there)
 
 
 @dataclass(frozen=True)
@@ -73,54 +74,65 @@ def level_masks(region: Region, depth: int) -> list[tuple[Box, np.ndarray]]:
     return out[::-1]
 
 
+def marked_cells(region: Region, depth: int) -> list[np.ndarray]:
+    """Per depth 0..D, the cells ``level_masks`` marks, one uint32 each: the cell packed 10 bits per axis (like
+    the fragment positions), its mask's two bits above (svo_select.comp SVO_SELECT_CELLS)."""
+    out = []
+    for (lo, _), byte in level_masks(region, depth):
+        x, y, z = np.nonzero(byte)
+        m = byte[x, y, z].astype(np.uint32)
+        x, y, z = (np.asarray(a, np.uint32) + np.uint32(o) for a, o in zip((x, y, z), lo, strict=True))
+        out.append((m << 30) | (x << 20) | (y << 10) | z)
+    return out
+
+
 class AffectedNodes:
-    """The per-depth mask images and the selection pass (see the module docstring)."""
+    """The marked cells and the selection pass (see the module docstring)."""
 
     def __init__(self, kernels: SvoKernels, depth: int) -> None:
         self.k, self.depth = kernels, depth
-        mem = kernels.gpu.memory
-        self.masks = []
-        for d in range(depth + 1):
-            s = 1 << d
-            tex = mem.texture3d(kernels.group, f"svo_affected_mask{d}", (s, s, s), 1, "u1", replace=True)
-            tex.write(bytes(s ** 3))
-            self.masks.append(tex)
-        self.uploaded: list[Box | None] = [None] * (depth + 1)  # what each mask holds marks in
+        self.cell_ranges: list[tuple[int, int]] = [(0, 0)] * (depth + 1)  # per depth: (first, count) marked cells
+        self.region: Region | None = None  # what the last upload marked
+        self.cells: moderngl.Buffer | None = None  # its marked cells
 
     def upload(self, region: Region) -> None:
-        """This frame's masks: last frame's marks cleared, this frame's written."""
-        for d, (box, byte) in enumerate(level_masks(region, self.depth)):
-            old = self.uploaded[d]
-            frame = box if old is None else box_union(old, box)
-            data = np.zeros(tuple(b - a for a, b in zip(frame[0], frame[1], strict=True)), np.uint8)
-            data[tuple(slice(a - f, b - f) for a, b, f in zip(box[0], box[1], frame[0], strict=True))] = byte
-            (x0, y0, z0), (x1, y1, z1) = frame
-            self.masks[d].write(np.ascontiguousarray(data.transpose(2, 1, 0)).tobytes(),
-                                viewport=(x0, y0, z0, x1 - x0, y1 - y0, z1 - z0))
-            self.uploaded[d] = box
+        """This frame's marked cells, all depths in one buffer."""
+        cells = marked_cells(region, self.depth)
+        counts = [len(c) for c in cells]
+        firsts = np.concatenate([[0], np.cumsum(counts)[:-1]])
+        self.cell_ranges = [(int(f), c) for f, c in zip(firsts, counts, strict=True)]
+        data = np.concatenate(cells).astype(np.uint32)
+        self.cells = self.k.buffer("marked_cells", data.nbytes)
+        if data.size:
+            self.cells.write(data.tobytes())
+        self.region = region
 
-    def select(self, pool: NodePool, cells: moderngl.Buffer, ranges: list[list[tuple[int, int]]],
-               everything: bool) -> Selection:
-        """Per depth, the occupied nodes of ``ranges[d]`` ((first, count) node ranges) the masks mark (all of them
-        when ``everything``)."""
+    def select(self, pool: NodePool, ranges: list[list[tuple[int, int]]], everything: bool) -> Selection:
+        """Per depth, the occupied nodes of the marked cells (the last ``upload``), or when ``everything`` those
+        of ``ranges[d]`` ((first, count) node ranges)."""
         D = self.depth
-        sizes = np.array([sum(c for _, c in ranges[d]) for d in range(D + 1)], np.int64)
+        if everything:
+            sizes = np.array([sum(c for _, c in ranges[d]) for d in range(D + 1)], np.int64)
+        else:
+            sizes = np.array([c for _, c in self.cell_ranges], np.int64) * np.array([bool(r) for r in ranges])
         base = np.concatenate([[0], np.cumsum(sizes)[:-1]])
         total = int(sizes.sum())
         value_list = self.k.buffer("value_list", total * 4)
         brick_list = self.k.buffer("brick_list", total * 4)
         counts = self.k.buffer("select_count", 8 * (D + 1), zero=True)
-        prog = self.k.prog("svo_select.comp")
+        prog = self.k.prog("svo_select.comp", **({} if everything else {"SVO_SELECT_CELLS": 1}))
         pool.bind()
-        cells.bind_to_storage_buffer(SSBO_NODE_CELL)
         counts.bind_to_storage_buffer(SSBO_SELECT_COUNT)
         value_list.bind_to_storage_buffer(SSBO_VALUE_LIST)
         brick_list.bind_to_storage_buffer(SSBO_BRICK_LIST)
+        if not everything:
+            assert self.cells is not None
+            self.cells.bind_to_storage_buffer(SSBO_MARKED_CELLS)
         for d in range(D + 1):
-            self.masks[d].bind_to_image(IMAGE_UNIT_MASK, read=True, write=False)
-            for first, count in ranges[d]:
+            work = ranges[d] if everything else [self.cell_ranges[d]] if sizes[d] else []
+            for first, count in work:
                 set_uniforms(prog, **pool.uniforms(), u_first=first, u_count=count, u_list_base=int(base[d]),
-                             u_level=d, u_all=int(everything))
+                             u_level=d, **({} if everything else {"u_root": int(pool.level_offset[0])}))
                 self.k.run(prog, count, 256)
         self.k.barrier()
         c = np.frombuffer(counts.read(), np.uint32).reshape(D + 1, 2).astype(np.int64)

@@ -232,7 +232,7 @@ class Segregation:
         ranges = [[r for r in rs if r[1] > 0] for rs in ranges]
         if not everything and region is None:  # nothing of what moved is inside the lattice
             ranges = [[] for _ in ranges]
-        sel = self.affected.select(pool, self.cells, ranges, everything)
+        sel = self.affected.select(pool, ranges, everything)
         self.rebuilt = False
         self.selection = sel
         D = self.depth
