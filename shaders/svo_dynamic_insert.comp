@@ -12,14 +12,13 @@
 //     are left as they are;
 //   1 (allocate): of the fragments on a marked node, the one whose atomicCompSwap SVO_MARKED -> SVO_CLAIMED
 //     wins allocates: interior depths a chunk of 8 nodes from the dynamic region after the static nodes (parent
-//     pointers and cells of the 8 children set), the leaf depth a leaf index after the static leaves. The others
+//     pointers of the 8 children set), the leaf depth a leaf index after the static leaves. The others
 //     return: nobody waits on another invocation (no spinning, so llvmpipe's SIMD lanes cannot deadlock).
 // Allocation order is whatever the atomics give: dynamic nodes are compared with a rebuild by position.
 // Past the reserved room the winner records an overflow and the caller rebuilds with more room.
 #define SVO_BUILD
 #include "structures/svo.glsl"
 layout(local_size_x = 256) in;
-layout(std430, binding = 0) buffer NodeCell { uint node_cell[]; };  // packed cell at the node's depth
 layout(std430, binding = 1) buffer DynamicCount { uint dyn_count[]; };  // [0] chunks, [1] leaves, [2] overflow,
                                                                        // [3] pending fragments
 layout(std430, binding = 6) buffer Pending { uint pending[]; };  // fragment index | stop depth << 27
@@ -37,8 +36,6 @@ uniform uint u_leaf_cap;     // dynamic leaves reserved
 
 #define SVO_MARKED 0xFFFFFFFFu
 #define SVO_CLAIMED 0xFFFFFFFEu
-
-uint pack_cell(uvec3 c) { return (c.x << 20) | (c.y << 10) | c.z; }
 
 uvec3 fragment_position(uint i) {
     uint packed_position = fragments[i].x & 0x3FFFFFFFu;
@@ -104,11 +101,9 @@ void main() {
     uint k = atomicAdd(dyn_count[0], 1u);
     if (k >= u_chunk_cap) { atomicOr(dyn_count[2], 1u); atomicExchange(node_child[node], 0u); return; }
     uint first = u_first_node + 8u * k;
-    uvec3 cell = pos >> uint(u_svo_depth - u_level);
     for (uint c = 0u; c < 8u; ++c) {
         node_child[first + c] = 0u;
         node_parent[first + c] = node;
-        node_cell[first + c] = pack_cell(2u * cell + uvec3(c & 1u, (c >> 1) & 1u, c >> 2));
     }
     atomicExchange(node_child[node], SVO_OCCUPIED | first);
 #endif

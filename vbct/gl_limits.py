@@ -423,9 +423,9 @@ def _variants() -> Iterator[Variant]:
     for faces in ({}, {"FACES": 1}):  # isotropic and directional clipmap levels
         yield _v(("clipmap_atlas.comp",), **faces)
         yield _v(("clipmap_downsample.comp",), **faces, REGION_MASK=1)  # region mask: image 6, counters SSBO 1
-    for name in (f"svo_{s}.comp" for s in ("flag", "parent", "neighbours", "inject", "mipmap_insert", "brick",
-                                           "leaf_values", "cells", "select")):
-        yield _v((name,))
+    yield from (_v((f"svo_{s}.comp",)) for s in ("flag", "parent", "neighbours", "inject", "mipmap_insert", "brick",
+                                                 "leaf_values", "select"))
+    yield _v(("svo_select.comp",), SVO_SELECT_CELLS=1)  # the segregated update's top-down selection
     for phase in range(3):
         yield from (_v(("svo_scan.comp",), SCAN_PHASE=phase), _v(("svo_dynamic_insert.comp",), SVO_INSERT_PHASE=phase))
     for name in ("svo_leaf_accumulate.comp", "svo_leaf_resolve.comp"):

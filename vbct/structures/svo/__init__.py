@@ -12,7 +12,7 @@ tracer. One module per stage, each beside its shaders:
 * bricks.py -- ``svo_radiance_filter`` and ``svo_mipmap_filter`` (svo_brick.comp);
 * mipmap.py -- ``svo_mipmap_insert`` (svo_mipmap_insert.comp);
 * segregation.py -- directional voxels with dynamic objects: the static/dynamic segregation (a kept static
-  pool, the dynamic fragments inserted into a reserved region each frame: svo_dynamic_insert.comp, svo_cells.comp)
+  pool, the dynamic fragments inserted into a reserved region each frame: svo_dynamic_insert.comp)
   and affected.py, the affected nodes per depth (svo_select.comp) that inject, filter and mipmap then work on
   (SVO_NODE_LIST);
 * structure.py -- the structure: passes, sampler binding (shaders/structures/svo.glsl), statistics.

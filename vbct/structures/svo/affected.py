@@ -29,8 +29,7 @@ from vbct.structures.region import Region, coarsen, invalidated_voxels
 from vbct.structures.svo.kernels import SvoKernels
 from vbct.structures.svo.pool import NodePool
 
-SSBO_NODE_CELL, SSBO_SELECT_COUNT, SSBO_VALUE_LIST, SSBO_BRICK_LIST = 0, 1, 6, 7
-SSBO_MARKED_CELLS = 0  # svo_select.comp SVO_SELECT_CELLS (node_cell is not bound there)
+SSBO_MARKED_CELLS, SSBO_SELECT_COUNT, SSBO_VALUE_LIST, SSBO_BRICK_LIST = 0, 1, 6, 7  # svo_select.comp
 
 
 @dataclass(frozen=True)

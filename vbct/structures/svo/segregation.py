@@ -7,7 +7,7 @@ Design (directional voxels with dynamic objects; a static scene and the isotropi
   leaves' exact sums, in a pool with room after the static nodes for ``reserve_chunks`` dynamic chunks and after
   the static leaves for ``reserve_leaves`` dynamic leaves (pool.py); interior bricks of dynamic chunks follow the
   static ones, leaf bricks start after both (``NodePool.leaf_brick_base``). Kept copies: the static nodes' child
-  words and the static leaves' sums. Every node's cell (``node_cell``, svo_cells.comp) serves the selection.
+  words and the static leaves' sums.
 * **Dynamic nodes from the reserved region, reset each frame.** When objects moved: the static child words and
   leaf sums come back from the kept copies (static nodes that gained dynamic children get their static pointers
   back, static leaves lose the dynamic fragments' sums), the dynamic region is cleared, and the dynamic
@@ -38,7 +38,7 @@ from vbct.passes.voxelize import Lattice
 from vbct.shadow_regions import ShadowInvalidation
 from vbct.structures.lattice import Box, lattice_box, object_world_bounds, parts_bounds
 from vbct.structures.region import Region
-from vbct.structures.svo.affected import SSBO_NODE_CELL, AffectedNodes, Selection, leaf_region
+from vbct.structures.svo.affected import AffectedNodes, Selection, leaf_region
 from vbct.structures.svo.fragments import FragmentList
 from vbct.structures.svo.kernels import SSBO_FRAGMENT_NODES, SSBO_FRAGMENTS, SvoKernels
 from vbct.structures.svo.leaves import Leaves
@@ -100,15 +100,6 @@ class Segregation:
         k, ctx = self.k, self.k.gpu.ctx
         pool = self.nodes.construct(static, reserve=reserve)
         self.leaves.accumulate(pool, static)
-        self.cells = k.buffer("node_cell", pool.node_capacity * 4, zero=True)
-        prog = k.prog("svo_cells.comp")
-        pool.bind()
-        self.cells.bind_to_storage_buffer(SSBO_NODE_CELL)
-        for d in range(self.depth):
-            set_uniforms(prog, **pool.uniforms(), u_offset=int(pool.level_offset[d]),
-                         u_count=int(pool.level_count[d]))
-            k.run(prog, int(pool.level_count[d]), 256)
-            k.barrier()
         self.static_child = k.buffer("static_child", pool.node_count * 4)
         ctx.copy_buffer(self.static_child, pool.node_child, size=pool.node_count * 4)
         self.static_sums = {}
@@ -179,7 +170,6 @@ class Segregation:
 
     def _bind_insert(self, pool: NodePool, f: FragmentList, count: Any) -> None:
         pool.bind()
-        self.cells.bind_to_storage_buffer(SSBO_NODE_CELL)
         count.bind_to_storage_buffer(SSBO_DYNAMIC_COUNT)
         self.pending.bind_to_storage_buffer(SSBO_PENDING)
         f.buffer.bind_to_storage_buffer(SSBO_FRAGMENTS)
