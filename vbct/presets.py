@@ -65,8 +65,10 @@ PRESETS: dict[str, Preset] = {
     # frame, <= 1.15 after 16): atrium 3 poses 1.20-1.22 -> 1.33-1.38 and 0.67-0.74 -> 0.73-0.78; Sponza
     # 1.06 -> 1.21 and 0.73 -> 0.82. Flicker (atrium) 0.0528 -> 0.0541 (reference 0.0508), popping ratio
     # 2.32 -> 2.30 (bench/results/perf_frame.md).
-    # The movers' sky shadows in 1/8 slabs a frame (vbct/passes/sky_defer.py; exact 8 frames after they stop):
-    # Sponza dense 64^3 inject 634-1462 -> 264-600 ms a moving frame (paired, load 4.5-7; bench/results/sky_update.md).
+    # The movers' sky shadows in 1/8 slabs a frame and their sky-map tiles round-robin (vbct/passes/sky_defer.py;
+    # exact 2K - 2 = 14 frames after they stop): Sponza dense 64^3 inject 634-1462 -> 264-600 ms a moving frame
+    # with the slabs (paired, load 4.5-7; bench/results/sky_update.md), sky-map update 99-170 -> 13-23 ms with
+    # the tiles (paired, load 1.1-1.3); quiet bench: inject 37 ms (bench/results/bench_sponza).
     "interactive": Preset("half-resolution diffuse and specular cones, diffuse temporally accumulated, longer "
                           "cone steps; cached 1024^2 sun cascades", gi_scale=2, temporal="on",
                           cones=6, specular_rate="gi", view_size=(640, 360), shadow_mode="cached", shadow_size=1024,
