@@ -18,11 +18,12 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from leak_scenes import SUN_IRRADIANCE, sealed_room, thin_wall, yaw_matrix
+from leak_scenes import SUNLIT_GROUND, sealed_room, thin_wall, yaw_matrix
 
 from vbct.gl import Gpu
 from vbct.passes.base import Frame
 from vbct.renderer import Renderer, RenderSettings
+from vbct.report_studies import traced_indirect
 from vbct.scene.builtin import _Builder, plane
 from vbct.scene.model import Camera, Material, Scene, SunLight
 from vbct.structures.base import LatticeUpdate
@@ -40,15 +41,9 @@ def _raw(tex) -> np.ndarray:
 
 def _indirect(gpu: Gpu, scene: Scene, model: str, structure: str = "dense",
               **options: object) -> tuple[np.ndarray, np.ndarray, float]:
-    """(indirect diffuse rgb mean per pixel, world positions (xyz, drawn), voxel size), GL row order."""
-    s = RenderSettings.create(width=SIZE, height=SIZE, structure=structure, voxels=N, voxel_model=model,
-                              terms=("diffuse",), **options)
-    with Renderer(scene, s, gpu=gpu) as r:
-        r.render(0.0)
-        conetrace = next(p for p in r.passes if p.name == "conetrace")
-        gbuffer = next(p for p in r.passes if p.name == "gbuffer")
-        return (_raw(conetrace.indirect)[..., :3].mean(axis=-1), gbuffer.gbuffer.world_positions(),
-                r.structure.voxel_size())
+    """(indirect diffuse rgb mean per pixel, world positions (xyz, drawn), voxel size), GL row order: the report's
+    leak measure (vbct/report_studies.py) at this file's N and SIZE."""
+    return traced_indirect(gpu, scene, structure, model, N, SIZE, **options)
 
 
 def wall_leak(gpu: Gpu, kind: str, yaw: float, model: str = "directional", structure: str = "dense",
@@ -68,7 +63,7 @@ def room_leak(gpu: Gpu, yaw: float, model: str = "directional", structure: str =
     e, pos, _ = _indirect(gpu, sealed_room(yaw), model, structure, **options)
     drawn = pos[..., 3] > 0
     assert drawn.all()  # every pixel sees an interior surface
-    return float(e[drawn].mean() / (SUN_IRRADIANCE * np.sqrt(0.5) / np.pi))
+    return float(e[drawn].mean() / SUNLIT_GROUND)
 
 
 @pytest.mark.parametrize("yaw", [0.0, 45.0])

@@ -22,6 +22,8 @@ FLOOR_HALF = 4.0       # thin wall: the floor is [-4, 4]^2
 WALL_HEIGHT = 8.0      # the volume's height: the thin wall spans it
 MARGIN_VOXELS = 2.5    # the dense lattice's margin (vbct.passes.voxelize.Lattice.cube_around)
 SUN_IRRADIANCE = 3.0
+# The sunlit ground's outgoing diffuse radiance (albedo 1), E cos 45 deg / pi: what a leak is measured against.
+SUNLIT_GROUND = SUN_IRRADIANCE * float(np.sqrt(0.5)) / float(np.pi)
 ROOM_HALF, ROOM_HEIGHT, ROOM_WALL = 2.0, 3.0, 0.02
 GROUND_HALF = 10.0
 

@@ -123,10 +123,11 @@ def phase(cornell: Cornell, plan: StudyPlan, steps: Any) -> dict[str, Any]:
 
 
 # ------------------------------------------------------------------------------------------------ leak
-def room_indirect(gpu: Any, scene: Any, structure: str, model: str, voxels: int, size: int,
-                  **options: Any) -> tuple[np.ndarray, np.ndarray]:
+def traced_indirect(gpu: Any, scene: Any, structure: str, model: str, voxels: int, size: int,
+                    **options: Any) -> tuple[np.ndarray, np.ndarray, float]:
     """(the cone tracer's indirect diffuse radiance per pixel, RGB mean; the G-buffer's world positions with
-    w > 0 where drawn), GL row order: the measure of tests/test_directional.py."""
+    w > 0 where drawn; the structure's voxel size), GL row order: the leak measure, also of
+    tests/test_directional.py."""
     from vbct.renderer import Renderer, RenderSettings
 
     s = RenderSettings.create(width=size, height=size, structure=structure, voxels=voxels, voxel_model=model,
@@ -137,21 +138,20 @@ def room_indirect(gpu: Any, scene: Any, structure: str, model: str, voxels: int,
         gbuffer = next(p for p in r.passes if p.name == "gbuffer")
         w, h = conetrace.indirect.size
         raw = np.frombuffer(conetrace.indirect.read(), np.float32).reshape(h, w, 4)
-        return raw[..., :3].mean(axis=-1), gbuffer.gbuffer.world_positions()
+        return raw[..., :3].mean(axis=-1), gbuffer.gbuffer.world_positions(), r.structure.voxel_size()
 
 
 def room_leak(gpu: Any, structure: str, model: str, voxels: int, size: int, yaw: float) -> dict[str, Any]:
-    """The sealed room's interior mean over the sunlit ground's direct term E cos(45) / pi."""
-    from vbct.leak_scenes import SUN_IRRADIANCE, clipmap_extent_holding, room_bounds, sealed_room
+    """The sealed room's interior mean over the sunlit ground's radiance (leak_scenes.SUNLIT_GROUND)."""
+    from vbct.leak_scenes import SUNLIT_GROUND, clipmap_extent_holding, room_bounds, sealed_room
 
     scene = sealed_room(yaw)
     options = {}
     if structure == "clipmap":  # its finest level holds the room, as tests/test_clipmap_directional.py
         options["clipmap_extent"] = clipmap_extent_holding(scene, *room_bounds(yaw), voxels)
-    e, pos = room_indirect(gpu, scene, structure, model, voxels, size, **options)
+    e, pos, _ = traced_indirect(gpu, scene, structure, model, voxels, size, **options)
     drawn = pos[..., 3] > 0
-    ground = SUN_IRRADIANCE * np.sqrt(0.5) / np.pi
-    return {"leak": float(e[drawn].mean() / ground), "drawn_fraction": float(drawn.mean())}
+    return {"leak": float(e[drawn].mean() / SUNLIT_GROUND), "drawn_fraction": float(drawn.mean())}
 
 
 def leak(gpu: Any, plan: StudyPlan, steps: Any) -> dict[str, Any]:
