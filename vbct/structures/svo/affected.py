@@ -21,11 +21,9 @@ import moderngl
 import numpy as np
 
 from vbct.gpu_scene import set_uniforms
-from vbct.passes.voxelize import Lattice
-from vbct.shadow_regions import ShadowInvalidation
 from vbct.structures.lattice import Box
 from vbct.structures.reference import dilate
-from vbct.structures.region import Region, coarsen, invalidated_voxels
+from vbct.structures.region import Region, coarsen
 from vbct.structures.svo.kernels import SvoKernels
 from vbct.structures.svo.pool import NodePool
 
@@ -46,12 +44,6 @@ class Selection:
         """(list, first entry, count) of depth ``depth``'s value or brick list."""
         count = self.bricks[depth] if bricks else self.values[depth]
         return (self.brick_list if bricks else self.value_list), int(self.base[depth]), int(count)
-
-
-def leaf_region(lattice: Lattice, n: int, inv: ShadowInvalidation, extra: tuple[Box, ...]) -> Region | None:
-    """The dense grid's ``invalidated_voxels`` over the leaves (each volume over its own bounds' voxels, this
-    frame's slab of any deferred volume), dilated by one leaf, plus the ``extra`` boxes."""
-    return invalidated_voxels(lattice, n, inv, extra)
 
 
 def level_masks(region: Region, depth: int) -> list[tuple[Box, np.ndarray]]:

@@ -37,8 +37,8 @@ from vbct.gpu_scene import set_uniforms
 from vbct.passes.voxelize import Lattice
 from vbct.shadow_regions import ShadowInvalidation
 from vbct.structures.lattice import Box, lattice_box, object_world_bounds, parts_bounds
-from vbct.structures.region import Region
-from vbct.structures.svo.affected import AffectedNodes, Selection, leaf_region
+from vbct.structures.region import Region, invalidated_voxels
+from vbct.structures.svo.affected import AffectedNodes, Selection
 from vbct.structures.svo.fragments import FragmentList
 from vbct.structures.svo.kernels import SSBO_FRAGMENT_NODES, SSBO_FRAGMENTS, SvoKernels
 from vbct.structures.svo.leaves import Leaves
@@ -204,12 +204,13 @@ class Segregation:
     # --- affected nodes ----------------------------------------------------------------------------------
     def region(self, invalid: ShadowInvalidation, time: float) -> Region | None:
         """The leaves whose value changes (affected.py): old and new boxes and their shadow volumes, and every
-        dynamic object's box now (its nodes were re-inserted)."""
+        dynamic object's box now (its nodes were re-inserted): the dense grid's ``invalidated_voxels`` over the
+        leaves (each volume over its own bounds' voxels, this frame's slab of any deferred one), dilated by one."""
         n = 1 << self.depth
         boxes: list[Box] = [lattice_box(self.lattice, *object_world_bounds(o, time, b), n)
                             for o, b in zip(self.objects, self.local_boxes, strict=True)]
         boxes += [lattice_box(self.lattice, lo, hi, n) for lo, hi in invalid.boxes]
-        return leaf_region(self.lattice, n, invalid, tuple(boxes))
+        return invalidated_voxels(self.lattice, n, invalid, tuple(boxes))
 
     def select(self, everything: bool, region: Region | None) -> Selection:
         """This frame's node lists: every node (``everything``), or those the region marks."""
