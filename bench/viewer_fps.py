@@ -1,6 +1,7 @@
 """Frame rate of `vbct view` as a user sees it: the real window under Xvfb, the HUD on, the camera playing the
 scene's path and every object moving, after warm-up; one run per structure. Frame times are the intervals
-between the viewer's frames (its --pose-log), so they include input, HUD, present and swap.
+between the viewer's frames (its --pose-log), so they include input, HUD, present and swap. The viewer's
+scene clock advances by at most its --clock-cap (default 0.2 s) a frame; pass --clock-cap 0 for real time.
 
     xvfb-run -a -s '-screen 0 1280x720x24' python3 bench/viewer_fps.py --scene sponza --out bench/results/viewer_fps
 

@@ -201,8 +201,9 @@ def test_recording_played_back_reproduces_its_poses(session: dict[str, Any], dis
         assert np.array_equal(key.eye, pose["eye"]) and np.array_equal(key.target, pose["target"])
     play_dir = tmp / "play"
     play_dir.mkdir()
+    cap = 0.03  # below this scene's frame time, so the clock cap binds on most frames
     proc = _viewer(display, play_dir, "--structure", "none", "--path", str(tmp / "recorded.json"), "--play",
-                   "--frames", "100000", "--no-hud")
+                   "--frames", "100000", "--no-hud", "--clock-cap", str(cap))
     out, _ = proc.communicate(timeout=180)
     assert proc.returncode == 0, out[-3000:]
     played = _poses(play_dir / "poses.jsonl")
@@ -215,6 +216,12 @@ def test_recording_played_back_reproduces_its_poses(session: dict[str, Any], dis
         a = (t - times[i]) / (times[i + 1] - times[i]) if times[i + 1] > times[i] else 0.0
         want = (1 - a) * np.asarray(keys[i].eye) + a * np.asarray(keys[i + 1].eye)
         assert np.allclose(pose["eye"], want, rtol=0, atol=1e-9 * np.abs(want).max())
+    # Playback advances by the frame's wall time (the logged glfw times' difference), capped at --clock-cap.
+    steps = [(b["t"] - a["t"], b["play_t"] - a["play_t"]) for a, b in zip(played, played[1:], strict=False)
+             if b["play_t"] is not None and b["play_t"] < times[-1] - keys[0].time]
+    assert len(steps) >= 5 and any(wall > cap for wall, _ in steps)
+    for wall, step in steps:
+        assert step == pytest.approx(min(wall, cap), rel=1e-9, abs=1e-12)
     assert np.array_equal(played[0]["eye"], keys[0].eye)  # starts at the first recorded pose
     assert np.allclose(played[-1]["eye"], keys[-1].eye, rtol=0, atol=1e-9 * np.abs(keys[-1].eye).max())
 

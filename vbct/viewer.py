@@ -2,9 +2,10 @@
 Dear ImGui HUD (vbct/viewer_hud.py, F1) on the same moderngl context.
 
 Each frame: drain the input queue (vbct/viewer_input.py: glfw callbacks, so no tap is lost), apply the queued
-setting changes through Renderer.configure (vbct/viewer_controls.py, which lists the keys), move the camera,
-render, present (letterboxed when the render size is fixed), screenshot, HUD, swap. Structures switched away
-from are kept for switching back (vbct/viewer_structures.py, LRU within the memory budget).
+setting changes through Renderer.configure (vbct/viewer_controls.py, which lists the keys), advance the scene
+clock (by at most --clock-cap seconds a frame) and move the camera, render, present (letterboxed when the render
+size is fixed), screenshot, HUD, swap. Structures switched away from are kept for switching back
+(vbct/viewer_structures.py, LRU within the memory budget).
 """
 
 from __future__ import annotations
@@ -17,6 +18,7 @@ from typing import Any
 
 import numpy as np
 
+from vbct.argtypes import finite_float
 from vbct.errors import CapabilityError, MemoryBudgetError, VbctError
 from vbct.viewer_controls import Controls, ViewState
 from vbct.viewer_input import FlyCamera, HeldKeys, InputQueue
@@ -25,6 +27,7 @@ log = logging.getLogger(__name__)
 STATS_WINDOW = 60  # frames in the title's rolling median / p95
 TAP_S = 1.0 / 30.0  # a key pressed and released within one frame moves the camera this many seconds' worth
 BOOST = 4.0  # Shift
+DEFAULT_CLOCK_CAP_S = 0.2  # scene seconds a frame at most (--clock-cap)
 
 
 def _create_window(width: int, height: int, title: str) -> Any:
@@ -176,11 +179,18 @@ class _Viewer:
         from vbct.scene.model import CameraKey
 
         st, path = self.state, self.controls.camera_path
+        # The scene clock follows the wall clock, but by at most --clock-cap seconds a frame (as movement is
+        # capped): at 1.5 s a frame, real-time playback jumps the camera ~600 Sponza units a frame, which
+        # rebuilds the clipmap's fine levels whole and drops the temporal history, and so makes the next frame
+        # slower still. Capped, a slow frame slows the playback instead (the HUD says by how much).
+        cap = self.args.clock_cap
+        step = min(dt, cap) if cap > 0.0 else dt
+        st.clock_rate = step / dt if dt > 0.0 else 1.0
         if not st.paused:
-            st.anim_time += dt * st.anim_speed
+            st.anim_time += step * st.anim_speed
         camera = self.fly.camera()
         if st.play_t is not None and path is not None:
-            st.play_t = min(st.play_t + (dt if self.frame else 0.0), path.duration)
+            st.play_t = min(st.play_t + (step if self.frame else 0.0), path.duration)
             camera = path.at(path.keys[0].time + st.play_t, self.scene.camera)
             self.fly.set_pose(camera.eye, camera.target)  # flying continues from where playback stops
             if st.play_t >= path.duration:
@@ -375,6 +385,10 @@ def add_view_parser(sub: Any, add_render_options: Any) -> None:
     v.add_argument("--play", action="store_true",
                    help="start playing the camera path at once (with --frames: exit when it ends)")
     v.add_argument("--loop", action="store_true", help="play the camera path over and over")
+    v.add_argument("--clock-cap", type=finite_float, default=DEFAULT_CLOCK_CAP_S, metavar="S",
+                   help="advance animation and path playback by at most S seconds a frame, so that a slow frame "
+                        f"slows the playback instead of jumping (default {DEFAULT_CLOCK_CAP_S}: the 5 fps target's "
+                        "frame, the benchmark's --frame-step; 0: real time)")
     v.add_argument("--paused", action=argparse.BooleanOptionalAction, default=None,
                    help="start with the animation paused (default: only with --frames)")
     v.add_argument("--shots", default=".", metavar="DIR", help="folder K saves screenshots to (default .)")
@@ -389,4 +403,6 @@ def add_view_parser(sub: Any, add_render_options: Any) -> None:
 def _run(args: argparse.Namespace) -> int:
     if args.frames is not None and args.frames < 1:
         raise VbctError("--frames must be >= 1")
+    if args.clock_cap < 0.0:
+        raise VbctError(f"--clock-cap {args.clock_cap}: must be >= 0 seconds (0: real time)")
     return run_viewer(args)

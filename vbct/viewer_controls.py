@@ -32,6 +32,7 @@ class ViewState:
     anim_time: float = 0.0
     anim_speed: float = 1.0
     play_t: float | None = None  # seconds into the camera path being played
+    clock_rate: float = 1.0  # scene seconds per wall second last frame (< 1 where --clock-cap bound)
     recording: list[Any] | None = None  # CameraKey per frame while recording
     record_t0: float = 0.0
     shot: bool = False  # save a screenshot (and its HUD-less twin) this frame

@@ -197,7 +197,8 @@ def _animation_and_path(imgui: Any, controls: Controls, now: float) -> None:
     imgui.same_line()
     if imgui.button("screenshot (K)"):
         st.shot = True
-    imgui.text(f"t = {st.anim_time:.2f} s" + (f"   playing {st.play_t:.2f} s" if st.play_t is not None else "")
+    slowed = f"   clock x{st.clock_rate:.2f} (--clock-cap)" if st.clock_rate < 0.999 else ""
+    imgui.text(f"t = {st.anim_time:.2f} s" + (f"   playing {st.play_t:.2f} s" if st.play_t is not None else "") + slowed
                + (f"   REC {len(st.recording)} keys -> {Path(controls.record_path).name}"
                   if st.recording is not None else ""))
 
