@@ -99,6 +99,12 @@ def test_bad_terms_and_missing_command() -> None:
     assert_user_error(vbct())
 
 
+def test_view_bad_clock_cap_is_one_line() -> None:
+    """Refused before a window opens (no display needed)."""
+    assert_user_error(vbct("view", "--scene", "cornell", "--clock-cap", "-1"), "--clock-cap")
+    assert_user_error(vbct("view", "--scene", "cornell", "--clock-cap", "inf"), "--clock-cap")
+
+
 def test_mesh_file_scene(tmp_path: Path) -> None:
     """A bare mesh gets a camera framing it and a sun: its pixels are lit."""
     obj = tmp_path / "tri.obj"
