@@ -276,3 +276,26 @@ def test_static_layers_are_accounted_and_released_with_the_passes(gpu: Gpu) -> N
         size = r.resource("shadow_maps").injection.stats()[0]["size"]
         assert layers() == {"sun_cascades_static": 128 * 128 * 4, "inject_sun_0_static": size * size * 4}
     assert not layers()
+
+
+@pytest.mark.parametrize("structure", ["none", "dense"])
+def test_a_moved_point_light_is_looked_up_where_it_now_is(gpu: Gpu, structure: str) -> None:
+    """A point light moved between frames refits its cube faces for the draws and the lookups alike: the frame
+    after the move equals a fresh renderer's frame with the light there from the start, bit for bit (the
+    lookups used the first position's faces, so the slab's shadow stayed where the old light had cast it). With
+    a dense grid the voxels' injection follows too (its diffuse term)."""
+    base = dataclasses.replace(slab_scene(TOP, moving=False), sun=None)
+    a, b = PointLight((0.3, 3.0, 0.2), intensity=5.0), PointLight((-1.2, 2.6, 0.9), intensity=5.0)
+    terms = ("direct",) if structure == "none" else ("direct", "diffuse")
+    grid = {} if structure == "none" else {"voxels": 16}
+    s = RenderSettings.create(width=48, height=48, shadow_size=64, point_shadow_size=64, terms=terms,
+                              structure=structure, **grid)
+    moved = dataclasses.replace(base, point_lights=[a])
+    with Renderer(moved, s, gpu=gpu) as r:
+        before = r.render(0.0).hdr.copy()
+        moved.point_lights[0] = b
+        after = r.render(0.0).hdr
+    with Renderer(dataclasses.replace(base, point_lights=[b]), s, gpu=gpu) as fresh:
+        want = fresh.render(0.0).hdr
+    assert not np.array_equal(before, want)  # the move changes the image
+    assert np.array_equal(after, want)

@@ -82,25 +82,31 @@ class ShadowPass(RenderPass):
         self.area: AreaShadow | None = None  # the area light's sample maps (vbct/passes/area_shadow.py)
         self.area_index = -1
         for i, light in enumerate(s.point_lights):
-            rotations = self._face_matrices(light)
             if light.profile == "area":  # its faces are the samples' (the point faces stay empty)
                 self.area = AreaShadow(mem, f"point{i}_area_shadow", light, ctx.settings.area_shadow_size,
-                                       self.diagonal, rotations)
+                                       self.diagonal, self._face_matrices(light))
                 self.point_caches.append(self.area.cache)
                 self.area_index = i
-                rotations = [None] * len(rotations)
             else:
                 self.point_caches.append(CachedDepth(mem, "shadow", f"point{i}_shadow",
                                                      (3 * point_size, 2 * point_size)))
-            self.point_face_rotations.append(rotations)
-            origin = np.asarray(light.position, dtype=np.float64)
-            self.point_faces.append([None if r is None else r @ translation(-origin) for r in rotations])
+        self._fit_point_faces()
         for cache in self.point_caches:
             cache.texture.compare_func = "<="  # sampler2DShadow: hardware 2x2 PCF on top of the 3x3 taps
             cache.texture.filter = (moderngl.LINEAR, moderngl.LINEAR)
         self._rendered = False
 
     # --- light fitting --------------------------------------------------------------------------------
+    def _fit_point_faces(self) -> None:
+        """Each point light's face matrices at its current position and axis (the draws and the lookups use
+        these; refitted whenever a light changes, so a moved light is never looked up with its old faces)."""
+        self.point_face_rotations, self.point_faces = [], []
+        for light in self.scene.scene.point_lights:
+            rotations = self._face_matrices(light) if light.profile != "area" else [None] * len(CUBE_FACES)
+            origin = np.asarray(light.position, dtype=np.float64)
+            self.point_face_rotations.append(rotations)
+            self.point_faces.append([None if r is None else r @ translation(-origin) for r in rotations])
+
     def _face_matrices(self, light: PointLight) -> list[np.ndarray | None]:
         """Light-relative world (world - light position) -> clip per cube face; None for faces that see only
         directions the light does not emit."""
@@ -135,6 +141,8 @@ class ShadowPass(RenderPass):
         frame.write("shadow_invalidation", invalid)
         if not changed:
             return False  # nothing moved since the maps were drawn
+        if self._rendered and motion.lights_changed:
+            self._fit_point_faces()
         # The sun's injection maps, redrawn when a lattice asks: their static layers only if a light changed.
         self.injection.invalidate(frame.time, static=not self._rendered or motion.lights_changed)
         self.sky_injection.invalidate(frame.time, invalid.everything)  # its maps draw the movers (sky_inject.py)
