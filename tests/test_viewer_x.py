@@ -9,6 +9,7 @@ F3 builds a 16^3 grid.
 
 from __future__ import annotations
 
+import itertools
 import json
 import os
 import shutil
@@ -217,7 +218,7 @@ def test_recording_played_back_reproduces_its_poses(session: dict[str, Any], dis
         want = (1 - a) * np.asarray(keys[i].eye) + a * np.asarray(keys[i + 1].eye)
         assert np.allclose(pose["eye"], want, rtol=0, atol=1e-9 * np.abs(want).max())
     # Playback advances by the frame's wall time (the logged glfw times' difference), capped at --clock-cap.
-    steps = [(b["t"] - a["t"], b["play_t"] - a["play_t"]) for a, b in zip(played, played[1:], strict=False)
+    steps = [(b["t"] - a["t"], b["play_t"] - a["play_t"]) for a, b in itertools.pairwise(played)
              if b["play_t"] is not None and b["play_t"] < times[-1] - keys[0].time]
     assert len(steps) >= 5 and any(wall > cap for wall, _ in steps)
     for wall, step in steps:
