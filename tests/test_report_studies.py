@@ -10,7 +10,8 @@ the studies exist to show:
   0.73; a loose bound: 32^3 is below the issue's sizes, the check is that the number is real and the
   measure can fail, e.g. an indirect term left at 0 gives 0);
 - bounces: the dense N = 2 indirect mean exceeds N = 1's (a second bounce adds light: 16 spp is enough,
-  the VCT side is noise-free), and other structures' N >= 2 rows are absent (they hold one bounce only).
+  the VCT side is noise-free), unlimited bounces (N = many, settled) exceed N = 3's, and other structures'
+  N >= 2 rows are absent (they hold one bounce only).
 
 Without Mitsuba the convergence and bounce studies are skipped with vbct's one-line reason; leak and phase
 need no path tracer and still run.
@@ -113,7 +114,11 @@ def test_convergence_numbers(report: tuple[Path, dict]) -> None:
 def test_bounce_sweep(report: tuple[Path, dict]) -> None:
     bounces = _needs_mitsuba(report[1], "bounces")
     dense = {r["bounces"]: r for r in _rows(bounces, structure="dense")}
-    assert set(dense) == {1, 2, 3} and all(r["status"] == "ok" for r in dense.values())
+    assert set(dense) == {1, 2, 3, "many"} and all(r["status"] == "ok" for r in dense.values())
+    # unlimited bounces, settled: more light than three, against the unlimited reference, one pass a refresh
+    assert dense["many"]["indirect_mean"] > dense[3]["indirect_mean"], (dense[3], dense["many"])
+    assert dense["many"]["reference_indirect_mean"] > dense[3]["reference_indirect_mean"]
+    assert dense["many"]["frames"] > 1 and dense["many"]["ms_per_bounce"] == dense["many"]["refresh_ms"] > 0.0
     assert dense[2]["indirect_mean"] > dense[1]["indirect_mean"], (dense[1], dense[2])
     assert dense[2]["reference_indirect_mean"] > dense[1]["reference_indirect_mean"]
     assert dense[1]["refresh_ms"] == 0.0 and dense[2]["refresh_ms"] > 0.0 and dense[3]["build_bounce_ms"] > 0.0

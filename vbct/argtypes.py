@@ -95,6 +95,25 @@ def int_item(lo: int, hi: int, power_of_two: bool = False) -> Callable[[str], in
     return parse
 
 
+UNLIMITED_BOUNCES = "many"  # --bounces many: unlimited, one more bounce a frame (the reference's spelling)
+
+
+def bounces_item(hi: int) -> Callable[[str], int | str]:
+    """A list item that is a bounce count: a whole number in 1..hi, or ``many`` (unlimited)."""
+    whole = int_item(1, hi)
+
+    def parse(text: str) -> int | str:
+        return UNLIMITED_BOUNCES if text == UNLIMITED_BOUNCES else whole(text)
+
+    return parse
+
+
+def more_bounces(bounces: int | str) -> bool:
+    """Whether ``bounces`` asks for bounce volumes (vbct/structures/bounces.py): N >= 2, or unlimited."""
+    return bounces == UNLIMITED_BOUNCES or (isinstance(bounces, int) and not isinstance(bounces, bool)
+                                            and bounces > 1)
+
+
 def choice_item(choices: Sequence[str], what: str) -> Callable[[str], str]:
     """A list item that is one of ``choices`` (case-insensitive)."""
 

@@ -83,13 +83,17 @@ def reference(scene: Any, size: int, spp: int, gpu: Any = None, bounces: int = 1
     return Reference(b1 - b0, b0, albedo, surfaces, direct)
 
 
-def vct_indirect(scene: Any, size: int, gpu: Any = None, **settings: Any) -> np.ndarray:
+def vct_indirect(scene: Any, size: int, gpu: Any = None, frames: int | None = None, **settings: Any) -> np.ndarray:
     """The cone tracer's indirect term: the image with the diffuse bounce minus the same renderer's direct-only
-    image (float64, (H, W, 3), row 0 at the top like the reference)."""
+    image (float64, (H, W, 3), row 0 at the top like the reference), after ``frames`` frames (default: one, or
+    with --bounces many the frames its bounces take to converge, vbct.structures.bounces.settle_frames)."""
     from vbct.renderer import Renderer, RenderSettings
+    from vbct.structures.bounces import settle_frames
 
     s = RenderSettings.create(width=size, height=size, terms=TERMS_WITH, **settings)
     with Renderer(scene, s, gpu=gpu) as r:
+        for _ in range((frames or settle_frames(s.bounces)) - 1):
+            r.render()
         with_bounce = check_finite(r.render().hdr, "vct").astype(np.float64)
         r.configure(terms=TERMS_WITHOUT)
         without = check_finite(r.render().hdr, "vct direct").astype(np.float64)

@@ -8,6 +8,12 @@ and camera together), so the same configuration can be tested axis-aligned and a
   of one-sided outward faces) or a single two-sided quad.
 - ``sealed_room``: a 4 x 3 x 4 m room of 2 cm closed-slab walls and roof on a 20 x 20 m sunlit ground, the
   camera inside; no ambient.
+- ``furnace``: a closed 2 m box of six inward faces, albedo FURNACE_ALBEDO, every wall emitting FURNACE_LE
+  (injected as voxel emission: no light, no sky, no ambient), the camera at its centre (tests/test_furnace.py,
+  tests/test_bounces.py). Every wall point sees the enclosure and nothing else, so the radiance is the same
+  everywhere and in every direction: L = Le + rho pi L / pi (irradiance pi L, Lambertian reflection rho / pi),
+  L = Le / (1 - rho) = 5 Le converged, and Le (1 - rho^(N+1)) / (1 - rho) after N bounces
+  (:func:`furnace_radiance`).
 """
 
 from __future__ import annotations
@@ -26,6 +32,7 @@ SUN_IRRADIANCE = 3.0
 SUNLIT_GROUND = SUN_IRRADIANCE * float(np.sqrt(0.5)) / float(np.pi)
 ROOM_HALF, ROOM_HEIGHT, ROOM_WALL = 2.0, 3.0, 0.02
 GROUND_HALF = 10.0
+FURNACE_ALBEDO, FURNACE_LE, FURNACE_HALF = 0.8, 0.25, 1.0
 
 
 def yaw_matrix(yaw_deg: float) -> np.ndarray:
@@ -134,3 +141,21 @@ def room_bounds(yaw_deg: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
     r, w = ROOM_HALF + ROOM_WALL, ROOM_WALL
     corners = box_corners(np.array([-r, 0.0, -r]), np.array([r, ROOM_HEIGHT + w, r])) @ yaw_matrix(yaw_deg).T
     return corners.min(axis=0), corners.max(axis=0)
+
+
+def furnace() -> Scene:
+    """The closed box of inward emitting faces (the module's docstring), the camera at its centre looking -z."""
+    t = _Turned(0.0)
+    h = FURNACE_HALF
+    t.box(np.array([-h, -h, -h]), np.array([h, h, h]), inward=True)
+    glow = Material("glow", (FURNACE_ALBEDO,) * 3, roughness=1.0, specular=0.0, emission=(FURNACE_LE,) * 3,
+                    two_sided=False)
+    return Scene(name="furnace", materials=[glow], parts=[t.b.part(0, "box")],
+                 camera=Camera(eye=(0.0, 0.0, 0.0), target=(0.0, 0.0, -1.0), fov_y_deg=90.0, near=0.01, far=10.0))
+
+
+def furnace_radiance(bounces: float = float("inf")) -> float:
+    """The furnace's exact radiance with ``bounces`` bounces (inf: unlimited): Le (1 + rho + ... + rho^N)."""
+    rho = FURNACE_ALBEDO
+    return FURNACE_LE * (1.0 - rho ** (bounces + 1)) / (1.0 - rho) if bounces != float("inf") else \
+        FURNACE_LE / (1.0 - rho)

@@ -9,7 +9,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from vbct.argtypes import choice_item, int_item, list_type
+from vbct.argtypes import bounces_item, choice_item, int_item, list_type
 from vbct.errors import VbctError
 
 log = logging.getLogger(__name__)
@@ -30,7 +30,7 @@ class StudyPlan:
     voxels: tuple[int, ...] = (64, 128)  # convergence and phase
     leak_voxels: int = 64
     leak_size: int = 48  # the sealed room's image side (as tests/test_directional.py)
-    bounce_counts: tuple[int, ...] = (1, 2, 3)
+    bounce_counts: tuple[int | str, ...] = (1, 2, 3, "many")  # many: unlimited, frame-amortized
     bounce_voxels: int = 64
     cache_dir: Path | None = None
     use_cache: bool = True
@@ -124,7 +124,7 @@ def add_study_options(p: argparse.ArgumentParser) -> None:
                    help=f"the sealed room's voxel count (default {d.leak_voxels})")
     p.add_argument("--leak-size", type=_whole(16, 1024), default=None, metavar="N",
                    help=f"the sealed room's image side (default {d.leak_size})")
-    p.add_argument("--bounce-counts", type=list_type("--bounce-counts", int_item(1, 16)), default=None,
+    p.add_argument("--bounce-counts", type=list_type("--bounce-counts", bounces_item(16)), default=None,
                    metavar="LIST", help=f"bounce counts of the bounce sweep (default "
                                         f"{','.join(map(str, d.bounce_counts))})")
     p.add_argument("--bounce-voxels", type=_whole(16, 512, power_of_two=True), default=None, metavar="N",

@@ -114,15 +114,23 @@ def phase_figure(study: dict[str, Any]) -> Any:
     return fig
 
 
+def _bounce_axis(counts: list[Any]) -> dict[Any, float]:
+    """Each bounce count's x on the figure: a whole number at itself, ``many`` one past the largest."""
+    whole = [n for n in counts if isinstance(n, int)]
+    top = max(whole, default=0) + 1
+    return {n: float(n if isinstance(n, int) else top) for n in sorted(counts, key=lambda n: (isinstance(n, str), n))}
+
+
 def bounces_figure(study: dict[str, Any], colours: dict[str, str]) -> Any:
     from matplotlib.figure import Figure
 
     fig = Figure(figsize=(10, 4.2), layout="constrained")
     a, b = fig.subplots(1, 2)
     ok = _ok(study["rows"])
+    at = _bounce_axis(study["counts"])
     for s in dict.fromkeys(r["structure"] for r in ok):
-        pts = sorted((r for r in ok if r["structure"] == s), key=lambda r: r["bounces"])
-        c, ns = _colour(colours, s), [p["bounces"] for p in pts]
+        pts = sorted((r for r in ok if r["structure"] == s), key=lambda r: at[r["bounces"]])
+        c, ns = _colour(colours, s), [at[p["bounces"]] for p in pts]
         a.plot(ns, [p["indirect_mean"] for p in pts], "o-", color=c, label=f"{s}: VCT indirect mean")
         a.plot(ns, [p["reference_indirect_mean"] for p in pts], "s--", color="black", label="Mitsuba, same N")
         for key, mk, ls in (("build_frame_ms", "o", "-"), ("refresh_ms", "s", "--")):
@@ -132,7 +140,7 @@ def bounces_figure(study: dict[str, Any], colours: dict[str, str]) -> Any:
             for x, p in zip(xs, pts, strict=True):
                 b.annotate(f"N={p['bounces']}", (x, p["rmse_over_ambient"]), textcoords="offset points",
                            xytext=(4, 4), fontsize=7)
-    a.set_xticks(sorted(study["counts"]))
+    a.set_xticks(list(at.values()), [str(n) for n in at])
     a.set_xlabel("bounces N")
     a.set_ylabel("indirect mean (surfaces, RGB sum)")
     gone = sorted({r["structure"] for r in study["rows"] if r["status"] == "absent"})
@@ -189,8 +197,10 @@ def bounces_md(study: dict[str, Any]) -> list[str]:
     lines = ["## Bounce sweep (bounces.png)", "",
              f"Cornell {study['size']}x{study['size']}, {study['voxels']}^3, each structure's default model: the "
              "indirect term (N bounces of voxels minus the direct image) against Mitsuba with the same bounce count "
-             f"(max_depth N + 2, {study['spp']} spp). Cost: the build frame and its bounce pass, and the least of "
-             f"{study['repeats']} full refreshes of the bounce volumes (llvmpipe, ms).", "",
+             f"(max_depth N + 2, {study['spp']} spp); N = many: unlimited bounces, one a frame, measured after they "
+             "settle, against the unlimited reference (max_depth -1). Cost: the build frame and its bounce pass, "
+             f"and the least of {study['repeats']} full refreshes of the bounce volumes (many: one bounce pass, "
+             "each frame's until they settle; llvmpipe, ms).", "",
              "| structure | N | VCT indirect mean | reference mean | mean / ref | RMSE / ambient | build frame ms | "
              "bounce pass ms (build) | full refresh ms | ms per extra bounce |",
              "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|"]

@@ -12,7 +12,8 @@ import dataclasses
 from dataclasses import dataclass, field
 from typing import Any
 
-from vbct.argtypes import AUTO_BUDGET
+from vbct.argtypes import AUTO_BUDGET, more_bounces
+from vbct.argtypes import UNLIMITED_BOUNCES as UNLIMITED
 from vbct.errors import VbctError
 from vbct.options import Options, flag_of, option
 from vbct.scene.materials import MATERIAL_MODES
@@ -64,6 +65,19 @@ def _every_or_frames(flag: str) -> Any:
 
 
 parse_bounce_update = _every_or_frames("--bounce-update")
+
+
+
+def parse_bounces(text: str) -> int | str:
+    """``--bounces``: a whole number (its range checked by validate), or ``many``."""
+    import argparse
+
+    if text == UNLIMITED:
+        return text
+    try:
+        return int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"bad --bounces '{text}': use 1 to {MAX_BOUNCES} or {UNLIMITED}") from None
 parse_sky_update = _every_or_frames("--sky-update")
 
 
@@ -108,10 +122,11 @@ class RenderSettings(Options):
                        why="K^2 cost per pixel pass")
 
     # Light bounces held in the voxels (vbct/structures/bounces.py): 1 = direct light only (what the cones gather
-    # is then the first bounce: today's images); N >= 2 cone-traces N - 1 more from the voxels, ping-pong.
-    bounces: int = option(1, "light bounces in the voxels: 1 = direct light only, N >= 2 adds N - 1 bounces "
-                          "cone-traced from the voxels (dense)", lo=1, hi=MAX_BOUNCES,
-                          why="each bounce costs a full gather")
+    # is then the first bounce: today's images); N >= 2 cone-traces N - 1 more from the voxels, ping-pong; "many"
+    # gathers one more a frame from the previous frame's volume (feedback), converging to unlimited bounces.
+    bounces: int | str = option(1, "light bounces in the voxels: 1 = direct light only, N >= 2 adds N - 1 bounces "
+                                "cone-traced from the voxels, many = unlimited, one more bounce a frame (dense)",
+                                lo=1, hi=MAX_BOUNCES, parse=parse_bounces, why="each bounce costs a full gather")
     bounce_update: str | int = option("every", "how the bounce volumes follow a change: every (all of them, the "
                                       "frame the voxels change) or K (the changed region at once, the rest one "
                                       "1/K slab a frame)", lo=1, hi=MAX_BOUNCE_UPDATE, parse=parse_bounce_update)
@@ -193,7 +208,8 @@ class RenderSettings(Options):
         for flag, value in (("--bounce-update", self.bounce_update), ("--sky-update", self.sky_update)):
             if isinstance(value, str) and value != "every":
                 raise VbctError(f"{flag} {value}: use every or a whole number of frames 1 to {MAX_BOUNCE_UPDATE}")
-        if self.bounces > 1 and self.structure == "none":
+        self._validate_bounces()
+        if more_bounces(self.bounces) and self.structure == "none":
             raise VbctError(f"--bounces {self.bounces}: needs a voxel structure (--structure dense)")
         if not 1 <= self.shadow_cascades <= 4:
             raise VbctError(f"--shadow-cascades {self.shadow_cascades}: must be 1 to 4")
@@ -206,6 +222,13 @@ class RenderSettings(Options):
         self.trace.validate()
         if self.voxel is not None:
             self.voxel.validate()
+
+    def _validate_bounces(self) -> None:
+        if isinstance(self.bounces, bool) or not (isinstance(self.bounces, int) or self.bounces == UNLIMITED):
+            raise VbctError(f"--bounces {self.bounces}: use 1 to {MAX_BOUNCES} or {UNLIMITED}")
+        if self.bounces == UNLIMITED and self.bounce_update != "every":
+            raise VbctError(f"--bounces {UNLIMITED} --bounce-update {self.bounce_update}: unlimited bounces already "
+                            f"gather one bounce a frame over the whole grid; use --bounce-update every")
 
     def summary(self) -> dict[str, Any]:
         """JSON-able settings (the structure's under ``voxel``)."""

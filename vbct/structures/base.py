@@ -24,6 +24,7 @@ from typing import Any
 import moderngl
 import numpy as np
 
+from vbct.argtypes import more_bounces
 from vbct.errors import VbctError
 from vbct.gl import Gpu
 from vbct.gpu_scene import GpuScene
@@ -62,7 +63,7 @@ class VoxelStructure(ABC):
     supports_bounces: bool = False
 
     def __init__(self, gpu: Gpu, scene: GpuScene, settings: Any) -> None:
-        if int(getattr(settings, "bounces", 1)) > 1 and not self.supports_bounces:
+        if more_bounces(getattr(settings, "bounces", 1)) and not self.supports_bounces:
             raise VbctError(f"--bounces {settings.bounces}: structure '{self.name}' holds one bounce only "
                             f"(more bounces: --structure dense)")
         self.gpu = gpu

@@ -21,6 +21,16 @@ not yet). ``--bounce-update`` says how the volumes follow a change of the direct
   throws elsewhere within (N - 1) K frames (each stage's sweep reads the previous stage at most K frames
   old). With N >= 4 a stage reads a ping-pong volume a later stage of an earlier sweep wrote, so the slabs
   mix in light of more than N bounces (bounded by the unlimited-bounce solution).
+
+``--bounces many`` (unlimited, frame-amortized): one stage a frame over the whole grid, gathering from the
+volume the previous frame wrote into the other (feedback through the same two ping-pong volumes, never reading
+the one written), the direct part re-read from the direct volume each time, so emission and direct light are
+counted once. Frame k after the build holds exactly what ``--bounces k + 1`` holds in one frame (the same
+stages in the same order), converging geometrically to the unlimited-bounce solution: the part still missing
+after k frames is (rho c)^k of what is left, rho the albedo and c the share of the incident light one gather
+captures. A change (a moved light or object) does not restart it: the direct part follows the same frame,
+the bounced light from the volume it had (a warm start), so its error shrinks by rho c a frame. It runs for
+UNLIMITED_FRAMES frames after the last change, then stops (a still scene does no bounce work).
 """
 
 from __future__ import annotations
@@ -31,6 +41,7 @@ from typing import Any, Protocol
 import moderngl
 import numpy as np
 
+from vbct.argtypes import UNLIMITED_BOUNCES
 from vbct.gl_raw import GL_TEXTURE_3D, copy_image
 from vbct.gpu_scene import set_uniforms
 from vbct.passes.conetrace import MAX_CONES, diffuse_cone_directions
@@ -40,6 +51,9 @@ from vbct.units import Units
 
 IMAGE_UNIT_DIRECT, IMAGE_UNIT_OUT = 4, 5  # voxel_bounce.comp (attributes take 0..3)
 LIST_BINDING = 2  # the listed faces' SSBO (the counters take 1)
+# Frames of --bounces many after a change: 0.8^32 = 8e-4, what a rho = 0.8 furnace still misses (c = 1), about
+# fp16's relative step (2^-11 .. 2^-10): later frames change nothing the volume can hold.
+UNLIMITED_FRAMES = 32
 
 
 class BounceHost(Protocol):
@@ -76,6 +90,11 @@ class BounceHost(Protocol):
         """The texel boxes of a volume's level 0 that hold lattice ``box`` (each face block's, for faces)."""
 
 
+def settle_frames(bounces: int | str) -> int:
+    """Frames until ``--bounces`` holds all its bounces: one, or UNLIMITED_FRAMES with --bounces many."""
+    return UNLIMITED_FRAMES if bounces == UNLIMITED_BOUNCES else 1
+
+
 def slab(n: int, k: int, index: int) -> Box:
     """Slab ``index`` of ``k`` along z of an n^3 lattice (empty when k > n leaves it no layer)."""
     return (0, 0, index * n // k), (n, n, (index + 1) * n // k)
@@ -86,9 +105,12 @@ class Bounces:
 
     def __init__(self, host: BounceHost, settings: Any) -> None:
         self.host = host
-        self.stages = int(settings.bounces) - 1
+        self.unlimited = settings.bounces == UNLIMITED_BOUNCES
+        self.stages = UNLIMITED_FRAMES if self.unlimited else int(settings.bounces) - 1
         self.update = settings.bounce_update
         self.volumes = [host.bounce_volume(i) for i in range(min(self.stages, 2))]
+        self.done = 0  # --bounces many: stages gathered so far (the next one's index)
+        self.listed = -1  # --bounces many: the faces listed over the whole grid (-1: list again)
         defines, aliases = host.bounce_defines(), {"structure.glsl": host.sampler_glsl}
         self.program = host.gpu.shaders.compute("voxel_bounce.comp", defines, aliases=aliases)
         self.list_program = host.gpu.shaders.compute("voxel_bounce.comp", {**defines, "BOUNCE_LIST": 1},
@@ -118,8 +140,8 @@ class Bounces:
 
     @property
     def final(self) -> moderngl.Texture3D:
-        """The volume the camera traces: the last stage's."""
-        return self.target(self.stages - 1)
+        """The volume the camera traces: the last stage's (unlimited: the last one gathered)."""
+        return self.target(max(self.done - 1, 0) if self.unlimited else self.stages - 1)
 
     def run(self, changed: tuple[Box, ...]) -> bool:
         """Refresh after the direct light changed over ``changed`` (level-0 boxes; empty: nothing changed)."""
@@ -128,6 +150,8 @@ class Bounces:
         for b in changed:
             box = b if box is None else box_union(box, b)
         self.work = {"bounce_voxels": 0}
+        if self.unlimited:
+            return self._feedback(box is not None)
         if box is not None and (self.update == "every" or box == full):
             self.gather(full)
             self.pending = 0
@@ -142,14 +166,35 @@ class Bounces:
         self.pending -= 1
         return True
 
+    def _feedback(self, changed: bool) -> bool:
+        """--bounces many: one stage over the whole grid, on each of UNLIMITED_FRAMES frames after a change."""
+        if changed:
+            self.pending, self.listed = UNLIMITED_FRAMES, -1  # a change may move voxels: list the faces again
+        if self.pending <= 0:
+            return False
+        self.gather(whole(self.host.n))
+        self.pending -= 1
+        return True
+
     def gather(self, box: Box) -> None:
-        """Every stage over ``box``, in order (stage k + 1 reads what stage k just wrote)."""
+        """Every stage over ``box``, in order (stage k + 1 reads what stage k just wrote); unlimited: the next
+        stage over the whole grid, from the volume the last one wrote."""
+        if self.unlimited:
+            if self.listed < 0:
+                self.listed = self._list(box)
+            self._stage(self.done, box, self.listed)
+            self._count(box, self.listed, 1)
+            return
         listed = self._list(box)
         for stage in range(self.stages):
             self._stage(stage, box, listed)
-        self.work["bounce_faces"] = self.work.get("bounce_faces", 0) + self.stages * listed
+        self._count(box, listed, self.stages)
+
+    def _count(self, box: Box, listed: int, stages: int) -> None:
+        self.work["bounce_faces"] = self.work.get("bounce_faces", 0) + stages * listed
         self.work["listed_faces"] = listed  # the last box's
-        self.work["bounce_voxels"] += self.stages * int(np.prod([b - a for a, b in zip(*box, strict=True)]))
+        self.work["bounce_voxels"] = self.work.get("bounce_voxels", 0) + stages * int(
+            np.prod([b - a for a, b in zip(*box, strict=True)]))
 
     def _list(self, box: Box) -> int:
         """List the faces of ``box`` that gather (growing the list when it is too short); their count."""
@@ -183,6 +228,8 @@ class Bounces:
     def _stage(self, stage: int, box: Box, listed: int) -> None:
         host, prog = self.host, self.program
         target = self.target(stage)
+        if self.unlimited:
+            self.done = stage + 1  # final, below, is then the volume this stage writes
         self._copy_direct(target, box)
         units = Units.for_program("voxel_bounce")
         host.sampled = self.source(stage)

@@ -21,6 +21,7 @@ from typing import Any
 import moderngl
 import numpy as np
 
+from vbct.argtypes import more_bounces
 from vbct.errors import VbctError
 from vbct.gl import Gpu
 from vbct.gpu_scene import GpuScene, set_uniforms
@@ -94,7 +95,7 @@ class DenseStructure(LatticeStructure):
             self.aniso_program = gpu.shaders.compute("dense_mipmap.comp", {"ANISOTROPIC": 1})
         self.sampled = self.radiance  # what bind() hands the cone tracer: the direct volume, or the last bounce's
         self.bounces: Bounces | None = None
-        if int(settings.bounces) > 1:
+        if more_bounces(settings.bounces):
             if self.anisotropic:  # its six mip chains are one set, built from one volume
                 raise VbctError(f"--bounces {settings.bounces}: not with --voxel-model crassin (use isotropic "
                                 f"or directional)")
