@@ -7,8 +7,10 @@
   bounce of voxels against the 3-bounce reference is 0.52 (the test can fail). Not asserted, since missed:
   indirect RMSE 0.57x / 0.58x the best constant ambient (the issue asks <= 0.5x; one bounce against its own
   reference: 0.59x), and the default --face-model blend (0.55 / 0.50 of the reference's mean).
-- **Unlimited** (--bounces many, one bounce a frame): Cornell's converged indirect mean against Mitsuba's
-  unlimited reference (max_depth -1), within +-15 % (measured: see the test).
+- **Unlimited** (--bounces many, one bounce a frame), settled, against Mitsuba's unlimited reference (max_depth
+  -1), --face-model mean at 64^3: indirect mean 0.826, RMSE 0.625x the best constant; the issue's +-15 % and
+  <= 0.5x are missed (strict xfail); asserted: more light than N = 3 (0.755 of it), never above the reference.
+  The default --face-model blend: 0.453 / 1.19x (projected 0.678 / 0.79x, extinction 0.620 / 0.88x).
 - **Amortized** (--bounce-update K): when an object moves, the bounce volume differs from the every-frame
   one until (N - 1) K frames have passed, then matches it bit for bit; a still scene does no bounce work.
 - **One bounce** is today's graph: no bounce pass, no extra memory (the golden images pin the pixels).
@@ -17,6 +19,7 @@
 from __future__ import annotations
 
 import dataclasses
+import itertools
 
 import numpy as np
 import pytest
@@ -36,14 +39,19 @@ def cornell_refs(gpu: Gpu) -> dict[int, object]:
     require_mitsuba()
     from vbct.convergence import reference
 
-    return {n: reference(cornell(), 64, 256, gpu, bounces=n) for n in (2, 3)}
+    return {n: reference(cornell(), 64, 256, gpu, bounces=n) for n in (2, 3, "many")}
+
+
+def _cornell_measure(gpu: Gpu, ref: object, bounces: int | str, frames: int | None = None) -> object:
+    from vbct.convergence import measure, vct_indirect
+
+    ind = vct_indirect(cornell(), 64, gpu, frames=frames, structure="dense", voxels=64, face_model="mean",
+                       bounces=bounces)
+    return measure(ind, ref)
 
 
 def _cornell_ratio(gpu: Gpu, ref: object, bounces: int) -> float:
-    from vbct.convergence import measure, vct_indirect
-
-    ind = vct_indirect(cornell(), 64, gpu, structure="dense", voxels=64, face_model="mean", bounces=bounces)
-    return measure(ind, ref).mean_ratio
+    return _cornell_measure(gpu, ref, bounces).mean_ratio
 
 
 @pytest.mark.parametrize("bounces", [2, 3])
@@ -56,6 +64,33 @@ def test_cornell_indirect_mean_within_15_percent_of_the_same_bounce_count(gpu: G
 def test_one_voxel_bounce_misses_the_three_bounce_reference(gpu: Gpu, cornell_refs: dict) -> None:
     """The measure tells bounce counts apart: the voxels' direct light alone gives 0.52 of it."""
     assert _cornell_ratio(gpu, cornell_refs[3], 1) < 1.0 - MEAN_TOL
+
+
+# Cornell's unlimited bounces settle fast (rho c ~ 0.5 a frame): frame 8's indirect mean and RMSE are within
+# 0.1 % of frame 32's (UNLIMITED_FRAMES; measured 0.8246 / 0.8255, RMSE 0.6268x / 0.6254x), at a quarter the cost.
+UNLIMITED_TEST_FRAMES = 8
+
+
+@pytest.fixture(scope="module")
+def cornell_unlimited(gpu: Gpu, cornell_refs: dict) -> dict[str, object]:
+    ref = cornell_refs["many"]
+    return {"many": _cornell_measure(gpu, ref, "many", UNLIMITED_TEST_FRAMES), 3: _cornell_measure(gpu, ref, 3)}
+
+
+def test_cornell_unlimited_bounces_gain_on_three_and_stay_below_the_reference(cornell_unlimited: dict) -> None:
+    """Against Mitsuba's unlimited reference (max_depth -1): --bounces many, settled, holds more of the indirect
+    light than --bounces 3 (measured 0.826 against 0.755), and no more than the reference's."""
+    many, three = cornell_unlimited["many"], cornell_unlimited[3]
+    assert three.mean_ratio < many.mean_ratio <= 1.0 + MEAN_TOL, (three.mean_ratio, many.mean_ratio)
+    assert many.rmse_over_ambient < three.rmse_over_ambient, (three.rmse_over_ambient, many.rmse_over_ambient)
+
+
+@pytest.mark.xfail(strict=True, reason="--bounces many, --face-model mean, 64^3: indirect mean 0.826 of the unlimited "
+                                       "reference (issue: +-15 %), RMSE 0.625x the best constant (issue: <= 0.5x); "
+                                       "each gather's capture c < 1 compounds (tests/test_furnace.py)")
+def test_cornell_unlimited_bounces_within_15_percent_of_the_unlimited_reference(cornell_unlimited: dict) -> None:
+    many = cornell_unlimited["many"]
+    assert abs(many.mean_ratio - 1.0) <= MEAN_TOL and many.rmse_over_ambient <= 0.5, many
 
 
 def _atrium_settings(update: object) -> RenderSettings:
@@ -89,6 +124,40 @@ def test_amortized_bounces_follow_a_move_within_n_minus_1_times_k_frames(gpu: Gp
         assert r.structure.stats()["work"]["bounce_voxels"] == 0  # the sweep is done: a still scene costs nothing
     assert lag[0] > 0, lag  # the light the mover throws elsewhere lags ...
     assert lag[-1] == 0, lag  # ... and is the every-frame volume's, bit for bit, after (N - 1) K frames
+
+
+def _unlimited_atrium(gpu: Gpu, times: list[float]) -> tuple[Renderer, list[np.ndarray]]:
+    scene = dataclasses.replace(atrium(), sky=None)
+    s = RenderSettings.create(width=24, height=16, structure="dense", voxels=32, shadow_size=512, bounces="many",
+                              face_model="mean")
+    r = Renderer(scene, s, gpu=gpu)
+    volumes = []
+    for t in times:
+        r.render(time=t)
+        volumes.append(_traced_faces(r).astype(np.float64))
+    return r, volumes
+
+
+def test_unlimited_bounces_follow_a_move_geometrically(gpu: Gpu) -> None:
+    """--bounces many keeps its volume when an object moves (a warm start) and gathers on: the traced faces
+    approach the moved scene's own settled volume (16 frames from the start: within fp16 of its fixed point)
+    by about the atrium's rho c a frame. Measured (mean |difference| over the settled volume's mean): 8.4e-3
+    settled before the move, 2.6e-3 the frame it moves (the direct part follows at once), 2.4e-4 after 4
+    frames, 2.7e-5 after 8, then fp16's floor 1.7e-6."""
+    r, cold = _unlimited_atrium(gpu, [1.0] * 16)
+    r.release()
+    target = cold[-1][..., :3]
+    scale = float(np.abs(target).mean())
+    r, warm = _unlimited_atrium(gpu, [0.0] * 16 + [1.0] * 8)
+    try:
+        assert r.structure.stats()["work"]["bounce_voxels"] > 0  # the move restarted the frame-amortized passes
+    finally:
+        r.release()
+    err = [float(np.abs(v[..., :3] - target).mean()) / scale for v in warm[15:]]
+    assert err[0] > 1e-3, err  # before the move: the old scene's light (the test can fail)
+    assert err[1] < err[0] / 2, err  # the move's frame: the direct part at once
+    assert all(b < a for a, b in itertools.pairwise(err)), err  # then closer every frame
+    assert err[-1] <= 1e-4, err  # 8 frames on (measured 2.7e-5)
 
 
 def test_one_bounce_adds_no_pass_and_no_memory(gpu: Gpu) -> None:

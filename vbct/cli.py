@@ -126,14 +126,16 @@ def report_lines(scene_name: str, settings: Any, m: dict[str, Any], renderer: st
 
 def cmd_render(args: argparse.Namespace) -> int:
     """One still image, measured by the harness: the build frame, then ``--frames`` timed frames; the image
-    is the last frame's."""
+    is the last frame's. With --bounces many the frames its bounces take to settle come between, untimed
+    (warm-up): the image shows the unlimited bounces, the timed frames a settled still scene."""
     from vbct.harness import Plan, Session, measure
     from vbct.measurement_schema import document
     from vbct.scenes import load_scene
+    from vbct.structures.bounces import settle_frames
 
-    render_settings(args)  # bad options fail before any GL work
+    checked = render_settings(args)  # bad options fail before any GL work
     scene = load_scene(args.scene, args.assets, strict=args.strict, cornell_light=args.cornell_light)
-    plan = Plan("still", args.frames, warmup=0, time=args.time)
+    plan = Plan("still", args.frames, warmup=settle_frames(checked.bounces) - 1, time=args.time)
     with Session() as session:
         settings = render_settings(args, session.gpu.caps)  # the default preset depends on the renderer
         with session.renderer(scene, settings) as (r, setup_ms, compile_ms):

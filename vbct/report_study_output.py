@@ -200,19 +200,20 @@ def bounces_md(study: dict[str, Any]) -> list[str]:
              f"(max_depth N + 2, {study['spp']} spp); N = many: unlimited bounces, one a frame, measured after they "
              "settle, against the unlimited reference (max_depth -1). Cost: the build frame and its bounce pass, "
              f"and the least of {study['repeats']} full refreshes of the bounce volumes (many: one bounce pass, "
-             "each frame's until they settle; llvmpipe, ms).", "",
+             "each frame's until they settle; llvmpipe, ms). Frames: rendered before the measured image (many: "
+             "the build frame and one bounce pass a frame until they settle).", "",
              "| structure | N | VCT indirect mean | reference mean | mean / ref | RMSE / ambient | build frame ms | "
-             "bounce pass ms (build) | full refresh ms | ms per extra bounce |",
-             "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|"]
+             "bounce pass ms (build) | full refresh ms | ms per extra bounce | frames |",
+             "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|"]
     for r in study["rows"]:
         if r["status"] != "ok":  # absent (refused) or skipped: a row of the table, with its reason
             lines.append(f"| {r['structure']} | {r['bounces']} | {r['status']}: {r.get('reason') or r.get('error')} |"
-                         + " |" * 7)
+                         + " |" * 8)
             continue
         lines.append(f"| {r['structure']} | {r['bounces']} | {r['indirect_mean']:.5f} | "
                      f"{r['reference_indirect_mean']:.5f} | {r['mean_ratio']:.3f} | {r['rmse_over_ambient']:.3f} | "
                      f"{r['build_frame_ms']:.0f} | {r['build_bounce_ms']:.0f} | {r['refresh_ms']:.0f} | "
-                     f"{r['ms_per_bounce']:.0f} |")
+                     f"{r['ms_per_bounce']:.0f} | {r.get('frames', 1)} |")
     return [*lines, ""]
 
 
