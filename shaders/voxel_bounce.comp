@@ -95,9 +95,12 @@ void bounce(ivec3 v, int f) {
     vec3 albedo = vec3(acc_load(ACC_ALBEDO_R, t), acc_load(ACC_ALBEDO_G, t), acc_load(ACC_ALBEDO_B, t)) * inv;
     ivec3 tf = t + u_out_offset + face_block(f) * u_face_stride;
     vec4 direct = imageLoad(u_direct_in, tf);
-#ifdef FACE_MEAN
+#if defined(FACE_MEAN) && !defined(FACE_PROJECTED)
     float lit = direct.a;  // a lit face's opacity is its light's weight (voxel_inject_faces.comp)
 #else
+    // The light's own weight, as injection stored it (voxel_inject_faces.comp `emitting`); with FACE_PROJECTED
+    // the opacity is the coverage alone, 0 where light moved in front emits without absorbing: weighting the
+    // bounce by it dropped the bounce on those faces (Cornell 32^3: 3058 of 4617 lit faces).
     float lit = u_fractional != 0 ? min(1.0, float(wa) / 4.0) : min(float(wa), 1.0);
 #endif
     vec3 n = gathering_normal(t, f, w, wa).xyz;

@@ -8,9 +8,10 @@
   indirect RMSE 0.57x / 0.58x the best constant ambient (the issue asks <= 0.5x; one bounce against its own
   reference: 0.59x), and the default --face-model blend (0.55 / 0.50 of the reference's mean).
 - **Unlimited** (--bounces many, one bounce a frame), settled, against Mitsuba's unlimited reference (max_depth
-  -1), --face-model mean at 64^3: indirect mean 0.826, RMSE 0.625x the best constant; the issue's +-15 % and
-  <= 0.5x are missed (strict xfail); asserted: more light than N = 3 (0.755 of it), never above the reference.
-  The default --face-model blend: 0.453 / 1.19x (projected 0.678 / 0.79x, extinction 0.620 / 0.88x).
+  -1), 64^3, --face-model projected: indirect mean 0.871 (+-15 % met), RMSE 0.546x the best constant (<= 0.5x
+  missed: strict xfail); mean 0.826 / 0.625x, extinction 0.620 / 0.88x, the default blend 0.453 / 1.19x.
+  projected with the same bounce count: 0.918 / 0.537x (N = 2), 0.898 / 0.534x (N = 3), since its faces lit
+  in front of their surface gather their bounce (they gathered none before: unlimited 0.678 / 0.79x).
 - **Amortized** (--bounce-update K): when an object moves, the bounce volume differs from the every-frame
   one until (N - 1) K frames have passed, then matches it bit for bit; a still scene does no bounce work.
 - **One bounce** is today's graph: no bounce pass, no extra memory (the golden images pin the pixels).
@@ -42,10 +43,11 @@ def cornell_refs(gpu: Gpu) -> dict[int, object]:
     return {n: reference(cornell(), 64, 256, gpu, bounces=n) for n in (2, 3, "many")}
 
 
-def _cornell_measure(gpu: Gpu, ref: object, bounces: int | str, frames: int | None = None) -> object:
+def _cornell_measure(gpu: Gpu, ref: object, bounces: int | str, frames: int | None = None,
+                     face_model: str = "mean") -> object:
     from vbct.convergence import measure, vct_indirect
 
-    ind = vct_indirect(cornell(), 64, gpu, frames=frames, structure="dense", voxels=64, face_model="mean",
+    ind = vct_indirect(cornell(), 64, gpu, frames=frames, structure="dense", voxels=64, face_model=face_model,
                        bounces=bounces)
     return measure(ind, ref)
 
@@ -67,30 +69,48 @@ def test_one_voxel_bounce_misses_the_three_bounce_reference(gpu: Gpu, cornell_re
 
 
 # Cornell's unlimited bounces settle fast (rho c ~ 0.5 a frame): frame 8's indirect mean and RMSE are within
-# 0.1 % of frame 32's (UNLIMITED_FRAMES; measured 0.8246 / 0.8255, RMSE 0.6268x / 0.6254x), at a quarter the cost.
+# 0.1 % of frame 32's (UNLIMITED_FRAMES; measured with --face-model mean 0.8246 / 0.8255, RMSE 0.6268x / 0.6254x).
 UNLIMITED_TEST_FRAMES = 8
 
 
 @pytest.fixture(scope="module")
-def cornell_unlimited(gpu: Gpu, cornell_refs: dict) -> dict[str, object]:
+def cornell_unlimited(gpu: Gpu, cornell_refs: dict) -> dict[object, object]:
+    """--face-model projected (the closest to the unlimited reference): N = many, settled, and N = 3, both
+    against Mitsuba's unlimited reference."""
     ref = cornell_refs["many"]
-    return {"many": _cornell_measure(gpu, ref, "many", UNLIMITED_TEST_FRAMES), 3: _cornell_measure(gpu, ref, 3)}
+    return {n: _cornell_measure(gpu, ref, n, UNLIMITED_TEST_FRAMES if n == "many" else None, "projected")
+            for n in ("many", 3)}
 
 
-def test_cornell_unlimited_bounces_gain_on_three_and_stay_below_the_reference(cornell_unlimited: dict) -> None:
-    """Against Mitsuba's unlimited reference (max_depth -1): --bounces many, settled, holds more of the indirect
-    light than --bounces 3 (measured 0.826 against 0.755), and no more than the reference's."""
+def test_cornell_unlimited_bounces_within_15_percent_of_the_unlimited_reference(cornell_unlimited: dict) -> None:
+    """Measured 0.871 (--face-model mean: 0.826, missed; the default blend 0.453), more of the light than
+    --bounces 3 holds against the same reference (0.783), and less RMSE (0.546x against 0.637x)."""
     many, three = cornell_unlimited["many"], cornell_unlimited[3]
-    assert three.mean_ratio < many.mean_ratio <= 1.0 + MEAN_TOL, (three.mean_ratio, many.mean_ratio)
+    assert abs(many.mean_ratio - 1.0) <= MEAN_TOL, many
+    assert three.mean_ratio < many.mean_ratio, (three.mean_ratio, many.mean_ratio)
     assert many.rmse_over_ambient < three.rmse_over_ambient, (three.rmse_over_ambient, many.rmse_over_ambient)
 
 
-@pytest.mark.xfail(strict=True, reason="--bounces many, --face-model mean, 64^3: indirect mean 0.826 of the unlimited "
-                                       "reference (issue: +-15 %), RMSE 0.625x the best constant (issue: <= 0.5x); "
-                                       "each gather's capture c < 1 compounds (tests/test_furnace.py)")
-def test_cornell_unlimited_bounces_within_15_percent_of_the_unlimited_reference(cornell_unlimited: dict) -> None:
-    many = cornell_unlimited["many"]
-    assert abs(many.mean_ratio - 1.0) <= MEAN_TOL and many.rmse_over_ambient <= 0.5, many
+@pytest.mark.xfail(strict=True, reason="--bounces many, --face-model projected, 64^3: indirect RMSE 0.546x the best "
+                                       "constant ambient (issue: <= 0.5x; --face-model mean 0.625x)")
+def test_cornell_unlimited_bounces_rmse_half_the_best_constant(cornell_unlimited: dict) -> None:
+    assert cornell_unlimited["many"].rmse_over_ambient <= 0.5, cornell_unlimited["many"]
+
+
+def test_projected_faces_lit_in_front_gather_their_bounce(gpu: Gpu) -> None:
+    """--face-model projected stores light moved in front of its surface with no opacity (it emits without
+    absorbing): the bounce is weighted by the light's own weight, not the opacity, or those faces -- most of
+    Cornell's lit faces -- got none (3058 of 4617 at 32^3 did)."""
+    n = 32
+    s = RenderSettings.create("dense", width=16, height=16, voxels=n, face_model="projected", bounces=2)
+    with Renderer(cornell(), s, gpu=gpu) as r:
+        r.render()
+        direct = read_volume(r.structure.radiance, (3 * n, 2 * n, n), 4, "f2", 0).astype(np.float64)
+        bounced = read_volume(r.structure.sampled, (3 * n, 2 * n, n), 4, "f2", 0).astype(np.float64)
+    in_front = (direct[..., :3].max(axis=-1) > 0) & (direct[..., 3] == 0)
+    assert in_front.sum() > 1000, int(in_front.sum())
+    gained = (bounced[..., :3] > direct[..., :3]).any(axis=-1)
+    assert (in_front & ~gained).sum() <= 0.01 * in_front.sum(), int((in_front & ~gained).sum())
 
 
 def _atrium_settings(update: object) -> RenderSettings:

@@ -357,12 +357,13 @@ def _face_shading_variants() -> Iterator[Variant]:
 
 
 def _bounce_variants() -> Iterator[Variant]:
-    """The dense grid's bounces (vbct/structures/bounces.py): isotropic, and faces read by blend or mean."""
+    """The dense grid's bounces (vbct/structures/bounces.py): isotropic, and faces read by blend, mean or
+    projected (its bounce weighted by the light, not the opacity)."""
     alias = {"structure.glsl": "structures/dense.glsl"}
     for listing in ({}, {"BOUNCE_LIST": 1}):  # the list of gathering faces, then the gather over it
         yield _v(("voxel_bounce.comp",), alias, **listing)
         for channels in (17, 20):
-            for mean in ({}, {"FACE_MEAN": 1}):
+            for mean in ({}, {"FACE_MEAN": 1}, {"FACE_MEAN": 1, "FACE_PROJECTED": 1}):
                 yield _v(("voxel_bounce.comp",), alias, DENSE_FACES=1, ACC_CHANNELS=channels, ACC_DIRECTIONAL=1,
                          BOUNCE_FACES=1, **mean, **listing)
 

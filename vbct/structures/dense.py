@@ -328,7 +328,8 @@ class DenseStructure(LatticeStructure):
 
     def bounce_defines(self) -> dict[str, object]:
         if self.faces:  # the accumulators' sums hold each face's albedo and normal (no emission needed)
-            return {**self.glsl_defines(), **self.accumulators.defines(), "BOUNCE_FACES": 1}
+            projected = {"FACE_PROJECTED": 1} if self.config.face_projected() else {}  # the light's weight: `lit`
+            return {**self.glsl_defines(), **self.accumulators.defines(), "BOUNCE_FACES": 1, **projected}
         return self.glsl_defines()
 
     def level0_boxes(self, box: Box) -> list[Box]:
