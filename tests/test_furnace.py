@@ -30,9 +30,9 @@ rewrite the stored faces and re-filter the mips):
   front (FACE_IN_FRONT), read through trilinear interpolation. The face models' design, not a bounce bug.
 - Opacity (the rest, 1 - "read as lit"): 5 % (mean) to 18 % (projected) of a cone's light leaves through
   the walls at the coarse mips, where a texel straddles the wall and the empty margin behind it.
-- Cone weights: equal weights over cosine-distributed directions, their mean is E / pi exactly (the open
-  floor's constant sky is within 1 %, tests/test_sky_reference.py); emission is injected exactly (the direct
-  image is Le to fp16 precision). Neither loses energy.
+- Cone weights: equal weights over cosine-distributed directions, their mean is E / pi exactly: with every
+  face of the volume holding (Le, opacity 1) one gather gives c = 1.000 (blend and mean; the test below).
+  Emission is injected exactly (the direct image is Le to fp16 precision). Neither loses energy.
 So the 5 % is a strict xfail per face model with its measured number (the bound is not loosened).
 """
 
@@ -49,7 +49,7 @@ from vbct.leak_scenes import FURNACE_LE as LE
 from vbct.leak_scenes import furnace, furnace_radiance
 from vbct.renderer import Renderer, RenderSettings
 from vbct.structures.bounces import UNLIMITED_FRAMES
-from vbct.structures.lattice import read_volume
+from vbct.structures.lattice import read_volume, whole
 
 N = 32  # the grid by default; 64^3 (the issue's size) for the default face model: ~0.3 s a frame, 4x 32^3's
 ANALYTIC_TOL = 0.05  # the issue's
@@ -147,3 +147,19 @@ def test_furnace_bounces_follow_the_gathers_series_and_never_overshoot(gpu: Gpu)
         assert means[n] * LE <= furnace_radiance(n), (n, means[n] * LE / furnace_radiance(n))
     values = [means[n] for n in counts]
     assert all(b > a for a, b in itertools.pairwise(values)), values
+
+
+@pytest.mark.parametrize("model", ["blend", "mean"])
+def test_one_gather_of_a_uniform_volume_is_its_radiance(gpu: Gpu, model: str) -> None:
+    """Every face of every voxel overwritten with (Le, opacity 1), the mips re-filtered: any cone sees Le, so
+    the camera's diffuse term is albedo x Le exactly when the cone weights sum to pi (measured c = 1.000);
+    the furnace's loss is then in what the voxels hold and how the faces are read, not in the weights."""
+    with Renderer(furnace(), _settings(face_model=model), gpu=gpu) as r:
+        r.render()
+        st = r.structure
+        volume = np.zeros((N, 2 * N, 3 * N, 4), np.float16)  # the face atlas, z-major as GL stores it
+        volume[..., :3], volume[..., 3] = LE * st.radiance_scale, 1.0
+        st.radiance.write(volume.tobytes())
+        st.refilter(st.radiance, whole(N))
+        capture = (_mean(r) / LE - 1.0) / RHO
+    assert abs(capture - 1.0) <= FP16_TOL, capture
