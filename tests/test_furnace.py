@@ -11,13 +11,13 @@ cones gather (the indirect term; its exact value with N bounces is furnace_radia
 (bit for bit what ``--bounces k + 1`` shows), so each frame is checked against its own partial sum, and the
 converged frame against 5 Le.
 
-Measured (64^3, 32 x 32 image, llvmpipe): every frame stays below its partial sum (never overshoots), for
-every face model. The 5 % is missed by all of them:
-each gather captures a share c < 1 of the incident light, and the bounces compound it (converged
+Measured (64^3, 32 x 32 image, llvmpipe; the last column 32^3, what the tests run besides the default's 64^3):
+every frame stays below its partial sum (never overshoots), for every face model. The 5 % is missed by all of
+them: each gather captures a share c < 1 of the incident light, and the bounces compound it (converged
 1 / (1 - rho c) instead of 1 / (1 - rho)). Measured per cause on one gather (the N = 1 image, oracles that
 rewrite the stored faces and re-filter the mips):
 
-| face model | c | black faces read as lit | cones' opacity (AO) | frame 1 / its sum | converged / 5 Le | 32^3 |
+| face model | c | black faces read as lit | the cones' opacity (AO, lambda 0) | frame 1 / its sum | converged / 5 Le | 32^3 |
 |---|---:|---:|---:|---:|---:|---:|
 | blend (default) | 0.447 | 0.804 | 0.976 | 0.610 | 0.313 | 0.321 |
 | mean | 0.855 | 0.929 | 0.996 | 0.888 | 0.675 | 0.667 |
@@ -28,8 +28,12 @@ rewrite the stored faces and re-filter the mips):
   one opacity on all six faces, of which one holds light (the cos^2 Lambertian floor of
   shaders/common/voxel_faces.glsl), and the mean's covered voxel behind a wall whose light moved one voxel in
   front (FACE_IN_FRONT), read through trilinear interpolation. The face models' design, not a bounce bug.
-- Opacity (the rest, 1 - "read as lit"): 5 % (mean) to 18 % (projected) of a cone's light leaves through
-  the walls at the coarse mips, where a texel straddles the wall and the empty margin behind it.
+- Coarse mips (the rest, 1 - "read as lit": 7 % mean, 10 % extinction, 16 % projected, 20 % blend): cones
+  pass the walls at the coarse levels, where a texel straddles a wall and the empty margin behind it. Here
+  the box fills its lattice, so the volume's clamped border (structures/dense.glsl: opaque, no light outside)
+  stops most of them without light (the AO cones see 0.4-3 % escape); the same box in the middle of a lattice
+  twice as wide (its voxel 1.4x) gives c 0.720 (mean) with 11 % escaping. Also, a cone stops at opacity 0.99
+  (conetrace.glsl): <= 1 % of a gather, <= 4 % of the converged radiance.
 - Cone weights: equal weights over cosine-distributed directions, their mean is E / pi exactly: with every
   face of the volume holding (Le, opacity 1) one gather gives c = 1.000 (blend and mean; the test below).
   Emission is injected exactly (the direct image is Le to fp16 precision). Neither loses energy.
