@@ -37,6 +37,7 @@ rewrite the stored faces and re-filter the mips):
 - Cone weights: equal weights over cosine-distributed directions, their mean is E / pi exactly: with every
   face of the volume holding (Le, opacity 1) one gather gives c = 1.000 (blend and mean; the test below).
   Emission is injected exactly (the direct image is Le to fp16 precision). Neither loses energy.
+The isotropic voxel model (not run here): c 0.524 / 0.359, converged 0.344 / 0.284 at 32^3 / 64^3, never over.
 So the 5 % is a strict xfail per face model with its measured number (the bound is not loosened).
 """
 
