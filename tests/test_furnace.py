@@ -17,7 +17,7 @@ them: each gather captures a share c < 1 of the incident light, and the bounces 
 1 / (1 - rho c) instead of 1 / (1 - rho)). Measured per cause on one gather (the N = 1 image, oracles that
 rewrite the stored faces and re-filter the mips):
 
-| face model | c | black faces read as lit | the cones' opacity (AO, lambda 0) | frame 1 / its sum | converged / 5 Le | 32^3 |
+| face model | c | black faces read as lit | AO cones opaque | frame 1 / its sum | converged / 5 Le | 32^3 |
 |---|---:|---:|---:|---:|---:|---:|
 | blend (default) | 0.447 | 0.804 | 0.976 | 0.610 | 0.313 | 0.321 |
 | mean | 0.855 | 0.929 | 0.996 | 0.888 | 0.675 | 0.667 |

@@ -357,15 +357,14 @@ def _face_shading_variants() -> Iterator[Variant]:
 
 
 def _bounce_variants() -> Iterator[Variant]:
-    """The dense grid's bounces (vbct/structures/bounces.py): isotropic, and faces read by blend, mean or
-    projected (its bounce weighted by the light, not the opacity)."""
+    """The dense grid's bounces (vbct/structures/bounces.py): isotropic, and faces read each face model's way."""
     alias = {"structure.glsl": "structures/dense.glsl"}
+    models = ({}, {"FACE_MEAN": 1}, {"FACE_EXTINCTION": 1}, {"FACE_MEAN": 1, "FACE_EXTINCTION": 1, "FACE_PROJECTED": 1})
     for listing in ({}, {"BOUNCE_LIST": 1}):  # the list of gathering faces, then the gather over it
         yield _v(("voxel_bounce.comp",), alias, **listing)
-        for channels in (17, 20):
-            for mean in ({}, {"FACE_MEAN": 1}, {"FACE_MEAN": 1, "FACE_PROJECTED": 1}):
-                yield _v(("voxel_bounce.comp",), alias, DENSE_FACES=1, ACC_CHANNELS=channels, ACC_DIRECTIONAL=1,
-                         BOUNCE_FACES=1, **mean, **listing)
+        for channels, mean in ((c, m) for c in (17, 20) for m in models):  # blend, mean, extinction, projected
+            yield _v(("voxel_bounce.comp",), alias, DENSE_FACES=1, ACC_CHANNELS=channels, ACC_DIRECTIONAL=1,
+                     BOUNCE_FACES=1, **mean, **listing)
 
 
 def _svo_face_variants(scene: str) -> Iterator[Variant]:
