@@ -25,6 +25,7 @@ import itertools
 import numpy as np
 import pytest
 from optional_deps import require_mitsuba
+from test_cli import assert_user_error, vbct
 
 from vbct.errors import VbctError
 from vbct.gl import Gpu
@@ -220,3 +221,12 @@ def test_bad_bounce_settings_are_one_line_errors(changes: dict, message: str) ->
     with pytest.raises(VbctError, match=message):
         RenderSettings.create(**{"structure": "dense", **changes})
 
+
+
+@pytest.mark.parametrize("argv, needle", [
+    (["--bounces", "inf"], "bad --bounces 'inf': use 1 to 16 or many"),
+    (["--bounces", "many", "--bounce-update", "4"], "--bounces many --bounce-update 4: unlimited bounces"),
+    (["--bounces", "many", "--structure", "svo"], "structure 'svo' holds one bounce only"),
+])
+def test_cli_refuses_bad_unlimited_bounces_in_one_line(argv: list[str], needle: str) -> None:
+    assert_user_error(vbct("render", "--scene", "cornell", "--structure", "dense", "--size", "16x16", *argv), needle)
