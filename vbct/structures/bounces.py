@@ -106,7 +106,7 @@ class Bounces:
     def __init__(self, host: BounceHost, settings: Any) -> None:
         self.host = host
         self.unlimited = settings.bounces == UNLIMITED_BOUNCES
-        self.stages = UNLIMITED_FRAMES if self.unlimited else int(settings.bounces) - 1
+        self.stages = UNLIMITED_FRAMES if self.unlimited else int(settings.bounces) - 1  # unlimited: one settling
         self.update = settings.bounce_update
         self.volumes = [host.bounce_volume(i) for i in range(min(self.stages, 2))]
         self.done = 0  # --bounces many: stages gathered so far (the next one's index)
@@ -178,7 +178,7 @@ class Bounces:
 
     def gather(self, box: Box) -> None:
         """Every stage over ``box``, in order (stage k + 1 reads what stage k just wrote); unlimited: the next
-        stage over the whole grid, from the volume the last one wrote."""
+        stage, from the volume the last one wrote (``box`` is then the whole grid: the listed faces are its)."""
         if self.unlimited:
             if self.listed < 0:
                 self.listed = self._list(box)
