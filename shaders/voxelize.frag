@@ -5,7 +5,6 @@
 //   VOXELIZE_APPEND      append packed fragments to a list (SVO); with FACE_RECORDS (directional voxels) the
 //                        records of face_record below instead, counted alike by VOXELIZE_COUNT
 // Payload: albedo (cut-out texels skipped), normal, emission, coverage weight, two-sidedness.
-#define FRAGMENT_DERIVATIVES
 #include "common/material.glsl"
 #include "common/voxel_lattice.glsl"
 #ifdef VOXELIZE_ACCUMULATE

@@ -100,8 +100,8 @@ def test_circular_include(ctx, tmp_path: Path) -> None:
 
 def test_shipped_shaders_compile(ctx) -> None:
     lib = ShaderLibrary(ctx)
-    for frag in ("gbuffer.frag", "shadow.frag"):
+    for frag in ("gbuffer_visibility.frag", "shadow.frag"):
         lib.program("common/scene.vert", frag)
-    for frag in ("direct.frag", "composite.frag"):
+    for frag in ("gbuffer.frag", "direct.frag", "composite.frag"):
         lib.program("common/fullscreen.vert", frag)
     lib.release()

@@ -389,8 +389,8 @@ def _variants() -> Iterator[Variant]:
     scene = "common/scene.vert"
     yield _v((scene, "shadow.frag"))
     yield _v((scene, "shadow_opaque.frag"))  # vbct/passes/shadow_draw.py: static chunks without cut-outs
-    yield _v((scene, "gbuffer.frag"))
-    yield _v((scene, "gbuffer.frag"), GBUFFER_MOTION=1)
+    yield from (_v((scene, "gbuffer_visibility.frag"), **d) for d in ({}, {"GBUFFER_CUTOUT": 1}))  # G-buffer pass 1
+    yield from (_v((fullscreen, "gbuffer.frag"), **d) for d in ({}, {"GBUFFER_MOTION": 1}))  # pass 2, the resolve
     for frag in ("direct.frag", "composite.frag", "box_downsample.frag", "present.frag", "gi/downsample.frag",
                  "gi/upsample.frag", "gi/temporal.frag", "gi/temporal_clamp.frag"):
         yield _v((fullscreen, frag))

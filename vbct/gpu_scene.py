@@ -292,7 +292,8 @@ class GpuScene:
         """Draw the static geometry and/or the dynamic objects at ``time`` with ``program``. ``u_model`` maps
         buffer coordinates into the pass's frame: ``world_to_frame`` (float64; default identity = world).
         ``previous`` = (world -> the previous frame's clip, each dynamic object's previous transform) also sets
-        ``u_prev_model_clip`` and ``u_object_id`` per draw (the G-buffer's motion vectors). ``cull``: the
+        ``u_prev_model_clip`` per draw (motion vectors); ``u_object_id`` and ``u_first_triangle`` are set per draw
+        where the program has them (the G-buffer's visibility ids). ``cull``: the
         world-space volume outside which nothing the pass draws can land (vbct/scene_chunks.py); static chunks
         and dynamic objects wholly outside it are skipped. ``cutout``: only the static chunks that hold a cut-out
         material (True) or only those that do not (False); None: all."""
@@ -310,8 +311,9 @@ class GpuScene:
                     self.draw_counts.dynamic_culled += 1
                     continue
                 self._set_model(program, frame @ model)
+                self._set_object(program, i + 1, 0)
                 if previous is not None:
-                    self._set_previous(program, previous[0] @ previous[1][i] @ translation(buffers.origin), i + 1)
+                    self._set_previous(program, previous[0] @ previous[1][i] @ translation(buffers.origin))
                 self._vao(program, buffers).render(mode, vertices=buffers.index_count)
                 self.draw_counts.dynamic_objects += 1
                 self.draw_counts.draw_calls += 1
@@ -326,9 +328,10 @@ class GpuScene:
             return
         self._set_model(program, frame @ translation(self.static.origin))
         if previous is not None:
-            self._set_previous(program, previous[0] @ translation(self.static.origin), 0)
+            self._set_previous(program, previous[0] @ translation(self.static.origin))
         vao = self._vao(program, self.static)
         for f, c in zip(first.tolist(), count.tolist(), strict=True):
+            self._set_object(program, 0, f // 3)
             vao.render(mode, vertices=c, first=f)
         counts = self.draw_counts
         counts.static_triangles += int(count.sum()) // 3
@@ -336,10 +339,17 @@ class GpuScene:
         counts.draw_calls += len(first)
 
     @staticmethod
-    def _set_previous(program: moderngl.Program, buffer_to_clip: np.ndarray, object_id: int) -> None:
-        """Motion vectors: the draw's buffer -> previous frame's clip matrix and its object ID (0 = static)."""
+    def _set_previous(program: moderngl.Program, buffer_to_clip: np.ndarray) -> None:
+        """Motion vectors: the draw's buffer -> previous frame's clip matrix."""
         program["u_prev_model_clip"].write(mat4_bytes(buffer_to_clip))  # type: ignore[union-attr]
-        program["u_object_id"].value = object_id  # type: ignore[union-attr]
+
+    @staticmethod
+    def _set_object(program: moderngl.Program, object_id: int, first_triangle: int) -> None:
+        """Which triangles a draw holds, for programs that ask (the G-buffer's visibility ids): its object ID
+        (0 static, i + 1 dynamic object i) and its first triangle's index in the object's index list."""
+        for name, value in (("u_object_id", object_id), ("u_first_triangle", first_triangle)):
+            if name in program:
+                program[name].value = value  # type: ignore[union-attr]
 
     @staticmethod
     def _set_model(program: moderngl.Program, model: np.ndarray) -> None:

@@ -23,13 +23,30 @@ vec3 srgb_to_linear(vec3 c) {
     return mix(c / 12.92, pow((c + 0.055) / 1.055, vec3(2.4)), step(vec3(0.04045), c));
 }
 
-// Base colour (rgb) and coverage alpha; `lod` < 0 uses implicit derivatives (fragment stages only).
+#ifdef MATERIAL_UV_GRADIENTS
+// The G-buffer resolve (shaders/gbuffer.frag) shades one pixel of whatever triangle the visibility buffer holds:
+// implicit derivatives would difference neighbouring pixels of other triangles, so it sets the analytic uv
+// derivatives of its own triangle here before sampling, and `lod` < 0 samples with them.
+vec2 material_duv_dx = vec2(0.0), material_duv_dy = vec2(0.0);
+#endif
+
+// `lod` < 0: the footprint's own mip level (implicit derivatives, or the analytic ones above), else that level.
+vec4 material_texture(sampler2DArray s, vec3 tc, float lod) {
+    if (lod >= 0.0) return textureLod(s, tc, lod);
+#ifdef MATERIAL_UV_GRADIENTS
+    return textureGrad(s, tc, material_duv_dx, material_duv_dy);
+#else
+    return texture(s, tc);
+#endif
+}
+
+// Base colour (rgb) and coverage alpha; `lod` < 0 as in material_texture.
 vec4 material_albedo(int id, vec2 uv, float lod) {
     Material m = materials[id];
     vec4 c = vec4(m.base_color_cutoff.rgb, 1.0);
     if (m.layers.x >= 0) {
         vec3 tc = vec3(uv, float(m.layers.x));
-        vec4 t = lod < 0.0 ? texture(u_albedo_tex, tc) : textureLod(u_albedo_tex, tc, lod);
+        vec4 t = material_texture(u_albedo_tex, tc, lod);
         c *= vec4(srgb_to_linear(t.rgb), t.a);
     }
     return c;
@@ -45,7 +62,7 @@ float material_specular(int id, vec2 uv, float lod) {
     float s = m.emission_specular.a;
     if (m.layers.z >= 0 && s > 0.0) {
         vec3 tc = vec3(uv, float(m.layers.z));
-        s *= lod < 0.0 ? texture(u_specular_tex, tc).r : textureLod(u_specular_tex, tc, lod).r;
+        s *= material_texture(u_specular_tex, tc, lod).r;
     }
     return s;
 }
@@ -58,15 +75,13 @@ vec3 material_injected_emission(int id) {
     return material_flag(id, FLAG_INJECT_EMISSION) ? materials[id].emission_specular.rgb : vec3(0.0);
 }
 
-#ifdef FRAGMENT_DERIVATIVES
-// Normal mapping without stored tangents: a cotangent frame from screen-space derivatives (Schueler 2013).
-vec3 material_shading_normal(int id, vec3 N, vec3 P, vec2 uv) {
+// Normal mapping without stored tangents: a cotangent frame (Schueler 2013) from the screen-space derivatives of
+// position (dp1 = d/dx, dp2 = d/dy) and uv (duv1, duv2).
+vec3 material_shading_normal(int id, vec3 N, vec2 uv, vec3 dp1, vec3 dp2, vec2 duv1, vec2 duv2) {
     Material m = materials[id];
     if (m.layers.y < 0) return N;
-    vec3 t = texture(u_normal_tex, vec3(uv, float(m.layers.y))).xyz * 2.0 - 1.0;
+    vec3 t = material_texture(u_normal_tex, vec3(uv, float(m.layers.y)), -1.0).xyz * 2.0 - 1.0;
     if (material_flag(id, FLAG_NORMAL_GREEN_DOWN)) t.y = -t.y;  // DirectX-style map (green = -Y)
-    vec3 dp1 = dFdx(P), dp2 = dFdy(P);
-    vec2 duv1 = dFdx(uv), duv2 = dFdy(uv);
     vec3 dp2perp = cross(dp2, N), dp1perp = cross(N, dp1);
     vec3 T = dp2perp * duv1.x + dp1perp * duv2.x;
     vec3 B = dp2perp * duv1.y + dp1perp * duv2.y;
@@ -77,4 +92,3 @@ vec3 material_shading_normal(int id, vec3 N, vec3 P, vec2 uv) {
     float len = length(n);
     return len > 1e-6 ? n / len : N;
 }
-#endif
