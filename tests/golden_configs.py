@@ -30,6 +30,10 @@ SCENES = ("cornell", "atrium")
 # the next brick; conetrace.glsl: SVO faces take the dense faces' small-opacity limit; tests/test_svo_layout.py;
 # golden_diff: svo_directional(_topdown) Cornell RMSE / mean 1.67 %, max |d| 0.063, atrium 2.69 %, 0.099;
 # svo(_topdown) Cornell 4.0e-7, atrium 1.3e-6, max |d| 2e-5; every other configuration bit-identical).
+# Every entry re-recorded when the G-buffer became a visibility buffer + per-pixel resolve (vbct/passes/gbuffer.py:
+# positions from each pixel's ray through its triangle, texture LOD and the cotangent frame from analytic
+# derivatives, float rounding only; tests/test_gbuffer.py checks it against a float64 ray cast; golden_diff:
+# RMSE / mean <= 1.7e-5 and max |d| <= 3.3e-4 everywhere but atrium clipmap_directional(_full), 3.8e-3 and 0.056).
 ISO = {"structure": "dense", "voxels": 32, "voxel_model": "isotropic"}
 CLIP_ISO = {"structure": "clipmap", "voxels": 32, "levels": 4, "voxel_model": "isotropic"}
 SVO_ISO = {"structure": "svo", "voxels": 32, "voxel_model": "isotropic"}
