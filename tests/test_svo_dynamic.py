@@ -29,6 +29,7 @@ from vbct.gl import Gpu
 from vbct.renderer import Renderer, RenderSettings
 from vbct.scene.builtin import atrium, atrium_static
 from vbct.scene.model import Animation, Keyframe, PointLight
+from vbct.structures.region import dilate_cube
 from vbct.structures.svo.affected import level_masks
 
 T0, T1 = 0.0, 1.0
@@ -244,3 +245,15 @@ def test_selection_lists_the_marked_cells_occupied_nodes(gpu: Gpu) -> None:
                 assert np.array_equal(np.sort(got), np.sort(want)), f"depth {d} bit {bit}"
             dynamic_seen += int(np.sum(levels[d]["node"][(bits & 1) != 0] >= r.structure.pool.node_count))
         assert dynamic_seen > 0 and sel.values[-1] > 0  # dynamic nodes were among those selected
+
+
+@pytest.mark.parametrize("radius", [1, 2])
+def test_separable_dilation_equals_scipy(radius: int) -> None:
+    """region.dilate_cube (three 1-D passes; the region and the level masks use it every frame) gives SciPy's
+    cube dilation bit for bit, thin boxes and edges included."""
+    rng = np.random.default_rng(12)
+    for shape in [(1, 1, 1), (1, 5, 3), (2, 7, 9), (13, 4, 6), (30, 11, 17)]:
+        for density in (0.01, 0.2):
+            mask = rng.random(shape) < density
+            want = binary_dilation(mask, structure=np.ones((2 * radius + 1,) * 3, bool))
+            assert np.array_equal(dilate_cube(mask, radius), want), (shape, density)

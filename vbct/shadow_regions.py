@@ -45,7 +45,8 @@ class SunVolume:
 
     def contains(self, points: np.ndarray) -> np.ndarray:
         q = np.asarray(points, np.float64) @ self.rotation[:3, :3].T
-        inside = np.all((q[:, :2] >= self.lo[:2]) & (q[:, :2] <= self.hi[:2]), axis=1)
+        x, y = q[:, 0], q[:, 1]  # per axis: the same comparisons as np.all over (x, y), without its reduction
+        inside = (x >= self.lo[0]) & (x <= self.hi[0]) & (y >= self.lo[1]) & (y <= self.hi[1])
         return inside & (q[:, 2] <= self.hi[2])  # at or behind the box's sunward face
 
 

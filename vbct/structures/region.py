@@ -24,7 +24,6 @@ from vbct.gpu_scene import set_uniforms
 from vbct.passes.voxelize import Lattice
 from vbct.shadow_regions import ShadowInvalidation
 from vbct.structures.lattice import Box, box_intersect, box_union, box_volume, lattice_box
-from vbct.structures.reference import dilate
 
 IMAGE_UNIT_MASK = 6  # beside the injection shaders' 0..5 (at most 8 image uniforms per stage)
 
@@ -92,8 +91,29 @@ def coarsen(region: Region, offset: tuple[int, int, int]) -> Region:
 def voxel_centres(lattice: Lattice, box: Box) -> np.ndarray:
     """World centres (float64) of the voxels of ``box``, in [x, y, z] order flattened (C order)."""
     axes = [lattice.origin[a] + (np.arange(box[0][a], box[1][a]) + 0.5) * lattice.voxel_size for a in range(3)]
-    gx, gy, gz = np.meshgrid(*axes, indexing="ij")
-    return np.stack([gx.ravel(), gy.ravel(), gz.ravel()], axis=1)
+    out = np.empty((len(axes[0]), len(axes[1]), len(axes[2]), 3))
+    # Broadcast copies of the axes' values (what a meshgrid and a stack give, without their temporaries).
+    out[..., 0] = axes[0][:, None, None]
+    out[..., 1] = axes[1][None, :, None]
+    out[..., 2] = axes[2][None, None, :]
+    return out.reshape(-1, 3)
+
+
+def dilate_cube(mask: np.ndarray, radius: int = 1) -> np.ndarray:
+    """Binary dilation by a (2r+1)^3 cube, voxels beyond the array empty: vbct.structures.reference.dilate's
+    result (tests/test_svo_dynamic.py compares them), as three 1-D passes of shifted ORs -- a cube is the
+    product of three segments -- instead of scipy's 27-tap structuring element (a few ms a frame per region)."""
+    out = np.asarray(mask, dtype=bool).copy()
+    for axis in range(out.ndim):
+        src = out.copy()
+        n = out.shape[axis]
+        for s in range(1, min(radius, n - 1) + 1):
+            lo = [slice(None)] * out.ndim
+            hi = [slice(None)] * out.ndim
+            lo[axis], hi[axis] = slice(0, n - s), slice(s, n)
+            out[tuple(lo)] |= src[tuple(hi)]
+            out[tuple(hi)] |= src[tuple(lo)]
+    return out
 
 
 def invalidated_voxels(lattice: Lattice, n: int, inv: ShadowInvalidation, extra: tuple[Box, ...] = (),
@@ -120,7 +140,7 @@ def invalidated_voxels(lattice: Lattice, n: int, inv: ShadowInvalidation, extra:
     for b, contains in parts:
         inside = contains(voxel_centres(lattice, b)).reshape(tuple(h - lo for lo, h in zip(b[0], b[1], strict=True)))
         mask[_local(b, frame)] |= inside
-    mask = dilate(mask, dilation)
+    mask = dilate_cube(mask, dilation)
     for b in extra:
         if box_volume(b):
             mask[_local(b, frame)] = True
@@ -128,7 +148,9 @@ def invalidated_voxels(lattice: Lattice, n: int, inv: ShadowInvalidation, extra:
 
 
 def _in_box(lo: np.ndarray, hi: np.ndarray) -> Callable[[np.ndarray], np.ndarray]:
-    return lambda p: np.all((p >= lo) & (p <= hi), axis=1)
+    # Per axis, not np.all(..., axis=1): the same comparisons, without a reduction over rows of three.
+    return lambda p: ((p[:, 0] >= lo[0]) & (p[:, 0] <= hi[0]) & (p[:, 1] >= lo[1]) & (p[:, 1] <= hi[1])
+                      & (p[:, 2] >= lo[2]) & (p[:, 2] <= hi[2]))
 
 
 def mip_boxes(box: Box, levels: int) -> list[Box]:

@@ -22,8 +22,7 @@ import numpy as np
 
 from vbct.gpu_scene import set_uniforms
 from vbct.structures.lattice import Box
-from vbct.structures.reference import dilate
-from vbct.structures.region import Region, coarsen
+from vbct.structures.region import Region, coarsen, dilate_cube
 from vbct.structures.svo.kernels import SvoKernels
 from vbct.structures.svo.pool import NodePool
 
@@ -58,7 +57,7 @@ def level_masks(region: Region, depth: int) -> list[tuple[Box, np.ndarray]]:
         grown = np.zeros(tuple(b - a for a, b in zip(lo, hi, strict=True)), bool)
         grown[tuple(slice(a - g, b - g) for a, b, g in zip(values.box[0], values.box[1], lo, strict=True))] = \
             values.mask
-        byte = grown.astype(np.uint8) | (dilate(grown, 1).astype(np.uint8) << 1)
+        byte = grown.astype(np.uint8) | (dilate_cube(grown, 1).astype(np.uint8) << 1)
         out.append(((lo, hi), byte))  # type: ignore[arg-type]
         if d:
             values = coarsen(values, (0, 0, 0))
