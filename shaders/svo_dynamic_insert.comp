@@ -1,7 +1,11 @@
 // SVO static/dynamic segregation (vbct/structures/svo/segregation.py): the dynamic fragments inserted into the
 // kept static octree, without locks (SVO_INSERT_PHASE):
-//   2 (walk): each fragment descends through occupied nodes as far as they go and keeps the deepest node
-//     reached. One whose leaf does not exist yet enters its leaf position into a hash set (open
+//   3 (table, once per static build): per cell of depth u_table_depth (K), the deepest static node on the path
+//     from the root to it, with its depth (node | depth << 27): the walk starts there instead of at the root,
+//     and ends where a descent from the root ends (below a static node that does not exist, nothing does);
+//   2 (walk): each fragment descends through occupied nodes as far as they go, from its cell's table entry, and
+//     keeps the deepest node reached with its depth (the sums' pass, svo_leaf_accumulate.comp SVO_DESCEND,
+//     continues from there: a fragment whose leaf existed reads it at once). One whose leaf does not exist yet enters its leaf position into a hash set (open
 //     addressing, atomicCompSwap per slot: each probe either claims a slot or finds a key, so it is lock-free),
 //     and the one that entered it is appended to the pending list with the depth it stopped at: one fragment per
 //     new leaf (a mover's fine mesh gives hundreds of records a leaf). After the insertion every fragment
@@ -25,7 +29,9 @@ layout(std430, binding = 6) buffer Pending { uint pending[]; };  // fragment ind
 layout(std430, binding = 7) buffer LeafSet { uint leaf_set[]; };  // walk: leaf position + 1, 0 = free slot
 uniform uint u_set_mask;     // hash set slots - 1 (a power of two, at least twice the fragments)
 layout(std430, binding = 2) readonly buffer FragmentList { uvec4 fragments[]; };
-layout(std430, binding = 5) buffer FragmentNode { uint frag_node[]; };
+layout(std430, binding = 5) buffer FragmentNode { uint frag_node[]; };  // node | depth << 27
+layout(std430, binding = 0) buffer DescentTable { uint descent_table[]; };  // per depth-K cell: node | depth << 27
+uniform int u_table_depth;   // K, at most the leaf depth
 uniform uint u_count;        // walk: fragments in this list; flag / allocate: its pending fragments
 uniform uint u_pending_base; // this list's first pending entry
 uniform int u_level;         // depth of the nodes marked / allocated, 1 .. D
@@ -42,21 +48,40 @@ uvec3 fragment_position(uint i) {
     return uvec3(packed_position >> 20, packed_position >> 10, packed_position) & 0x3FFu;
 }
 
-void main() {
-    uint t = svo_thread_index(256u);
-    if (t >= u_count) return;
-#if SVO_INSERT_PHASE == 2
-    uint i = t;
-    uvec3 pos = fragment_position(i);
-    uint node = 0u;
-    int d = 0;
-    for (; d < u_svo_depth; ++d) {
+// From `node` at depth `d`, down through occupied nodes towards leaf cell `pos` (as far as they go).
+void descend(inout uint node, inout int d, uvec3 pos, int last) {
+    for (; d < last; ++d) {
         uvec3 o = (pos >> uint(u_svo_depth - d - 1)) & 1u;
         uint child = (node_child[node] & SVO_PTR) + (o.x | (o.y << 1) | (o.z << 2));
         if ((node_child[child] & SVO_OCCUPIED) == 0u) break;
         node = child;
     }
-    frag_node[i] = node;
+}
+
+uint table_cell(uvec3 c) {
+    uint side = 1u << uint(u_table_depth);
+    return c.x + side * (c.y + side * c.z);
+}
+
+void main() {
+    uint t = svo_thread_index(256u);
+    if (t >= u_count) return;
+#if SVO_INSERT_PHASE == 3
+    uint side = 1u << uint(u_table_depth);
+    uvec3 c = uvec3(t % side, (t / side) % side, t / (side * side));
+    uint node = 0u;
+    int d = 0;
+    descend(node, d, c << uint(u_svo_depth - u_table_depth), u_table_depth);
+    descent_table[t] = node | (uint(d) << SVO_AT_DEPTH_SHIFT);
+    return;
+#elif SVO_INSERT_PHASE == 2
+    uint i = t;
+    uvec3 pos = fragment_position(i);
+    uint start = descent_table[table_cell(pos >> uint(u_svo_depth - u_table_depth))];
+    uint node = start & SVO_AT_NODE;
+    int d = int(start >> SVO_AT_DEPTH_SHIFT);
+    descend(node, d, pos, u_svo_depth);  // one test past a path that ended above K
+    frag_node[i] = node | (uint(d) << SVO_AT_DEPTH_SHIFT);
     if (d == u_svo_depth) return;
     uint key = ((pos.x << 20) | (pos.y << 10) | pos.z) + 1u;
     // murmur3's finaliser: every key bit reaches the low bits the mask keeps (a plain multiplicative hash's low
@@ -83,13 +108,13 @@ void main() {
     uvec3 pos = fragment_position(i);
 #endif
 #if SVO_INSERT_PHASE == 0
-    uint parent = frag_node[i];
+    uint parent = frag_node[i] & SVO_AT_NODE;
     uvec3 o = (pos >> uint(u_svo_depth - u_level)) & 1u;
     uint node = (node_child[parent] & SVO_PTR) + (o.x | (o.y << 1) | (o.z << 2));
     if (node_child[node] == 0u) atomicCompSwap(node_child[node], 0u, SVO_MARKED);
-    frag_node[i] = node;
+    frag_node[i] = node | (uint(u_level) << SVO_AT_DEPTH_SHIFT);
 #elif SVO_INSERT_PHASE == 1
-    uint node = frag_node[i];
+    uint node = frag_node[i] & SVO_AT_NODE;
     if (node_child[node] != SVO_MARKED) return;
     if (atomicCompSwap(node_child[node], SVO_MARKED, SVO_CLAIMED) != SVO_MARKED) return;
     if (u_level == u_svo_depth) {

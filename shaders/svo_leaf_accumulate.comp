@@ -48,12 +48,15 @@ void add_folded(uint i, uint leaf) {
 #endif
 
 #ifdef SVO_DESCEND
-// Static/dynamic segregation (vbct/structures/svo/segregation.py): the fragment's leaf by a descent from the root
-// (every fragment's leaf exists once the dynamic fragments are inserted).
+// Static/dynamic segregation (vbct/structures/svo/segregation.py): the fragment's leaf by a descent from the node
+// the insertion left it (node | depth << 27, svo_dynamic_insert.comp: its leaf when that existed or was made from
+// it, else the deepest node its walk reached, whose path the insertion kept); every fragment's leaf exists once
+// the dynamic fragments are inserted.
 uint fragment_leaf(uint i, uint packed_position) {
     uvec3 pos = uvec3(packed_position >> 20, packed_position >> 10, packed_position) & 0x3FFu;
-    uint node = 0u;
-    for (int d = 0; d < u_svo_depth; ++d) {
+    uint known = frag_node[i];
+    uint node = known & SVO_AT_NODE;
+    for (int d = int(known >> SVO_AT_DEPTH_SHIFT); d < u_svo_depth; ++d) {
         uvec3 o = (pos >> uint(u_svo_depth - d - 1)) & 1u;
         node = (node_child[node] & SVO_PTR) + (o.x | (o.y << 1) | (o.z << 2));
     }

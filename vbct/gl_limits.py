@@ -428,6 +428,7 @@ def _variants() -> Iterator[Variant]:
     yield _v(("svo_select.comp",), SVO_SELECT_CELLS=1)  # the segregated update's top-down selection
     for phase in range(3):
         yield from (_v(("svo_scan.comp",), SCAN_PHASE=phase), _v(("svo_dynamic_insert.comp",), SVO_INSERT_PHASE=phase))
+    yield _v(("svo_dynamic_insert.comp",), SVO_INSERT_PHASE=3)  # the static tree's descent table
     for name in ("svo_leaf_accumulate.comp", "svo_leaf_resolve.comp"):
         yield _v((name,))
         yield _v((name,), HAS_EMISSION=1)

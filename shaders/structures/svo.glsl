@@ -37,6 +37,9 @@
 #endif
 #define SVO_OCCUPIED 0x80000000u
 #define SVO_PTR 0x7FFFFFFFu
+// A node and its depth in one word (svo_dynamic_insert.comp's descent table and fragment nodes): node | depth << 27.
+#define SVO_AT_DEPTH_SHIFT 27
+#define SVO_AT_NODE 0x7FFFFFFu
 
 #ifdef SVO_BUILD
 #define SVO_POOL_QUALIFIER coherent

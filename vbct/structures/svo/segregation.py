@@ -33,6 +33,7 @@ from typing import Any
 
 import numpy as np
 
+from vbct.errors import VbctError
 from vbct.gpu_scene import set_uniforms
 from vbct.passes.voxelize import Lattice
 from vbct.shadow_regions import ShadowInvalidation
@@ -48,6 +49,12 @@ from vbct.structures.svo.pool import NodePool
 SSBO_DYNAMIC_COUNT = 1  # svo_dynamic_insert.comp: chunks, leaves, overflow, pending fragments
 SSBO_PENDING = 6  # svo_dynamic_insert.comp: the fragments whose leaf is new
 SSBO_LEAF_SET = 7  # svo_dynamic_insert.comp: the hash set of new leaves' positions
+SSBO_DESCENT_TABLE = 0  # svo_dynamic_insert.comp: per cell of depth TABLE_DEPTH, the static path's deepest node
+# The descent table's depth: 6 (64^3 cells, 1 MiB) or the leaves' when shallower. The walk and the sums' pass
+# then descend at most D - 6 levels (Sponza 128^3: 205k mover records each descended 7 levels from the root,
+# two thirds of the walk's time on llvmpipe, where every node read is a scalarised gather).
+TABLE_DEPTH = 6
+AT_DEPTH_NODES = 1 << 27  # shaders/structures/svo.glsl SVO_AT_NODE: node | depth << 27 words hold nodes below this
 SUM_STRIDES = {"albedo": 16, "faces": 52, "emission": 16}  # bytes per leaf of each sum buffer
 MIN_RESERVE = 1024
 
@@ -67,6 +74,8 @@ class Segregation:
         self.dynamic_ranges: list[tuple[int, int]] = [(0, 0)] * (self.depth + 1)  # per depth: dynamic nodes
         self.rebuilt = True  # the pool was (re)built: the next selection takes every node
         self.selection: Selection | None = None
+        self.table_depth = min(TABLE_DEPTH, self.depth)
+        self.table: Any = None  # the static tree's descent table (_descent_table)
         self.work: dict[str, int] = {}
 
     # --- topology ----------------------------------------------------------------------------------------
@@ -109,7 +118,25 @@ class Segregation:
             if size:
                 ctx.copy_buffer(self.static_sums[name], buf, size=size)
         self.pool, self.reserve, self.used, self.rebuilt = pool, reserve, (0, 0), True
+        self._descent_table(pool)
         self.work["static_builds"] = self.work.get("static_builds", 0) + 1
+
+    def _descent_table(self, pool: NodePool) -> None:
+        """Per cell of depth K = min(TABLE_DEPTH, D) of the static tree: its path's deepest node and that node's
+        depth (svo_dynamic_insert.comp phase 3); the walk starts there, and stops where a descent from the root
+        would (the table is the static tree's, which the dynamic insertion only extends)."""
+        if pool.node_count + pool.reserve_chunks * 8 >= AT_DEPTH_NODES:
+            raise VbctError(f"SVO {self.k.n}^3: {pool.node_count:,} nodes and room for {8 * pool.reserve_chunks:,} "
+                            f"dynamic ones, more than the {AT_DEPTH_NODES:,} a node-and-depth word holds; use a "
+                            f"smaller --voxels")
+        cells = 1 << (3 * self.table_depth)
+        self.table = self.k.buffer("descent_table", cells * 4)
+        prog = self.k.prog("svo_dynamic_insert.comp", SVO_INSERT_PHASE=3)
+        pool.bind()
+        self.table.bind_to_storage_buffer(SSBO_DESCENT_TABLE)
+        set_uniforms(prog, **pool.uniforms(), u_count=cells, u_table_depth=self.table_depth)
+        self.k.run(prog, cells, 256)
+        self.k.barrier()
 
     @staticmethod
     def _sums(pool: NodePool) -> dict[str, Any]:
@@ -170,6 +197,7 @@ class Segregation:
 
     def _bind_insert(self, pool: NodePool, f: FragmentList, count: Any) -> None:
         pool.bind()
+        self.table.bind_to_storage_buffer(SSBO_DESCENT_TABLE)
         count.bind_to_storage_buffer(SSBO_DYNAMIC_COUNT)
         self.pending.bind_to_storage_buffer(SSBO_PENDING)
         f.buffer.bind_to_storage_buffer(SSBO_FRAGMENTS)
@@ -192,7 +220,8 @@ class Segregation:
             f.nodes = k.buffer(f"fragment_nodes_d{i}", f.count * 4)
             self._bind_insert(pool, f, count)
             self.leaf_set.bind_to_storage_buffer(SSBO_LEAF_SET)
-            set_uniforms(walk, **pool.uniforms(), u_count=f.count, u_pending_base=base, u_set_mask=slots - 1)
+            set_uniforms(walk, **pool.uniforms(), u_count=f.count, u_pending_base=base, u_set_mask=slots - 1,
+                         u_table_depth=self.table_depth)
             k.run(walk, f.count, 256)
             k.barrier()
             total = int(np.frombuffer(count.read(4, offset=12), np.uint32)[0])
