@@ -300,15 +300,21 @@ def test_sampling_matches_dense_at_same_leaf_resolution(gpu: Gpu) -> None:
         # the SVO once: a few fp16 ulps of the value range.
         np.testing.assert_allclose(a[both], b[both], rtol=0, atol=4e-3)
         assert (a[~both] <= b[~both] + 4e-3).all()  # elsewhere the SVO only misses the dense bleed
-        # The cached traversal returns what the top-down one does along a ray of growing diameter.
+        # The cached traversal and the level table return what the top-down one does along a ray of growing
+        # diameter.
         t = np.linspace(0.0, 1.0, 400)
         ray = s.lattice.origin + s.lattice.voxel_size * (np.array([0.5, 1.0, 0.7]) + t[:, None] * [14.0, 13.0, 14.5])
         dia = s.voxel_size() * (0.5 + 20.0 * t)
-        cached = tools.probe_sequence(gpu, s, ray, dia)
-        s.traversal = "topdown"
-        topdown = tools.probe_sequence(gpu, s, ray, dia)
-        np.testing.assert_array_equal(cached, topdown)
-        assert (cached[:, 3] > 0).sum() > 20
+        got = {}
+        for traversal in ("cached", "table", "topdown"):
+            s.traversal = traversal
+            got[traversal] = tools.probe_sequence(gpu, s, ray, dia)
+        s.traversal, s.level_table.table_depth = "table", 2  # a table above the leaves: samples descend below it
+        s.level_table.build(s.pool)
+        got["table2"] = tools.probe_sequence(gpu, s, ray, dia)
+        for traversal in ("cached", "table", "table2"):
+            np.testing.assert_array_equal(got[traversal], got["topdown"], err_msg=traversal)
+        assert (got["table"][:, 3] > 0).sum() > 20
     finally:
         s.release()
         d.release()

@@ -31,6 +31,7 @@ from vbct.scene.builtin import atrium, atrium_static
 from vbct.scene.model import Animation, Keyframe, PointLight
 from vbct.structures.region import dilate_cube
 from vbct.structures.svo.affected import level_masks
+from vbct.structures.svo.level_table import LevelTable
 
 T0, T1 = 0.0, 1.0
 # One fp16 step (llvmpipe's image stores round toward zero: 2^-10 relative; subnormals 2^-24 absolute, in the
@@ -257,3 +258,28 @@ def test_separable_dilation_equals_scipy(radius: int) -> None:
             mask = rng.random(shape) < density
             want = binary_dilation(mask, structure=np.ones((2 * radius + 1,) * 3, bool))
             assert np.array_equal(dilate_cube(mask, radius), want), (shape, density)
+
+
+def test_level_table_updated_over_the_movers_equals_a_whole_build(gpu: Gpu) -> None:
+    """The tracer's level table (level_table.py), updated each move over the dynamic objects' boxes (this frame's
+    and last frame's), equals the table built whole from the pool -- moving there and back, with a table depth
+    above the leaves (2 of 5) and at them -- and it lists dynamic nodes (the mover makes leaves of its own)."""
+    n = 32
+    with Renderer(scene_with("sun", sky=False), settings(n), gpu=gpu) as r:
+        st = r.structure
+        assert st.traversal == "table"
+        for table_depth in (5, 2):
+            st.level_table.table_depth = table_depth
+            st.level_table.pool = None  # rebuilt whole at the next build
+            for t in (T0, T1, T0, 0.5):
+                r.render(t)
+                got = np.frombuffer(st.level_table.buffer.read(), np.uint32).copy()
+                whole = LevelTable(st.kernels, st.depth)
+                whole.table_depth = table_depth
+                whole.build(st.pool)
+                want = np.frombuffer(whole.buffer.read(), np.uint32)
+                assert np.array_equal(got, want), (table_depth, t, int((got != want).sum()))
+                if table_depth == 5:  # down to the leaves: dynamic nodes (after the static ones) are listed
+                    assert (want[want != 0xFFFFFFFF] >= st.pool.node_count).any()
+            assert st.level_table.work["level_table_cells"] < want.size  # the update covered a part only
+        assert st.segregation.work["dynamic_leaves"] > 0

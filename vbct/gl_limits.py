@@ -326,7 +326,8 @@ _STRUCTURE_SAMPLERS: dict[str, tuple[str, list[dict[str, object]]]] = {
                                         {"DENSE_FACES": 1, "FACE_MEAN": 1, "FACE_EXTINCTION": 1}]),
     "clipmap": ("structures/clipmap.glsl", [{"CLIP_LEVELS": n, **faces} for n in range(1, 9)  # MAX_LEVELS
                                             for faces in ({}, {"CLIP_FACES": 1})]),
-    "svo": ("structures/svo.glsl", [{}, {"SVO_TOPDOWN": 1}, {"SVO_FACES": 1}, {"SVO_TOPDOWN": 1, "SVO_FACES": 1}]),
+    "svo": ("structures/svo.glsl", [{**t, **f} for t in ({}, {"SVO_TOPDOWN": 1}, {"SVO_TABLE": 1})
+                                    for f in ({}, {"SVO_FACES": 1})]),
 }
 
 
@@ -424,7 +425,7 @@ def _variants() -> Iterator[Variant]:
         yield _v(("clipmap_atlas.comp",), **faces)
         yield _v(("clipmap_downsample.comp",), **faces, REGION_MASK=1)  # region mask: image 6, counters SSBO 1
     yield from (_v((f"svo_{s}.comp",)) for s in ("flag", "parent", "neighbours", "inject", "mipmap_insert", "brick",
-                                                 "leaf_values", "select"))
+                                                 "leaf_values", "select", "level_table"))
     yield _v(("svo_select.comp",), SVO_SELECT_CELLS=1)  # the segregated update's top-down selection
     for phase in range(3):
         yield from (_v(("svo_scan.comp",), SCAN_PHASE=phase), _v(("svo_dynamic_insert.comp",), SVO_INSERT_PHASE=phase))

@@ -53,6 +53,13 @@ uniform int u_svo_depth;               // D: leaves are 2^D per axis
 uniform uint u_svo_leaf_brick_base;    // number of interior occupied nodes (= chunks); leaf bricks follow
 uniform ivec2 u_svo_brick_cols;        // bricks per row and per slice of the brick pool
 
+// The level table (svo_level_table.comp; the tracer's SVO_TABLE): depth d's cells follow depths 0 .. d - 1
+// ((8^d - 1) / 7 entries), x fastest.
+#define SVO_NO_NODE 0xFFFFFFFFu
+uint svo_level_cell(int depth, ivec3 c) {
+    return ((1u << uint(3 * depth)) - 1u) / 7u + uint(c.x) + (uint(c.y) << uint(depth)) + (uint(c.z) << uint(2 * depth));
+}
+
 uint svo_brick(uint word, int depth) {
     uint p = word & SVO_PTR;
     return depth < u_svo_depth ? (p - 1u) >> 3 : u_svo_leaf_brick_base + p;
@@ -89,6 +96,14 @@ uniform sampler3D u_svo_bricks;
 uniform vec3 u_svo_origin;       // world position of leaf voxel (0,0,0)'s min corner
 uniform float u_svo_voxel;       // leaf voxel edge (world)
 uniform vec3 u_svo_pool_size;    // brick pool size in texels
+#ifdef SVO_TABLE
+// Per depth up to u_svo_table_depth (K) and cell, its occupied node (svo_level_table.comp): a sample reads its
+// node at min(depth, K) at once and descends only below K (Sponza 128^3, K = 6: at most one step). The parent
+// climbs and descents of the cached traversal were 60 % of the SVO's cone-trace time on llvmpipe (every node
+// read a scalarised gather, every loop run to the SIMD group's longest).
+layout(std430, binding = 5) readonly buffer SvoLevelNodes { uint svo_level_nodes[]; };
+uniform int u_svo_table_depth;
+#endif
 // Samples clamp SVO_EDGE texels inside their brick's (face's) outer texel centres, not onto them: the sampler
 // rebuilds the texel coordinate as (texel / u_svo_pool_size) * size in fp32, off by up to one ulp of the pool
 // coordinate (llvmpipe, measured: 2^-17 texels at x ~ 200, 2^-14 at x ~ 1000-2046; 2^-13 = one ulp below
@@ -165,7 +180,12 @@ vec4 sampleVoxels(inout TraceState s, vec3 worldPos, float diameter) {
     ivec3 leaf = min(ivec3(p), ivec3((1 << D) - 1));
     uint node = 0u;
     int d = 0;
-#ifndef SVO_TOPDOWN
+#ifdef SVO_TABLE
+    // Start at the coarse depth (or K above it): its node from the table; d = -1 where the path ends above.
+    d = min(dcoarse, u_svo_table_depth);
+    node = svo_level_nodes[svo_level_cell(d, leaf >> (D - d))];
+    if (node == SVO_NO_NODE) { node = 0u; d = -1; }
+#elif !defined(SVO_TOPDOWN)
     if (s.depth >= 0) {
         // Climb from the cached node to the first ancestor containing p (and no deeper than the coarse depth).
         ivec3 x = s.cell ^ (leaf >> (D - s.depth));
@@ -177,7 +197,7 @@ vec4 sampleVoxels(inout TraceState s, vec3 worldPos, float diameter) {
 #endif
     uint word = node_child[node];
     uint coarse_word = word;  // the node at dcoarse on the way down (valid when d >= dcoarse)
-    while (d < dfine) {
+    while (d >= 0 && d < dfine) {
         ivec3 o = (leaf >> (D - d - 1)) & 1;
         uint m = (word & SVO_PTR) + uint(o.x | (o.y << 1) | (o.z << 2));
         uint mw = node_child[m];

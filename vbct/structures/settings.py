@@ -141,7 +141,8 @@ class SvoSettings(ModelledLatticeSettings):
     voxels: int = option(128, "lattice resolution N (N^3 voxels; the SVO's leaves, one clipmap level)",
                          lo=8, hi=1024, power_of_two=True,
                          why="the SVO packs leaf positions in 10 bits per axis: octree depth 3 to 10")
-    traversal: str = option("cached", "SVO lookup: restart from the previous sample's node, or from the root",
-                            choices=("cached", "topdown"), flag="--svo-traversal")
+    traversal: str = option("table", "SVO lookup: the sample's node from the level table, restart from the "
+                            "previous sample's node, or descend from the root (the same images)",
+                            choices=("table", "cached", "topdown"), flag="--svo-traversal")
     max_list_bytes: int | None = option(None, "cap of one fragment list buffer (default: the SSBO binding limit)",
                                         cli=False, lo=16, flag="--svo-max-list-bytes")

@@ -236,10 +236,14 @@ class Segregation:
         dynamic object's box now (its nodes were re-inserted): the dense grid's ``invalidated_voxels`` over the
         leaves (each volume over its own bounds' voxels, this frame's slab of any deferred one), dilated by one."""
         n = 1 << self.depth
-        boxes: list[Box] = [lattice_box(self.lattice, *object_world_bounds(o, time, b), n)
-                            for o, b in zip(self.objects, self.local_boxes, strict=True)]
-        boxes += [lattice_box(self.lattice, lo, hi, n) for lo, hi in invalid.boxes]
+        boxes = self.object_boxes(time) + [lattice_box(self.lattice, lo, hi, n) for lo, hi in invalid.boxes]
         return invalidated_voxels(self.lattice, n, invalid, tuple(boxes))
+
+    def object_boxes(self, time: float) -> list[Box]:
+        """Every dynamic object's lattice box (leaves) at ``time``."""
+        n = 1 << self.depth
+        return [lattice_box(self.lattice, *object_world_bounds(o, time, b), n)
+                for o, b in zip(self.objects, self.local_boxes, strict=True)]
 
     def select(self, everything: bool, region: Region | None) -> Selection:
         """This frame's node lists: every node (``everything``), or those the region marks."""

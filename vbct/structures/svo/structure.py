@@ -6,8 +6,9 @@ objects and directional voxels the update is segregated (segregation.py): the st
 dynamic fragments are re-inserted each frame, and injection, filters and mipmap run over the affected nodes only.
 
 Tracing (shaders/structures/svo.glsl): descend to the depth of the cone diameter, quadrilinear between it and
-its parent; ``cached`` restarts from the previous sample's node via parent pointers, ``topdown`` descends
-from the root every sample (SvoSettings.traversal).
+its parent; ``table`` reads the sample's node at that depth (or depth 6 above it) from the level table
+(level_table.py), ``cached`` restarts from the previous sample's node via parent pointers, ``topdown`` descends
+from the root every sample (SvoSettings.traversal): the same nodes, the same images.
 """
 
 from __future__ import annotations
@@ -39,6 +40,7 @@ from vbct.structures.svo.fold import StaticFold
 from vbct.structures.svo.fragments import FragmentLists, FragmentSet
 from vbct.structures.svo.kernels import MEM_PREFIX, SSBO_NODE_CHILD, SSBO_NODE_PARENT, SvoKernels
 from vbct.structures.svo.leaves import Injection, Leaves
+from vbct.structures.svo.level_table import LevelTable
 from vbct.structures.svo.mipmap import MipmapInsert
 from vbct.structures.svo.neighbours import Neighbours
 from vbct.structures.svo.nodes import NodeBuilder
@@ -97,6 +99,7 @@ class SvoStructure(LatticeStructure):
         if self.faces:  # fold the static lists into their leaves once built (vbct/structures/svo/fold.py)
             self.fragments.fold = StaticFold(self.kernels, self.nodes, self.leaves, max_list_bytes)
         self.mipmap = MipmapInsert(self.kernels)
+        self.level_table = LevelTable(self.kernels, self.depth)  # the ``table`` traversal's
         self.bricks = Bricks(self.kernels, self)
         # Directional voxels with dynamic objects: the static/dynamic segregation (segregation.py). Tests set it
         # to None before the first frame for the full rebuild of every frame.
@@ -131,13 +134,16 @@ class SvoStructure(LatticeStructure):
         """``svo_octree``: the node build and the leaves' sums, when the fragment lists were rebuilt (segregated:
         the kept static pool with the dynamic fragments inserted)."""
         fragments: FragmentSet = frame.read("svo_fragments")
-        if fragments and self.segregation is not None:
+        seg = self.segregation
+        if fragments and seg is not None:
             self._segregate()
         elif fragments:
             pool = self.nodes.construct(fragments.lists)
             self.leaves.accumulate(pool, fragments.lists)
         if fragments:
             self.fragments.release_nodes()  # each fragment's node serves the build only (4 bytes a fragment)
+            if self.traversal == "table":  # whole after a build, else where the dynamic nodes were and are
+                self.level_table.build(self.pool, None if seg is None or seg.rebuilt else seg.object_boxes(frame.time))
         frame.write("svo_nodes", PoolUpdate(self.pool, bool(fragments)))
         return bool(fragments)
 
@@ -163,7 +169,8 @@ class SvoStructure(LatticeStructure):
         return run
 
     def glsl_defines(self) -> dict[str, object]:
-        defines: dict[str, object] = {"SVO_TOPDOWN": 1} if self.traversal == "topdown" else {}
+        defines: dict[str, object] = {"cached": {}, "topdown": {"SVO_TOPDOWN": 1},
+                                      "table": {"SVO_TABLE": 1}}[self.traversal]
         return {**defines, "SVO_FACES": 1} if self.faces else defines
 
     def bind(self, program: moderngl.Program | moderngl.ComputeShader, units: Units,
@@ -176,7 +183,10 @@ class SvoStructure(LatticeStructure):
         self.sampler.use(unit)
         units.ssbo(SSBO_NODE_CHILD), units.ssbo(SSBO_NODE_PARENT)  # shaders/structures/svo.glsl
         pool.bind()
-        set_uniforms(program, u_svo_bricks=unit, u_svo_origin=relative_origin(self.lattice.origin, origin),
+        if self.traversal == "table" and self.level_table.pool is not pool:  # built with another traversal
+            self.level_table.build(pool)
+        table = self.level_table.bind(units) if self.traversal == "table" else {}
+        set_uniforms(program, **table, u_svo_bricks=unit, u_svo_origin=relative_origin(self.lattice.origin, origin),
                      u_svo_voxel=float(self.lattice.voxel_size),
                      u_svo_pool_size=tuple(float(x) for x in pool.bricks.size), **pool.uniforms())
 
@@ -199,7 +209,7 @@ class SvoStructure(LatticeStructure):
                                  "other": sum(mem.values()) - node_pool - bricks - fragments - node_values},
                 "thesis_passes": dict(THESIS_PASSES),
                 "work": {**self.fragments.work, **self.leaves.work,
-                         **(self.segregation.work if self.segregation is not None else {})}}
+                         **(self.segregation.work if self.segregation is not None else {}), **self.level_table.work}}
 
     def release(self) -> None:
         self.fragments.static_lists, self.fragments.dynamic_lists = [], []
