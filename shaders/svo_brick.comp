@@ -32,6 +32,24 @@ uniform uint u_list_base;
 #endif
 
 #define SVO_NO_BRICK 0xFFFFFFFFu
+#ifdef SVO_BRICK_TABLE
+// The level table (svo_level_table.comp, current for this frame's tree): a neighbour's node at depth min(d, K)
+// in one load, then down to d, instead of a descent from the lowest common ancestor per direction.
+layout(std430, binding = 5) readonly buffer LevelNodes { uint level_nodes[]; };
+uniform int u_table_depth;
+
+uint table_node(ivec3 t, int d) {
+    int k = min(d, u_table_depth);
+    uint node = level_nodes[svo_level_cell(k, t >> (d - k))];
+    for (; k < d && node != SVO_NO_NODE; ++k) {
+        uint cw = node_child[node];
+        ivec3 o = (t >> (d - k - 1)) & 1;
+        uint m = (cw & SVO_PTR) + uint(o.x | (o.y << 1) | (o.z << 2));
+        node = (node_child[m] & SVO_OCCUPIED) != 0u ? m : SVO_NO_NODE;
+    }
+    return node;
+}
+#endif
 
 // The bricks of the node's 27 same-depth cells (j = 9 (dx+1) + 3 (dy+1) + (dz+1); SVO_NO_BRICK: unoccupied or
 // outside): the ancestor chain is kept, each neighbour found by climbing to the lowest common ancestor and
@@ -53,6 +71,11 @@ void neighbour_bricks(uint n, uint w, int d, out uint nb[27]) {
         nb[j] = SVO_NO_BRICK;
         if (j == 13) { nb[j] = svo_brick(w, d); continue; }
         if (any(lessThan(t, ivec3(0))) || any(greaterThanEqual(t, ivec3(size)))) continue;
+#ifdef SVO_BRICK_TABLE
+        uint found_node = table_node(t, d);
+        if (found_node != SVO_NO_NODE) nb[j] = svo_brick(node_child[found_node], d);
+        continue;
+#endif
         ivec3 x = t ^ q;
         int up = findMSB(x.x | x.y | x.z) + 1;  // levels up to the lowest common ancestor
         uint node = anc[d - up];

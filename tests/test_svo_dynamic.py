@@ -263,15 +263,16 @@ def test_separable_dilation_equals_scipy(radius: int) -> None:
 def test_level_table_updated_over_the_movers_equals_a_whole_build(gpu: Gpu) -> None:
     """The tracer's level table (level_table.py), updated each move over the dynamic objects' boxes (this frame's
     and last frame's), equals the table built whole from the pool -- moving there and back, with a table depth
-    above the leaves (2 of 5) and at them -- and it lists dynamic nodes (the mover makes leaves of its own)."""
-    n = 32
+    above the leaves (3 of 6) and at them -- and it lists dynamic nodes (the mover makes leaves of its own). At 64^3
+    the mover's boxes at T0 and T1 differ: last frame's cells must be redone too."""
+    n = 64
     with Renderer(scene_with("sun", sky=False), settings(n), gpu=gpu) as r:
         st = r.structure
         assert st.traversal == "table"
-        for table_depth in (5, 2):
+        for table_depth in (6, 3):
             st.level_table.table_depth = table_depth
             st.level_table.pool = None  # rebuilt whole at the next build
-            for t in (T0, T1, T0, 0.5):
+            for t in (T0, T1, T0, 0.5, 1.7):  # the first one builds whole (the boxes kept for the next)
                 r.render(t)
                 got = np.frombuffer(st.level_table.buffer.read(), np.uint32).copy()
                 whole = LevelTable(st.kernels, st.depth)
@@ -279,7 +280,7 @@ def test_level_table_updated_over_the_movers_equals_a_whole_build(gpu: Gpu) -> N
                 whole.build(st.pool)
                 want = np.frombuffer(whole.buffer.read(), np.uint32)
                 assert np.array_equal(got, want), (table_depth, t, int((got != want).sum()))
-                if table_depth == 5:  # down to the leaves: dynamic nodes (after the static ones) are listed
+                if table_depth == 6:  # down to the leaves: dynamic nodes (after the static ones) are listed
                     assert (want[want != 0xFFFFFFFF] >= st.pool.node_count).any()
             assert st.level_table.work["level_table_cells"] < want.size  # the update covered a part only
         assert st.segregation.work["dynamic_leaves"] > 0

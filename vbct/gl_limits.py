@@ -373,9 +373,8 @@ def _svo_face_variants(scene: str) -> Iterator[Variant]:
     for output in ("COUNT", "APPEND"):
         for coverage in ("BINARY", "MSAA", "CONSERVATIVE"):
             for channels in (8, 11):
-                yield _v((scene, "voxelize.frag", "voxelize.geom"), **{f"VOXELIZE_{output}": 1,
-                                                                       f"COVERAGE_{coverage}": 1},
-                         FACE_RECORDS=1, ACC_CHANNELS=channels)
+                yield _v((scene, "voxelize.frag", "voxelize.geom"), FACE_RECORDS=1, ACC_CHANNELS=channels,
+                         **{f"VOXELIZE_{output}": 1, f"COVERAGE_{coverage}": 1})
     for emission in ({}, {"HAS_EMISSION": 1}):  # and the static/dynamic segregation's node lists (svo/segregation.py)
         for name in ("svo_leaf_accumulate.comp", "svo_leaf_resolve.comp", "svo_inject.comp", "svo_aggregate.comp"):
             yield _v((name,), **({} if name == "svo_aggregate.comp" else {"SVO_FACES": 1}), **emission)
@@ -383,6 +382,7 @@ def _svo_face_variants(scene: str) -> Iterator[Variant]:
         yield _v(("svo_leaf_accumulate.comp",), SVO_FACES=1, SVO_DESCEND=1, **emission)
     for listed in ({}, {"SVO_NODE_LIST": 1}):
         yield from (_v((name,), SVO_FACES=1, **listed) for name in ("svo_mipmap_insert.comp", "svo_brick.comp"))
+        yield from (_v(("svo_brick.comp",), SVO_BRICK_TABLE=1, **f, **listed) for f in ({}, {"SVO_FACES": 1}))
 
 
 def _variants() -> Iterator[Variant]:
@@ -415,10 +415,8 @@ def _variants() -> Iterator[Variant]:
     yield from _face_shading_variants()
     yield from _bounce_variants()
     yield _v(("dense_mipmap.comp",), FACES=1)
-    yield _v(("voxel_inject.comp",))
-    yield _v(("voxel_inject.comp",), HAS_EMISSION=1)
-    yield _v(("voxel_inject.comp",), REGION_MASK=1)
-    yield _v(("voxel_inject.comp",), HAS_EMISSION=1, REGION_MASK=1)
+    for region in ({}, {"REGION_MASK": 1}):
+        yield from (_v(("voxel_inject.comp",), **emission, **region) for emission in ({}, {"HAS_EMISSION": 1}))
     yield _v(("dense_mipmap.comp",))
     yield _v(("dense_mipmap.comp",), ANISOTROPIC=1)
     for faces in ({}, {"FACES": 1}):  # isotropic and directional clipmap levels
@@ -427,9 +425,8 @@ def _variants() -> Iterator[Variant]:
     yield from (_v((f"svo_{s}.comp",)) for s in ("flag", "parent", "neighbours", "inject", "mipmap_insert", "brick",
                                                  "leaf_values", "select", "level_table"))
     yield _v(("svo_select.comp",), SVO_SELECT_CELLS=1)  # the segregated update's top-down selection
-    for phase in range(3):
-        yield from (_v(("svo_scan.comp",), SCAN_PHASE=phase), _v(("svo_dynamic_insert.comp",), SVO_INSERT_PHASE=phase))
-    yield _v(("svo_dynamic_insert.comp",), SVO_INSERT_PHASE=3)  # the static tree's descent table
+    yield from (_v(("svo_scan.comp",), SCAN_PHASE=phase) for phase in range(3))
+    yield from (_v(("svo_dynamic_insert.comp",), SVO_INSERT_PHASE=phase) for phase in range(4))
     for name in ("svo_leaf_accumulate.comp", "svo_leaf_resolve.comp"):
         yield _v((name,))
         yield _v((name,), HAS_EMISSION=1)

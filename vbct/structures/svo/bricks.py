@@ -1,5 +1,6 @@
 """SVO bricks (``svo_brick.comp``): a node's 3x3x3 brick from the node values around it. Bricks gather 26
-neighbours (found exactly by climbing to the lowest common ancestor and descending), so they follow
+neighbours (found exactly: from the level table when the tracer keeps one, level_table.py, else by climbing to the
+lowest common ancestor and descending), so they follow
 svo_reference's brick rule exactly also for sparse shapes where the classic 3-pass face exchange loses
 diagonal contributions. ``svo_radiance_filter`` makes the leaf bricks, ``svo_mipmap_filter`` the interior
 ones (after ``svo_mipmap_insert``, vbct/structures/svo/mipmap.py)."""
@@ -13,6 +14,7 @@ import moderngl
 from vbct.gpu_scene import set_uniforms
 from vbct.passes.base import Frame
 from vbct.structures.svo.kernels import SSBO_NODE_LIST, SvoKernels
+from vbct.structures.svo.level_table import SSBO_LEVEL_NODES
 from vbct.structures.svo.pool import NodePool, PoolUpdate
 
 
@@ -52,8 +54,15 @@ class Bricks:
         cnt = int(pool.level_count[d]) if listed is None else listed[2]
         if not cnt or pool.bricks is None or (listed is None and not pool.leaf_total):
             return
-        prog = self.k.prog("svo_brick.comp", **({"SVO_NODE_LIST": 1} if listed else {}))
+        table = self.structure.level_table if self.structure.traversal == "table" else None
+        if table is not None and table.pool is not pool:
+            table = None  # not this pool's (a static fold's throwaway pool)
+        prog = self.k.prog("svo_brick.comp", **({"SVO_NODE_LIST": 1} if listed else {}),
+                           **({"SVO_BRICK_TABLE": 1} if table is not None else {}))
         pool.bind()
+        if table is not None:  # the neighbours' nodes from the tracer's level table (level_table.py)
+            table.buffer.bind_to_storage_buffer(SSBO_LEVEL_NODES)
+            set_uniforms(prog, u_table_depth=table.table_depth)
         if listed is not None:
             listed[0].bind_to_storage_buffer(SSBO_NODE_LIST)
             set_uniforms(prog, u_list_base=listed[1])

@@ -39,11 +39,11 @@ class LevelTable:
         self.boxes: list[Box] = []  # the dynamic boxes it was last updated over
         self.work: dict[str, int] = {}
 
-    def build(self, pool: NodePool, boxes: list[Box] | None = None) -> None:
-        """The table of ``pool``: whole, or when ``boxes`` (leaf-depth lattice boxes of the dynamic objects now)
-        are given and the table is ``pool``'s, over those boxes and last update's."""
+    def build(self, pool: NodePool, boxes: list[Box] | None = None, whole: bool = True) -> None:
+        """The table of ``pool``: whole, or (``whole`` False, and the table is ``pool``'s) over ``boxes`` (leaf-depth
+        lattice boxes of the dynamic objects now) and the boxes of the build before, which are kept either way."""
         K, D = self.table_depth, self.depth
-        whole = boxes is None or self.pool is not pool or self.buffer is None
+        whole = whole or self.pool is not pool or self.buffer is None
         if self.buffer is None or self.pool is not pool:
             self.buffer = self.k.buffer("level_table", table_entries(K) * 4)
         leaf_boxes: list[Box] = [((0, 0, 0), (1 << D,) * 3)] if whole else [*self.boxes, *(boxes or [])]

@@ -143,7 +143,8 @@ class SvoStructure(LatticeStructure):
         if fragments:
             self.fragments.release_nodes()  # each fragment's node serves the build only (4 bytes a fragment)
             if self.traversal == "table":  # whole after a build, else where the dynamic nodes were and are
-                self.level_table.build(self.pool, None if seg is None or seg.rebuilt else seg.object_boxes(frame.time))
+                boxes = seg.object_boxes(frame.time) if seg is not None else None
+                self.level_table.build(self.pool, boxes, whole=seg is None or seg.rebuilt)
         frame.write("svo_nodes", PoolUpdate(self.pool, bool(fragments)))
         return bool(fragments)
 
