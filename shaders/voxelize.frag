@@ -33,7 +33,10 @@ uniform float u_raster_offset;  // x of the tile this draw rasterizes in (Voxeli
 
 uint amount(uint v) { return u_subtract != 0 ? 0u - v : v; }
 
-// counters[0]: voxel fragments emitted, [1]: fragment-shader invocations, [2]: list overflow flag
+// counters[0]: voxel fragments emitted, [1]: fragment-shader invocations, [2]: list overflow flag, [3]: the list's
+// next free record. VOXELIZE_APPEND counts [2] and [3] only: its list's count is [3] (the SVO reads nothing else),
+// and each atomic on these shared words costs (contended by the raster threads; a mover's conservative raster
+// makes ~200k records a frame on Sponza, each with a count atomic beside its index atomic before).
 layout(std430, binding = 1) coherent buffer Counters { uint counters[]; };
 #ifdef VOXELIZE_APPEND
 uniform uint u_capacity;
@@ -135,7 +138,6 @@ void face_sums(ivec3 voxel, vec3 point, vec3 n, uint weight, uvec3 albedo, uvec3
 // integers: the SVO's leaf sums equal the dense grid's bit for bit.
 void face_record(ivec3 v, bool covers, bool albedo_flag, uint face, uint q, uint packed_t, uint weight,
                  uvec3 albedo, uvec3 emission) {
-    atomicAdd(counters[0], 1u);
 #ifdef VOXELIZE_APPEND
     uint index = atomicAdd(counters[3], 1u);
     if (index >= u_capacity) { atomicOr(counters[2], 1u); return; }
@@ -143,6 +145,8 @@ void face_record(ivec3 v, bool covers, bool albedo_flag, uint face, uint q, uint
     fragments[index] = uvec4(packed_position | (covers ? 1u << 30 : 0u) | (albedo_flag ? 1u << 31 : 0u),
                              albedo.r | (albedo.g << 8) | (albedo.b << 16) | (weight << 24) | (face << 27),
                              q | (emission.r << 8) | (emission.g << 16) | (emission.b << 24), packed_t);
+#else
+    atomicAdd(counters[0], 1u);
 #endif
 }
 
@@ -215,7 +219,9 @@ void emit(ivec3 voxel, uvec3 albedo, uvec3 normal, uvec3 emission, uint weight, 
 }
 
 void main() {
+#ifndef VOXELIZE_APPEND
     atomicAdd(counters[1], 1u);
+#endif
     vec4 albedo = material_albedo(g_material, g_uv, -1.0);
     if (material_is_hole(g_material, albedo.a)) discard;
     vec2 px = gl_FragCoord.xy - vec2(u_raster_offset, 0.0);  // whole pixels: exact
