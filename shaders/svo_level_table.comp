@@ -7,16 +7,22 @@
 #include "structures/svo.glsl"
 layout(local_size_x = 256) in;
 layout(std430, binding = 5) buffer LevelNodes { uint level_nodes[]; };
-uniform int u_level;      // d
-uniform ivec3 u_box_min;  // the box's cells at depth d
-uniform ivec3 u_box_size;
-uniform uint u_count;     // cells in the box
+#define SVO_TABLE_BOXES 8
+uniform int u_level;                        // d
+uniform ivec3 u_box_min[SVO_TABLE_BOXES];   // up to 8 boxes of cells at depth d, in one dispatch
+uniform ivec3 u_box_size[SVO_TABLE_BOXES];
+uniform uint u_box_end[SVO_TABLE_BOXES];    // cells in boxes 0 .. b (a running sum)
+uniform int u_boxes;
+uniform uint u_count;                       // cells in all boxes
 
 void main() {
     uint t = svo_thread_index(256u);
     if (t >= u_count) return;
-    uint sx = uint(u_box_size.x), sy = uint(u_box_size.y);
-    ivec3 c = u_box_min + ivec3(int(t % sx), int((t / sx) % sy), int(t / (sx * sy)));
+    int b = 0;
+    while (b + 1 < u_boxes && t >= u_box_end[b]) ++b;
+    t -= b > 0 ? u_box_end[b - 1] : 0u;
+    uint sx = uint(u_box_size[b].x), sy = uint(u_box_size[b].y);
+    ivec3 c = u_box_min[b] + ivec3(int(t % sx), int((t / sx) % sy), int(t / (sx * sy)));
     uint entry = SVO_NO_NODE;
     if (u_level == 0) {
         if ((node_child[0] & SVO_OCCUPIED) != 0u) entry = 0u;

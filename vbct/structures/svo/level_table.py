@@ -23,6 +23,7 @@ from vbct.structures.svo.pool import NodePool
 TABLE_DEPTH = 6  # 299,593 entries (1.1 MiB); Sponza 128^3: a sample descends at most one level below it
 SSBO_LEVEL_NODES = 5  # svo_level_table.comp and the tracer (structures/svo.glsl)
 BOX_MARGIN = 2
+TABLE_BOXES = 8  # boxes per dispatch (svo_level_table.comp SVO_TABLE_BOXES)
 
 
 def table_entries(depth: int) -> int:
@@ -50,18 +51,28 @@ class LevelTable:
         prog = self.k.prog("svo_level_table.comp")
         pool.bind()
         self.buffer.bind_to_storage_buffer(SSBO_LEVEL_NODES)
+        margin = 0 if whole else BOX_MARGIN
+        lo = np.clip(np.array([b[0] for b in leaf_boxes]) - margin, 0, 1 << D)
+        hi = np.clip(np.array([b[1] for b in leaf_boxes]) + margin, 0, 1 << D)
+        set_uniforms(prog, **pool.uniforms())
         cells = 0
-        for d in range(K + 1):
-            shift = D - d
-            for lo, hi in leaf_boxes:
-                a = np.clip(np.asarray(lo) - (0 if whole else BOX_MARGIN), 0, 1 << D) >> shift
-                b = -(-np.clip(np.asarray(hi) + (0 if whole else BOX_MARGIN), 0, 1 << D) // (1 << shift))
-                size = np.maximum(b - a, 0)
-                n = int(np.prod(size))
+        for d in range(K + 1):  # per depth one dispatch over up to TABLE_BOXES boxes (a few dispatches, not 40)
+            a = lo >> (D - d)
+            size = np.maximum(-(-hi // (1 << (D - d))) - a, 0)
+            for first in range(0, len(a), TABLE_BOXES):
+                part = slice(first, first + TABLE_BOXES)
+                ends = np.cumsum(np.prod(size[part], axis=1))
+                n = int(ends[-1])
                 if not n:
                     continue
-                set_uniforms(prog, **pool.uniforms(), u_level=d, u_box_min=tuple(int(x) for x in a),
-                             u_box_size=tuple(int(x) for x in size), u_count=n)
+                pad = TABLE_BOXES - len(ends)
+                arrays = {"u_box_min": np.pad(a[part], ((0, pad), (0, 0))).astype("i4"),
+                          "u_box_size": np.pad(size[part], ((0, pad), (0, 0))).astype("i4"),
+                          "u_box_end": np.pad(ends, (0, pad)).astype("u4")}
+                for name, value in arrays.items():  # integer arrays: set_uniforms writes float arrays
+                    if name in prog:
+                        prog[name].write(value.tobytes())  # type: ignore[union-attr]
+                set_uniforms(prog, u_level=d, u_boxes=len(ends), u_count=n)
                 self.k.run(prog, n, 256)
                 cells += n
             self.k.barrier()  # depth d + 1 reads depth d's entries
