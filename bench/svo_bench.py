@@ -1,5 +1,5 @@
 """SVO benchmark: the static build's pass breakdown beside the thesis' Table 5.2, and SVO vs dense cone-trace
-pass times at the same leaf resolution (both SVO traversals). Writes JSON (the measurement schema) + Markdown
+pass times at the same leaf resolution (the three SVO traversals). Writes JSON (the measurement schema) + Markdown
 into bench/results/.
 
     python bench/svo_bench.py            # sponza (if ../shared/scenes has it, else atrium) at 128^3 and 256^3
@@ -47,7 +47,7 @@ def pick_scene(quick: bool, name: str | None) -> str:
 def run_case(session: Session, scene: Any, voxels: int, size: tuple[int, int], frames: int) -> dict[str, Any]:
     out: dict[str, Any] = {"voxels": voxels, "runs": {}}
     trace: dict[str, float] = {}
-    for structure, traversal in (("dense", "cached"), ("svo", "cached"), ("svo", "topdown")):
+    for structure, traversal in (("dense", "table"), ("svo", "table"), ("svo", "cached"), ("svo", "topdown")):
         extra = {"svo_traversal": traversal} if structure == "svo" else {}
         settings = RenderSettings.create(structure, width=size[0], height=size[1], voxels=voxels, **extra)
         m = session.run(scene, settings, Plan("still", frames))
@@ -55,7 +55,7 @@ def run_case(session: Session, scene: Any, voxels: int, size: tuple[int, int], f
         block = m.as_dict()
         out["runs"][key] = {"structure": structure, "svo_traversal": traversal, "measurement": block}
         trace[key] = block["passes"]["conetrace"]["median"]
-        if key == "svo_cached":
+        if key == "svo_table":
             out["build_ms"] = {k: block["build"]["passes"].get(k, 0.0) for k in THESIS_PASSES}
             st = m.last.stats["svo"]
             out["stats"] = {k: st[k] for k in ("depth", "occupied_per_level", "nodes_per_level", "node_count",
@@ -63,7 +63,7 @@ def run_case(session: Session, scene: Any, voxels: int, size: tuple[int, int], f
         if key == "dense":
             out["dense_memory_bytes"] = block["structure_bytes"]
     out["conetrace_ms"] = trace
-    out["svo_over_dense"] = {k: round(trace[k] / trace["dense"], 3) for k in ("svo_cached", "svo_topdown")}
+    out["svo_over_dense"] = {k: round(trace[k] / trace["dense"], 3) for k in ("svo_table", "svo_cached", "svo_topdown")}
     return out
 
 
@@ -84,6 +84,7 @@ def markdown(result: dict[str, Any]) -> str:
         ct = case["conetrace_ms"]
         lines += ["", "| cone trace pass | ms | vs dense |", "|---|---:|---:|",
                   f"| dense {n}^3 | {ct['dense']} | 1.0 |",
+                  f"| SVO table (default) | {ct['svo_table']} | {case['svo_over_dense']['svo_table']} |",
                   f"| SVO cached | {ct['svo_cached']} | {case['svo_over_dense']['svo_cached']} |",
                   f"| SVO topdown (thesis) | {ct['svo_topdown']} | {case['svo_over_dense']['svo_topdown']} |",
                   f"| thesis render image (512^3) | {THESIS_TRACE_MS} | |", "",
