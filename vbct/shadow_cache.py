@@ -153,12 +153,21 @@ class CachedDepth:
         owner = [next((k for k, t in enumerate(tiles) if _inside(r, t.viewport)), -1) for r in self._dirty]
         if moving is None or -1 in owner:
             moving = [True] * len(tiles)
-        keep = []
+        keep, per_tile = [], {}
         for rect, k in zip(self._dirty, owner, strict=True):
-            if moving[k]:
+            if k == -1:
                 self._copy(self.static, self.texture, rect, rect[:2])
+            elif moving[k]:
+                per_tile.setdefault(k, []).append(rect)
             else:
                 keep.append(rect)
+        # One copy per tile, of its rectangles' bounding box (inside the tile): every mover seen in a restored
+        # tile is drawn again over it (update), so the tile ends the same, with one copy instead of one a
+        # rectangle (llvmpipe waits for the queued draws at each copy).
+        for rects in per_tile.values():
+            x0, y0 = min(r[0] for r in rects), min(r[1] for r in rects)
+            x1, y1 = max(r[0] + r[2] for r in rects), max(r[1] + r[3] for r in rects)
+            self._copy(self.static, self.texture, (x0, y0, x1 - x0, y1 - y0), (x0, y0))
         self._dirty = keep
         return [t for t, m in zip(tiles, moving, strict=True) if m]
 
