@@ -23,7 +23,11 @@ out vec4 out_radiance;
 void main() {
     ivec2 px = ivec2(gl_FragCoord.xy);
     vec4 pos = texelFetch(g_position, px, 0);
-    if (u_view == 6) { out_radiance = vec4(texelFetch(t_indirect, px, 0).rgb, 1.0); return; }  // voxel debug view
+    // Each texture is fetched once, before the branches: llvmpipe runs every branch under a lane mask, so a
+    // fetch written in two branches is made twice by every pixel.
+    vec4 traced = texelFetch(t_indirect, px, 0);
+    vec3 emission = texelFetch(g_emission, px, 0).rgb;
+    if (u_view == 6) { out_radiance = vec4(traced.rgb, 1.0); return; }  // voxel debug view
     if (pos.w == 0.0 && u_sky_kind != 0) {
         vec4 far_clip = u_inv_view_proj * vec4(v_texcoord * 2.0 - 1.0, 1.0, 1.0);
         out_radiance = vec4(u_view == 0 ? skyRadiance(normalize(far_clip.xyz / far_clip.w)) : vec3(0.0), 1.0);
@@ -32,7 +36,7 @@ void main() {
     if (pos.w == 0.0) { out_radiance = vec4(u_view == 0 ? u_ambient : vec3(0.0), 1.0); return; }
     vec3 albedo = texelFetch(g_albedo, px, 0).rgb;
     vec3 direct = texelFetch(t_direct, px, 0).rgb;
-    vec4 ind = u_has_indirect != 0 ? texelFetch(t_indirect, px, 0) : vec4(0.0, 0.0, 0.0, 1.0);
+    vec4 ind = u_has_indirect != 0 ? traced : vec4(0.0, 0.0, 0.0, 1.0);
     vec3 spec = u_has_indirect != 0 ? texelFetch(t_specular, px, 0).rgb : vec3(0.0);
     float ao = u_terms.w > 0.0 ? ind.a : 1.0;
     vec3 diffuse = albedo * ind.rgb;
@@ -45,9 +49,9 @@ void main() {
     else if (u_sky_kind != 0) {
         vec3 lit_by_sky = u_sky_traced != 0 ? diffuse : u_terms.y * diffuse
                           + albedo * skyCosineMean(texelFetch(g_normal, px, 0).xyz);
-        c = texelFetch(g_emission, px, 0).rgb + u_terms.x * direct + lit_by_sky + u_terms.z * spec;
+        c = emission + u_terms.x * direct + lit_by_sky + u_terms.z * spec;
     }
-    else c = texelFetch(g_emission, px, 0).rgb + u_terms.x * direct + u_terms.y * diffuse + u_terms.z * spec
+    else c = emission + u_terms.x * direct + u_terms.y * diffuse + u_terms.z * spec
              + albedo * u_ambient * ao;
     out_radiance = vec4(c, 1.0);
 }

@@ -442,8 +442,10 @@ def _variants() -> Iterator[Variant]:
                 yield _v(("svo_probe.comp",), alias, **defines)
 
 
-# Programs including shaders/common/lights.glsl also compile with AREA_LIGHTS (vbct/scene/model.py light_defines).
+# Programs including shaders/common/lights.glsl also compile with AREA_LIGHTS or NO_POINT_LIGHTS
+# (vbct/scene/model.py light_defines).
 LIGHT_STAGES = {"direct.frag", "voxel_inject.comp", "voxel_inject_faces.comp", "svo_inject.comp"}
+LIGHT_DEFINES = ("AREA_LIGHTS", "NO_POINT_LIGHTS")
 VARIANTS: tuple[Variant, ...] = tuple(w for v in _variants() for w in (
-    (v, Variant(v.stages, tuple(sorted((*v.defines, ("AREA_LIGHTS", 1)))), v.aliases))
+    (v, *(Variant(v.stages, tuple(sorted((*v.defines, (d, 1)))), v.aliases) for d in LIGHT_DEFINES))
     if set(v.stages) & LIGHT_STAGES else (v,)))

@@ -132,7 +132,7 @@ class CachedDepth:
                 for strip in strips:  # the texels no copy can fill: all of the tile unless it scrolled
                     self.static_fbo.scissor = strip
                     drawer.draw(self.static_fbo, tile.view_proj, tile.origin, time, viewport=tile.viewport,
-                                clear=False, dynamic=False)
+                                clear=False, dynamic=False, region=None if strip == tile.viewport else strip)
                     self.static_fbo.scissor = None
                 self._dirty.append(tile.viewport)
                 drew = True

@@ -67,6 +67,7 @@ void light_incident(int i, vec3 P, vec3 N, float offset_texels, out vec3 L, out 
         E = u_sun_irradiance * (dot(N, L) > 0.0 ? sunVisibility(P, N) : 0.0);
         return;
     }
+#ifndef NO_POINT_LIGHTS  // (vbct/scene/model.py light_defines: the scene has none, u_point_count is 0)
     int k = i - u_has_sun;
 #ifdef AREA_LIGHTS
     if (int(u_point_position[k].w) == PROFILE_AREA) {
@@ -86,4 +87,8 @@ void light_incident(int i, vec3 P, vec3 N, float offset_texels, out vec3 L, out 
     E = vec3(0.0);
     if (shape > 0.0 && dot(N, L) > 0.0)
         E = u_point_intensity[k].rgb * (shape / r2) * point_visibility(k, P, N, offset_texels);
+#else
+    L = vec3(0.0, 0.0, 1.0);  // never reached: light_count() is u_has_sun
+    E = vec3(0.0);
+#endif
 }

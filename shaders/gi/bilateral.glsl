@@ -19,12 +19,14 @@ uniform vec3 u_forward;           // camera forward (view depth)
 // The tap of the 4 x 4 low-res texels around the pixel (its bilinear footprint and one ring more) closest to
 // the pixel's tangent plane: the fallback where the bilinear taps all sampled other surfaces (at S = 4 the
 // nearest-depth pick of every block around a background pixel next to a foreground edge can be foreground).
-// ivec2(-1): none has geometry.
-ivec2 nearestTap(ivec2 b, vec3 pos, vec3 ng, float z) {
+// ivec2(-1): none has geometry (or ``taps`` is 0: the pixel needs no fallback). The search is a loop of
+// ``taps`` iterations rather than a call under an if: llvmpipe runs an if's body under a lane mask even when no
+// lane takes it, but leaves a loop once no lane goes on, so the 16 fetches cost only where a pixel needs them.
+ivec2 nearestTap(ivec2 b, vec3 pos, vec3 ng, float z, int taps) {
     ivec2 lsize = textureSize(lr_position, 0);
     ivec2 nearest = ivec2(-1);
     float nearest_d = 3.0e38;
-    for (int k = 0; k < 16; ++k) {
+    for (int k = 0; k < taps; ++k) {
         ivec2 q = clamp(b + ivec2(k & 3, k >> 2) - 1, ivec2(0), lsize - 1);
         vec4 lp = texelFetch(lr_position, q, 0);
         float d = abs(dot(lp.xyz - pos, ng)) / z;
@@ -60,7 +62,7 @@ Taps bilateralTaps(ivec2 px, vec3 pos, vec3 n, vec3 ng) {
         taps.w[k] = wb * wz * wn;
         taps.wsum += taps.w[k];
     }
-    taps.nearest = taps.wsum > 1e-3 ? ivec2(-1) : nearestTap(b, pos, ng, z);
+    taps.nearest = nearestTap(b, pos, ng, z, taps.wsum > 1e-3 ? 0 : 16);
     return taps;
 }
 

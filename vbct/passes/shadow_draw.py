@@ -43,10 +43,12 @@ class DepthDrawer:
 
     def draw(self, fbo: moderngl.Framebuffer, view_proj: np.ndarray, origin: np.ndarray, time: float,
              viewport: tuple[int, int, int, int] | None = None, clear: bool = True, static: bool = True,
-             dynamic: bool = True, only_dynamic: int | Sequence[int] | None = None) -> None:
+             dynamic: bool = True, only_dynamic: int | Sequence[int] | None = None,
+             region: tuple[int, int, int, int] | None = None) -> None:
         """Draw the scene (its ``static`` geometry and/or its ``dynamic`` objects, or the dynamic object(s)
         ``only_dynamic`` alone) at ``time`` with the world -> clip ``view_proj``, relative to ``origin``
-        (float64: the large translations cancel before the cast)."""
+        (float64: the large translations cancel before the cast). ``region``: the texels of ``viewport`` the
+        draw can change (the caller's scissor); chunks outside it are not submitted."""
         if viewport is not None:
             fbo.viewport = viewport
         fbo.use()  # moderngl applies a framebuffer's viewport when it is bound
@@ -54,7 +56,10 @@ class DepthDrawer:
             fbo.clear(depth=1.0, viewport=viewport)
         o = np.asarray(origin, dtype=np.float64)
         to_clip = mat4_bytes(relative_to(view_proj, o))
-        cull = ClipVolume(view_proj)  # only what lies in the map's clip volume (the near and far planes clip too)
+        # Only what lies in the map's clip volume (the near and far planes clip too), or in the region's part of
+        # it: a scrolled cascade draws strips a few texels wide, and the vertex work is the cost.
+        crop = np.eye(4) if region is None or viewport is None else region_crop(viewport, region)
+        cull = ClipVolume(crop @ np.asarray(view_proj, np.float64))
         split = static and only_dynamic is None
         frame = translation(-o)
         self.opaque["u_view_proj"].write(to_clip)  # type: ignore[union-attr]
@@ -96,3 +101,18 @@ def _objects(only: int | Sequence[int] | None, count: int) -> list[int]:
     if only is None:
         return list(range(count))
     return [int(only)] if isinstance(only, (int, np.integer)) else [int(i) for i in only]
+
+
+def region_crop(viewport: tuple[int, int, int, int], region: tuple[int, int, int, int]) -> np.ndarray:
+    """Clip -> clip matrix that maps ``region`` (texels of ``viewport``, grown by a texel each side) onto the
+    whole clip square: ClipVolume of it @ view_proj keeps what can reach the region (conservative: a chunk's
+    fragments lie inside its box's image)."""
+    vx, vy, vw, vh = viewport
+    x, y, w, h = region
+    crop = np.eye(4)
+    for axis, (v0, size, r0, extent) in enumerate(((vx, vw, x, w), (vy, vh, y, h))):
+        lo = 2.0 * (r0 - 1 - v0) / size - 1.0  # NDC of the grown region's edges
+        hi = 2.0 * (r0 + extent + 1 - v0) / size - 1.0
+        crop[axis, axis] = 2.0 / (hi - lo)
+        crop[axis, 3] = -(hi + lo) / (hi - lo)
+    return crop

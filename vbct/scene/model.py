@@ -203,7 +203,11 @@ def area_radiance(light: PointLight) -> np.ndarray:
 
 def light_defines(scene: Scene) -> dict[str, object]:
     """Defines for programs that include shaders/common/lights.glsl: AREA_LIGHTS only when a light is an area
-    light (llvmpipe executes an untaken branch under a mask, so the area path costs every pixel otherwise)."""
+    light, NO_POINT_LIGHTS when there is no point light at all (llvmpipe executes an untaken branch under a
+    mask, so the area path costs every pixel otherwise, and the point-light path with its 9 PCF taps took a
+    third of Sponza's direct pass: 57 -> 39 CPU ms)."""
+    if not scene.point_lights:
+        return {"NO_POINT_LIGHTS": 1}
     return {"AREA_LIGHTS": 1} if any(p.profile == "area" for p in scene.point_lights) else {}
 
 
