@@ -47,8 +47,12 @@ void main() {
     else if (u_view == 4) c = vec3(ao);
     else if (u_view == 5) c = albedo;
     else if (u_sky_kind != 0) {
+#ifdef SKY_TRACED  // the diffuse cones are traced: u_sky_traced is 1 (vbct/passes/lighting.py)
+        vec3 lit_by_sky = diffuse;
+#else
         vec3 lit_by_sky = u_sky_traced != 0 ? diffuse : u_terms.y * diffuse
                           + albedo * skyCosineMean(texelFetch(g_normal, px, 0).xyz);
+#endif
         c = emission + u_terms.x * direct + lit_by_sky + u_terms.z * spec;
     }
     else c = emission + u_terms.x * direct + u_terms.y * diffuse + u_terms.z * spec

@@ -397,6 +397,7 @@ def _variants() -> Iterator[Variant]:
         yield _v((fullscreen, frag))
     yield _v((fullscreen, "gi/upsample.frag"), SPECULAR_WEIGHT=1)  # gi_specular_upsample
     yield _v((fullscreen, "gi/temporal.frag"), TEMPORAL_SPECULAR=1)  # gi_temporal with --specular-rate gi
+    yield _v((fullscreen, "composite.frag"), SKY_TRACED=1)  # the composite when the diffuse cones carry the sky
     yield _v(("imgui.vert", "imgui.frag"))  # the viewer's HUD (vbct/viewer_imgui.py)
     for output in ("ACCUMULATE", "COUNT", "APPEND"):  # vbct/passes/voxelize.py Voxelizer.program
         for coverage in ("BINARY", "MSAA", "CONSERVATIVE"):

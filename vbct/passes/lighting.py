@@ -59,7 +59,10 @@ class CompositePass(RenderPass):
         self.writes = ("hdr",) if s.ssaa == 1 else (SUPERSAMPLED,)
         self.target = ctx.gpu.memory.texture("lighting", self.writes[0], self.size, 4, "f4")
         self.fbo = ctx.gpu.memory.framebuffer("lighting", [self.target])
-        self.quad = Fullscreen(ctx.gpu, "composite.frag")
+        # Known when the graph is built (the traced terms change only with a rebuild): compiled in, the sky's
+        # closed-form path (two acos and sin a pixel, run under a lane mask by llvmpipe even when no pixel takes
+        # it) leaves the program: Sponza's composite 24 -> 16 CPU ms, the same image.
+        self.quad = Fullscreen(ctx.gpu, "composite.frag", defines={"SKY_TRACED": 1} if self.sky_traced else None)
         self.black = ctx.gpu.memory.texture("lighting", "black", (1, 1), 4, "f4", data=np.zeros(4, "f4").tobytes())
         self.retune(s)
 
