@@ -388,16 +388,15 @@ def _svo_face_variants(scene: str) -> Iterator[Variant]:
 def _variants() -> Iterator[Variant]:
     fullscreen = "common/fullscreen.vert"
     scene = "common/scene.vert"
-    yield _v((scene, "shadow.frag"))
-    yield _v((scene, "shadow_opaque.frag"))  # vbct/passes/shadow_draw.py: static chunks without cut-outs
+    yield from (_v((scene, f)) for f in ("shadow.frag", "shadow_opaque.frag"))  # opaque: passes/shadow_draw.py
     yield from (_v((scene, "gbuffer_visibility.frag"), **d) for d in ({}, {"GBUFFER_CUTOUT": 1}))  # G-buffer pass 1
     yield from (_v((fullscreen, "gbuffer.frag"), **d) for d in ({}, {"GBUFFER_MOTION": 1}))  # pass 2, the resolve
     for frag in ("direct.frag", "composite.frag", "box_downsample.frag", "present.frag", "gi/downsample.frag",
                  "gi/upsample.frag", "gi/temporal.frag", "gi/temporal_clamp.frag"):
         yield _v((fullscreen, frag))
-    yield _v((fullscreen, "gi/upsample.frag"), SPECULAR_WEIGHT=1)  # gi_specular_upsample
-    yield _v((fullscreen, "gi/temporal.frag"), TEMPORAL_SPECULAR=1)  # gi_temporal with --specular-rate gi
-    yield _v((fullscreen, "composite.frag"), SKY_TRACED=1)  # the composite when the diffuse cones carry the sky
+    # gi_specular_upsample, gi_temporal with --specular-rate gi, the composite when the diffuse cones carry the sky
+    yield from (_v((fullscreen, f), **{d: 1}) for f, d in (("gi/upsample.frag", "SPECULAR_WEIGHT"),
+                ("gi/temporal.frag", "TEMPORAL_SPECULAR"), ("composite.frag", "SKY_TRACED")))
     yield _v(("imgui.vert", "imgui.frag"))  # the viewer's HUD (vbct/viewer_imgui.py)
     for output in ("ACCUMULATE", "COUNT", "APPEND"):  # vbct/passes/voxelize.py Voxelizer.program
         for coverage in ("BINARY", "MSAA", "CONSERVATIVE"):
@@ -443,10 +442,8 @@ def _variants() -> Iterator[Variant]:
                 yield _v(("svo_probe.comp",), alias, **defines)
 
 
-# Programs including shaders/common/lights.glsl also compile with AREA_LIGHTS or NO_POINT_LIGHTS
-# (vbct/scene/model.py light_defines).
-LIGHT_STAGES = {"direct.frag", "voxel_inject.comp", "voxel_inject_faces.comp", "svo_inject.comp"}
-LIGHT_DEFINES = ("AREA_LIGHTS", "NO_POINT_LIGHTS")
+LIGHT_STAGES = {"direct.frag", "voxel_inject.comp", "voxel_inject_faces.comp", "svo_inject.comp"}  # include lights.glsl
+LIGHT_DEFINES = ("AREA_LIGHTS", "NO_POINT_LIGHTS")  # each also compiled with these (vbct/scene/model.py light_defines)
 VARIANTS: tuple[Variant, ...] = tuple(w for v in _variants() for w in (
     (v, *(Variant(v.stages, tuple(sorted((*v.defines, (d, 1)))), v.aliases) for d in LIGHT_DEFINES))
     if set(v.stages) & LIGHT_STAGES else (v,)))
