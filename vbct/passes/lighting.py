@@ -61,8 +61,10 @@ class CompositePass(RenderPass):
         self.fbo = ctx.gpu.memory.framebuffer("lighting", [self.target])
         # Known when the graph is built (the traced terms change only with a rebuild): compiled in, the sky's
         # closed-form path (two acos and sin a pixel, run under a lane mask by llvmpipe even when no pixel takes
-        # it) leaves the program: Sponza's composite 24 -> 16 CPU ms, the same image.
-        self.quad = Fullscreen(ctx.gpu, "composite.frag", defines={"SKY_TRACED": 1} if self.sky_traced else None)
+        # it) leaves the program: Sponza's composite 24 -> 16 CPU ms, the same image. Only with a sky: without
+        # one the branch is dead anyway, and dropping it lets LLVM schedule the rest differently (last bits).
+        sky_traced = self.sky_traced and ctx.scene.scene.sky is not None
+        self.quad = Fullscreen(ctx.gpu, "composite.frag", defines={"SKY_TRACED": 1} if sky_traced else None)
         self.black = ctx.gpu.memory.texture("lighting", "black", (1, 1), 4, "f4", data=np.zeros(4, "f4").tobytes())
         self.retune(s)
 
