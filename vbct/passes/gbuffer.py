@@ -98,7 +98,10 @@ class GBufferPass(RenderPass):
         prog = self.resolve.program
         self.scene.bind_materials()
         set_uniforms(prog, **self.scene.material_uniforms(), **ray_uniforms(frame))
-        units = range(TEXTURE_UNIT_SPECULAR + 1, TEXTURE_UNIT_SPECULAR + 5)  # after the material arrays' units
+        # After the material arrays' units, through Units: it unbinds a sampler object an earlier pass left on a
+        # unit (a structure's mipmapped sampler left where g_objects is bound made it incomplete: NaN positions).
+        alloc = Units.for_program("gbuffer_resolve")
+        units = [alloc.texture() for _ in range(TEXTURE_UNIT_SPECULAR + 5)][TEXTURE_UNIT_SPECULAR + 1:]
         self.geometry.bind(prog, units[1:])
         self.gbuffer.visibility.use(units[0])
         prog["g_visibility"].value = units[0]  # type: ignore[union-attr]
