@@ -20,10 +20,13 @@ from test_shadows import SLAB, SUN_A, SUN_B, TOP, away_from_edge, floor_direct, 
 
 from vbct.cascade_keeper import CascadeKeeper
 from vbct.gl import Gpu
+from vbct.passes.shadow_draw import region_crop
 from vbct.renderer import Renderer, RenderSettings
 from vbct.scene.model import PointLight
+from vbct.scene_chunks import ClipVolume
 from vbct.shadow_cache import CachedDepth, DepthTile, footprint
 from vbct.shadow_fit import cascade_spheres, cascade_splits, covers
+from vbct.structures.lattice import box_corners
 from vbct.transforms import translation
 
 SHIFT = np.array([1.5, 0.0, 0.0])  # where the slab of slab_scene(moving=True) is at t = 1
@@ -255,6 +258,20 @@ def test_footprint_bounds_what_a_box_covers() -> None:
     assert footprint(vp, [box], (100, 0, 100, 100)) == (124, 24, 52, 52)  # a tile of an atlas
     assert footprint(vp, [(box[0] + 5.0, box[1] + 5.0)], (0, 0, 100, 100)) is None  # off the map
     assert footprint(vp, [(np.full(3, np.inf), np.full(3, -np.inf))], (0, 0, 100, 100)) is None  # an empty object
+
+
+def test_region_crop_keeps_exactly_the_strip_a_scrolled_tile_draws() -> None:
+    """A scrolled cascade's strips cull chunks through region_crop: the strip grown by a texel maps onto the clip
+    square, so a box over the strip is kept and one clear of it (beyond the texel of margin) is not."""
+    viewport, strip = (100, 0, 100, 50), (190, 0, 10, 50)  # the tile's last 10 columns, full height
+    crop = region_crop(viewport, strip)
+    edges = np.array([[-1.0 + 2.0 * 89 / 100, -1.0 - 2.0 / 50, 0.0, 1.0], [1.0 + 2.0 / 100, 1.0 + 2.0 / 50, 0.0, 1.0]])
+    assert np.allclose(edges @ crop.T, [[-1.0, -1.0, 0.0, 1.0], [1.0, 1.0, 0.0, 1.0]])  # texel 89 .. 101 of the tile
+    cull = ClipVolume(crop @ np.eye(4))  # clip = world
+    boxes = [(np.array([0.85, -0.1, 0.0]), np.array([0.9, 0.1, 0.0])),  # over the strip (tile texels 92-95)
+             (np.array([0.5, -0.1, 0.0]), np.array([0.7, 0.1, 0.0]))]  # texels 75-85: left of it
+    corners = np.stack([box_corners(lo, hi) for lo, hi in boxes])
+    assert cull.overlaps(corners).tolist() == [True, False]
 
 
 def test_presets_pick_the_shadow_mode() -> None:
