@@ -29,6 +29,9 @@ Box = tuple[np.ndarray, np.ndarray]
 # keeps the floor away from the fractions a default anchor gives (0.5 voxel0: 1/2, 1/4, ... of a level's voxel),
 # where float rounding of origin / voxel could flip a whole row between two frames.
 SLAB_PHASE = 0.318
+# contains_grid's rounding bound, relative to the magnitude of the terms summed: float64 sums of three products
+# err by a few 2^-53; 1e-9 leaves a million-fold margin and still sends almost no point to the exact test.
+GRID_MARGIN = 1e-9
 
 
 class Lattice(Protocol):  # vbct.passes.voxelize.Lattice (not imported: the passes import this module)
@@ -48,6 +51,50 @@ class SunVolume:
         x, y = q[:, 0], q[:, 1]  # per axis: the same comparisons as np.all over (x, y), without its reduction
         inside = (x >= self.lo[0]) & (x <= self.hi[0]) & (y >= self.lo[1]) & (y <= self.hi[1])
         return inside & (q[:, 2] <= self.hi[2])  # at or behind the box's sunward face
+
+    def contains_grid(self, axes: list[np.ndarray]) -> np.ndarray:
+        """``contains`` over the grid of points (axes[0][i], axes[1][j], axes[2][k]) as an [i, j, k] array, the
+        same answer for every point, without a (points x 3) product: a light-space coordinate is a per-(i, j)
+        sum plus a term monotonic in k, so along each k row the prism (convex) is one interval of k, found by
+        bisection. Where a coordinate is within its rounding of a bound (GRID_MARGIN of the terms' magnitude),
+        the point goes through ``contains`` itself."""
+        rot = self.rotation[:3, :3]
+        ax = [np.asarray(a, np.float64) for a in axes]
+        nk = len(ax[2])
+        sure = [np.zeros((len(ax[0]), len(ax[1])), np.int64), np.full((len(ax[0]), len(ax[1])), nk, np.int64)]
+        maybe = [sure[0].copy(), sure[1].copy()]
+        for c, lower in ((0, self.lo[0]), (1, self.lo[1]), (2, -np.inf)):
+            plane = ax[0][:, None] * rot[c, 0] + ax[1][None, :] * rot[c, 1]
+            along = ax[2] * rot[c, 2]
+            m = GRID_MARGIN * (np.abs(plane).max(initial=0.0) + np.abs(along).max(initial=0.0))
+            lo_t, hi_t = lower - plane, self.hi[c] - plane  # the bounds on ``along``
+            for out, grow in ((sure, -m), (maybe, m)):
+                a, b = _monotonic_range(along, lo_t - grow, hi_t + grow)
+                np.maximum(out[0], a, out=out[0])
+                np.minimum(out[1], b, out=out[1])
+        k = np.arange(nk)[None, None, :]
+        inside = (k >= sure[0][..., None]) & (k < sure[1][..., None])
+        unsure = (k >= maybe[0][..., None]) & (k < maybe[1][..., None]) & ~inside
+        idx = np.nonzero(unsure)
+        if len(idx[0]):
+            points = np.stack([ax[a][idx[a]] for a in range(3)], axis=1)
+            inside[idx] = self.contains(points)
+        return inside
+
+
+def _monotonic_range(values: np.ndarray, lower: np.ndarray, upper: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Per element of ``lower`` / ``upper`` (same shape), the index range [a, b) of the monotonic 1-D ``values``
+    strictly between them (b <= a: none)."""
+    n = len(values)
+    if n < 2 or values[-1] == values[0]:  # constant: all or none
+        v = values[0] if n else 0.0
+        hit = (lower < v) & (v < upper)
+        return np.zeros(lower.shape, np.int64), np.where(hit, n, 0)
+    if values[-1] > values[0]:
+        return np.searchsorted(values, lower, "right"), np.searchsorted(values, upper, "left")
+    rev = values[::-1]
+    a, b = np.searchsorted(rev, lower, "right"), np.searchsorted(rev, upper, "left")
+    return n - b, n - a
 
 
 @dataclass(frozen=True)

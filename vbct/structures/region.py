@@ -14,7 +14,6 @@ The clipmap also filters its inner regions over a region (``coarsen``: the paren
 
 from __future__ import annotations
 
-from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -88,9 +87,14 @@ def coarsen(region: Region, offset: tuple[int, int, int]) -> Region:
     return Region(box, parents)  # type: ignore[arg-type]
 
 
+def centre_axes(lattice: Lattice, box: Box) -> list[np.ndarray]:
+    """Per axis, the world coordinates (float64) of the centres of ``box``'s voxel rows."""
+    return [lattice.origin[a] + (np.arange(box[0][a], box[1][a]) + 0.5) * lattice.voxel_size for a in range(3)]
+
+
 def voxel_centres(lattice: Lattice, box: Box) -> np.ndarray:
     """World centres (float64) of the voxels of ``box``, in [x, y, z] order flattened (C order)."""
-    axes = [lattice.origin[a] + (np.arange(box[0][a], box[1][a]) + 0.5) * lattice.voxel_size for a in range(3)]
+    axes = centre_axes(lattice, box)
     out = np.empty((len(axes[0]), len(axes[1]), len(axes[2]), 3))
     # Broadcast copies of the axes' values (what a meshgrid and a stack give, without their temporaries).
     out[..., 0] = axes[0][:, None, None]
@@ -116,6 +120,16 @@ def dilate_cube(mask: np.ndarray, radius: int = 1) -> np.ndarray:
     return out
 
 
+def contains_box(volume: object, lattice: Lattice, box: Box) -> np.ndarray:
+    """``volume.contains`` over ``box``'s voxel centres as an [x, y, z] array: through ``contains_grid`` where the
+    volume has one (the same answers from per-axis terms: vbct/shadow_regions.py SunVolume), else per point."""
+    axes = centre_axes(lattice, box)
+    grid = getattr(volume, "contains_grid", None)
+    if grid is not None:
+        return grid(axes)
+    return volume.contains(voxel_centres(lattice, box)).reshape(tuple(len(x) for x in axes))  # type: ignore[attr-defined]
+
+
 def invalidated_voxels(lattice: Lattice, n: int, inv: ShadowInvalidation, extra: tuple[Box, ...] = (),
                        dilation: int = 1) -> Region | None:
     """The voxels whose centres ``inv`` contains, dilated by ``dilation``, plus the ``extra`` boxes; None when
@@ -126,9 +140,9 @@ def invalidated_voxels(lattice: Lattice, n: int, inv: ShadowInvalidation, extra:
     lies beyond), and a fraction of the tests when the volumes lie apart (three movers' sun prisms, a sky slab
     beside a point light's frustum: Sponza's dense 64^3 region 250 -> ~30 ms a frame)."""
     inv = inv.on(lattice)
-    parts = [(lattice_box(lattice, lo, hi, n, margin=dilation), v.contains)
+    parts = [(lattice_box(lattice, lo, hi, n, margin=dilation), v)
              for v, (lo, hi) in zip(inv.volumes, inv.bounds, strict=True)]
-    parts += [(lattice_box(lattice, lo, hi, n, margin=dilation), _in_box(lo, hi)) for lo, hi in inv.boxes]
+    parts += [(lattice_box(lattice, lo, hi, n, margin=dilation), _InBox(lo, hi)) for lo, hi in inv.boxes]
     parts = [(b, f) for b, f in parts if box_volume(b)]
     boxes = [b for b, _ in parts] + [b for b in extra if box_volume(b)]
     if not boxes:
@@ -137,9 +151,8 @@ def invalidated_voxels(lattice: Lattice, n: int, inv: ShadowInvalidation, extra:
     for b in boxes[1:]:
         frame = box_union(frame, b)
     mask = np.zeros(tuple(h - lo for lo, h in zip(frame[0], frame[1], strict=True)), bool)
-    for b, contains in parts:
-        inside = contains(voxel_centres(lattice, b)).reshape(tuple(h - lo for lo, h in zip(b[0], b[1], strict=True)))
-        mask[_local(b, frame)] |= inside
+    for b, volume in parts:
+        mask[_local(b, frame)] |= contains_box(volume, lattice, b)
     mask = dilate_cube(mask, dilation)
     for b in extra:
         if box_volume(b):
@@ -147,10 +160,16 @@ def invalidated_voxels(lattice: Lattice, n: int, inv: ShadowInvalidation, extra:
     return Region(frame, mask) if mask.any() else None
 
 
-def _in_box(lo: np.ndarray, hi: np.ndarray) -> Callable[[np.ndarray], np.ndarray]:
-    # Per axis, not np.all(..., axis=1): the same comparisons, without a reduction over rows of three.
-    return lambda p: ((p[:, 0] >= lo[0]) & (p[:, 0] <= hi[0]) & (p[:, 1] >= lo[1]) & (p[:, 1] <= hi[1])
-                      & (p[:, 2] >= lo[2]) & (p[:, 2] <= hi[2]))
+@dataclass(frozen=True)
+class _InBox:
+    """A moved box itself (closed): per axis, so a grid of centres is tested row by row."""
+
+    lo: np.ndarray
+    hi: np.ndarray
+
+    def contains_grid(self, axes: list[np.ndarray]) -> np.ndarray:
+        x, y, z = ((ax >= self.lo[a]) & (ax <= self.hi[a]) for a, ax in enumerate(axes))
+        return x[:, None, None] & y[None, :, None] & z[None, None, :]
 
 
 def mip_boxes(box: Box, levels: int) -> list[Box]:
