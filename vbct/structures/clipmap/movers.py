@@ -21,6 +21,7 @@ finer ones an object's box holds few static triangles and ClipmapUpdater re-voxe
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -28,7 +29,7 @@ import numpy as np
 from vbct.gl import Gpu
 from vbct.gpu_scene import set_uniforms
 from vbct.passes.voxelize import Lattice, Voxelizer, dispatch_box
-from vbct.structures.dense_movers import BOX_SLACK_VOXELS, RecordPair, record_lattice
+from vbct.structures.dense_movers import BOX_SLACK_VOXELS, RecordPair, mover_tiles, record_lattice
 from vbct.structures.lattice import Box, Counters, VoxelAccumulators, box_union, box_volume
 
 MAX_RECORD_SIDE = 32  # voxels: 2 records of 32^3 x 17 channels = 4.5 MiB per object and level at most
@@ -43,6 +44,34 @@ def record_side(obj: Any, local: tuple[np.ndarray, np.ndarray], time: float, vox
     return min(n, math.ceil(diagonal) + BOX_SLACK_VOXELS)
 
 
+@dataclass(frozen=True)
+class LevelJob:
+    """A replay level's movers this frame: ``lattice`` (this frame's window, whose voxel 0 is global voxel
+    ``origin``), each object's box (this lattice's voxels, empty outside the window) and record side, the box
+    the level kept (None: nothing) and the level's counters."""
+
+    k: int
+    lattice: Lattice
+    origin: np.ndarray
+    kept: Box | None
+    boxes: list[Box]
+    sides: list[int]
+    time: float
+    counters: Counters
+
+
+def record_tiles(triangles: list[int], levels: list[bool]) -> list[list[tuple[int, int]]]:
+    """Per level, per object, the raster tile of its records (Voxelizer.run ``tile``, of 2: the voxelizer's one
+    2-tile framebuffer): every (level, object) pair of the ``levels`` that record, balanced by triangles over
+    both tiles (dense_movers.mover_tiles: largest first), since a frame records them all in one llvmpipe scene
+    and each tile is one thread's. Fixed per scene (a full rebuild draws the objects in the same tiles)."""
+    pairs = [(k, i) for k, on in enumerate(levels) if on for i in range(len(triangles))]
+    out = [[(0, 2)] * len(triangles) for _ in levels]
+    for (k, i), (tile, _) in zip(pairs, mover_tiles([triangles[i] for _, i in pairs]), strict=True):
+        out[k][i] = (tile, 2)
+    return out
+
+
 class LevelMovers:
     """Records of every dynamic object at each replay level of one clipmap (module docstring)."""
 
@@ -54,29 +83,34 @@ class LevelMovers:
         self.records: dict[tuple[int, int], RecordPair] = {}
         self.replayed_voxels = 0
 
-    def update(self, k: int, lattice: Lattice, origin: np.ndarray, kept: Box | None, boxes: list[Box],
-               sides: list[int], time: float, counters: Counters) -> None:
-        """Level k (``lattice``: this frame's window, whose voxel 0 is global voxel ``origin``): record every
-        object at ``time`` over its box (``boxes``, this lattice's voxels, empty outside the window) and replay
-        new - old, the old only on ``kept`` (None: the level kept nothing)."""
-        origin = np.asarray(origin, np.int64)
-        for i, (box, side) in enumerate(zip(boxes, sides, strict=True)):
-            rec = self.records.get((k, i))
-            if rec is None and not box_volume(box):
-                continue
-            if rec is not None and rec.side < side:  # the object grew past its records: take it out, reallocate
-                self._replay(k, rec, None, kept, origin, lattice)
-                rec.release()
-                rec = None
-            if rec is None:
-                rec = self.records[(k, i)] = RecordPair(self.gpu, self.group, f"{self.prefix}L{k}_mover{i}", side,
-                                                      self.accumulators[k])
-            new = box if box_volume(box) else None
-            if new is not None:
-                self.voxelizer.run(record_lattice(lattice, new, rec.side), "accumulate", counters,
-                                   accumulators=rec.sets[1 - rec.old], time=time, only_dynamic=i,
-                                   clip_min=new[0], clip_max=new[1], exact_clip=True)
-            self._replay(k, rec, new, kept, origin, lattice)
+    def update(self, jobs: list[LevelJob], tiles: list[list[tuple[int, int]]]) -> None:
+        """Every replay level's job of this frame (``LevelJob``): each object recorded at ``time`` over its box
+        in the level's lattice, in its raster tile (``tiles[k][i]``, record_tiles) and with no finish
+        between the draws (llvmpipe shades the tiles on different threads); then, after one barrier, each
+        record replayed as new - old, the old only on the level's kept box."""
+        queued: list[tuple[LevelJob, RecordPair, Box | None]] = []
+        for job in jobs:
+            for i, (box, side) in enumerate(zip(job.boxes, job.sides, strict=True)):
+                rec = self.records.get((job.k, i))
+                if rec is None and not box_volume(box):
+                    continue
+                if rec is not None and rec.side < side:  # grown past its records: take it out, reallocate
+                    self._replay(job.k, rec, None, job.kept, job.origin, job.lattice)
+                    rec.release()
+                    rec = None
+                if rec is None:
+                    rec = self.records[(job.k, i)] = RecordPair(self.gpu, self.group, f"{self.prefix}L{job.k}_mover{i}",
+                                                              side, self.accumulators[job.k])
+                new = box if box_volume(box) else None
+                if new is not None:
+                    self.voxelizer.run(record_lattice(job.lattice, new, rec.side), "accumulate", job.counters,
+                                       accumulators=rec.sets[1 - rec.old], time=job.time, only_dynamic=i,
+                                       clip_min=new[0], clip_max=new[1], exact_clip=True, tile=tiles[job.k][i],
+                                       barrier=False)
+                queued.append((job, rec, new))
+        self.gpu.ctx.memory_barrier()  # also the static draws' (ClipmapUpdater._revoxelize): before resolve
+        for job, rec, new in queued:
+            self._replay(job.k, rec, new, job.kept, job.origin, job.lattice)
 
     def _replay(self, k: int, rec: RecordPair, new: Box | None, kept: Box | None, origin: np.ndarray,
                 lattice: Lattice) -> None:

@@ -17,7 +17,7 @@ from vbct.gpu_scene import GpuScene
 from vbct.passes.base import Frame
 from vbct.passes.voxelize import Voxelizer
 from vbct.structures.clipmap.geometry import LevelGeometry
-from vbct.structures.clipmap.movers import MAX_RECORD_SIDE, LevelMovers, record_side
+from vbct.structures.clipmap.movers import MAX_RECORD_SIDE, LevelJob, LevelMovers, record_side, record_tiles
 from vbct.structures.clipmap.plan import (
     ClipmapUpdate,
     LevelBoxes,
@@ -42,6 +42,7 @@ from vbct.structures.lattice import (
 )
 
 Bounds = tuple[np.ndarray, np.ndarray]
+STATIC_TILE = (0, 2)  # Voxelizer.run ``tile``: the movers' records share its 2-tile framebuffer (a switch flushes)
 
 
 def _overlaps(lo: np.ndarray, hi: np.ndarray, geo: Bounds) -> bool:
@@ -64,8 +65,14 @@ class ClipmapUpdater:
         # change does (the oracle tests/test_clipmap_dynamic.py compares a moving camera's update with).
         self.use_region = True
         # Levels whose moving objects go through records (vbct/structures/clipmap/movers.py), decided once.
-        self.replay = [mode != "full" and bool(self.local_boxes) and
-                       max(self._sides(k, 0.0)) <= MAX_RECORD_SIDE for k in range(levels)]
+        recordable = [bool(self.local_boxes) and max(self._sides(k, 0.0)) <= MAX_RECORD_SIDE for k in range(levels)]
+        # The records' raster tiles, balanced over two (movers.record_tiles): llvmpipe shades them at once.
+        self.tiles = record_tiles([sum(p.triangle_count for p in o.parts) for o in scene.scene.dynamic_objects],
+                                  recordable)
+        self.replay = [mode != "full" and r for r in recordable]
+        # Where an update records objects, a full rebuild draws each in its record's tile too (the same raster
+        # arithmetic: its sums equal an update's, bit for bit, with the objects spread over the tiles).
+        self.tiled = [mode == "full" and r for r in recordable]
 
     def _sides(self, k: int, time: float) -> list[int]:
         return [record_side(o, b, time, self.geo.level_voxel(k), self.geo.n)
@@ -88,6 +95,7 @@ class ClipmapUpdater:
         boxes: list[tuple[Box, ...]] = []
         moving: list[tuple[Box, ...]] = []  # per level, the moving objects' boxes
         skip: list[bool] = []
+        jobs: list[LevelJob] = []
         ran = False
         for k in range(self.geo.levels):
             level = exposed_boxes(old[k], self.geo.origins[k], self.geo.n, full)  # type: ignore[arg-type]
@@ -102,13 +110,14 @@ class ClipmapUpdater:
                 level, mine = [], []
             self.empty[k] = not has_geometry  # after this frame's update the level holds exactly this
             if self.replay[k]:
-                did = self._replay_level(k, level, bool(moved) and not skip[k], old[k], geo, time, now)
+                did = self._replay_level(k, level, bool(moved) and not skip[k], old[k], geo, time, now, jobs)
             else:
                 did = self._revoxelize(k, level + mine, geo, time)
             ran |= did
             boxes.append(tuple(level + mine))
             moving.append(tuple(mine))
             self.store.counters_dirty[k] |= did
+        self.movers.update(jobs, self.tiles)  # every level's records drawn together: both raster tiles busy
         for i in objects:
             self.dynamic_state[i] = (time, *now[i])
         reinject = tuple(() if k == 0 or full or skip[k] else
@@ -126,12 +135,18 @@ class ClipmapUpdater:
                 self.store.counters_dirty[k] = False
 
     def _replay_level(self, k: int, level: list[Box], moved: bool, old: np.ndarray | None, geo: Bounds,
-                      time: float, now: dict[int, Bounds]) -> bool:
-        """A replay level: the exposed boxes from the static geometry alone, then every object re-recorded and
-        replayed (vbct/structures/clipmap/movers.py) if the window or an object moved."""
+                      time: float, now: dict[int, Bounds], jobs: list[LevelJob]) -> bool:
+        """A replay level: the exposed boxes from the static geometry alone; if the window or an object moved,
+        its movers' job (every object re-recorded and replayed, vbct/structures/clipmap/movers.py) into ``jobs``."""
         ran = self._revoxelize(k, level, geo, time, dynamic=False)
         if not (level or moved):
             return ran
+        jobs.append(self._mover_job(k, level, old, time, now))
+        return True
+
+    def _mover_job(self, k: int, level: list[Box], old: np.ndarray | None, time: float,
+                   now: dict[int, Bounds]) -> LevelJob:
+        """Replay level k's movers this frame: every object's box in this frame's window, the box it kept."""
         n, new = self.geo.n, self.geo.origins[k]
         assert new is not None
         kept = None
@@ -139,21 +154,29 @@ class ClipmapUpdater:
             inter = box_intersect(window(old, n), window(new, n))
             kept = None if inter is None else shift_box(inter, new)
         lattice = self.geo.lattice(k)
-        self.movers.update(k, lattice, new, kept, [lattice_box(lattice, *now[i], n) for i in sorted(now)],
-                           self._sides(k, time), time, self.store.counters[k])
-        return True
+        return LevelJob(k, lattice, np.asarray(new, np.int64), kept,
+                        [lattice_box(lattice, *now[i], n) for i in sorted(now)], self._sides(k, time), time,
+                        self.store.counters[k])
 
     def _revoxelize(self, k: int, boxes: list[Box], geo: Bounds, time: float, dynamic: bool = True) -> bool:
         """Clear each box's sums and voxelize the geometry in it (boxes outside the geometry stay clear;
         ``dynamic`` False: the static geometry alone, at a replay level)."""
         lat = self.geo.lattice(k)
-        for box in boxes:
+        for j, box in enumerate(boxes):
             self.store.accumulators[k].clear_lattice_box(lat, box[0], box[1])
             blo = lat.origin + np.asarray(box[0]) * lat.voxel_size
             bhi = lat.origin + np.asarray(box[1]) * lat.voxel_size
-            if _overlaps(blo, bhi, geo):
+            if not _overlaps(blo, bhi, geo):
+                continue
+            tiled = dynamic and self.tiled[k]
+            draws = [(None, STATIC_TILE)] + ([(i, t) for i, t in enumerate(self.tiles[k])] if tiled else [])
+            for only, tile in draws:
                 self.voxelizer.run(lat, "accumulate", self.store.counters[k], accumulators=self.store.accumulators[k],
-                                   time=time, clip_min=box[0], clip_max=box[1], exact_clip=True, dynamic=dynamic)
+                                   time=time, clip_min=box[0], clip_max=box[1], exact_clip=True,
+                                   dynamic=dynamic and not tiled, static=only is None, only_dynamic=only, tile=tile,
+                                   barrier=False)
+            if j < len(boxes) - 1:  # the next box's clear may overlap this one; the level's last draw goes on
+                self.voxelizer.gpu.ctx.memory_barrier()  # in the scene with the next levels' (the movers' barrier)
         return bool(boxes)
 
     # --- resolve and inject ---------------------------------------------------------------------------
