@@ -316,3 +316,19 @@ def test_a_moved_point_light_is_looked_up_where_it_now_is(gpu: Gpu, structure: s
         want = fresh.render(0.0).hdr
     assert not np.array_equal(before, want)  # the move changes the image
     assert np.array_equal(after, want)
+
+
+def test_dirty_rectangle_owners_are_the_first_tile_holding_each() -> None:
+    # CachedDepth._restore's owner of each dirty rectangle: the first tile (in order) that holds it whole, -1 for
+    # none; tiles may overlap (the first wins) and a rectangle on a tile's edge is inside it.
+    from vbct.shadow_cache import _owners
+
+    rng = np.random.default_rng(5)
+    tiles = [(0, 0, 64, 64), (64, 0, 64, 64), (0, 64, 64, 64), (32, 32, 64, 64)]
+    rects = [(int(x), int(y), int(w), int(h)) for x, y, w, h in rng.integers(0, 100, size=(300, 4))]
+    rects += [(0, 0, 64, 64), (64, 0, 64, 64), (63, 0, 2, 2)]
+    want = [next((k for k, t in enumerate(tiles) if t[0] <= r[0] and t[1] <= r[1] and r[0] + r[2] <= t[0] + t[2]
+                  and r[1] + r[3] <= t[1] + t[3]), -1) for r in rects]
+    got = _owners(rects, tiles)
+    assert got == want and {-1, 0, 1, 3} <= set(got)
+    assert _owners([], tiles) == [] and _owners(rects[:2], []) == [-1, -1]

@@ -150,7 +150,7 @@ class CachedDepth:
     def _restore(self, tiles: Sequence[DepthTile], moving: Sequence[bool] | None) -> list[DepthTile]:
         """Copy the static layer over the dirty rectangles of the ``moving`` tiles (all when None, or when a
         rectangle lies in no single tile) and return those tiles; the other tiles' rectangles stay dirty."""
-        owner = [next((k for k, t in enumerate(tiles) if _inside(r, t.viewport)), -1) for r in self._dirty]
+        owner = _owners(self._dirty, [t.viewport for t in tiles])
         if moving is None or -1 in owner:
             moving = [True] * len(tiles)
         keep, per_tile = [], {}
@@ -200,6 +200,12 @@ class CachedDepth:
         self._dirty = [(0, 0, *self.size)]
 
 
-def _inside(rect: Rect, outer: Rect) -> bool:
-    return outer[0] <= rect[0] and outer[1] <= rect[1] and rect[0] + rect[2] <= outer[0] + outer[2] \
-        and rect[1] + rect[3] <= outer[1] + outer[3]
+def _owners(rects: Sequence[Rect], tiles: Sequence[Rect]) -> list[int]:
+    """Per rectangle, the first tile that holds it whole (-1: none): all pairs at once (a frame's dirty
+    rectangles times a sky atlas's 24 tiles were ~20k Python tests a frame)."""
+    if not rects or not tiles:
+        return [-1] * len(rects)
+    r, t = np.asarray(rects, np.int64)[:, None, :], np.asarray(tiles, np.int64)[None, :, :]
+    inside = (t[..., 0] <= r[..., 0]) & (t[..., 1] <= r[..., 1]) & (r[..., 0] + r[..., 2] <= t[..., 0] + t[..., 2]) \
+        & (r[..., 1] + r[..., 3] <= t[..., 1] + t[..., 3])
+    return np.where(inside.any(axis=1), inside.argmax(axis=1), -1).tolist()
