@@ -1,10 +1,11 @@
 """Clipmap movers drawn beside the static geometry (vbct/structures/clipmap/movers.py LevelMovers.update): every
-replay level's records are drawn together after the levels' static draws, with no finish between, the records
-in raster tile 1 of a 2-tile raster and the static geometry in tile 0 (ClipmapUpdater RECORD_TILE,
-STATIC_TILE), so llvmpipe shades both at once. A tile other than 0 may change an interpolated attribute in its
-last bit, so a full rebuild draws each object in the records' tile too (ClipmapUpdater.tiled): with two
-objects, the incremental update's sums equal a full rebuild's bit for bit with the camera still, and within
-the rasterizer's translation jitter of the kept voxels (1 %, tests/test_clipmap.py) with it moving.
+replay level's records are drawn together after the levels' static draws, with no finish between, each
+(level, object) record in a tile of a 2-tile raster balanced by triangles (movers.record_tiles), and each
+level's static geometry in tile k mod 2 (update.static_tile), so llvmpipe shades them on two threads at once.
+A tile other than 0 may change an interpolated attribute in its last bit, so a full rebuild draws the objects
+in the records' tiles too (ClipmapUpdater.tiled): with two objects, the incremental update's sums equal a full
+rebuild's bit for bit with the camera still, and within the rasterizer's translation jitter of the kept voxels
+(1 %, tests/test_clipmap.py) with it moving.
 
 Real GL: the atrium with a second mover on another path (tests/test_dense_movers.py two_movers), 3 levels of
 32^3 over it, the camera between the movers."""

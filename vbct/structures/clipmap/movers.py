@@ -16,6 +16,11 @@ kept voxels' static part was voxelized in: a moved object's voxels equal a rebui
 A level replays when every dynamic object's record fits ``MAX_RECORD_SIDE`` voxels a side there (the object's
 diagonal in level voxels plus the box slack): the coarse levels, where re-voxelizing boxes cost most; at the
 finer ones an object's box holds few static triangles and ClipmapUpdater re-voxelizes it whole, as before.
+
+A frame records every replay level's objects at once, after the levels' static draws and with no finish
+between (llvmpipe queues them in one scene): each record in one of the two tiles of the voxelizer's 2-tile
+framebuffer (``record_tiles``), each level's static geometry in tile k mod 2 (update.static_tile), so the two
+raster threads shade both tiles together; then one barrier and the replays.
 """
 
 from __future__ import annotations

@@ -42,7 +42,13 @@ from vbct.structures.lattice import (
 )
 
 Bounds = tuple[np.ndarray, np.ndarray]
-STATIC_TILE = (0, 2)  # Voxelizer.run ``tile``: the movers' records share its 2-tile framebuffer (a switch flushes)
+
+
+def static_tile(k: int) -> tuple[int, int]:
+    """Voxelizer.run ``tile`` of level k's static geometry, in every update and rebuild: the levels alternate
+    between the two tiles of one framebuffer (the movers' records share it: a switch flushes llvmpipe's scene),
+    so slabs of consecutive levels, drawn with no finish between, are shaded on two threads at once."""
+    return (k % 2, 2)
 
 
 def _overlaps(lo: np.ndarray, hi: np.ndarray, geo: Bounds) -> bool:
@@ -169,7 +175,7 @@ class ClipmapUpdater:
             if not _overlaps(blo, bhi, geo):
                 continue
             tiled = dynamic and self.tiled[k]
-            draws = [(None, STATIC_TILE)] + ([(i, t) for i, t in enumerate(self.tiles[k])] if tiled else [])
+            draws = [(None, static_tile(k))] + ([(i, t) for i, t in enumerate(self.tiles[k])] if tiled else [])
             for only, tile in draws:
                 self.voxelizer.run(lat, "accumulate", self.store.counters[k], accumulators=self.store.accumulators[k],
                                    time=time, clip_min=box[0], clip_max=box[1], exact_clip=True,
