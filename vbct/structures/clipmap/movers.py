@@ -100,6 +100,7 @@ class LevelMovers:
                 if rec is None and not box_volume(box):
                     continue
                 if rec is not None and rec.side < side:  # grown past its records: take it out, reallocate
+                    self.gpu.ctx.memory_barrier()  # after the level's static draws (left unfinished)
                     self._replay(job.k, rec, None, job.kept, job.origin, job.lattice)
                     rec.release()
                     rec = None
