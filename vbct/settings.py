@@ -49,36 +49,27 @@ class TraceSettings(Options):
                                 "scale, bilaterally upsampled (gi; needs --gi-scale 2 or 4)", choices=("full", "gi"))
 
 
-def _every_or_frames(flag: str) -> Any:
-    """A parser for ``flag``: "every", or K frames (a whole number) over which an update is spread."""
+def _word_or_whole(flag: str, word: str, usage: str) -> Any:
+    """A parser for ``flag``: ``word``, or a whole number (its range checked by validate); ``usage`` names both
+    in the error."""
     import argparse
 
     def parse(text: str) -> str | int:
-        if text == "every":
+        if text == word:
             return text
         try:
             return int(text)
         except ValueError:
-            raise argparse.ArgumentTypeError(f"bad {flag} '{text}': use every or a number of frames") from None
+            raise argparse.ArgumentTypeError(f"bad {flag} '{text}': use {usage}") from None
 
     return parse
 
 
-parse_bounce_update = _every_or_frames("--bounce-update")
-
-
-
-def parse_bounces(text: str) -> int | str:
-    """``--bounces``: a whole number (its range checked by validate), or ``many``."""
-    import argparse
-
-    if text == UNLIMITED:
-        return text
-    try:
-        return int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"bad --bounces '{text}': use 1 to {MAX_BOUNCES} or {UNLIMITED}") from None
-parse_sky_update = _every_or_frames("--sky-update")
+# "every", or K frames over which an update is spread.
+parse_bounce_update = _word_or_whole("--bounce-update", "every", "every or a number of frames")
+parse_sky_update = _word_or_whole("--sky-update", "every", "every or a number of frames")
+# A bounce count, or "many" (unlimited).
+parse_bounces = _word_or_whole("--bounces", UNLIMITED, f"1 to {MAX_BOUNCES} or {UNLIMITED}")
 
 
 def _aliases(cls: type) -> dict[str, str]:
