@@ -101,10 +101,12 @@ class GBufferPass(RenderPass):
         # After the material arrays' units, through Units: it unbinds a sampler object an earlier pass left on a
         # unit (a structure's mipmapped sampler left where g_objects is bound made it incomplete: NaN positions).
         alloc = Units.for_program("gbuffer_resolve")
-        units = [alloc.texture() for _ in range(TEXTURE_UNIT_SPECULAR + 5)][TEXTURE_UNIT_SPECULAR + 1:]
-        self.geometry.bind(prog, units[1:])
-        self.gbuffer.visibility.use(units[0])
-        prog["g_visibility"].value = units[0]  # type: ignore[union-attr]
+        for _ in range(TEXTURE_UNIT_SPECULAR + 1):  # the material arrays' units, bound above
+            alloc.texture()
+        visibility_unit, *geometry_units = (alloc.texture() for _ in range(4))
+        self.geometry.bind(prog, geometry_units)
+        self.gbuffer.visibility.use(visibility_unit)
+        prog["g_visibility"].value = visibility_unit  # type: ignore[union-attr]
         self.resolve.draw()
         self.gbuffer.eye = frame.eye
         frame.write("gbuffer", self.gbuffer)
